@@ -1,0 +1,31 @@
+# Yaskawa Motoman SDA20D turntable + right arm, 8-DOF: the paper's Table 2 in SI units
+# (metres, radians). ROS 2 params-file form: the node loads this file with
+# `--ros-args --params-file`, and pso_ik_ros.core.load_robot() reads its `robot` block.
+/**:
+  ros__parameters:
+    robot:
+      name: sda20d
+      base_frame: base_link
+      tool_frame: arm_right_tool0            # the tool plate (flange) of the right arm
+      joint_names: [torso_joint_b1, arm_right_joint_1_s, arm_right_joint_2_l, arm_right_joint_3_e,
+                    arm_right_joint_4_u, arm_right_joint_5_r, arm_right_joint_6_b, arm_right_joint_7_t]
+      dh:                                    # standard DH: Rz(theta) Tz(d) Tx(a) Rx(alpha)
+        d: [1.2, 0.41, 0.0, 0.49, 0.0, 0.42, 0.0, 0.18]     # m
+        a: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]          # m
+        alpha: [1.5707963267948966, -1.5707963267948966, 1.5707963267948966, -1.5707963267948966,
+                1.5707963267948966, -1.5707963267948966, 1.5707963267948966, 0.0]
+                # rad (90, -90, 90, -90, 90, -90, 90, 0 deg)
+        theta_offset: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # rad, added to each joint value
+      # rad: +-180 (turntable), +-180, +-110, +-170, +-130, +-180, +-110, +-180 deg
+      lower: [-3.141592653589793, -3.141592653589793, -1.9198621771937625, -2.9670597283903604,
+              -2.2689280275926285, -3.141592653589793, -1.9198621771937625, -3.141592653589793]
+      upper: [3.141592653589793, 3.141592653589793, 1.9198621771937625, 2.9670597283903604,
+              2.2689280275926285, 3.141592653589793, 1.9198621771937625, 3.141592653589793]
+      # rad/s: nominal axis speeds (turntable 130 deg/s; arm 130, 130, 170, 130, 200, 200, 400 deg/s);
+      # check them against your controller before sending trajectories to hardware.
+      max_velocity: [2.2689280275926285, 2.2689280275926285, 2.2689280275926285, 2.9670597283903604,
+                     2.2689280275926285, 3.490658503988659, 3.490658503988659, 6.981317007977318]
+      # rad: start configuration of the paper's square trajectory (bench and demo); the paper shows
+      # it only in a figure, so this one is ours: (0, 0, 0, 0, 90, 0, 45, 0) deg, the right arm
+      # bent at 1.2 m height, tool plate at (0.547, -0.773, 1.2) m pointing 45 deg from the x axis.
+      home: [0.0, 0.0, 0.0, 0.0, 1.5707963267948966, 0.0, 0.7853981633974483, 0.0]

@@ -1,0 +1,232 @@
+"""pso-ik-bench: the paper's experiment (Tables 3-10, Figs 2-3 and 6-7), regenerated.
+
+N runs of the 100-pose square trajectory for one robot and objective; prints the per-run table
+(the paper's Table 3 layout) and the statistics (Table 4 layout) with the paper's published
+averages beside ours. ``--all`` runs both robots and both objectives.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .core import IkSolver, PsoParams, load_robot, path_joint_steps, square_path
+from .core.costs import paper_orientation_error
+
+# The paper's Table 4, 6, 8, 10 "Average" rows: time per trajectory [s], orientation error
+# (the paper's unit, not stated), position error [mm], average generations per pose.
+PAPER_AVERAGES = {
+    ("sia20d", "quaternion"): (39.52, 1.88e-3, 8.79e-3, 149),
+    ("sda20d", "quaternion"): (47.56, 2.61e-3, 8.40e-3, 133),
+    ("sia20d", "matrix"): (74.60, 7.44e-3, 4.86e-3, 237),
+    ("sda20d", "matrix"): (101.12, 7.59e-3, 2.93e-3, 269),
+}
+PAPER_TABLES = {("sia20d", "quaternion"): (3, 4), ("sda20d", "quaternion"): (5, 6),
+                ("sia20d", "matrix"): (7, 8), ("sda20d", "matrix"): (9, 10)}
+# The square's plane: vertical, facing the robot (normal +x), first side along +y, then up +z.
+SQUARE = dict(side=0.25, points_per_side=25, normal=(1.0, 0.0, 0.0), first_direction=(0.0, 1.0, 0.0))
+
+
+@dataclass
+class Run:
+    """One trajectory run: wall time [s], mean errors over its poses, generations, joints."""
+
+    time: float
+    orientation_error: float      # mean geodesic angle [rad]
+    paper_orientation: float      # mean s + v of eqs. (11)-(12), the paper's unweighted measure
+    position_error_mm: float      # mean [mm]
+    generations: float            # mean per pose
+    solved: int                   # poses within tolerance
+    max_joint_step: float         # largest joint change between consecutive poses [rad]
+    q: np.ndarray                 # (poses, n) [rad]
+    tool_positions: np.ndarray    # (poses, 3) [m]
+
+
+def run_trajectory(robot, params: PsoParams, seed: int) -> Run:
+    """Solve the square once, from the robot's home configuration, and time it."""
+    targets = square_path(robot.fk(robot.home), **SQUARE)
+    solver = IkSolver(robot, params, rng=seed)
+    start = time.perf_counter()
+    results = solver.solve_path(targets, seed=robot.home)
+    elapsed = time.perf_counter() - start
+    q = np.array([r.q for r in results])
+    reached = robot.fk(q)
+    paper_ori = np.array([paper_orientation_error(t, p) for t, p in zip(targets, reached)])
+    return Run(time=elapsed,
+               orientation_error=float(np.mean([r.orientation_error for r in results])),
+               paper_orientation=float(np.mean(paper_ori)),
+               position_error_mm=1000.0 * float(np.mean([r.position_error for r in results])),
+               generations=float(np.mean([r.generations for r in results])),
+               solved=sum(r.success for r in results),
+               max_joint_step=float(np.max(path_joint_steps(results))),
+               q=q, tool_positions=reached[:, :3, 3])
+
+
+def _row(label, time_s, ori, paper_ori, pos, gen, solved="", step=""):
+    def fmt(x, spec):
+        return "" if x is None or x == "" else format(x, spec)
+    return (f"| {label} | {fmt(time_s, '.3f')} | {fmt(ori, '.2E')} | {fmt(paper_ori, '.2E')} | "
+            f"{fmt(pos, '.2E')} | {fmt(gen, '.1f')} | {solved} | {step} |")
+
+
+HEADER = ("| {first} | Time [s] | Ori. Error [rad] | Ori. s+v | Pos. Error [mm] | Avg Gen | "
+          "Solved /100 | Max step [rad] |\n|---|---|---|---|---|---|---|---|")
+
+
+def report(robot_name: str, objective: str, preset: str, runs: list[Run]) -> str:
+    """Markdown: the per-run table (Table 3 layout) and the statistics (Table 4 layout)."""
+    n_poses = len(runs[0].q)
+    lines = [f"### {robot_name.upper()}, {objective} objective, `{preset}` preset "
+             f"({len(runs)} runs x {n_poses} poses)", ""]
+    if (robot_name, objective) in PAPER_TABLES:
+        a, b = PAPER_TABLES[(robot_name, objective)]
+        lines += [f"Paper: Tables {a} and {b}.", ""]
+    lines.append(HEADER.format(first="Run"))
+    for i, r in enumerate(runs, 1):
+        lines.append(_row(i, r.time, r.orientation_error, r.paper_orientation,
+                          r.position_error_mm, r.generations, r.solved, f"{r.max_joint_step:.3f}"))
+    lines += ["", HEADER.format(first="Statistic")]
+    fastest = min(runs, key=lambda r: r.time)
+    slowest = max(runs, key=lambda r: r.time)
+
+    def fields(fn):
+        return [fn([getattr(r, k) for r in runs]) for k in
+                ("time", "orientation_error", "paper_orientation", "position_error_mm",
+                 "generations")]
+
+    for label, r in (("Best (fastest run)", fastest), ("Worst (slowest run)", slowest)):
+        lines.append(_row(label, r.time, r.orientation_error, r.paper_orientation,
+                          r.position_error_mm, r.generations, r.solved))
+    mean = fields(statistics.fmean)
+    lines.append(_row("Average", *mean, f"{statistics.fmean(r.solved for r in runs):.1f}"))
+    spread = fields(statistics.stdev) if len(runs) > 1 else [0.0] * 5
+    lines.append(_row("Standard Deviation", *spread))
+    lines.append(_row("Median", *fields(statistics.median)))
+    paper = PAPER_AVERAGES.get((robot_name, objective))
+    if paper:
+        lines.append(_row("Paper average", paper[0], None, paper[1], paper[2], paper[3]))
+        lines += ["", f"Time per trajectory: paper average / our median = "
+                      f"{paper[0] / statistics.median(r.time for r in runs):.1f}x. "
+                      f"Paper's Ori. Error is in its own unit (s + v, eqs. 11-12, we believe)."]
+    return "\n".join(lines) + "\n"
+
+
+def plot_runs(robot, runs: list[Run], objective: str, preset: str, folder: Path) -> list[Path]:
+    """Figures: joint angles along the path (Figs 6-7) and the 3-D tool path (Figs 2-3)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder.mkdir(parents=True, exist_ok=True)
+    run = min(runs, key=lambda r: r.time)
+    stem = f"{robot.name}_{objective}_{preset}"
+    written = []
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for j, name in enumerate(robot.joint_names):
+        ax.plot(np.degrees(run.q[:, j]), label=name)
+    ax.set(xlabel="pose index", ylabel="joint angle [deg]",
+           title=f"{robot.name.upper()} joint angles along the square ({objective}, {preset})")
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    written.append(folder / f"{stem}_joints.png")
+    fig.savefig(written[-1], dpi=110)
+    plt.close(fig)
+
+    targets = square_path(robot.fk(robot.home), **SQUARE)[:, :3, 3]
+    fig = plt.figure(figsize=(6.5, 6))
+    ax = fig.add_subplot(projection="3d")
+    closed = np.vstack([targets, targets[:1]])
+    ax.plot(*closed.T, "r-", lw=2, label="desired path")
+    ax.plot(*run.tool_positions.T, "b.", ms=4, label="reached tool positions")
+    frames = robot.frames(robot.home)[:, :3, 3]
+    ax.plot(*frames.T, "k-o", ms=3, lw=2, label="arm at home configuration")
+    ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]",
+           title=f"{robot.name.upper()} square trajectory ({objective}, {preset})")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    written.append(folder / f"{stem}_path3d.png")
+    fig.savefig(written[-1], dpi=110)
+    plt.close(fig)
+    return written
+
+
+def machine_line() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return (f"Machine: {cpu}, {os.cpu_count()} cores; Python {platform.python_version()}, "
+            f"numpy {np.__version__}")
+
+
+def run_experiment(robot_name, objective, preset, runs, seed, plots, desired_error, progress):
+    robot = load_robot(robot_name)
+    overrides = {"objective": objective}
+    if desired_error is not None:
+        overrides["desired_error"] = desired_error
+    params = PsoParams.preset(preset, **overrides)
+    results = []
+    iterator = range(runs)
+    if progress:
+        from tqdm import tqdm
+        iterator = tqdm(iterator, desc=f"{robot_name} {objective} {preset}", unit="run",
+                        file=sys.stderr)
+    for i in iterator:
+        results.append(run_trajectory(robot, params, seed + i))
+    text = report(robot.name, objective, preset, results)
+    if plots:
+        figures = plot_runs(robot, results, objective, preset, Path(plots))
+        text += "\nFigures: " + ", ".join(f"`{f.name}`" for f in figures) + "\n"
+    return text
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="pso-ik-bench", description=__doc__.split("\n")[0])
+    parser.add_argument("--robot", default="sia20d", help="built-in name or robot YAML path")
+    parser.add_argument("--objective", default="quaternion",
+                        choices=["quaternion", "matrix", "quaternion_invariant"])
+    parser.add_argument("--preset", default="paper", choices=["paper", "default"])
+    parser.add_argument("--runs", type=int, default=30, help="trajectory runs (default 30)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed of run 1 (run k: seed+k-1)")
+    parser.add_argument("--desired-error", type=float, default=None,
+                        help="override the preset's stop threshold [cost units]")
+    parser.add_argument("--plots", metavar="DIR", help="write PNG figures to DIR")
+    parser.add_argument("--output", metavar="FILE", help="also write the tables to FILE (markdown)")
+    parser.add_argument("--all", action="store_true",
+                        help="both robots x quaternion and matrix objectives")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    if args.runs < 1:
+        parser.error("--runs must be >= 1")
+    combos = ([(r, o) for r in ("sia20d", "sda20d") for o in ("quaternion", "matrix")]
+              if args.all else [(args.robot, args.objective)])
+    command = "pso-ik-bench " + " ".join(sys.argv[1:] if argv is None else argv)
+    header = f"`{command}`\n\n{machine_line()}\n"
+    print(header, flush=True)
+    texts = [header]
+    for robot_name, objective in combos:
+        text = run_experiment(robot_name, objective, args.preset, args.runs, args.seed,
+                              args.plots, args.desired_error, not args.no_progress)
+        print(text, flush=True)
+        texts.append(text)
+    if args.output:
+        Path(args.output).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.output).write_text("\n".join(texts))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

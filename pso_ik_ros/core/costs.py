@@ -1,0 +1,116 @@
+"""Pose objectives, each a plain function of a batch of tool poses built by a small factory.
+
+Every cost function maps poses (P, 4, 4) [m] to costs (P,). The paper's costs are in its own
+units: position error in millimetres plus a weighted orientation term (eqs. 10-14). The solution
+test (is the pose reached?) lives apart from the costs, in SI units: :func:`pose_errors`.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from .rotations import quaternion_from_matrix, quaternion_from_matrix_paper, rotation_angle
+
+CostFn = Callable[[np.ndarray], np.ndarray]
+
+OBJECTIVES = ("quaternion", "matrix", "quaternion_invariant")
+
+
+def _row_norm(x: np.ndarray) -> np.ndarray:
+    """Euclidean norm of each row of (P, k): cheaper than np.linalg.norm for small arrays."""
+    return np.sqrt(np.einsum("...i,...i->...", x, x))
+
+
+def position_error_mm(target: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """Euclidean distance (eq. 10) between target (4, 4) and poses (P, 4, 4), in millimetres."""
+    return 1000.0 * _row_norm(poses[..., :3, 3] - target[:3, 3])
+
+
+def make_quaternion_cost(target: np.ndarray, weight: float = 200.0,
+                         conversion: str = "paper") -> CostFn:
+    """The paper's quaternion objective, eqs. (10)-(14): mm + weight * (|d eta| + |d eps|).
+
+    ``conversion`` is ``"paper"`` (eqs. 7-9, sign ambiguous at 180 deg) or ``"shepperd"``.
+    Not invariant to q -> -q: near a 180 deg target rotation the paper's conversion can flip the
+    sign of one side and report a large error for the same rotation.
+    """
+    to_quat = quaternion_from_matrix_paper if conversion == "paper" else quaternion_from_matrix
+    target = np.asarray(target, dtype=float)
+    qd = to_quat(target)
+
+    def cost(poses: np.ndarray) -> np.ndarray:
+        dq = qd - to_quat(poses)
+        orientation = np.abs(dq[..., 0]) + _row_norm(dq[..., 1:])
+        orientation *= weight
+        orientation += position_error_mm(target, poses)
+        return orientation
+
+    return cost
+
+
+def make_matrix_cost(target: np.ndarray, weight: float = 60.0) -> CostFn:
+    """The paper's rotation-matrix objective: mm + weight * sum of |R_d - R_c| over nine entries."""
+    target = np.asarray(target, dtype=float)
+    rd = target[:3, :3]
+
+    def cost(poses: np.ndarray) -> np.ndarray:
+        orientation = np.abs(poses[..., :3, :3] - rd).sum(axis=(-1, -2))
+        orientation *= weight
+        orientation += position_error_mm(target, poses)
+        return orientation
+
+    return cost
+
+
+def make_invariant_quaternion_cost(target: np.ndarray, weight: float = 200.0) -> CostFn:
+    """A sign-invariant quaternion objective: mm + weight * arccos(|q_d . q_c|).
+
+    arccos(|q_d . q_c|) is the distance on the unit-quaternion sphere between q_d and the nearer
+    of +-q_c, i.e. half the rotation angle theta, so it is the same for q and -q and scales like
+    the paper's s + v (~ theta / 2 for small errors). It is computed without extracting
+    quaternions: |R_d - R_c|_F = 2 sqrt(2) sin(theta / 2), which keeps full precision near 0.
+    """
+    target = np.asarray(target, dtype=float)
+    rd = target[:3, :3]
+
+    def cost(poses: np.ndarray) -> np.ndarray:
+        diff = (poses[..., :3, :3] - rd).reshape(poses.shape[:-2] + (9,))
+        half_angle = _row_norm(diff)
+        half_angle *= 1.0 / (2.0 * np.sqrt(2.0))
+        np.arcsin(np.minimum(half_angle, 1.0, out=half_angle), out=half_angle)
+        half_angle *= weight
+        half_angle += position_error_mm(target, poses)
+        return half_angle
+
+    return cost
+
+
+def make_cost_fn(target: np.ndarray, objective: str, *, quaternion_weight: float = 200.0,
+                 matrix_weight: float = 60.0, quaternion_conversion: str = "paper") -> CostFn:
+    """The cost function named by ``objective`` (one of :data:`OBJECTIVES`) for one target pose."""
+    if objective == "quaternion":
+        return make_quaternion_cost(target, quaternion_weight, quaternion_conversion)
+    if objective == "matrix":
+        return make_matrix_cost(target, matrix_weight)
+    if objective == "quaternion_invariant":
+        return make_invariant_quaternion_cost(target, quaternion_weight)
+    raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+
+
+def pose_errors(target: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position error [m] and geodesic orientation error [rad] of poses (..., 4, 4) to target."""
+    target = np.asarray(target, dtype=float)
+    position = _row_norm(poses[..., :3, 3] - target[:3, 3])
+    angle = rotation_angle(quaternion_from_matrix(target), quaternion_from_matrix(poses))
+    return position, angle
+
+
+def paper_orientation_error(target: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """The paper's unweighted orientation error s + v (eqs. 11-12) on sign-consistent quaternions,
+    as quoted in its tables: (..., 4, 4) -> (...). About half the rotation angle for small errors."""
+    qd = quaternion_from_matrix(np.asarray(target, dtype=float))
+    qc = quaternion_from_matrix(poses)
+    qc = np.where(np.sum(qd * qc, axis=-1, keepdims=True) < 0, -qc, qc)
+    dq = qd - qc
+    return np.abs(dq[..., 0]) + np.linalg.norm(dq[..., 1:], axis=-1)

@@ -1,0 +1,146 @@
+"""Global solver: particle swarm optimisation over joint space, as the paper's Algorithm 1.
+
+The swarm is one (P, n) array: every generation is a handful of numpy operations on the whole
+swarm and one batched forward-kinematics call; there is no Python loop over particles.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .costs import OBJECTIVES
+
+
+@dataclass(frozen=True)
+class PsoParams:
+    """Parameters of the swarm and of its objective. ``PsoParams.preset("paper")`` is the paper."""
+
+    swarm_size: int = 50                 # particles per pose (paper: 50)
+    max_generations: int = 300           # generations per pose before giving up (paper: 300)
+    inertia_start: float = 1.0           # w in the first generation (paper: 1)
+    inertia_step: float = 0.01           # w decrease per generation (paper: 0.01)
+    inertia_min: float = -math.inf       # floor on w; -inf reads the paper literally: w < 0 after 100
+    c1: float = 2.0                      # acceleration towards each particle's own best (paper: 2)
+    c2: float = 2.0                      # acceleration towards the swarm's best (paper: 2)
+    random_coefficients: str = "per_joint"  # "per_joint": fresh r1, r2 ~ U[0,1] per particle and
+                                         # joint each generation (eq. 1 read as standard PSO);
+                                         # "scalar": one r1, r2 per generation for the whole swarm
+    velocity_limit: float = 0.009        # |V_j| <= velocity_limit * (upper_j - lower_j) [rad/gen]
+    desired_error: float = 0.1           # stop once the best cost is below this [cost units, ~mm].
+                                         # Not in the paper: cost < 0.1 means < 0.1 mm (the cited
+                                         # repeatability) and < ~1 mrad, the default success test
+    objective: str = "quaternion"        # "quaternion" (eqs. 10-14), "matrix", "quaternion_invariant"
+    quaternion_conversion: str = "paper"  # "paper" (eqs. 7-9) or "shepperd" (exact at 180 deg)
+    quaternion_weight: float = 200.0     # weight of |d eta| + |d eps| in the cost (paper: 200)
+    matrix_weight: float = 60.0          # weight of sum |R_d - R_c| in the matrix cost (paper: 60)
+    elitism: bool = True                 # put the seed (previous solution on a path) in the swarm
+    seed_spread: float = 0.0             # 0: other particles uniform in the limits (paper); > 0:
+                                         # Gaussian around the seed, sigma = spread * joint range
+    refine: bool = False                 # local solver: from the seed first, then on the swarm's best
+                                         # (not in the paper)
+
+    def __post_init__(self) -> None:
+        checks = [
+            (self.swarm_size >= 1, "swarm_size must be >= 1"),
+            (self.max_generations >= 0, "max_generations must be >= 0"),
+            (self.velocity_limit > 0, "velocity_limit must be > 0"),
+            (self.desired_error >= 0, "desired_error must be >= 0"),
+            (self.seed_spread >= 0, "seed_spread must be >= 0"),
+            (self.random_coefficients in ("scalar", "per_joint"),
+             "random_coefficients must be 'scalar' or 'per_joint'"),
+            (self.objective in OBJECTIVES, f"objective must be one of {OBJECTIVES}"),
+            (self.quaternion_conversion in ("paper", "shepperd"),
+             "quaternion_conversion must be 'paper' or 'shepperd'"),
+        ]
+        for ok, message in checks:
+            if not ok:
+                raise ValueError(f"PsoParams: {message}")
+
+    @classmethod
+    def preset(cls, name: str = "default", **overrides) -> "PsoParams":
+        """A named preset (``"paper"``, ``"default"``) with optional field overrides."""
+        if name not in PRESETS:
+            raise ValueError(f"unknown PSO preset {name!r}; presets: {', '.join(PRESETS)}")
+        return dataclasses.replace(PRESETS[name], **overrides)
+
+
+PRESETS: dict[str, PsoParams] = {
+    # The text read literally: w = 1 - 0.01 g with no floor (w < 0 from generation 101 and
+    # w < -1 from 201, where the swarm diverges to the velocity limit), the paper's quaternion
+    # conversion, a uniform swarm in the limits plus the previous solution as elite particle.
+    "paper": PsoParams(),
+    # Ours: the local solver from the seed first (on a path it almost always succeeds, so no
+    # swarm is drawn); else the swarm with w floored at 0.4 (it never diverges) and the
+    # sign-invariant objective, and its best particle polished by the local solver.
+    "default": PsoParams(inertia_min=0.4, objective="quaternion_invariant",
+                         quaternion_conversion="shepperd", refine=True),
+}
+
+
+@dataclass(frozen=True)
+class SwarmOutcome:
+    """What one swarm run found: best joints (n,) [rad], their cost, generations run."""
+
+    q: np.ndarray
+    cost: float
+    generations: int
+
+
+def run_swarm(evaluate: Callable[[np.ndarray], np.ndarray], lower: np.ndarray, upper: np.ndarray,
+              params: PsoParams, rng: np.random.Generator,
+              seed: np.ndarray | None = None) -> SwarmOutcome:
+    """Minimise ``evaluate`` ((P, n) joints [rad] -> (P,) costs) inside [lower, upper].
+
+    Algorithm 1: random swarm in the limits (plus the seed as an elite particle), zero velocity;
+    each generation updates velocity by eq. (1), limits it, moves by eq. (2), clamps to the
+    joint limits, re-evaluates, updates personal and global bests, stops when the global best
+    cost is below ``desired_error``, and lowers w by ``inertia_step``.
+    """
+    p, n = params.swarm_size, lower.shape[0]
+    span = upper - lower
+    vmax = params.velocity_limit * span
+    if seed is not None and params.seed_spread > 0:
+        x = np.clip(seed + rng.normal(0.0, params.seed_spread, (p, n)) * span, lower, upper)
+    else:
+        x = lower + rng.random((p, n)) * span
+    if seed is not None and params.elitism:
+        x[0] = seed
+    v = np.zeros_like(x)
+    step = np.empty_like(x)
+    cost = evaluate(x)
+    best_x, best_cost = x.copy(), cost.copy()
+    g = int(np.argmin(best_cost))
+    global_x, global_cost = best_x[g].copy(), float(best_cost[g])
+    w = params.inertia_start
+    accel = np.array([params.c1, params.c2]).reshape(2, 1, 1)
+    shape = (2, 1, 1) if params.random_coefficients == "scalar" else (2, p, n)
+    generation = 0
+    while global_cost >= params.desired_error and generation < params.max_generations:
+        generation += 1
+        r = rng.random(shape)
+        r *= accel
+        v *= w                                            # eq. (1), term by term, in place
+        np.subtract(best_x, x, out=step)
+        step *= r[0]
+        v += step
+        np.subtract(global_x, x, out=step)
+        step *= r[1]
+        v += step
+        np.minimum(v, vmax, out=v)                        # velocity limiter
+        np.maximum(v, -vmax, out=v)
+        x += v                                            # eq. (2)
+        np.minimum(x, upper, out=x)                       # joint limits
+        np.maximum(x, lower, out=x)
+        cost = evaluate(x)
+        better = cost < best_cost
+        np.copyto(best_x, x, where=better[:, None])
+        np.copyto(best_cost, cost, where=better)
+        g = int(best_cost.argmin())
+        if best_cost[g] < global_cost:
+            global_x, global_cost = best_x[g].copy(), float(best_cost[g])
+        w = max(w - params.inertia_step, params.inertia_min)
+    return SwarmOutcome(global_x, global_cost, generation)

@@ -1,0 +1,217 @@
+"""Robot model: a serial revolute arm in standard DH form, its joint limits and names.
+
+The model is a value (:class:`DHRobot`). It is read from a ROS 2 params file (the same file the
+node loads with ``--ros-args --params-file``); everything is SI: metres and radians.
+"""
+from __future__ import annotations
+
+import math
+import os
+import sysconfig
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from . import kinematics
+
+BUILTIN_ROBOTS = ("sia20d", "sda20d")
+
+
+class ConfigError(ValueError):
+    """A robot or solver configuration that cannot be used; the message names the field."""
+
+
+@dataclass(frozen=True, eq=False)
+class DHRobot:
+    """A serial revolute manipulator in standard DH convention.
+
+    Link i is ``Rz(theta_i + theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i)`` (the paper's eq. 3).
+    Arrays have shape (n,), in metres (``d``, ``a``), radians (``alpha``, ``theta_offset``,
+    ``lower``, ``upper``, ``home``) and rad/s (``max_velocity``).
+    """
+
+    name: str
+    joint_names: tuple[str, ...]
+    d: np.ndarray
+    a: np.ndarray
+    alpha: np.ndarray
+    theta_offset: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    max_velocity: np.ndarray | None = None
+    home: np.ndarray | None = None
+    base_frame: str = "base_link"
+    tool_frame: str = "tool0"
+    _link_terms: tuple = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_link_terms", kinematics.link_terms(self.d, self.a, self.alpha))
+
+    @property
+    def dof(self) -> int:
+        """Number of joints n."""
+        return len(self.joint_names)
+
+    @property
+    def mid(self) -> np.ndarray:
+        """Mid-range configuration (n,) [rad]."""
+        return 0.5 * (self.lower + self.upper)
+
+    def fk(self, q: np.ndarray) -> np.ndarray:
+        """Tool pose in the base frame: q (n,) -> (4, 4), or Q (P, n) -> (P, 4, 4); metres."""
+        return kinematics.fk(self._link_terms, np.asarray(q, dtype=float) + self.theta_offset)
+
+    def frames(self, q: np.ndarray) -> np.ndarray:
+        """Every joint frame: (n,) -> (n + 1, 4, 4) or (P, n) -> (P, n + 1, 4, 4); frame 0 is the base."""
+        return kinematics.frames(self._link_terms, np.asarray(q, dtype=float) + self.theta_offset)
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Geometric Jacobian in the base frame, rows (v [m/s], omega [rad/s]) per rad/s of each
+        joint: (n,) -> (6, n) or (P, n) -> (P, 6, n)."""
+        return kinematics.jacobian(self.frames(q))
+
+    def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+        """True where every joint of q (n,) or (P, n) lies inside [lower, upper] (+ tol rad)."""
+        q = np.asarray(q, dtype=float)
+        return np.all((q >= self.lower - tol) & (q <= self.upper + tol), axis=-1)
+
+
+# ---------------------------------------------------------------------------------------------
+# Loading and validation
+
+
+def builtin_config_path(name: str) -> Path:
+    """Path of a built-in robot file (``config/<name>.yaml``), from the source tree or an install."""
+    here = Path(__file__).resolve()
+    candidates = [here.parents[2] / "config"]  # source tree / editable install
+    # pip or colcon install: <prefix>/share/pso_ik_ros/config next to lib/pythonX/site-packages
+    candidates += [p / "share" / "pso_ik_ros" / "config" for p in here.parents]
+    candidates.append(Path(sysconfig.get_path("data")) / "share" / "pso_ik_ros" / "config")
+    for folder in candidates:
+        path = folder / f"{name}.yaml"
+        if path.is_file():
+            return path
+    raise ConfigError(f"built-in robot {name!r}: config/{name}.yaml not found (looked in "
+                      f"{', '.join(str(c) for c in candidates[:3])}, ...)")
+
+
+def load_robot(name_or_path: str | os.PathLike) -> DHRobot:
+    """Load a robot from a built-in name (``"sia20d"``, ``"sda20d"``) or a params-file path.
+
+    Raises :class:`ConfigError` naming the field when the file is not a valid robot description.
+    """
+    text = str(name_or_path)
+    path = builtin_config_path(text) if text in BUILTIN_ROBOTS else Path(text)
+    if not path.is_file():
+        raise ConfigError(f"robot file {str(path)!r} does not exist (built-in robots: "
+                          f"{', '.join(BUILTIN_ROBOTS)})")
+    return robot_from_params(read_ros_parameters(path), source=str(path))
+
+
+def read_ros_parameters(path: str | os.PathLike) -> dict[str, Any]:
+    """The ``ros__parameters`` mapping of a ROS 2 params file with one node entry (or ``/**``)."""
+    import yaml  # only needed to read files; the model itself is numpy only
+
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    if not isinstance(data, dict) or not data:
+        raise ConfigError(f"{path}: expected '<node name or /**>: ros__parameters: ...' at the top")
+    for node_name, entry in data.items():
+        if isinstance(entry, dict) and isinstance(entry.get("ros__parameters"), dict):
+            return entry["ros__parameters"]
+    raise ConfigError(f"{path}: no 'ros__parameters' mapping under any node name")
+
+
+def robot_from_params(params: Mapping[str, Any], source: str = "parameters") -> DHRobot:
+    """Build a :class:`DHRobot` from a nested ``robot`` mapping (params file) or from flat dotted
+    ROS parameter names (``robot.dh.d``...), as the node has them."""
+    flat = _flatten(params)
+    get = _FieldReader(flat, source)
+    names = get.names("robot.joint_names")
+    n = len(names)
+    robot = DHRobot(
+        name=get.string("robot.name", default="robot"),
+        joint_names=tuple(names),
+        d=get.vector("robot.dh.d", n),
+        a=get.vector("robot.dh.a", n),
+        alpha=get.vector("robot.dh.alpha", n),
+        theta_offset=get.vector("robot.dh.theta_offset", n, default=np.zeros(n)),
+        lower=get.vector("robot.lower", n),
+        upper=get.vector("robot.upper", n),
+        max_velocity=get.vector("robot.max_velocity", n, default=None),
+        home=get.vector("robot.home", n, default=None),
+        base_frame=get.string("robot.base_frame", default="base_link"),
+        tool_frame=get.string("robot.tool_frame", default="tool0"),
+    )
+    bad = np.flatnonzero(robot.lower >= robot.upper)
+    if bad.size:
+        i = int(bad[0])
+        raise ConfigError(f"{source}: robot.lower[{i}] = {robot.lower[i]} must be below "
+                          f"robot.upper[{i}] = {robot.upper[i]} (joint {names[i]!r})")
+    if robot.max_velocity is not None and np.any(robot.max_velocity <= 0):
+        i = int(np.flatnonzero(robot.max_velocity <= 0)[0])
+        raise ConfigError(f"{source}: robot.max_velocity[{i}] must be > 0 rad/s")
+    if robot.home is not None and not robot.within_limits(robot.home):
+        raise ConfigError(f"{source}: robot.home lies outside robot.lower/robot.upper")
+    return robot
+
+
+def _flatten(params: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in params.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(_flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+class _FieldReader:
+    """Reads typed fields from flat parameters; every error names the field."""
+
+    _MISSING = object()
+
+    def __init__(self, flat: Mapping[str, Any], source: str):
+        self.flat, self.source = flat, source
+
+    def _raw(self, key: str, default: Any) -> Any:
+        value = self.flat.get(key, self._MISSING)
+        if value is self._MISSING:
+            if default is not self._MISSING:
+                return default
+            raise ConfigError(f"{self.source}: missing field {key!r}")
+        return value
+
+    def string(self, key: str, default: Any = _MISSING) -> str:
+        value = self._raw(key, default)
+        if not isinstance(value, str) or not value:
+            raise ConfigError(f"{self.source}: {key} must be a non-empty string, got {value!r}")
+        return value
+
+    def names(self, key: str) -> list[str]:
+        value = self._raw(key, self._MISSING)
+        if (not isinstance(value, Sequence) or isinstance(value, str) or not value
+                or not all(isinstance(v, str) and v for v in value)):
+            raise ConfigError(f"{self.source}: {key} must be a non-empty list of names, got {value!r}")
+        if len(set(value)) != len(value):
+            raise ConfigError(f"{self.source}: {key} has duplicate names: {value!r}")
+        return list(value)
+
+    def vector(self, key: str, n: int, default: Any = _MISSING) -> np.ndarray | None:
+        value = self._raw(key, default)
+        if value is None or isinstance(value, np.ndarray):
+            return value
+        if not isinstance(value, Sequence) or isinstance(value, str):
+            raise ConfigError(f"{self.source}: {key} must be a list of {n} numbers, got {value!r}")
+        if len(value) != n:
+            raise ConfigError(f"{self.source}: {key} has {len(value)} values but robot.joint_names "
+                              f"has {n}")
+        for i, v in enumerate(value):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ConfigError(f"{self.source}: {key}[{i}] must be a finite number, got {v!r}")
+        return np.asarray(value, dtype=float)
