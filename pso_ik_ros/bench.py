@@ -7,6 +7,7 @@ averages beside ours. ``--all`` runs both robots and both objectives.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import platform
 import statistics
@@ -172,12 +173,23 @@ def machine_line() -> str:
             f"numpy {np.__version__}")
 
 
-def run_experiment(robot_name, objective, preset, runs, seed, plots, desired_error, progress):
+def parse_overrides(items: list[str]) -> dict:
+    """``FIELD=VALUE`` strings -> PsoParams overrides, each VALUE converted to its field's type."""
+    types = {f.name: type(getattr(PsoParams(), f.name)) for f in dataclasses.fields(PsoParams)}
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or name not in types:
+            raise ValueError(f"--set {item!r}: expected FIELD=VALUE with FIELD one of "
+                             f"{', '.join(types)}")
+        kind = types[name]
+        out[name] = (value.lower() in ("1", "true", "yes")) if kind is bool else kind(value)
+    return out
+
+
+def run_experiment(robot_name, objective, preset, runs, seed, plots, overrides, progress):
     robot = load_robot(robot_name)
-    overrides = {"objective": objective}
-    if desired_error is not None:
-        overrides["desired_error"] = desired_error
-    params = PsoParams.preset(preset, **overrides)
+    params = PsoParams.preset(preset, **{"objective": objective, **overrides})
     results = []
     iterator = range(runs)
     if progress:
@@ -203,6 +215,8 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="random seed of run 1 (run k: seed+k-1)")
     parser.add_argument("--desired-error", type=float, default=None,
                         help="override the preset's stop threshold [cost units]")
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        help="override a PsoParams field, e.g. --set inertia_min=0 (repeatable)")
     parser.add_argument("--plots", metavar="DIR", help="write PNG figures to DIR")
     parser.add_argument("--output", metavar="FILE", help="also write the tables to FILE (markdown)")
     parser.add_argument("--all", action="store_true",
@@ -211,6 +225,13 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.runs < 1:
         parser.error("--runs must be >= 1")
+    try:
+        overrides = parse_overrides(args.set)
+        if args.desired_error is not None:
+            overrides["desired_error"] = args.desired_error
+        PsoParams.preset(args.preset, **overrides)
+    except (ValueError, TypeError) as exc:
+        parser.error(str(exc))
     combos = ([(r, o) for r in ("sia20d", "sda20d") for o in ("quaternion", "matrix")]
               if args.all else [(args.robot, args.objective)])
     command = "pso-ik-bench " + " ".join(sys.argv[1:] if argv is None else argv)
@@ -219,7 +240,7 @@ def main(argv=None) -> int:
     texts = [header]
     for robot_name, objective in combos:
         text = run_experiment(robot_name, objective, args.preset, args.runs, args.seed,
-                              args.plots, args.desired_error, not args.no_progress)
+                              args.plots, overrides, not args.no_progress)
         print(text, flush=True)
         texts.append(text)
     if args.output:

@@ -8,50 +8,56 @@ from __future__ import annotations
 import numpy as np
 
 
-def link_terms(d: np.ndarray, a: np.ndarray, alpha: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Constant parts of the DH link matrices (eq. 3), split so that a link is cheap to build.
+def link_terms(d: np.ndarray, a: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """Constant part of the DH link matrices (eq. 3): (n, 3, 16).
 
-    Rows 0-1 of ``Rz(theta) Tz(d) Tx(a) Rx(alpha)`` are ``cos(theta) * K1 + sin(theta) * K2``;
-    rows 2-3 do not depend on theta. Returns (K1, K2, bottom), each (n, 2, 4).
+    Link i, flattened to 16 entries, is ``[cos(theta), sin(theta), 1] @ terms[i]``: rows 0-1 of
+    ``Rz(theta) Tz(d) Tx(a) Rx(alpha)`` are ``cos(theta) K1 + sin(theta) K2`` and rows 2-3 do
+    not depend on theta. One batched matrix product then builds every link of every particle.
     """
     d, a, alpha = (np.asarray(x, dtype=float) for x in (d, a, alpha))
     ca, sa = np.cos(alpha), np.sin(alpha)
     zero, one = np.zeros_like(a), np.ones_like(a)
-    k1 = np.stack([np.stack([one, zero, zero, a], -1), np.stack([zero, ca, -sa, zero], -1)], -2)
-    k2 = np.stack([np.stack([zero, -ca, sa, zero], -1), np.stack([one, zero, zero, a], -1)], -2)
-    bottom = np.stack([np.stack([zero, sa, ca, d], -1), np.stack([zero, zero, zero, one], -1)], -2)
-    return k1, k2, bottom
+    k1 = np.stack([one, zero, zero, a, zero, ca, -sa, zero], -1)
+    k2 = np.stack([zero, -ca, sa, zero, one, zero, zero, a], -1)
+    bottom = np.stack([zero, sa, ca, d, zero, zero, zero, one], -1)
+    terms = np.zeros((len(d), 3, 16))
+    terms[:, 0, :8], terms[:, 1, :8], terms[:, 2, 8:] = k1, k2, bottom
+    return terms
 
 
-def link_matrices(terms: tuple[np.ndarray, ...], theta: np.ndarray) -> np.ndarray:
-    """DH matrices of every link: theta (..., n) [rad] -> (..., n, 4, 4)."""
-    k1, k2, bottom = terms
-    c = np.cos(theta)[..., None, None]
-    s = np.sin(theta)[..., None, None]
-    out = np.empty(theta.shape + (4, 4))
-    np.add(c * k1, s * k2, out=out[..., :2, :])
-    out[..., 2:, :] = bottom
-    return out
+def link_matrices(terms: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """DH matrices of every link, joint-major: theta (..., n) [rad] -> (n, ..., 4, 4).
+
+    Joint-major so that each link's batch is one contiguous block: the chain of matrix
+    products in :func:`fk` runs about a quarter faster than on strided slices.
+    """
+    theta = np.moveaxis(theta, -1, 0)
+    n, batch = theta.shape[0], theta.shape[1:]
+    basis = np.empty((n, int(np.prod(batch)), 3))      # one (B, 3) @ (3, 16) product per joint
+    np.cos(theta.reshape(n, -1), out=basis[..., 0])
+    np.sin(theta.reshape(n, -1), out=basis[..., 1])
+    basis[..., 2] = 1.0
+    return (basis @ terms).reshape((n,) + batch + (4, 4))
 
 
 def fk(terms: tuple[np.ndarray, ...], theta: np.ndarray) -> np.ndarray:
     """Tool pose: theta (n,) -> (4, 4) or (P, n) -> (P, 4, 4), the product A_1 A_2 ... A_n."""
     links = link_matrices(terms, theta)
-    pose = links[..., 0, :, :]
-    for i in range(1, links.shape[-3]):
-        pose = pose @ links[..., i, :, :]
-    return pose.copy() if links.shape[-3] == 1 else pose
+    pose = links[0]
+    for link in links[1:]:
+        pose = pose @ link
+    return pose
 
 
 def frames(terms: tuple[np.ndarray, ...], theta: np.ndarray) -> np.ndarray:
     """All frames 0..n in the base frame: (n,) -> (n + 1, 4, 4) or (P, n) -> (P, n + 1, 4, 4)."""
     links = link_matrices(terms, theta)
-    n = links.shape[-3]
-    out = np.empty(links.shape[:-3] + (n + 1, 4, 4))
-    out[..., 0, :, :] = np.eye(4)
-    for i in range(n):
-        out[..., i + 1, :, :] = out[..., i, :, :] @ links[..., i, :, :]
-    return out
+    out = np.empty((links.shape[0] + 1,) + links.shape[1:])
+    out[0] = np.eye(4)
+    for i, link in enumerate(links):
+        out[i + 1] = out[i] @ link
+    return np.moveaxis(out, 0, -3)
 
 
 def jacobian(all_frames: np.ndarray) -> np.ndarray:

@@ -40,6 +40,7 @@ class PsoParams:
     elitism: bool = True                 # put the seed (previous solution on a path) in the swarm
     seed_spread: float = 0.0             # 0: other particles uniform in the limits (paper); > 0:
                                          # Gaussian around the seed, sigma = spread * joint range
+    restarts: int = 0                    # new swarms drawn when a solve ends outside tolerance
     refine: bool = False                 # local solver: from the seed first, then on the swarm's best
                                          # (not in the paper)
 
@@ -50,6 +51,7 @@ class PsoParams:
             (self.velocity_limit > 0, "velocity_limit must be > 0"),
             (self.desired_error >= 0, "desired_error must be >= 0"),
             (self.seed_spread >= 0, "seed_spread must be >= 0"),
+            (self.restarts >= 0, "restarts must be >= 0"),
             (self.random_coefficients in ("scalar", "per_joint"),
              "random_coefficients must be 'scalar' or 'per_joint'"),
             (self.objective in OBJECTIVES, f"objective must be one of {OBJECTIVES}"),
@@ -74,10 +76,11 @@ PRESETS: dict[str, PsoParams] = {
     # conversion, a uniform swarm in the limits plus the previous solution as elite particle.
     "paper": PsoParams(),
     # Ours: the local solver from the seed first (on a path it almost always succeeds, so no
-    # swarm is drawn); else the swarm with w floored at 0.4 (it never diverges) and the
-    # sign-invariant objective, and its best particle polished by the local solver.
-    "default": PsoParams(inertia_min=0.4, objective="quaternion_invariant",
-                         quaternion_conversion="shepperd", refine=True),
+    # swarm is drawn); else shorter swarms with w floored at 0.4 (it never diverges) and the
+    # sign-invariant objective, each best particle polished by the local solver, and up to
+    # four new swarms while the result is outside tolerance.
+    "default": PsoParams(max_generations=100, inertia_min=0.4, objective="quaternion_invariant",
+                         quaternion_conversion="shepperd", restarts=4, refine=True),
 }
 
 

@@ -1,6 +1,7 @@
 """The IK solver: a pose (or a path of poses) in, one :class:`IkResult` per pose out."""
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from typing import Iterable, Sequence
@@ -93,16 +94,27 @@ class IkSolver:
                 return result
         cost_fn = self.cost_fn(target)
         robot = self.robot
-        outcome = run_swarm(lambda x: cost_fn(robot.fk(x)), robot.lower, robot.upper, params,
-                            self.rng, seed)
-        reason = ("desired error reached" if outcome.cost < params.desired_error
-                  else "maximum generations reached")
-        q = outcome.q
-        if params.refine:
-            q, _ = refine(robot, target, q, self.local, self.position_tolerance,
-                          self.orientation_tolerance)
-            reason += ", then local solver"
-        return self._result(target, q, outcome.generations, start, reason, cost_fn)
+        best, generations = None, 0
+        for attempt in range(1 + params.restarts):
+            outcome = run_swarm(lambda x: cost_fn(robot.fk(x)), robot.lower, robot.upper,
+                                params, self.rng, seed)
+            generations += outcome.generations
+            reason = ("desired error reached" if outcome.cost < params.desired_error
+                      else "maximum generations reached")
+            q = outcome.q
+            if params.refine:
+                q, _ = refine(robot, target, q, self.local, self.position_tolerance,
+                              self.orientation_tolerance)
+                reason += ", then local solver"
+            if attempt:
+                reason += f" (swarm {attempt + 1} of {1 + params.restarts})"
+            result = self._result(target, q, generations, start, reason, cost_fn)
+            if best is None or (result.success, -result.cost) > (best.success, -best.cost):
+                best = result
+            if result.success:
+                break
+        return dataclasses.replace(best, generations=generations,
+                                   solve_time=time.perf_counter() - start)
 
     def solve_path(self, targets: Iterable[np.ndarray], seed=None) -> list[IkResult]:
         """Solve poses in order, each seeded with the previous solution (the paper's elitism),

@@ -1,0 +1,21 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>pso_ik_ros</name>
+  <version>0.1.0</version>
+  <description>PSO inverse kinematics and Cartesian trajectories for redundant 7- and 8-DOF arms
+    with a unit-quaternion objective (Yaskawa SIA20D / SDA20D presets), as a ROS 2 node.</description>
+  <maintainer email="pso-ik-ros@example.com">pso_ik_ros developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,30 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "pso_ik_ros"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+    ],
+    python_requires=">=3.10",
+    install_requires=["setuptools", "numpy", "PyYAML", "matplotlib", "tqdm"],
+    extras_require={"test": ["pytest"]},
+    zip_safe=True,
+    maintainer="pso_ik_ros developers",
+    maintainer_email="pso-ik-ros@example.com",
+    description="PSO inverse kinematics and Cartesian paths for redundant 7- and 8-DOF arms "
+                "(unit-quaternion objective), with a ROS 2 node.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "pso-ik-bench = pso_ik_ros.bench:main",
+        ],
+    },
+)

@@ -1,0 +1,31 @@
+"""The reproduction command, end to end on one run."""
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_bench_prints_the_tables_and_writes_the_figures(tmp_path):
+    out = subprocess.run(
+        [sys.executable, "-m", "pso_ik_ros.bench", "--robot", "sda20d", "--preset", "default",
+         "--runs", "2", "--seed", "5", "--plots", str(tmp_path / "figs"), "--output",
+         str(tmp_path / "tables.md"), "--set", "swarm_size=20"],
+        capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert out.returncode == 0, out.stderr
+    text = out.stdout
+    assert "| Run | Time [s] | Ori. Error [rad]" in text
+    for row in ("| 1 |", "| 2 |", "| Best (fastest run) |", "| Worst (slowest run) |",
+                "| Average |", "| Standard Deviation |", "| Paper average | 47.560 |"):
+        assert row in text
+    assert "2/2" in out.stderr or "100%" in out.stderr            # the progress bar
+    assert (tmp_path / "tables.md").read_text().count("| Average |") == 1
+    for name in ("sda20d_quaternion_default_joints.png", "sda20d_quaternion_default_path3d.png"):
+        png = (tmp_path / "figs" / name).read_bytes()
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+
+
+def test_bench_refuses_bad_overrides():
+    out = subprocess.run([sys.executable, "-m", "pso_ik_ros.bench", "--set", "warp=9"],
+                         capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert out.returncode == 2 and "FIELD=VALUE" in out.stderr

@@ -1,0 +1,184 @@
+"""PSO solver, paths and presets."""
+import dataclasses
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pso_ik_ros.core import (IkResult, IkSolver, PsoParams, circle_path, line_path, load_robot,
+                             path_joint_steps, square_path)
+from pso_ik_ros.core.pso import run_swarm
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module", params=["sia20d", "sda20d"])
+def robot(request):
+    return load_robot(request.param)
+
+
+def test_paper_preset_reads_the_paper():
+    p = PsoParams.preset("paper")
+    assert (p.swarm_size, p.max_generations, p.c1, p.c2) == (50, 300, 2.0, 2.0)
+    assert (p.inertia_start, p.inertia_step, p.velocity_limit) == (1.0, 0.01, 0.009)
+    assert p.inertia_min == -math.inf                 # literal: w goes negative
+    assert (p.objective, p.quaternion_weight, p.matrix_weight) == ("quaternion", 200.0, 60.0)
+    assert p.quaternion_conversion == "paper" and p.elitism and not p.refine
+    assert PsoParams.preset("paper", objective="matrix").objective == "matrix"
+
+
+@pytest.mark.parametrize("bad", [dict(swarm_size=0), dict(velocity_limit=0.0),
+                                 dict(objective="euler"), dict(random_coefficients="x"),
+                                 dict(desired_error=-1.0)])
+def test_bad_parameters_are_refused(bad):
+    with pytest.raises(ValueError, match="PsoParams"):
+        PsoParams(**bad)
+    with pytest.raises(ValueError, match="unknown PSO preset"):
+        PsoParams.preset("fast")
+
+
+def test_swarm_follows_algorithm_1_on_a_bowl():
+    # A quadratic bowl in 3-D: the swarm must stay in the box, stop below the desired error,
+    # and the velocity limit must bound every step.
+    lower, upper = np.full(3, -1.0), np.full(3, 1.0)
+    centre = np.array([0.3, -0.2, 0.5])
+    positions = []
+
+    def bowl(x):
+        positions.append(x.copy())
+        return 1000 * np.sum((x - centre) ** 2, axis=1)
+
+    params = PsoParams.preset("paper", desired_error=1e-3, inertia_min=0.4)
+    out = run_swarm(bowl, lower, upper, params, np.random.default_rng(0))
+    assert out.cost < 1e-3 and 0 < out.generations < 300
+    assert len(positions) == out.generations + 1
+    steps = np.abs(np.diff(np.array(positions), axis=0))
+    assert steps.max() <= 0.009 * 2.0 + 1e-12
+    assert all(np.all((p >= -1) & (p <= 1)) for p in positions)
+
+
+def test_elitism_keeps_the_seed_when_nothing_is_better():
+    lower, upper = np.zeros(2), np.ones(2)
+    seed = np.array([0.25, 0.75])
+    out = run_swarm(lambda x: np.sum((x - seed) ** 2, axis=1), lower, upper,
+                    PsoParams.preset("paper", max_generations=5, desired_error=0.0),
+                    np.random.default_rng(0), seed)
+    np.testing.assert_array_equal(out.q, seed)
+
+
+def test_reachable_poses_are_solved_inside_the_limits(robot):
+    rng = np.random.default_rng(3)
+    solver = IkSolver(robot, PsoParams.preset("default"), rng=4)
+    for _ in range(5):
+        q_true = rng.uniform(robot.lower, robot.upper) * 0.8
+        result = solver.solve(robot.fk(q_true))
+        assert isinstance(result, IkResult)
+        assert result.success, result
+        assert result.position_error <= 1e-4 and result.orientation_error <= 1e-3
+        assert robot.within_limits(result.q)
+        check = robot.fk(result.q)
+        assert np.linalg.norm(check[:3, 3] - robot.fk(q_true)[:3, 3]) == pytest.approx(
+            result.position_error, abs=1e-12)
+        assert result.solve_time > 0 and result.generations >= 0
+
+
+def test_paper_preset_improves_on_its_seed_and_stays_in_the_limits():
+    robot = load_robot("sia20d")
+    start = robot.fk(robot.home)
+    target = square_path(start)[1]                    # 10 mm from the seed's pose
+    solver = IkSolver(robot, PsoParams.preset("paper"), rng=0)
+    seed_cost = float(solver.cost_fn(target)(start[None])[0])
+    result = solver.solve(target, seed=robot.home)
+    assert result.cost < seed_cost
+    assert robot.within_limits(result.q)
+    assert 0 < result.generations <= 300
+
+
+@pytest.mark.parametrize("preset", ["paper", "default"])
+def test_path_results_never_leave_the_limits(preset):
+    robot = load_robot("sda20d")
+    targets = square_path(robot.fk(robot.home))[:12]
+    results = IkSolver(robot, PsoParams.preset(preset), rng=1).solve_path(targets, seed=robot.home)
+    assert len(results) == 12
+    q = np.array([r.q for r in results])
+    assert np.all(robot.within_limits(q))
+    assert results[0].generations == 0               # the home pose is its own seed
+    # Continuity: 10 mm steps move no joint by more than a few degrees.
+    assert path_joint_steps(results).max() < 0.2
+
+
+def test_default_preset_solves_the_whole_square_continuously(robot):
+    targets = square_path(robot.fk(robot.home))
+    results = IkSolver(robot, rng=0).solve_path(targets, seed=robot.home)
+    assert all(r.success for r in results)
+    assert path_joint_steps(results).max() < 0.1
+
+
+def test_bad_seeds_and_targets_are_refused():
+    robot = load_robot("sia20d")
+    solver = IkSolver(robot, rng=0)
+    target = robot.fk(robot.home)
+    with pytest.raises(ValueError, match="7 joints"):
+        solver.solve(target, seed=[0.0] * 6)
+    with pytest.raises(ValueError, match="outside the limits of joint_l"):
+        solver.solve(target, seed=[0.0, 2.5, 0, 0, 0, 0, 0])
+    with pytest.raises(ValueError, match="NaN"):
+        solver.solve(target, seed=[0.0, math.nan, 0, 0, 0, 0, 0])
+    bad = target.copy()
+    bad[0, 3] = math.inf
+    with pytest.raises(ValueError, match="finite"):
+        solver.solve(bad)
+
+
+def test_square_line_and_circle_paths():
+    start = np.eye(4)
+    start[:3, 3] = (0.5, 0.0, 0.8)
+    square = square_path(start)
+    assert square.shape == (100, 4, 4)
+    np.testing.assert_allclose(square[:, :3, :3], np.broadcast_to(np.eye(3), (100, 3, 3)))
+    np.testing.assert_allclose(square[0], start)
+    corners = square[[0, 25, 50, 75], :3, 3]
+    np.testing.assert_allclose(corners, [[0.5, 0, 0.8], [0.5, 0.25, 0.8], [0.5, 0.25, 1.05],
+                                         [0.5, 0, 1.05]], atol=1e-12)
+    steps = np.linalg.norm(np.diff(np.vstack([square[:, :3, 3], square[:1, :3, 3]]), axis=0), axis=1)
+    np.testing.assert_allclose(steps, 0.01, atol=1e-12)     # 250 mm / 25
+    line = line_path(start, direction=(0, 0, 2.0), length=0.3, points=4)
+    np.testing.assert_allclose(line[:, 2, 3], [0.8, 0.9, 1.0, 1.1])
+    circle = circle_path(start, radius=0.1, points=40, normal=(0, 0, 1), first_direction=(1, 0, 0))
+    np.testing.assert_allclose(circle[0], start)
+    centre = np.array([0.5, 0.1, 0.8])
+    np.testing.assert_allclose(np.linalg.norm(circle[:, :3, 3] - centre, axis=1), 0.1)
+    np.testing.assert_allclose(circle[:, 2, 3], 0.8)
+    with pytest.raises(ValueError, match="parallel"):
+        square_path(start, normal=(0, 1, 0), first_direction=(0, 2, 0))
+
+
+def test_solver_arguments_are_checked():
+    with pytest.raises(ValueError, match="tolerances"):
+        IkSolver(load_robot("sia20d"), position_tolerance=0.0)
+    params = dataclasses.replace(PsoParams.preset("default"), swarm_size=10)
+    assert IkSolver(load_robot("sia20d"), params).params.swarm_size == 10
+
+
+def test_core_runs_with_rclpy_absent():
+    # In a fresh interpreter that cannot import any ROS module, the core imports and solves.
+    code = (
+        "import sys, importlib.abc\n"
+        "class Hide(importlib.abc.MetaPathFinder):\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name.split('.')[0] in ('rclpy', 'geometry_msgs', 'nav_msgs', 'sensor_msgs',"
+        " 'trajectory_msgs', 'std_msgs', 'pso_ik_interfaces'):\n"
+        "            raise ImportError(name)\n"
+        "sys.meta_path.insert(0, Hide())\n"
+        "from pso_ik_ros.core import load_robot, IkSolver\n"
+        "r = load_robot('sia20d')\n"
+        "res = IkSolver(r, rng=0).solve(r.fk(r.home))\n"
+        "assert res.success, res\n"
+        "assert not any(m.split('.')[0] == 'rclpy' for m in sys.modules)\n"
+        "print('ok')\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
+                         timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
