@@ -9,7 +9,9 @@ PYTHON=${PYTHON:-python3}
 PACKAGES=(numpy pyyaml matplotlib tqdm pytest)
 unset _ROS_WHEELS_BOOTSTRAP_COMPLETE
 
-stamp_value=$(printf '%s\n' "${PACKAGES[@]}" | cat - "$ROOT/setup.py" "$ROOT/setup.cfg" | sha256sum | cut -d' ' -f1)
+# What the install depends on: the package list, the setup files and the Python packages' layout.
+stamp_value=$( { printf '%s\n' "${PACKAGES[@]}"; cat "$ROOT/setup.py" "$ROOT/setup.cfg";
+                 cd "$ROOT" && find pso_ik_ros -name __init__.py | LC_ALL=C sort; } | sha256sum | cut -d' ' -f1)
 if [ "$(cat "$VENV/.setup-stamp" 2>/dev/null)" = "$stamp_value" ] && [ -x "$VENV/bin/python" ]; then
   exit 0
 fi
