@@ -182,3 +182,17 @@ def test_core_runs_with_rclpy_absent():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
                          timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+def test_velocity_limited_times_keep_every_joint_within_its_limit():
+    from pso_ik_ros.core import peak_velocity_ratio, velocity_limited_times
+    q = np.array([[0.0, 0.0], [0.2, 0.1], [0.2, 0.1], [0.2, -0.5]])
+    vmax = np.array([1.0, 2.0])
+    times = velocity_limited_times(q, vmax, start_time=0.5, min_step=0.01)
+    np.testing.assert_allclose(times, [0.5, 0.7, 0.71, 1.01])
+    assert np.all(np.diff(times) > 0)
+    assert peak_velocity_ratio(q, times, vmax) == pytest.approx(1.0)
+    half = velocity_limited_times(q, vmax, scaling=0.5, min_step=0.01)
+    assert peak_velocity_ratio(q, half, vmax) == pytest.approx(0.5)
+    with pytest.raises(ValueError):
+        velocity_limited_times(q, vmax, scaling=0.0)
