@@ -25,6 +25,8 @@ setup(
     entry_points={
         "console_scripts": [
             "pso-ik-bench = pso_ik_ros.bench:main",
+            "pso_ik_node = pso_ik_ros.node:main",
+            "pso_ik_demo = pso_ik_ros.demo:main",
         ],
     },
 )

@@ -1,0 +1,99 @@
+"""ROS message <-> numpy conversions. The only module besides the node that knows message types."""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import Pose
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from .core import matrix_from_quaternion, quaternion_from_matrix
+
+
+def pose_to_matrix(pose: Pose, norm_tolerance: float = 0.05, what: str = "pose") -> np.ndarray:
+    """geometry_msgs/Pose [m] -> (4, 4) transform; ValueError naming the bad field.
+
+    A quaternion whose norm is within ``norm_tolerance`` of 1 is normalised; a zero one, or one
+    further from unit length, is refused (it is most likely a bug in the caller).
+    """
+    p, o = pose.position, pose.orientation
+    fields = {"position.x": p.x, "position.y": p.y, "position.z": p.z,
+              "orientation.x": o.x, "orientation.y": o.y, "orientation.z": o.z,
+              "orientation.w": o.w}
+    for name, value in fields.items():
+        if not math.isfinite(value):
+            raise ValueError(f"{what}.{name} is {value}: every field must be finite")
+    quaternion = np.array([o.w, o.x, o.y, o.z])
+    norm = float(np.linalg.norm(quaternion))
+    if norm < 1e-9:
+        raise ValueError(f"{what}.orientation is the zero quaternion: no rotation is given "
+                         "(identity is x=y=z=0, w=1)")
+    if abs(norm - 1.0) > norm_tolerance:
+        raise ValueError(f"{what}.orientation has norm {norm:.6g}: not a unit quaternion "
+                         f"(accepted and normalised within {norm_tolerance:g} of 1)")
+    matrix = np.eye(4)
+    matrix[:3, :3] = matrix_from_quaternion(quaternion)
+    matrix[:3, 3] = (p.x, p.y, p.z)
+    return matrix
+
+
+def matrix_to_pose(matrix: np.ndarray) -> Pose:
+    """(4, 4) transform [m] -> geometry_msgs/Pose."""
+    w, x, y, z = quaternion_from_matrix(matrix)
+    pose = Pose()
+    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in matrix[:3, 3])
+    pose.orientation.w, pose.orientation.x = float(w), float(x)
+    pose.orientation.y, pose.orientation.z = float(y), float(z)
+    return pose
+
+
+def path_message(targets: np.ndarray, frame_id: str, stamps: Sequence[float] | None = None):
+    """nav_msgs/Path of (N, 4, 4) targets; pose stamps [s] if given, else zero."""
+    from nav_msgs.msg import Path
+    from geometry_msgs.msg import PoseStamped
+
+    msg = Path()
+    msg.header.frame_id = frame_id
+    for i, target in enumerate(targets):
+        stamped = PoseStamped(pose=matrix_to_pose(target))
+        stamped.header.frame_id = frame_id
+        if stamps is not None:
+            whole = int(stamps[i])
+            stamped.header.stamp = Time(sec=whole, nanosec=int(round((stamps[i] - whole) * 1e9)))
+        msg.poses.append(stamped)
+    return msg
+
+
+def seconds_to_duration(seconds: float) -> Duration:
+    whole = int(math.floor(seconds))
+    return Duration(sec=whole, nanosec=min(int(round((seconds - whole) * 1e9)), 999_999_999))
+
+
+def time_to_seconds(stamp: Time) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def joint_state(names: Sequence[str], q: np.ndarray, stamp: Time) -> JointState:
+    msg = JointState()
+    msg.header.stamp = stamp
+    msg.name = list(names)
+    msg.position = [float(x) for x in q]
+    return msg
+
+
+def joint_trajectory(names: Sequence[str], q: np.ndarray, times: np.ndarray,
+                     frame_id: str) -> JointTrajectory:
+    """JointTrajectory with one point per row of q (N, n) [rad] at ``times`` (N,) [s].
+
+    header.stamp stays zero: a joint_trajectory_controller then starts it on receipt.
+    """
+    msg = JointTrajectory()
+    msg.header.frame_id = frame_id
+    msg.joint_names = list(names)
+    for row, t in zip(q, times):
+        msg.points.append(JointTrajectoryPoint(positions=[float(x) for x in row],
+                                               time_from_start=seconds_to_duration(float(t))))
+    return msg

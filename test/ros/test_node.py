@@ -1,0 +1,252 @@
+"""The pso_ik node over real DDS: service, Path -> JointTrajectory, bad input, concurrency."""
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path as FilePath
+
+import numpy as np
+import pytest
+import yaml
+from geometry_msgs.msg import Pose
+
+from pso_ik_ros.conversions import matrix_to_pose, path_message
+from pso_ik_ros.core import circle_path, load_robot, pose_errors, square_path
+from pso_ik_ros.launching import NodeProcess, ros_environment
+
+from conftest import joint_positions
+
+SIA = load_robot("sia20d")
+SDA = load_robot("sda20d")
+ROOT = FilePath(__file__).resolve().parents[2]
+
+
+def seconds(duration):
+    return duration.sec + duration.nanosec * 1e-9
+
+
+def check_solution(robot, response, target):
+    """The answer's joints, checked by our own forward kinematics."""
+    q = joint_positions(response)
+    assert list(response.solution.name) == list(robot.joint_names)
+    assert robot.within_limits(q)
+    position, angle = pose_errors(target, robot.fk(q))
+    assert position == pytest.approx(response.position_error, abs=1e-9)
+    assert angle == pytest.approx(response.orientation_error, abs=1e-7)
+    return q, float(position), float(angle)
+
+
+def assert_still_serving(client, robot=SIA):
+    target = robot.fk(robot.home)
+    response = client.solve(matrix_to_pose(target))
+    assert response.success, response.message
+    check_solution(robot, response, target)
+
+
+def test_service_solves_a_reachable_pose(sia):
+    _, client = sia
+    q_true = np.radians([20, 30, -10, 60, 15, -40, 5])
+    target = SIA.fk(q_true)
+    response = client.solve(matrix_to_pose(target))
+    assert response.success, response.message
+    _, position, angle = check_solution(SIA, response, target)
+    assert position <= 1e-4 and angle <= 1e-3
+    assert response.solve_time > 0 and response.generations >= 0 and response.message
+
+
+def test_service_uses_the_given_seed(sia):
+    _, client = sia
+    target = SIA.fk(SIA.home)
+    response = client.solve(matrix_to_pose(target), seed=SIA.home.tolist())
+    assert response.success and response.generations == 0     # the seed already solves it
+    np.testing.assert_allclose(joint_positions(response), SIA.home, atol=1e-6)
+
+
+@pytest.mark.parametrize("field, value, words", [
+    ("position.x", math.nan, "target.position.x is nan"),
+    ("position.z", math.inf, "target.position.z is inf"),
+    ("orientation.w", math.nan, "target.orientation.w is nan"),
+])
+def test_non_finite_poses_are_refused(sia, field, value, words):
+    _, client = sia
+    pose = matrix_to_pose(SIA.fk(SIA.home))
+    part, name = field.split(".")
+    setattr(getattr(pose, part), name, value)
+    response = client.solve(pose)
+    assert not response.success and words in response.message
+    assert len(response.solution.position) == 0
+    assert_still_serving(client)
+
+
+def test_quaternions_zero_refused_far_refused_near_unit_normalised(sia):
+    _, client = sia
+    pose = matrix_to_pose(SIA.fk(SIA.home))
+    zero = Pose(position=pose.position)
+    zero.orientation.w = 0.0
+    response = client.solve(zero)
+    assert not response.success and "zero quaternion" in response.message
+    far = Pose(position=pose.position)
+    far.orientation.x, far.orientation.y, far.orientation.z, far.orientation.w = (
+        2 * pose.orientation.x, 2 * pose.orientation.y, 2 * pose.orientation.z,
+        2 * pose.orientation.w)
+    response = client.solve(far)
+    assert not response.success and "not a unit quaternion" in response.message
+    near = Pose(position=pose.position)
+    near.orientation.x, near.orientation.y, near.orientation.z, near.orientation.w = (
+        1.01 * pose.orientation.x, 1.01 * pose.orientation.y, 1.01 * pose.orientation.z,
+        1.01 * pose.orientation.w)
+    response = client.solve(near)
+    assert response.success, response.message
+    check_solution(SIA, response, SIA.fk(SIA.home))
+
+
+def test_bad_seeds_are_refused(sia):
+    _, client = sia
+    pose = matrix_to_pose(SIA.fk(SIA.home))
+    response = client.solve(pose, seed=[0.0] * 6)
+    assert not response.success and "6 values, the robot has 7 joints" in response.message
+    response = client.solve(pose, seed=[0.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0])
+    assert not response.success and "seed[3]" in response.message and "joint_u" in response.message
+    response = client.solve(pose, seed=[0.0, math.nan, 0.0, 0.0, 0.0, 0.0, 0.0])
+    assert not response.success and "NaN" in response.message
+    assert_still_serving(client)
+
+
+def check_trajectory(robot, trajectory, targets, tolerance=(1e-4, 1e-3)):
+    assert list(trajectory.joint_names) == list(robot.joint_names)
+    assert len(trajectory.points) == len(targets)
+    q = np.array([p.positions for p in trajectory.points])
+    times = np.array([seconds(p.time_from_start) for p in trajectory.points])
+    assert np.all(np.diff(times) > 0)
+    assert np.all(robot.within_limits(q))
+    reached = robot.fk(q)
+    for target, pose in zip(targets, reached):
+        position, angle = pose_errors(target, pose)
+        assert position <= tolerance[0] and angle <= tolerance[1]
+    return q, times
+
+
+def test_square_path_yields_a_velocity_limited_joint_trajectory(sia):
+    _, client = sia
+    targets = square_path(SIA.fk(SIA.home))
+    status, trajectory = client.send_path(path_message(targets, "base_link"))
+    assert status.published and status.fraction == 1.0 and status.solved == 100, status.message
+    assert status.first_failed_index == -1 and status.max_position_error <= 1e-4
+    assert trajectory is not None and trajectory.header.frame_id == "base_link"
+    q, times = check_trajectory(SIA, trajectory, targets)
+    assert times[0] == pytest.approx(0.5)                       # start_time
+    # Shortest timing within the limits: some joint runs at its limit in every segment.
+    speed = np.abs(np.diff(q, axis=0)) / np.diff(times)[:, None] / SIA.max_velocity
+    assert np.all(speed <= 1 + 1e-6)
+    assert np.all((speed.max(axis=1) > 0.999) | (np.diff(times) <= 1e-3 + 1e-9))
+
+
+def test_increasing_pose_stamps_set_the_timing(sia):
+    _, client = sia
+    targets = square_path(SIA.fk(SIA.home))[:10]
+    stamps = 100.0 + 0.2 * np.arange(10)
+    status, trajectory = client.send_path(path_message(targets, "", stamps=stamps))
+    assert status.published, status.message
+    _, times = check_trajectory(SIA, trajectory, targets)
+    np.testing.assert_allclose(times, 0.5 + 0.2 * np.arange(10), atol=1e-6)
+
+
+@pytest.mark.parametrize("case, words", [
+    ("frame", "header.frame_id 'world' is not the robot's base frame 'base_link'"),
+    ("empty", "the Path has no poses"),
+    ("huge", "10000 poses, more than max_path_poses = 2000"),
+    ("nan", "poses[3].pose.position.y is nan"),
+    ("zero", "poses[0].pose.orientation is the zero quaternion"),
+])
+def test_bad_paths_are_refused_and_the_node_keeps_serving(sia, case, words):
+    _, client = sia
+    start = SIA.fk(SIA.home)
+    if case == "frame":
+        msg = path_message(square_path(start)[:5], "world")
+    elif case == "empty":
+        msg = path_message(np.zeros((0, 4, 4)), "base_link")
+    elif case == "huge":
+        msg = path_message(np.repeat(start[None], 10_000, axis=0), "base_link")
+    else:
+        msg = path_message(square_path(start)[:5], "base_link")
+        if case == "nan":
+            msg.poses[3].pose.position.y = math.nan
+        else:
+            o = msg.poses[0].pose.orientation
+            o.x = o.y = o.z = o.w = 0.0
+    n_traj = len(client.trajectories)
+    status, trajectory = client.send_path(msg)
+    assert words in status.message
+    assert not status.published and trajectory is None and len(client.trajectories) == n_traj
+    assert status.fraction == 0.0
+    assert_still_serving(client)
+    good = square_path(start)[:3]
+    status, trajectory = client.send_path(path_message(good, "base_link"))
+    assert status.published and len(trajectory.points) == 3
+
+
+def test_unreachable_pose_publishes_the_solved_prefix_and_reports_the_fraction(sda):
+    _, client = sda
+    targets = square_path(SDA.fk(SDA.home))[:6]
+    targets[4, :3, 3] += (5.0, 0.0, 0.0)                       # 5 m away: out of reach
+    status, trajectory = client.send_path(path_message(targets, "base_link"))
+    assert status.solved == 4 and status.first_failed_index == 4
+    assert status.fraction == pytest.approx(4 / 6) and status.published
+    check_trajectory(SDA, trajectory, targets[:4])
+
+
+def test_sda20d_config_serves_eight_joints(sda):
+    _, client = sda
+    target = SDA.fk(np.radians([30, -20, 40, 10, 70, -30, 45, 10]))
+    response = client.solve(matrix_to_pose(target))
+    assert response.success, response.message
+    q, _, _ = check_solution(SDA, response, target)
+    assert len(q) == 8 and response.solution.name[0] == "torso_joint_b1"
+
+
+def test_service_answers_while_a_long_path_is_solved(start_node):
+    _, client = start_node("pso_ik_busy", "-p", "rng_seed:=1")
+    start = SIA.fk(SIA.home)
+    long_path = circle_path(start, radius=0.1, points=2000)
+    n_status = len(client.statuses)
+    client.publisher.publish(path_message(long_path, "base_link"))
+    time.sleep(0.5)                                            # the node is now solving it
+    answered = []
+    for _ in range(3):
+        response = client.solve(matrix_to_pose(start), timeout=30.0)
+        answered.append((response.success, len(client.statuses) > n_status))
+    assert all(ok for ok, _ in answered)
+    assert not any(path_done for _, path_done in answered), "the Path finished first: too short"
+    status, trajectory = None, None
+    deadline = time.monotonic() + 300
+    while len(client.statuses) == n_status and time.monotonic() < deadline:
+        client.spin()
+    status = client.statuses[n_status]
+    assert status.published and status.solved == 2000, status.message
+
+
+def bad_params_file(tmp_path, edit):
+    data = yaml.safe_load((ROOT / "config" / "sia20d.yaml").read_text())
+    edit(data["/**"]["ros__parameters"])
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda p: p["robot"]["upper"].__setitem__(2, -3.0), "robot.lower[2]"),
+    (lambda p: p["robot"]["dh"].update(d=[0.41, 0.0, 0.49]), "robot.dh.d has 3 values"),
+    (lambda p: p["robot"]["dh"].update(a=[0, 0, 0, 0, 0, 0, 0]), "parameter robot.dh.a"),
+    (lambda p: p.update(pso={"preset": "paper", "swarm_size": 0}), "swarm_size must be >= 1"),
+    (lambda p: p.update(velocity_scaling=1.5), "velocity_scaling must be in (0, 1]"),
+], ids=["lower-above-upper", "length", "int-array", "pso", "scaling"])
+def test_invalid_parameter_file_stops_start_up_naming_the_parameter(tmp_path, edit, words):
+    log = tmp_path / "node.log"
+    process = NodeProcess(["--params-file", str(bad_params_file(tmp_path, edit))],
+                          env=ros_environment(), log_path=str(log))
+    try:
+        code = process.process.wait(60)
+    finally:
+        process.stop()
+    assert code == 1
+    assert "cannot start" in log.read_text() and words in log.read_text(), log.read_text()
