@@ -2,7 +2,8 @@
 
 N runs of the 100-pose square trajectory for one robot and objective; prints the per-run table
 (the paper's Table 3 layout) and the statistics (Table 4 layout) with the paper's published
-averages beside ours. ``--all`` runs both robots and both objectives.
+averages beside ours. ``--all`` runs both robots (and, for the paper preset, both objectives).
+``--random-poses N`` instead solves N random reachable poses with no seed (the swarm's own work).
 """
 from __future__ import annotations
 
@@ -110,7 +111,9 @@ def report(robot_name: str, objective: str, preset: str, runs: list[Run]) -> str
     spread = fields(statistics.stdev) if len(runs) > 1 else [0.0] * 5
     lines.append(_row("Standard Deviation", *spread))
     lines.append(_row("Median", *fields(statistics.median)))
-    paper = PAPER_AVERAGES.get((robot_name, objective))
+    # Ours (quaternion_invariant) is compared with the paper's quaternion objective.
+    paper = PAPER_AVERAGES.get((robot_name, objective),
+                               PAPER_AVERAGES.get((robot_name, "quaternion")))
     if paper:
         lines.append(_row("Paper average", paper[0], None, paper[1], paper[2], paper[3]))
         lines += ["", f"Time per trajectory: paper average / our median = "
@@ -187,9 +190,34 @@ def parse_overrides(items: list[str]) -> dict:
     return out
 
 
+def random_poses_report(robot_name, preset, count, seed, overrides) -> str:
+    """Single poses from no seed: FK of random configurations inside the limits."""
+    robot = load_robot(robot_name)
+    params = PsoParams.preset(preset, **overrides)
+    rng = np.random.default_rng(seed)
+    configurations = rng.uniform(robot.lower, robot.upper, (count, robot.dof))
+    solver = IkSolver(robot, params, rng=seed + 1)
+    results = [solver.solve(robot.fk(q)) for q in configurations]
+    solved = [r for r in results if r.success]
+    times = [r.solve_time for r in results]
+    lines = [f"### {robot.name.upper()}, {count} random reachable poses, no seed, `{preset}` "
+             f"preset ({params.objective} objective)", "",
+             "| Solved | Median time [s] | 90th pct time [s] | Median generations | "
+             "Median pos. error [mm] | Median ori. error [rad] |", "|---|---|---|---|---|---|",
+             f"| {len(solved)}/{count} ({100 * len(solved) / count:.0f} %) | "
+             f"{statistics.median(times):.4f} | {np.percentile(times, 90):.4f} | "
+             f"{statistics.median(r.generations for r in results):.0f} | "
+             f"{1000 * statistics.median(r.position_error for r in results):.2E} | "
+             f"{statistics.median(r.orientation_error for r in results):.2E} |"]
+    return "\n".join(lines) + "\n"
+
+
 def run_experiment(robot_name, objective, preset, runs, seed, plots, overrides, progress):
     robot = load_robot(robot_name)
-    params = PsoParams.preset(preset, **{"objective": objective, **overrides})
+    params = PsoParams.preset(preset, **overrides)
+    if objective is not None:
+        params = dataclasses.replace(params, objective=objective)
+    objective = params.objective
     results = []
     iterator = range(runs)
     if progress:
@@ -208,7 +236,7 @@ def run_experiment(robot_name, objective, preset, runs, seed, plots, overrides, 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="pso-ik-bench", description=__doc__.split("\n")[0])
     parser.add_argument("--robot", default="sia20d", help="built-in name or robot YAML path")
-    parser.add_argument("--objective", default="quaternion",
+    parser.add_argument("--objective", default=None, help="default: the preset's",
                         choices=["quaternion", "matrix", "quaternion_invariant"])
     parser.add_argument("--preset", default="paper", choices=["paper", "default"])
     parser.add_argument("--runs", type=int, default=30, help="trajectory runs (default 30)")
@@ -220,7 +248,9 @@ def main(argv=None) -> int:
     parser.add_argument("--plots", metavar="DIR", help="write PNG figures to DIR")
     parser.add_argument("--output", metavar="FILE", help="also write the tables to FILE (markdown)")
     parser.add_argument("--all", action="store_true",
-                        help="both robots x quaternion and matrix objectives")
+                        help="both robots (x quaternion and matrix objectives for --preset paper)")
+    parser.add_argument("--random-poses", type=int, metavar="N",
+                        help="solve N random reachable poses with no seed instead of the square")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if args.runs < 1:
@@ -232,13 +262,23 @@ def main(argv=None) -> int:
         PsoParams.preset(args.preset, **overrides)
     except (ValueError, TypeError) as exc:
         parser.error(str(exc))
-    combos = ([(r, o) for r in ("sia20d", "sda20d") for o in ("quaternion", "matrix")]
-              if args.all else [(args.robot, args.objective)])
+    robots = ("sia20d", "sda20d") if args.all else (args.robot,)
+    objectives = (("quaternion", "matrix") if args.all and args.preset == "paper"
+                  else (args.objective,))
+    combos = [(r, o) for r in robots for o in objectives]
     command = "pso-ik-bench " + " ".join(sys.argv[1:] if argv is None else argv)
     header = f"`{command}`\n\n{machine_line()}\n"
     print(header, flush=True)
     texts = [header]
     for robot_name, objective in combos:
+        if args.random_poses:
+            if objective is not None:
+                overrides["objective"] = objective
+            text = random_poses_report(robot_name, args.preset, args.random_poses, args.seed,
+                                       overrides)
+            print(text, flush=True)
+            texts.append(text)
+            continue
         text = run_experiment(robot_name, objective, args.preset, args.runs, args.seed,
                               args.plots, overrides, not args.no_progress)
         print(text, flush=True)

@@ -1,18 +1,25 @@
 #!/usr/bin/env bash
-# Regenerates every table and figure under docs/ (about 15 minutes on 2 cores).
+# Regenerates every table and figure under docs/ (about 15 minutes on 2 cores). Run it on a quiet
+# machine: the times are wall-clock.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
 cd "$ROOT"
 bash scripts/setup_core.sh
 B=.venv-core/bin/pso-ik-bench
+rm -rf docs/figures docs/sweep
+# The paper's experiment: 30 runs of the square, both robots, both objectives (Tables 3-10).
 $B --all --preset paper --runs 30 --seed 0 --plots docs/figures --output docs/results-paper.md
+# Ours, on the same square.
 $B --all --preset default --runs 30 --seed 0 --plots docs/figures --output docs/results-default.md
+# Single poses with no seed: the swarm's own work.
+$B --all --preset paper --random-poses 100 --seed 0 --objective quaternion --output docs/random-poses-paper.md
+$B --all --preset default --random-poses 100 --seed 0 --output docs/random-poses-default.md
 # The desired error is not in the paper: what it does to generations and errors.
 for e in 1.0 0.1 0.01 0.001; do
   $B --robot sia20d --preset paper --runs 5 --seed 100 --desired-error "$e" --no-progress \
      --output "docs/sweep/desired-error-$e.md" > /dev/null
 done
-# Readings of the text that are not the literal one (not the paper preset).
+# Readings of the text other than the literal one (none of them is the paper preset).
 $B --robot sia20d --preset paper --runs 5 --seed 100 --set inertia_min=0.0 --no-progress --output docs/sweep/reading-w-floor-0.md > /dev/null
 $B --robot sia20d --preset paper --runs 5 --seed 100 --set inertia_min=0.4 --no-progress --output docs/sweep/reading-w-floor-0.4.md > /dev/null
 $B --robot sia20d --preset paper --runs 5 --seed 100 --set random_coefficients=scalar --no-progress --output docs/sweep/reading-scalar-r.md > /dev/null

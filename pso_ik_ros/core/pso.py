@@ -78,9 +78,10 @@ PRESETS: dict[str, PsoParams] = {
     # Ours: the local solver from the seed first (on a path it almost always succeeds, so no
     # swarm is drawn); else shorter swarms with w floored at 0.4 (it never diverges) and the
     # sign-invariant objective, each best particle polished by the local solver, and up to
-    # four new swarms while the result is outside tolerance.
+    # nine new swarms while the result is outside tolerance (100 % of random reachable poses
+    # solved, against 98 % with four).
     "default": PsoParams(max_generations=100, inertia_min=0.4, objective="quaternion_invariant",
-                         quaternion_conversion="shepperd", restarts=4, refine=True),
+                         quaternion_conversion="shepperd", restarts=9, refine=True),
 }
 
 

@@ -20,7 +20,8 @@ def test_bench_prints_the_tables_and_writes_the_figures(tmp_path):
         assert row in text
     assert "2/2" in out.stderr or "100%" in out.stderr            # the progress bar
     assert (tmp_path / "tables.md").read_text().count("| Average |") == 1
-    for name in ("sda20d_quaternion_default_joints.png", "sda20d_quaternion_default_path3d.png"):
+    for name in ("sda20d_quaternion_invariant_default_joints.png",
+                 "sda20d_quaternion_invariant_default_path3d.png"):
         png = (tmp_path / "figs" / name).read_bytes()
         assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
 
@@ -29,3 +30,11 @@ def test_bench_refuses_bad_overrides():
     out = subprocess.run([sys.executable, "-m", "pso_ik_ros.bench", "--set", "warp=9"],
                          capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert out.returncode == 2 and "FIELD=VALUE" in out.stderr
+
+
+def test_bench_random_poses_reports_a_solve_rate():
+    out = subprocess.run([sys.executable, "-m", "pso_ik_ros.bench", "--random-poses", "5",
+                          "--preset", "default", "--no-progress"],
+                         capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "5 random reachable poses, no seed" in out.stdout and "/5 (" in out.stdout

@@ -78,24 +78,23 @@ def test_non_finite_poses_are_refused(sia, field, value, words):
     assert_still_serving(client)
 
 
+def scaled_orientation(pose, factor):
+    """The pose with its quaternion multiplied by factor (no longer unit for factor != 1)."""
+    out = Pose(position=pose.position)
+    o = pose.orientation
+    out.orientation.x, out.orientation.y = factor * o.x, factor * o.y
+    out.orientation.z, out.orientation.w = factor * o.z, factor * o.w
+    return out
+
+
 def test_quaternions_zero_refused_far_refused_near_unit_normalised(sia):
     _, client = sia
     pose = matrix_to_pose(SIA.fk(SIA.home))
-    zero = Pose(position=pose.position)
-    zero.orientation.w = 0.0
-    response = client.solve(zero)
+    response = client.solve(scaled_orientation(pose, 0.0))
     assert not response.success and "zero quaternion" in response.message
-    far = Pose(position=pose.position)
-    far.orientation.x, far.orientation.y, far.orientation.z, far.orientation.w = (
-        2 * pose.orientation.x, 2 * pose.orientation.y, 2 * pose.orientation.z,
-        2 * pose.orientation.w)
-    response = client.solve(far)
+    response = client.solve(scaled_orientation(pose, 2.0))
     assert not response.success and "not a unit quaternion" in response.message
-    near = Pose(position=pose.position)
-    near.orientation.x, near.orientation.y, near.orientation.z, near.orientation.w = (
-        1.01 * pose.orientation.x, 1.01 * pose.orientation.y, 1.01 * pose.orientation.z,
-        1.01 * pose.orientation.w)
-    response = client.solve(near)
+    response = client.solve(scaled_orientation(pose, 1.01))
     assert response.success, response.message
     check_solution(SIA, response, SIA.fk(SIA.home))
 
