@@ -9,7 +9,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .costs import pose_errors
 from .rotations import quaternion_from_matrix
 
 
@@ -47,25 +46,25 @@ def refine(robot, target: np.ndarray, q0: np.ndarray, params: LocalParams,
     """
     weights = np.array([1.0, 1.0, 1.0] + [params.rotation_scale] * 3)
     q = np.clip(np.asarray(q0, dtype=float), robot.lower, robot.upper)
-    residual = pose_residual(target, robot.fk(q)) * weights
-    error = float(residual @ residual)
+    residual = pose_residual(target, robot.fk(q))
     damping = params.damping
     steps = 0
-    for steps in range(1, params.max_iterations + 1):
-        position, angle = pose_errors(target, robot.fk(q))
-        if position < 0.1 * position_tolerance and angle < 0.1 * orientation_tolerance:
-            steps -= 1
+    while steps < params.max_iterations:
+        # |residual[:3]| is the position error [m], |residual[3:]| the geodesic angle [rad].
+        if (np.linalg.norm(residual[:3]) < 0.1 * position_tolerance
+                and np.linalg.norm(residual[3:]) < 0.1 * orientation_tolerance):
             break
+        steps += 1
         jac = robot.jacobian(q) * weights[:, None]
-        step = jac.T @ np.linalg.solve(jac @ jac.T + damping ** 2 * np.eye(6), residual)
+        weighted = residual * weights
+        step = jac.T @ np.linalg.solve(jac @ jac.T + damping ** 2 * np.eye(6), weighted)
         largest = np.max(np.abs(step))
         if largest > params.max_step:
             step *= params.max_step / largest
         candidate = np.clip(q + step, robot.lower, robot.upper)
-        new_residual = pose_residual(target, robot.fk(candidate)) * weights
-        new_error = float(new_residual @ new_residual)
-        if new_error < error:
-            q, residual, error = candidate, new_residual, new_error
+        new_residual = pose_residual(target, robot.fk(candidate))
+        if np.sum((new_residual * weights) ** 2) < np.sum(weighted ** 2):
+            q, residual = candidate, new_residual
             damping = max(damping * 0.3, 1e-6)
         else:
             damping *= 10.0
