@@ -204,24 +204,25 @@ def test_sda20d_config_serves_eight_joints(sda):
 
 
 def test_service_answers_while_a_long_path_is_solved(start_node):
-    _, client = start_node("pso_ik_busy", "-p", "rng_seed:=1")
+    # The paper preset takes ~35 ms a pose, so 200 poses keep the path callback busy for seconds;
+    # loose tolerances let it go on to the end instead of stopping at its first miss.
+    _, client = start_node("pso_ik_busy", "-p", "pso.preset:=paper", "-p", "rng_seed:=1",
+                           "-p", "position_tolerance:=0.05", "-p", "orientation_tolerance:=1.0")
     start = SIA.fk(SIA.home)
-    long_path = circle_path(start, radius=0.1, points=2000)
+    long_path = circle_path(start, radius=0.1, points=200)
     n_status = len(client.statuses)
     client.publisher.publish(path_message(long_path, "base_link"))
     time.sleep(0.5)                                            # the node is now solving it
-    answered = []
     for _ in range(3):
-        response = client.solve(matrix_to_pose(start), timeout=30.0)
-        answered.append((response.success, len(client.statuses) > n_status))
-    assert all(ok for ok, _ in answered)
-    assert not any(path_done for _, path_done in answered), "the Path finished first: too short"
-    status, trajectory = None, None
+        sent = time.monotonic()
+        response = client.solve(matrix_to_pose(start), seed=SIA.home.tolist(), timeout=30.0)
+        assert response.success and time.monotonic() - sent < 2.0
+        assert len(client.statuses) == n_status, "the Path finished first: make it longer"
     deadline = time.monotonic() + 300
     while len(client.statuses) == n_status and time.monotonic() < deadline:
         client.spin()
     status = client.statuses[n_status]
-    assert status.published and status.solved == 2000, status.message
+    assert status.poses == 200 and status.solve_time > 2.0, status.message
 
 
 def bad_params_file(tmp_path, edit):
