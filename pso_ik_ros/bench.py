@@ -153,6 +153,8 @@ def plot_runs(robot, runs: list[Run], objective: str, preset: str, folder: Path)
     ax.plot(*run.tool_positions.T, "b.", ms=4, label="reached tool positions")
     frames = robot.frames(robot.home)[:, :3, 3]
     ax.plot(*frames.T, "k-o", ms=3, lw=2, label="arm at home configuration")
+    ax.set_box_aspect(np.ptp(np.vstack([closed, frames]), axis=0) + 1e-3)   # metres to scale
+    ax.view_init(elev=20, azim=-25)                 # the square faces the robot (normal +x)
     ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]",
            title=f"{robot.name.upper()} square trajectory ({objective}, {preset})")
     ax.legend(fontsize=8)

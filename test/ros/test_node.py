@@ -250,3 +250,12 @@ def test_invalid_parameter_file_stops_start_up_naming_the_parameter(tmp_path, ed
         process.stop()
     assert code == 1
     assert "cannot start" in log.read_text() and words in log.read_text(), log.read_text()
+
+
+def test_the_demo_runs_end_to_end():
+    out = subprocess.run([sys.executable, "-m", "pso_ik_ros.demo"], capture_output=True,
+                         text=True, env=ros_environment(), cwd=ROOT, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "solved 100/100 (fraction 1.00), published=True" in out.stdout
+    assert "strictly increasing: True" in out.stdout
+    assert "every point inside the joint limits: True" in out.stdout
