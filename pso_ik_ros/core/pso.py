@@ -23,7 +23,7 @@ class PsoParams:
     max_generations: int = 300           # generations per pose before giving up (paper: 300)
     inertia_start: float = 1.0           # w in the first generation (paper: 1)
     inertia_step: float = 0.01           # w decrease per generation (paper: 0.01)
-    inertia_min: float = -math.inf       # floor on w; -inf reads the paper literally: w < 0 after 100
+    inertia_min: float = -math.inf       # floor on w; -inf reads the paper literally: w < 0 after 101
     c1: float = 2.0                      # acceleration towards each particle's own best (paper: 2)
     c2: float = 2.0                      # acceleration towards the swarm's best (paper: 2)
     random_coefficients: str = "per_joint"  # "per_joint": fresh r1, r2 ~ U[0,1] per particle and
@@ -71,7 +71,7 @@ class PsoParams:
 
 
 PRESETS: dict[str, PsoParams] = {
-    # The text read literally: w = 1 - 0.01 g with no floor (w < 0 from generation 101 and
+    # The text read literally: w = 1 - 0.01 (g - 1) with no floor (w < 0 after generation 101,
     # w < -1 from 201, where the swarm diverges to the velocity limit), the paper's quaternion
     # conversion, a uniform swarm in the limits plus the previous solution as elite particle.
     "paper": PsoParams(),
