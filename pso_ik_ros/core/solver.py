@@ -86,15 +86,15 @@ class IkSolver:
             raise ValueError("target must be a finite (4, 4) homogeneous transform")
         seed = self.check_seed(seed)
         params = self.params
+        cost_fn = self.cost_fn(target)
+        best, generations = None, 0
         if params.refine and seed is not None:
             q, _ = refine(self.robot, target, seed, self.local, self.position_tolerance,
                           self.orientation_tolerance)
-            result = self._result(target, q, 0, start, "local solver from the seed")
-            if result.success:
-                return result
-        cost_fn = self.cost_fn(target)
+            best = self._result(target, q, 0, start, "local solver from the seed", cost_fn)
+            if best.success:
+                return best
         robot = self.robot
-        best, generations = None, 0
         for attempt in range(1 + params.restarts):
             outcome = run_swarm(lambda x: cost_fn(robot.fk(x)), robot.lower, robot.upper,
                                 params, self.rng, seed)

@@ -1,6 +1,12 @@
-"""Core tests run with ROS hidden: any import of rclpy or a message package fails here."""
+"""Core tests run with ROS hidden: while one runs, importing rclpy or a message package fails.
+
+scripts/test.sh runs them in .venv-core, where ROS is not installed at all; the blocker also
+holds when they run in the ROS venv (test_solver.py checks a fresh interpreter as well).
+"""
 import importlib.abc
 import sys
+
+import pytest
 
 ROS_MODULES = ("rclpy", "geometry_msgs", "nav_msgs", "trajectory_msgs", "sensor_msgs",
                "std_msgs", "builtin_interfaces", "pso_ik_interfaces")
@@ -13,4 +19,9 @@ class _HideRos(importlib.abc.MetaPathFinder):
         return None
 
 
-sys.meta_path.insert(0, _HideRos())
+@pytest.fixture(autouse=True)
+def hide_ros():
+    finder = _HideRos()
+    sys.meta_path.insert(0, finder)
+    yield
+    sys.meta_path.remove(finder)

@@ -5,7 +5,6 @@ import os
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
 
-import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 import rclpy  # noqa: E402
 from nav_msgs.msg import Path  # noqa: E402
@@ -96,7 +95,3 @@ def sda(start_node):
     """The 8-DOF node from config/sda20d.yaml, publishing the solved prefix of failed Paths."""
     return start_node("pso_ik_sda", "--params-file", str(builtin_config_path("sda20d")),
                       "-p", "allow_partial_path:=true", "-p", "rng_seed:=3")
-
-
-def joint_positions(response):
-    return np.array(response.solution.position)

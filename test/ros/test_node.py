@@ -14,11 +14,13 @@ from pso_ik_ros.conversions import matrix_to_pose, path_message
 from pso_ik_ros.core import circle_path, load_robot, pose_errors, square_path
 from pso_ik_ros.launching import NodeProcess, ros_environment
 
-from conftest import joint_positions
-
 SIA = load_robot("sia20d")
 SDA = load_robot("sda20d")
 ROOT = FilePath(__file__).resolve().parents[2]
+
+
+def joint_positions(response):
+    return np.array(response.solution.position)
 
 
 def seconds(duration):
