@@ -27,6 +27,10 @@
       # it only in a figure, so this one is ours: (0, 0, 0, 90, 0, 45, 0) deg, elbow bent, tool
       # plate at (0.547, 0, 0.773) m, pointing forward and 45 deg down.
       home: [0.0, 0.0, 0.0, 1.5707963267948966, 0.0, 0.7853981633974483, 0.0]
+      # Optional tool (TCP) in the flange frame: translation [m] and fixed-axis roll, pitch,
+      # yaw [rad] as in URDF. Without them the tool frame is the flange, as in the paper.
+      # tool_xyz: [0.0, 0.0, 0.15]
+      # tool_rpy: [0.0, 0.0, 0.0]
     pso:
       preset: default                        # "default" (ours) or "paper" (the text read literally)
       # Any PsoParams field overrides the preset, e.g.:

@@ -21,8 +21,9 @@ from pso_ik_interfaces.msg import PathStatus
 from pso_ik_interfaces.srv import SolveIK
 
 from .conversions import joint_state, joint_trajectory, pose_to_matrix, time_to_seconds
-from .core import (ConfigError, IkSolver, PsoParams, load_robot, peak_velocity_ratio,
-                   robot_from_params, velocity_limited_times)
+from .core import (ConfigError, IkSolver, PsoParams, peak_velocity_ratio, robot_from_params,
+                   velocity_limited_times)
+from .core.robot import flat_parameters
 
 # robot.* parameters, as in config/<robot>.yaml (metres, radians, rad/s)
 ROBOT_PARAMETERS = {
@@ -38,12 +39,15 @@ ROBOT_PARAMETERS = {
     "robot.upper": Parameter.Type.DOUBLE_ARRAY,
     "robot.max_velocity": Parameter.Type.DOUBLE_ARRAY,
     "robot.home": Parameter.Type.DOUBLE_ARRAY,
+    "robot.tool_xyz": Parameter.Type.DOUBLE_ARRAY,
+    "robot.tool_rpy": Parameter.Type.DOUBLE_ARRAY,
 }
 _PARAMETER_TYPES = {int: Parameter.Type.INTEGER, float: Parameter.Type.DOUBLE,
                     str: Parameter.Type.STRING, bool: Parameter.Type.BOOL}
 # Node settings: name -> (default, description)
 SETTINGS = {
-    "robot_config": ("sia20d", "built-in robot or YAML path, used when no robot.* parameters are set"),
+    "robot_config": ("sia20d", "built-in robot or YAML path; robot.* parameters override it, "
+                               "and replace it when they include robot.joint_names"),
     "position_tolerance": (1e-4, "success threshold on the position error [m]"),
     "orientation_tolerance": (1e-3, "success threshold on the orientation error [rad]"),
     "quaternion_norm_tolerance": (0.05, "quaternions within this of unit norm are normalised"),
@@ -123,10 +127,12 @@ class PsoIkNode(Node):
                  for name, kind in ROBOT_PARAMETERS.items()}
         given = {name: value for name, value in given.items() if value is not None}
         try:
-            if given:
+            if "robot.joint_names" in given:   # the parameters describe a whole robot
                 robot = robot_from_params(given, source="parameters")
-            else:
-                robot = load_robot(self.settings["robot_config"])
+            else:                              # robot_config, with any robot.* set on top
+                base = flat_parameters(self.settings["robot_config"])
+                robot = robot_from_params({**base, **given}, source=f"robot_config "
+                                          f"{self.settings['robot_config']!r} + parameters")
         except ConfigError as exc:
             raise StartupError(f"robot: {exc}") from exc
         if robot.max_velocity is None:

@@ -29,7 +29,8 @@ class DHRobot:
 
     Link i is ``Rz(theta_i + theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i)`` (the paper's eq. 3).
     Arrays have shape (n,), in metres (``d``, ``a``), radians (``alpha``, ``theta_offset``,
-    ``lower``, ``upper``, ``home``) and rad/s (``max_velocity``).
+    ``lower``, ``upper``, ``home``) and rad/s (``max_velocity``). ``tool`` (4, 4) [m] is the
+    tool frame in the last link's frame (a TCP beyond the flange); None: the flange itself.
     """
 
     name: str
@@ -44,6 +45,7 @@ class DHRobot:
     home: np.ndarray | None = None
     base_frame: str = "base_link"
     tool_frame: str = "tool0"
+    tool: np.ndarray | None = None
     _link_terms: tuple = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -61,7 +63,8 @@ class DHRobot:
 
     def fk(self, q: np.ndarray) -> np.ndarray:
         """Tool pose in the base frame: q (n,) -> (4, 4), or Q (P, n) -> (P, 4, 4); metres."""
-        return kinematics.fk(self._link_terms, np.asarray(q, dtype=float) + self.theta_offset)
+        pose = kinematics.fk(self._link_terms, np.asarray(q, dtype=float) + self.theta_offset)
+        return pose if self.tool is None else pose @ self.tool
 
     def frames(self, q: np.ndarray) -> np.ndarray:
         """Every joint frame: (n,) -> (n + 1, 4, 4) or (P, n) -> (P, n + 1, 4, 4); frame 0 is the base."""
@@ -70,7 +73,10 @@ class DHRobot:
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Geometric Jacobian in the base frame, rows (v [m/s], omega [rad/s]) per rad/s of each
         joint: (n,) -> (6, n) or (P, n) -> (P, 6, n)."""
-        return kinematics.jacobian(self.frames(q))
+        frames = self.frames(q)
+        if self.tool is not None:        # the tool point moves; the joint axes do not
+            frames[..., -1, :, :] = frames[..., -1, :, :] @ self.tool
+        return kinematics.jacobian(frames)
 
     def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> np.ndarray:
         """True where every joint of q (n,) or (P, n) lies inside [lower, upper] (+ tol rad)."""
@@ -97,17 +103,28 @@ def builtin_config_path(name: str) -> Path:
                       f"{', '.join(str(c) for c in candidates[:3])}, ...)")
 
 
-def load_robot(name_or_path: str | os.PathLike) -> DHRobot:
-    """Load a robot from a built-in name (``"sia20d"``, ``"sda20d"``) or a params-file path.
-
-    Raises :class:`ConfigError` naming the field when the file is not a valid robot description.
-    """
+def robot_file(name_or_path: str | os.PathLike) -> Path:
+    """The params file of a built-in robot name, or the given path; ConfigError if missing."""
     text = str(name_or_path)
     path = builtin_config_path(text) if text in BUILTIN_ROBOTS else Path(text)
     if not path.is_file():
         raise ConfigError(f"robot file {str(path)!r} does not exist (built-in robots: "
                           f"{', '.join(BUILTIN_ROBOTS)})")
+    return path
+
+
+def load_robot(name_or_path: str | os.PathLike) -> DHRobot:
+    """Load a robot from a built-in name (``"sia20d"``, ``"sda20d"``) or a params-file path.
+
+    Raises :class:`ConfigError` naming the field when the file is not a valid robot description.
+    """
+    path = robot_file(name_or_path)
     return robot_from_params(read_ros_parameters(path), source=str(path))
+
+
+def flat_parameters(name_or_path: str | os.PathLike) -> dict[str, Any]:
+    """A robot file's parameters as ROS names them (``robot.dh.d``: [...], ...)."""
+    return _flatten(read_ros_parameters(robot_file(name_or_path)))
 
 
 def read_ros_parameters(path: str | os.PathLike) -> dict[str, Any]:
@@ -146,6 +163,8 @@ def robot_from_params(params: Mapping[str, Any], source: str = "parameters") -> 
         home=get.vector("robot.home", n, default=None),
         base_frame=get.string("robot.base_frame", default="base_link"),
         tool_frame=get.string("robot.tool_frame", default="tool0"),
+        tool=_tool_transform(get.vector("robot.tool_xyz", 3, default=None, what="x, y, z"),
+                             get.vector("robot.tool_rpy", 3, default=None, what="roll, pitch, yaw")),
     )
     bad = np.flatnonzero(robot.lower >= robot.upper)
     if bad.size:
@@ -158,6 +177,23 @@ def robot_from_params(params: Mapping[str, Any], source: str = "parameters") -> 
     if robot.home is not None and not robot.within_limits(robot.home):
         raise ConfigError(f"{source}: robot.home lies outside robot.lower/robot.upper")
     return robot
+
+
+def _tool_transform(xyz, rpy) -> np.ndarray | None:
+    """Flange -> tool transform from a translation [m] and fixed-axis roll, pitch, yaw [rad]
+    (URDF's convention: R = Rz(yaw) Ry(pitch) Rx(roll)); None when neither is given."""
+    if xyz is None and rpy is None:
+        return None
+    roll, pitch, yaw = rpy if rpy is not None else (0.0, 0.0, 0.0)
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                              math.cos(yaw), math.sin(yaw))
+    tool = np.eye(4)
+    tool[:3, :3] = [[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                    [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                    [-sp, cp * sr, cp * cr]]
+    if xyz is not None:
+        tool[:3, 3] = xyz
+    return tool
 
 
 def _flatten(params: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -202,15 +238,16 @@ class _FieldReader:
             raise ConfigError(f"{self.source}: {key} has duplicate names: {value!r}")
         return list(value)
 
-    def vector(self, key: str, n: int, default: Any = _MISSING) -> np.ndarray | None:
+    def vector(self, key: str, n: int, default: Any = _MISSING,
+               what: str = "one per robot.joint_names") -> np.ndarray | None:
         value = self._raw(key, default)
         if value is None or isinstance(value, np.ndarray):
             return value
         if not isinstance(value, Sequence) or isinstance(value, str):
             raise ConfigError(f"{self.source}: {key} must be a list of {n} numbers, got {value!r}")
         if len(value) != n:
-            raise ConfigError(f"{self.source}: {key} has {len(value)} values but robot.joint_names "
-                              f"has {n}")
+            raise ConfigError(f"{self.source}: {key} has {len(value)} values, expected {n} "
+                              f"({what})")
         for i, v in enumerate(value):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ConfigError(f"{self.source}: {key}[{i}] must be a finite number, got {v!r}")

@@ -171,3 +171,25 @@ def test_files_that_are_not_robot_params_are_refused(tmp_path):
 def test_within_limits_is_batched(robot):
     q = np.stack([robot.mid, robot.upper + 0.1])
     assert robot.within_limits(q).tolist() == [True, False]
+
+
+def test_a_tool_offset_moves_the_tool_point_and_its_jacobian(tmp_path):
+    data = _good()
+    _robot_block(data).update(tool_xyz=[0.0, 0.0, 0.1], tool_rpy=[0.0, math.pi / 2, 0.0])
+    robot = load_robot(_write(tmp_path, data))
+    flange = load_robot("sia20d")
+    pose = robot.fk(np.zeros(7))
+    np.testing.assert_allclose(pose[:3, 3], [0.0, 0.0, 1.6], atol=1e-12)    # 100 mm past 1.5 m
+    np.testing.assert_allclose(pose[:3, 2], [1.0, 0.0, 0.0], atol=1e-12)    # Ry(90 deg) z = x
+    q = np.random.default_rng(4).uniform(robot.lower, robot.upper, (3, 7))
+    np.testing.assert_allclose(robot.fk(q), flange.fk(q) @ robot.tool, atol=1e-12)
+    jac, eps = robot.jacobian(q[0]), 1e-6
+    for j in range(7):
+        dq = np.zeros(7)
+        dq[j] = eps
+        np.testing.assert_allclose((robot.fk(q[0] + dq)[:3, 3] - robot.fk(q[0])[:3, 3]) / eps,
+                                   jac[:3, j], atol=1e-5)
+    np.testing.assert_allclose(jac[3:], flange.jacobian(q[0])[3:], atol=1e-12)
+    _robot_block(data).update(tool_xyz=[0.0, 0.1])
+    with pytest.raises(ConfigError, match="robot.tool_xyz has 2 values, expected 3"):
+        load_robot(_write(tmp_path, data))

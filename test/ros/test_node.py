@@ -261,3 +261,16 @@ def test_the_demo_runs_end_to_end():
     assert "solved 100/100 (fraction 1.00), published=True" in out.stdout
     assert "strictly increasing: True" in out.stdout
     assert "every point inside the joint limits: True" in out.stdout
+
+
+def test_a_tool_offset_parameter_moves_the_solved_tool_point(start_node):
+    _, client = start_node("pso_ik_tcp", "-p", "robot.tool_xyz:=[0.0, 0.0, 0.15]",
+                           "-p", "rng_seed:=2")
+    tcp = np.eye(4)
+    tcp[2, 3] = 0.15
+    target = SIA.fk(SIA.home) @ tcp                    # the TCP 150 mm beyond the flange
+    response = client.solve(matrix_to_pose(target))
+    assert response.success, response.message
+    q = joint_positions(response)
+    position, angle = pose_errors(target, SIA.fk(q) @ tcp)
+    assert position <= 1e-4 and angle <= 1e-3
