@@ -137,7 +137,7 @@ def read_ros_parameters(path: str | os.PathLike) -> dict[str, Any]:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
     if not isinstance(data, dict) or not data:
         raise ConfigError(f"{path}: expected '<node name or /**>: ros__parameters: ...' at the top")
-    for node_name, entry in data.items():
+    for entry in data.values():
         if isinstance(entry, dict) and isinstance(entry.get("ros__parameters"), dict):
             return entry["ros__parameters"]
     raise ConfigError(f"{path}: no 'ros__parameters' mapping under any node name")
