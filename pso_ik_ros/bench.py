@@ -180,7 +180,8 @@ def machine_line() -> str:
 
 def parse_overrides(items: list[str]) -> dict:
     """``FIELD=VALUE`` strings -> PsoParams overrides, each VALUE converted to its field's type."""
-    types = {f.name: type(getattr(PsoParams(), f.name)) for f in dataclasses.fields(PsoParams)}
+    defaults = PsoParams()
+    types = {f.name: type(getattr(defaults, f.name)) for f in dataclasses.fields(PsoParams)}
     out = {}
     for item in items:
         name, sep, value = item.partition("=")

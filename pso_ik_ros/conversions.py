@@ -6,7 +6,8 @@ from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
-from geometry_msgs.msg import Pose
+from geometry_msgs.msg import Pose, PoseStamped
+from nav_msgs.msg import Path
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -50,26 +51,28 @@ def matrix_to_pose(matrix: np.ndarray) -> Pose:
     return pose
 
 
-def path_message(targets: np.ndarray, frame_id: str, stamps: Sequence[float] | None = None):
+def path_message(targets: np.ndarray, frame_id: str,
+                 stamps: Sequence[float] | None = None) -> Path:
     """nav_msgs/Path of (N, 4, 4) targets; pose stamps [s] if given, else zero."""
-    from nav_msgs.msg import Path
-    from geometry_msgs.msg import PoseStamped
-
     msg = Path()
     msg.header.frame_id = frame_id
     for i, target in enumerate(targets):
         stamped = PoseStamped(pose=matrix_to_pose(target))
         stamped.header.frame_id = frame_id
         if stamps is not None:
-            whole = int(stamps[i])
-            stamped.header.stamp = Time(sec=whole, nanosec=int(round((stamps[i] - whole) * 1e9)))
+            stamped.header.stamp = Time(**_split_seconds(stamps[i]))
         msg.poses.append(stamped)
     return msg
 
 
-def seconds_to_duration(seconds: float) -> Duration:
+def _split_seconds(seconds: float) -> dict:
+    """seconds -> {sec, nanosec} as builtin_interfaces Time and Duration hold them."""
     whole = int(math.floor(seconds))
-    return Duration(sec=whole, nanosec=min(int(round((seconds - whole) * 1e9)), 999_999_999))
+    return dict(sec=whole, nanosec=min(int(round((seconds - whole) * 1e9)), 999_999_999))
+
+
+def seconds_to_duration(seconds: float) -> Duration:
+    return Duration(**_split_seconds(seconds))
 
 
 def time_to_seconds(stamp: Time) -> float:

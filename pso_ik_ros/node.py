@@ -142,9 +142,9 @@ class PsoIkNode(Node):
 
     def _load_pso_params(self):
         preset = self._declare("pso.preset", "default", "PSO preset: 'default' or 'paper'")
-        overrides = {}
+        overrides, defaults = {}, PsoParams()
         for field in dataclasses.fields(PsoParams):
-            kind = _PARAMETER_TYPES[type(getattr(PsoParams(), field.name))]
+            kind = _PARAMETER_TYPES[type(getattr(defaults, field.name))]
             value = self._declare(f"pso.{field.name}", kind, "overrides the preset's value")
             if value is not None:
                 overrides[field.name] = value

@@ -127,10 +127,9 @@ class IkSolver:
             previous = result.q
         return results
 
-    def _result(self, target, q, generations, start, reason, cost_fn=None) -> IkResult:
+    def _result(self, target, q, generations, start, reason, cost_fn) -> IkResult:
         pose = self.robot.fk(q)
         position, angle = pose_errors(target, pose)
-        cost_fn = cost_fn or self.cost_fn(target)
         success = bool(position <= self.position_tolerance and angle <= self.orientation_tolerance)
         return IkResult(q=q, success=success, position_error=float(position),
                         orientation_error=float(angle), cost=float(cost_fn(pose[None])[0]),
