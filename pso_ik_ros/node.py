@@ -194,7 +194,10 @@ class PsoIkNode(Node):
         report = (f"solve_ik: {response.message}; errors {result.position_error:.3g} m, "
                   f"{result.orientation_error:.3g} rad; {result.generations} generations, "
                   f"{result.solve_time:.3f} s")
-        (log.info if result.success else log.warning)(report)
+        if result.success:     # one severity per call site: rclpy raises on a second one
+            log.info(report)
+        else:
+            log.warning(report)
         return response
 
     # ---------------------------------------------------------------- path
@@ -271,7 +274,10 @@ class PsoIkNode(Node):
         status.message = (f"solved {len(solved)} of {len(targets)} poses in "
                           f"{status.solve_time:.3f} s; published {len(q)} points over "
                           f"{times[-1]:.3f} s ({timing})")
-        (log.info if complete else log.warning)(f"path: {status.message}")
+        if complete:
+            log.info(f"path: {status.message}")
+        else:
+            log.warning(f"path: {status.message}")
 
     def _times(self, msg: Path, q: np.ndarray):
         """time_from_start of each point [s], and how it was chosen."""

@@ -78,6 +78,14 @@ class DHRobot:
             frames[..., -1, :, :] = frames[..., -1, :, :] @ self.tool
         return kinematics.jacobian(frames)
 
+    @property
+    def max_reach(self) -> float:
+        """Upper bound [m] on the tool's distance from the base origin: the sum of every fixed
+        translation of the chain (each DH row's sqrt(d^2 + a^2), and the tool's). A target
+        further away than this cannot be reached in any configuration."""
+        links = float(np.sum(np.hypot(self.d, self.a)))
+        return links + (0.0 if self.tool is None else float(np.linalg.norm(self.tool[:3, 3])))
+
     def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> np.ndarray:
         """True where every joint of q (n,) or (P, n) lies inside [lower, upper] (+ tol rad)."""
         q = np.asarray(q, dtype=float)

@@ -87,6 +87,13 @@ class IkSolver:
         seed = self.check_seed(seed)
         params = self.params
         cost_fn = self.cost_fn(target)
+        distance = float(np.linalg.norm(target[:3, 3]))
+        if distance > self.robot.max_reach + self.position_tolerance:
+            # No configuration gets there: answer at once instead of running every swarm.
+            q = self.robot.mid if seed is None else seed
+            return self._result(target, q, 0, start, f"out of reach: the target is "
+                                f"{distance:.6g} m from the base origin, the arm reaches at most "
+                                f"{self.robot.max_reach:.6g} m", cost_fn)
         best, generations = None, 0
         if params.refine and seed is not None:
             q, _ = refine(self.robot, target, seed, self.local, self.position_tolerance,

@@ -196,3 +196,15 @@ def test_velocity_limited_times_keep_every_joint_within_its_limit():
     assert peak_velocity_ratio(q, half, vmax) == pytest.approx(0.5)
     with pytest.raises(ValueError):
         velocity_limited_times(q, vmax, scaling=0.0)
+
+
+def test_targets_beyond_the_reach_are_answered_at_once(robot):
+    solver = IkSolver(robot, PsoParams.preset("default"), rng=0)
+    target = robot.fk(robot.mid)
+    target[:3, 3] *= (robot.max_reach + 0.01) / np.linalg.norm(target[:3, 3])
+    result = solver.solve(target)
+    assert not result.success and result.generations == 0 and "out of reach" in result.reason
+    assert result.position_error > 0.01 - 1e-9 and robot.within_limits(result.q)
+    # the bound holds: no random configuration gets beyond it
+    q = robot.lower + np.random.default_rng(0).random((2000, robot.dof)) * (robot.upper - robot.lower)
+    assert np.linalg.norm(robot.fk(q)[:, :3, 3], axis=1).max() <= robot.max_reach
