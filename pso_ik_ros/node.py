@@ -1,8 +1,10 @@
 """ROS 2 node ``pso_ik``: the core solver behind a SolveIK service and a Path -> JointTrajectory
-topic pair. A thin adapter: all mathematics is in :mod:`pso_ik_ros.core`."""
+topic pair. A thin adapter: all mathematics is in :mod:`pso_ik_ros.core`, every parameter is
+described in :mod:`pso_ik_ros.params`."""
 from __future__ import annotations
 
-import dataclasses
+import functools
+import signal
 import sys
 import threading
 import traceback
@@ -10,129 +12,145 @@ import traceback
 import numpy as np
 import rclpy
 from nav_msgs.msg import Path
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from rclpy.signals import SignalHandlerOptions
 from trajectory_msgs.msg import JointTrajectory
 
 from pso_ik_interfaces.msg import PathStatus
 from pso_ik_interfaces.srv import SolveIK
 
 from .conversions import joint_state, joint_trajectory, pose_to_matrix, time_to_seconds
-from .core import (ConfigError, IkSolver, PsoParams, peak_velocity_ratio, robot_from_params,
+from .core import (ConfigError, IkSolver, peak_velocity_ratio, robot_from_params,
                    velocity_limited_times)
 from .core.robot import flat_parameters
+from .params import SPECS, NodeConfig, ParameterError, build_config, declaration, descriptor
 
-# robot.* parameters, as in config/<robot>.yaml (metres, radians, rad/s)
-ROBOT_PARAMETERS = {
-    "robot.name": Parameter.Type.STRING,
-    "robot.base_frame": Parameter.Type.STRING,
-    "robot.tool_frame": Parameter.Type.STRING,
-    "robot.joint_names": Parameter.Type.STRING_ARRAY,
-    "robot.dh.d": Parameter.Type.DOUBLE_ARRAY,
-    "robot.dh.a": Parameter.Type.DOUBLE_ARRAY,
-    "robot.dh.alpha": Parameter.Type.DOUBLE_ARRAY,
-    "robot.dh.theta_offset": Parameter.Type.DOUBLE_ARRAY,
-    "robot.lower": Parameter.Type.DOUBLE_ARRAY,
-    "robot.upper": Parameter.Type.DOUBLE_ARRAY,
-    "robot.max_velocity": Parameter.Type.DOUBLE_ARRAY,
-    "robot.home": Parameter.Type.DOUBLE_ARRAY,
-    "robot.tool_xyz": Parameter.Type.DOUBLE_ARRAY,
-    "robot.tool_rpy": Parameter.Type.DOUBLE_ARRAY,
-}
-_PARAMETER_TYPES = {int: Parameter.Type.INTEGER, float: Parameter.Type.DOUBLE,
-                    str: Parameter.Type.STRING, bool: Parameter.Type.BOOL}
-# Node settings: name -> (default, description)
-SETTINGS = {
-    "robot_config": ("sia20d", "built-in robot or YAML path; robot.* parameters override it, "
-                               "and replace it when they include robot.joint_names"),
-    "position_tolerance": (1e-4, "success threshold on the position error [m]"),
-    "orientation_tolerance": (1e-3, "success threshold on the orientation error [rad]"),
-    "quaternion_norm_tolerance": (0.05, "quaternions within this of unit norm are normalised"),
-    "max_path_poses": (2000, "longer Paths are refused"),
-    "allow_partial_path": (False, "publish the solved prefix of a Path that fails part way"),
-    "velocity_scaling": (1.0, "fraction (0, 1] of robot.max_velocity used to time trajectories"),
-    "start_time": (0.5, "time_from_start of the first trajectory point [s]"),
-    "rng_seed": (-1, "random seed of the swarm; -1 draws one"),
-}
+# Bounded queues: a flood of Paths or requests is dropped by DDS beyond these depths instead of
+# growing memory (a client should keep at most this many service requests outstanding).
+QUEUE_DEPTH = 10
 
 
 class StartupError(RuntimeError):
     """A parameter the node cannot start with; the message names it."""
 
 
+class _InFlight:
+    """Counts running callbacks, so that shutdown can wait for them (the executor does not)."""
+
+    def __init__(self):
+        self._count, self._idle = 0, threading.Condition()
+
+    def __enter__(self):
+        with self._idle:
+            self._count += 1
+
+    def __exit__(self, *exc):
+        with self._idle:
+            self._count -= 1
+            self._idle.notify_all()
+
+    def wait_idle(self, timeout: float) -> bool:
+        with self._idle:
+            return self._idle.wait_for(lambda: self._count == 0, timeout)
+
+
+def guarded(what: str, on_error):
+    """Decorate a callback so that no exception can end the node: the traceback is logged at
+    error level and ``on_error(self, exc, *args)`` gives the callback's answer instead."""
+
+    def decorate(callback):
+        @functools.wraps(callback)
+        def wrapper(self, *args):
+            with self._in_flight:
+                try:
+                    return callback(self, *args)
+                except Exception as exc:  # noqa: BLE001 - this is the last line of defence
+                    self.get_logger().error(f"{what} failed: {exc!r}\n{traceback.format_exc()}")
+                    try:
+                        return on_error(self, exc, *args)
+                    except Exception as inner:  # noqa: BLE001
+                        self.get_logger().error(f"{what}: could not report the failure: "
+                                                f"{inner!r}")
+        return wrapper
+    return decorate
+
+
+def _service_error(node, exc, request, response):
+    return SolveIK.Response(success=False, message=f"internal error: {exc!r}")
+
+
+def _path_error(node, exc, msg):
+    status = PathStatus(poses=len(msg.poses), first_failed_index=-1,
+                        message=f"internal error: {exc!r}")
+    status.header.frame_id = msg.header.frame_id
+    node._status_pub.publish(status)
+
+
+def _parameters_error(node, exc, parameters):
+    return SetParametersResult(successful=False, reason=f"internal error: {exc!r}")
+
+
 class PsoIkNode(Node):
     """Serves ``~/solve_ik`` (SolveIK), turns ``~/path`` (nav_msgs/Path) into
-    ``~/joint_trajectory`` (trajectory_msgs/JointTrajectory) and ``~/path_status`` (PathStatus)."""
+    ``~/joint_trajectory`` (trajectory_msgs/JointTrajectory) and ``~/path_status`` (PathStatus).
+    Parameters not marked read-only in :mod:`pso_ik_ros.params` can be set at run time."""
 
     def __init__(self, **kwargs):
         super().__init__("pso_ik", **kwargs)
-        self.settings = {name: self._declare(name, default, text)
-                         for name, (default, text) in SETTINGS.items()}
-        self._check_settings()
-        self.robot = self._load_robot()
-        self.params = self._load_pso_params()
-        seed = self.settings["rng_seed"]
-        rng = np.random.default_rng(None if seed < 0 else seed)
-        tolerances = dict(position_tolerance=self.settings["position_tolerance"],
-                          orientation_tolerance=self.settings["orientation_tolerance"])
-        # One solver per callback group: a numpy Generator must not be shared across threads.
-        service_rng, path_rng = rng.spawn(2)
-        self._service_solver = IkSolver(self.robot, self.params, service_rng, **tolerances)
-        self._path_solver = IkSolver(self.robot, self.params, path_rng, **tolerances)
+        self._in_flight = _InFlight()
+        self._stopping = threading.Event()      # set on shutdown: a long Path ends early
+        self._lock = threading.Lock()           # guards _config and _last_solution
+        values = {spec.name: self._declare(spec) for spec in SPECS}
+        try:
+            self._config = build_config(values)
+        except ParameterError as exc:
+            raise StartupError(str(exc)) from exc
+        self.robot = self._load_robot(values)
         self._last_solution = None
-        self._lock = threading.Lock()
+        seed = self._config["rng_seed"]
+        # One generator per callback group: a numpy Generator must not be shared by threads.
+        self._service_rng, self._path_rng = np.random.default_rng(
+            None if seed < 0 else seed).spawn(2)
 
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._on_parameters_set)
         self.create_service(SolveIK, "~/solve_ik", self._on_solve_ik,
+                            qos_profile=QoSProfile(depth=QUEUE_DEPTH),
                             callback_group=MutuallyExclusiveCallbackGroup())
-        self.create_subscription(Path, "~/path", self._on_path, 10,
+        self.create_subscription(Path, "~/path", self._on_path, QUEUE_DEPTH,
                                  callback_group=MutuallyExclusiveCallbackGroup())
-        self._trajectory_pub = self.create_publisher(JointTrajectory, "~/joint_trajectory", 10)
-        self._status_pub = self.create_publisher(PathStatus, "~/path_status", 10)
+        self._trajectory_pub = self.create_publisher(JointTrajectory, "~/joint_trajectory",
+                                                     QUEUE_DEPTH)
+        self._status_pub = self.create_publisher(PathStatus, "~/path_status", QUEUE_DEPTH)
+        config = self._config
         self.get_logger().info(
             f"serving {self.robot.name} ({self.robot.dof} joints, base frame "
-            f"'{self.robot.base_frame}'), PSO preset '{self.get_parameter('pso.preset').value}', "
-            f"tolerances {tolerances['position_tolerance']:g} m / "
-            f"{tolerances['orientation_tolerance']:g} rad")
+            f"'{self.robot.base_frame}'), PSO preset '{config['pso.preset']}', tolerances "
+            f"{config['position_tolerance']:g} m / {config['orientation_tolerance']:g} rad")
 
     # ---------------------------------------------------------------- parameters
 
-    def _declare(self, name, default, description="", read_only=True):
-        descriptor = ParameterDescriptor(description=description, read_only=read_only)
+    def _declare(self, spec):
         try:
-            return self.declare_parameter(name, default, descriptor).value
+            return self.declare_parameter(spec.name, declaration(spec), descriptor(spec)).value
         except Exception as exc:  # rclpy raises several types; all mean "bad parameter"
-            kind = default.name.lower() if isinstance(default, Parameter.Type) else \
-                type(default).__name__
-            raise StartupError(f"parameter {name}: {exc} (expected type {kind}; write "
+            raise StartupError(f"parameter {spec.name}: {exc} (expected {spec.kind}; write "
                                "floats with a decimal point, e.g. 0.0)") from exc
 
-    def _check_settings(self):
-        s = self.settings
-        positive = ("position_tolerance", "orientation_tolerance", "quaternion_norm_tolerance",
-                    "max_path_poses")
-        for name in positive:
-            if not s[name] > 0:
-                raise StartupError(f"parameter {name} must be > 0, got {s[name]}")
-        if not 0 < s["velocity_scaling"] <= 1:
-            raise StartupError(f"parameter velocity_scaling must be in (0, 1], got "
-                               f"{s['velocity_scaling']}")
-        if s["start_time"] < 0:
-            raise StartupError(f"parameter start_time must be >= 0 s, got {s['start_time']}")
-
-    def _load_robot(self):
-        given = {name: self._declare(name, kind, "robot model (see config/sia20d.yaml)")
-                 for name, kind in ROBOT_PARAMETERS.items()}
-        given = {name: value for name, value in given.items() if value is not None}
+    def _load_robot(self, values):
+        given = {name: value for name, value in values.items()
+                 if name.startswith("robot.") and value is not None}
         try:
             if "robot.joint_names" in given:   # the parameters describe a whole robot
                 robot = robot_from_params(given, source="parameters")
             else:                              # robot_config, with any robot.* set on top
-                base = flat_parameters(self.settings["robot_config"])
-                robot = robot_from_params({**base, **given}, source=f"robot_config "
-                                          f"{self.settings['robot_config']!r} + parameters")
+                config = values["robot_config"]
+                robot = robot_from_params({**flat_parameters(config), **given},
+                                          source=f"robot_config {config!r} + parameters")
         except ConfigError as exc:
             raise StartupError(f"robot: {exc}") from exc
         if robot.max_velocity is None:
@@ -140,45 +158,70 @@ class PsoIkNode(Node):
                                "the published trajectories (rad/s, one per joint)")
         return robot
 
-    def _load_pso_params(self):
-        preset = self._declare("pso.preset", "default", "PSO preset: 'default' or 'paper'")
-        overrides, defaults = {}, PsoParams()
-        for field in dataclasses.fields(PsoParams):
-            kind = _PARAMETER_TYPES[type(getattr(defaults, field.name))]
-            value = self._declare(f"pso.{field.name}", kind, "overrides the preset's value")
-            if value is not None:
-                overrides[field.name] = value
+    def config(self) -> NodeConfig:
+        """The parameters in force: one immutable snapshot, taken once per request."""
+        with self._lock:
+            return self._config
+
+    def _proposed(self, parameters) -> NodeConfig:
+        values = dict(self.config().values)
+        for parameter in parameters:
+            values[parameter.name] = parameter.value
+        return build_config(values)
+
+    @guarded("set parameters", _parameters_error)
+    def _on_set_parameters(self, parameters):
+        """Refuse, with a reason, any change that start-up would refuse; change nothing then."""
+        for parameter in parameters:
+            spec = next((s for s in SPECS if s.name == parameter.name), None)
+            if spec is not None and spec.read_only:
+                return SetParametersResult(successful=False, reason=(
+                    f"parameter {spec.name} is read-only after start-up"))
         try:
-            return PsoParams.preset(preset, **overrides)
-        except ValueError as exc:
-            raise StartupError(f"parameters pso.*: {exc}") from exc
+            self._proposed(parameters)
+        except ParameterError as exc:
+            self.get_logger().warning(f"parameters refused: {exc}")
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    @guarded("apply parameters", lambda node, exc, parameters: None)
+    def _on_parameters_set(self, parameters):
+        """Called once the new values are stored: swap the snapshot in one step."""
+        config = self._proposed(parameters)
+        with self._lock:
+            self._config = config
+        changes = ", ".join(f"{p.name} = {p.value!r}" for p in parameters)
+        self.get_logger().info(f"parameters set: {changes}; applies from the next request")
+
+    def _solver(self, config: NodeConfig, rng) -> IkSolver:
+        return IkSolver(self.robot, config.pso, rng,
+                        position_tolerance=config["position_tolerance"],
+                        orientation_tolerance=config["orientation_tolerance"])
 
     # ---------------------------------------------------------------- service
 
-    def _seed(self, requested):
+    def _seed(self, solver, requested):
         """Requested seed, else the last solution, else mid-range (n,) [rad]."""
         if len(requested):
-            return self._service_solver.check_seed(np.asarray(requested, dtype=float))
+            return solver.check_seed(np.asarray(requested, dtype=float))
         with self._lock:
             last = self._last_solution
         return self.robot.mid if last is None else last
 
+    @guarded("solve_ik", _service_error)
     def _on_solve_ik(self, request, response):
         log = self.get_logger()
+        config = self.config()
+        solver = self._solver(config, self._service_rng)
         try:
-            target = pose_to_matrix(request.target, self.settings["quaternion_norm_tolerance"],
+            target = pose_to_matrix(request.target, config["quaternion_norm_tolerance"],
                                     what="target")
-            seed = self._seed(request.seed)
+            seed = self._seed(solver, request.seed)
         except ValueError as exc:
             response.success, response.message = False, f"refused: {exc}"
             log.warning(f"solve_ik {response.message}")
             return response
-        try:
-            result = self._service_solver.solve(target, seed=seed)
-        except Exception as exc:  # never let a request take the node down
-            log.error(f"solve_ik failed: {exc}\n{traceback.format_exc()}")
-            response.success, response.message = False, f"internal error: {exc}"
-            return response
+        result = solver.solve(target, seed=seed)
         if result.success:
             with self._lock:
                 self._last_solution = result.q
@@ -202,22 +245,19 @@ class PsoIkNode(Node):
 
     # ---------------------------------------------------------------- path
 
+    @guarded("path", _path_error)
     def _on_path(self, msg: Path):
         status = PathStatus(poses=len(msg.poses), first_failed_index=-1)
         status.header.stamp = self.get_clock().now().to_msg()
         status.header.frame_id = msg.header.frame_id
-        try:
-            self._solve_path(msg, status)
-        except Exception as exc:  # never let a message take the node down
-            self.get_logger().error(f"path failed: {exc}\n{traceback.format_exc()}")
-            status.message = f"internal error: {exc}"
+        self._solve_path(msg, status, self.config())
         self._status_pub.publish(status)
 
     def _refuse(self, status, reason):
         status.message = f"refused: {reason}"
         self.get_logger().error(f"path {status.message}")
 
-    def _solve_path(self, msg: Path, status: PathStatus):
+    def _solve_path(self, msg: Path, status: PathStatus, config: NodeConfig):
         log = self.get_logger()
         frame = msg.header.frame_id
         if frame not in ("", self.robot.base_frame):
@@ -225,11 +265,11 @@ class PsoIkNode(Node):
                                         f"frame '{self.robot.base_frame}' (no TF lookup here)")
         if not msg.poses:
             return self._refuse(status, "the Path has no poses")
-        if len(msg.poses) > self.settings["max_path_poses"]:
+        if len(msg.poses) > config["max_path_poses"]:
             return self._refuse(status, f"the Path has {len(msg.poses)} poses, more than "
-                                        f"max_path_poses = {self.settings['max_path_poses']}")
+                                        f"max_path_poses = {config['max_path_poses']}")
         try:
-            targets = [pose_to_matrix(p.pose, self.settings["quaternion_norm_tolerance"],
+            targets = [pose_to_matrix(p.pose, config["quaternion_norm_tolerance"],
                                       what=f"poses[{i}].pose") for i, p in enumerate(msg.poses)]
         except ValueError as exc:
             return self._refuse(status, str(exc))
@@ -238,11 +278,17 @@ class PsoIkNode(Node):
                 return self._refuse(status, f"poses[{i}].header.frame_id '{p.header.frame_id}'"
                                             f" differs from the Path's '{frame}'")
 
+        solver = self._solver(config, self._path_rng)
         with self._lock:
             seed = self.robot.mid if self._last_solution is None else self._last_solution
         solved, results = [], []
         for i, target in enumerate(targets):
-            result = self._path_solver.solve(target, seed=seed)
+            if self._stopping.is_set():
+                status.first_failed_index = i
+                status.message = f"aborted at pose {i} of {len(targets)}: the node is shutting down"
+                log.warning(f"path {status.message}")
+                return
+            result = solver.solve(target, seed=seed)
             results.append(result)
             if not result.success:
                 status.first_failed_index = i
@@ -261,13 +307,13 @@ class PsoIkNode(Node):
             with self._lock:
                 self._last_solution = solved[-1]
         complete = len(solved) == len(targets)
-        if not solved or not (complete or self.settings["allow_partial_path"]):
+        if not solved or not (complete or config["allow_partial_path"]):
             status.message = (f"solved {len(solved)} of {len(targets)} poses; no trajectory "
                               "published (set allow_partial_path to publish the solved prefix)")
             log.error(f"path: {status.message}")
             return
         q = np.array(solved)
-        times, timing = self._times(msg, q)
+        times, timing = self._times(msg, q, config)
         self._trajectory_pub.publish(joint_trajectory(self.robot.joint_names, q, times,
                                                       self.robot.base_frame))
         status.published = True
@@ -279,9 +325,9 @@ class PsoIkNode(Node):
         else:
             log.warning(f"path: {status.message}")
 
-    def _times(self, msg: Path, q: np.ndarray):
+    def _times(self, msg: Path, q: np.ndarray, config: NodeConfig):
         """time_from_start of each point [s], and how it was chosen."""
-        start = self.settings["start_time"]
+        start = config["start_time"]
         stamps = np.array([time_to_seconds(p.header.stamp) for p in msg.poses[:len(q)]])
         vmax = self.robot.max_velocity
         if len(q) > 1 and np.all(np.diff(stamps) > 0):
@@ -292,13 +338,40 @@ class PsoIkNode(Node):
                     f"path: the pose stamps ask for {ratio:.2f}x the joint velocity limits")
             return times, f"from the pose stamps, peak {ratio:.2f} of the velocity limits"
         times = velocity_limited_times(q, vmax, start_time=start,
-                                       scaling=self.settings["velocity_scaling"])
-        return times, (f"velocity-limited at {self.settings['velocity_scaling']:g} of "
-                       "robot.max_velocity")
+                                       scaling=config["velocity_scaling"])
+        return times, f"velocity-limited at {config['velocity_scaling']:g} of robot.max_velocity"
+
+    # ---------------------------------------------------------------- life cycle
+
+    def stop(self, timeout: float = 1.5) -> bool:
+        """Ask running callbacks to end (a Path stops at its next pose) and wait for them [s]."""
+        self._stopping.set()
+        return self._in_flight.wait_idle(timeout)
+
+
+def spin(node: Node, executor, stop: threading.Event, period: float = 0.1) -> None:
+    """Spin until ``stop`` is set or the context shuts down. An exception that escapes a
+    callback despite its guard is logged and serving goes on: it never ends the node."""
+    while not stop.is_set() and node.context.ok():
+        try:
+            executor.spin_once(timeout_sec=period)
+        except Exception as exc:  # noqa: BLE001
+            node.get_logger().error(f"executor: {exc!r}\n{traceback.format_exc()}")
 
 
 def main(args=None):
-    rclpy.init(args=args)
+    # Our own SIGINT / SIGTERM handlers: both end the node cleanly with exit status 0 (the
+    # `ros2 run` and launch convention), also while a long Path is being solved.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    received = []
+
+    def on_signal(number, _frame):
+        received.append(signal.Signals(number).name)
+        stop.set()
+
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, on_signal)
     try:
         node = PsoIkNode()
     except StartupError as exc:
@@ -308,11 +381,13 @@ def main(args=None):
     executor = MultiThreadedExecutor(num_threads=3)
     executor.add_node(node)
     try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        spin(node, executor, stop)
     finally:
-        executor.shutdown()
+        reason = received[0] if received else "context shut down"
+        node.get_logger().info(f"shutting down ({reason})")
+        if not node.stop():
+            node.get_logger().warning("a callback was still running at shutdown")
+        executor.shutdown(timeout_sec=0)
         node.destroy_node()
         rclpy.try_shutdown()
 

@@ -52,12 +52,21 @@ class PsoParams:
             (self.desired_error >= 0, "desired_error must be >= 0"),
             (self.seed_spread >= 0, "seed_spread must be >= 0"),
             (self.restarts >= 0, "restarts must be >= 0"),
+            (self.c1 >= 0 and self.c2 >= 0, "c1 and c2 must be >= 0"),
+            (self.inertia_step >= 0, "inertia_step must be >= 0"),
+            (self.quaternion_weight > 0 and self.matrix_weight > 0,
+             "quaternion_weight and matrix_weight must be > 0"),
             (self.random_coefficients in ("scalar", "per_joint"),
              "random_coefficients must be 'scalar' or 'per_joint'"),
             (self.objective in OBJECTIVES, f"objective must be one of {OBJECTIVES}"),
             (self.quaternion_conversion in ("paper", "shepperd"),
              "quaternion_conversion must be 'paper' or 'shepperd'"),
         ]
+        for f in dataclasses.fields(self):          # NaN passes no comparison: say so by name
+            value = getattr(self, f.name)
+            if isinstance(value, float) and not math.isfinite(value) and not (
+                    f.name == "inertia_min" and value == -math.inf):
+                checks.append((False, f"{f.name} must be finite, got {value}"))
         for ok, message in checks:
             if not ok:
                 raise ValueError(f"PsoParams: {message}")

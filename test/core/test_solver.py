@@ -32,7 +32,9 @@ def test_paper_preset_reads_the_paper():
 
 @pytest.mark.parametrize("bad", [dict(swarm_size=0), dict(velocity_limit=0.0),
                                  dict(objective="euler"), dict(random_coefficients="x"),
-                                 dict(desired_error=-1.0)])
+                                 dict(desired_error=-1.0), dict(c1=math.nan),
+                                 dict(inertia_start=math.inf), dict(velocity_limit=math.nan),
+                                 dict(quaternion_weight=0.0), dict(c2=-1.0)])
 def test_bad_parameters_are_refused(bad):
     with pytest.raises(ValueError, match="PsoParams"):
         PsoParams(**bad)

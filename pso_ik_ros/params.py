@@ -1,0 +1,205 @@
+"""The node's parameters, described once: name, type, default, range, description, read-only.
+
+Declaration, validation (at start-up and for ``ros2 param set``) and the README's table are all
+derived from :data:`SPECS`, as generate_parameter_library does for C++ nodes. The only ROS piece
+is the mapping from a spec's Python type to ``rcl_interfaces`` parameter types.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any, Callable, Mapping
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.parameter import Parameter
+
+from .core import PRESETS, PsoParams
+
+
+class ParameterError(ValueError):
+    """A parameter value the node cannot use; the message names the parameter."""
+
+
+def _positive(value):
+    return None if math.isfinite(value) and value > 0 else "must be a finite number > 0"
+
+
+def _non_negative(value):
+    return None if math.isfinite(value) and value >= 0 else "must be a finite number >= 0"
+
+
+def _fraction(value):
+    return None if 0 < value <= 1 else "must be in (0, 1]"
+
+
+def _below_one(value):
+    return None if 0 < value < 1 else "must be in (0, 1)"
+
+
+def _at_least(low):
+    return lambda value: None if value >= low else f"must be >= {low}"
+
+
+def _one_of(choices):
+    return lambda value: None if value in choices else f"must be one of {', '.join(choices)}"
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One node parameter. ``kind``: float, int, bool, str, list[str] or list[float];
+    ``default`` None means "not set" (a ``pso.*`` override, or a ``robot.*`` value taken from
+    ``robot_config``); ``check`` returns what is wrong with a value, or None."""
+
+    name: str
+    kind: Any
+    default: Any
+    description: str
+    read_only: bool = False
+    check: Callable[[Any], str | None] | None = None
+    range: str = ""                      # the allowed range, for the README table
+
+
+_ROBOT_NOTE = ("read-only: the kinematic model is fixed for the node's life (restart it to "
+               "change the robot)")
+_ROBOT = [
+    ("robot.name", str, "robot name, for logs"),
+    ("robot.base_frame", str, "frame of targets, Paths and trajectories"),
+    ("robot.tool_frame", str, "the solved tool frame"),
+    ("robot.joint_names", list[str], "joint order of every message"),
+    ("robot.dh.d", list[float], "standard DH offsets along z [m]"),
+    ("robot.dh.a", list[float], "standard DH lengths along x [m]"),
+    ("robot.dh.alpha", list[float], "standard DH twists [rad]"),
+    ("robot.dh.theta_offset", list[float], "added to each joint value [rad] (default 0)"),
+    ("robot.lower", list[float], "lower joint limits [rad]"),
+    ("robot.upper", list[float], "upper joint limits [rad]"),
+    ("robot.max_velocity", list[float], "joint velocity limits [rad/s], time the trajectories"),
+    ("robot.home", list[float], "start configuration of the square (bench, demo) [rad]"),
+    ("robot.tool_xyz", list[float], "tool (TCP) translation in the flange frame [m]"),
+    ("robot.tool_rpy", list[float], "tool roll, pitch, yaw in the flange frame [rad]"),
+]
+_PSO_DEFAULTS = PsoParams()
+
+SPECS: tuple[Spec, ...] = (
+    Spec("robot_config", str, "sia20d", "built-in robot (sia20d, sda20d) or params-file path; "
+         "robot.* parameters override it, and replace it when they include robot.joint_names",
+         read_only=True),
+    Spec("rng_seed", int, -1, "random seed of the swarms; -1 draws one. Read-only: a fixed seed "
+         "makes a node's answers repeat for the same request sequence", read_only=True,
+         check=_at_least(-1), range=">= -1"),
+    Spec("position_tolerance", float, 1e-4, "success threshold on the position error [m]",
+         check=_positive, range="> 0"),
+    Spec("orientation_tolerance", float, 1e-3, "success threshold on the orientation error "
+         "[rad]", check=_positive, range="> 0"),
+    Spec("quaternion_norm_tolerance", float, 0.05, "quaternions within this of unit norm are "
+         "normalised; others are refused", check=_below_one, range="(0, 1)"),
+    Spec("max_path_poses", int, 2000, "longer Paths are refused", check=_at_least(1),
+         range=">= 1"),
+    Spec("allow_partial_path", bool, False, "publish the solved prefix of a Path that fails "
+         "part way"),
+    Spec("velocity_scaling", float, 1.0, "fraction of robot.max_velocity used to time "
+         "trajectories", check=_fraction, range="(0, 1]"),
+    Spec("start_time", float, 0.5, "time_from_start of the first trajectory point [s]",
+         check=_non_negative, range=">= 0"),
+    Spec("pso.preset", str, "default", "PSO preset; pso.<field> values override it",
+         check=_one_of(tuple(PRESETS)), range=" / ".join(PRESETS)),
+    *(Spec(f"pso.{f.name}", type(getattr(_PSO_DEFAULTS, f.name)), None,
+           "overrides the preset's PsoParams." + f.name + " (not set: the preset's; " +
+           ", ".join(f"{name} {getattr(preset, f.name)!r}" for name, preset in PRESETS.items())
+           + ")")
+      for f in dataclasses.fields(PsoParams)),
+    *(Spec(name, kind, None, f"{text}; {_ROBOT_NOTE}", read_only=True)
+      for name, kind, text in _ROBOT),
+)
+BY_NAME: Mapping[str, Spec] = MappingProxyType({s.name: s for s in SPECS})
+
+_ROS_TYPES = {float: Parameter.Type.DOUBLE, int: Parameter.Type.INTEGER,
+              bool: Parameter.Type.BOOL, str: Parameter.Type.STRING,
+              list[str]: Parameter.Type.STRING_ARRAY, list[float]: Parameter.Type.DOUBLE_ARRAY}
+
+
+def descriptor(spec: Spec) -> ParameterDescriptor:
+    """The rcl_interfaces descriptor: description, read-only flag, and dynamic typing for
+    doubles so that ``ros2 param set ... position_tolerance 1`` (an integer) is accepted."""
+    text = spec.description + (f" (range {spec.range})" if spec.range else "")
+    return ParameterDescriptor(description=text, read_only=spec.read_only,
+                               dynamic_typing=spec.kind is float)
+
+
+def declaration(spec: Spec):
+    """What ``Node.declare_parameter`` takes as its value: the default, or the type when unset."""
+    if spec.default is not None:
+        return spec.default
+    return None if spec.kind is float else _ROS_TYPES[spec.kind]
+
+
+def coerce(spec: Spec, value: Any) -> Any:
+    """``value`` as the spec's Python type, checked against its range; ParameterError naming
+    the parameter when it is of the wrong type or out of range. None (not set) passes."""
+    if value is None:
+        return None
+    kind = spec.kind
+    ok = {float: isinstance(value, (int, float)) and not isinstance(value, bool),
+          int: isinstance(value, int) and not isinstance(value, bool),
+          bool: isinstance(value, bool), str: isinstance(value, str)}.get(kind)
+    if ok is None:                                    # list types (robot.*), checked by the core
+        return list(value)
+    if not ok:
+        raise ParameterError(f"parameter {spec.name}: expected {kind.__name__}, got "
+                             f"{type(value).__name__} {value!r}")
+    value = kind(value)
+    problem = spec.check(value) if spec.check else None
+    if kind is float and problem is None and math.isnan(value):
+        problem = "must not be NaN"
+    if problem:
+        raise ParameterError(f"parameter {spec.name} {problem}, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """Everything a request is solved with, as one immutable snapshot: a request takes it once
+    at its start, so a parameter change applies from the next request and never half-way."""
+
+    values: Mapping[str, Any]            # every parameter, coerced (None where not set)
+    pso: PsoParams
+
+    def __getitem__(self, name: str) -> Any:
+        return self.values[name]
+
+
+def build_config(values: Mapping[str, Any]) -> NodeConfig:
+    """Validate every parameter and build the snapshot; ParameterError naming the first bad
+    one. The same function checks start-up parameters and every ``ros2 param set``."""
+    unknown = sorted(set(values) - set(BY_NAME))
+    if unknown:
+        raise ParameterError(f"unknown parameter {unknown[0]}")
+    coerced = {name: coerce(BY_NAME[name], values.get(name, BY_NAME[name].default))
+               for name in BY_NAME}
+    overrides = {name[4:]: value for name, value in coerced.items()
+                 if name.startswith("pso.") and name != "pso.preset" and value is not None}
+    try:
+        pso = PsoParams.preset(coerced["pso.preset"], **overrides)
+    except ValueError as exc:
+        set_names = ", ".join(f"pso.{k}" for k in overrides) or "none"
+        raise ParameterError(f"parameters pso.* (preset {coerced['pso.preset']!r}, overrides: "
+                             f"{set_names}): {exc}") from exc
+    return NodeConfig(values=MappingProxyType(coerced), pso=pso)
+
+
+def markdown_table() -> str:
+    """The README's parameter table, from :data:`SPECS`."""
+    rows = ["| Parameter | Type | Default | Range | Settable at run time | Meaning |",
+            "|---|---|---|---|---|---|"]
+    for spec in SPECS:
+        kind = {list[str]: "string[]", list[float]: "double[]", float: "double", int: "int",
+                bool: "bool", str: "string"}[spec.kind]
+        default = "not set" if spec.default is None else f"`{spec.default!r}`".replace("'", "")
+        rows.append(f"| `{spec.name}` | {kind} | {default} | {spec.range} | "
+                    f"{'no' if spec.read_only else 'yes'} | {spec.description} |")
+    return "\n".join(rows)
+
+
+if __name__ == "__main__":   # python -m pso_ik_ros.params prints the README's table
+    print(markdown_table())
