@@ -1,6 +1,7 @@
 """Real rclpy over real DDS: the node runs in its own process, the tests talk to it from a client
 node in this process. DDS stays on loopback, on a domain of this test run's own."""
 import os
+import time
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
@@ -8,6 +9,8 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
 import pytest  # noqa: E402
 import rclpy  # noqa: E402
 from nav_msgs.msg import Path  # noqa: E402
+from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
+from rclpy.parameter import Parameter, parameter_value_to_python  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from pso_ik_interfaces.msg import PathStatus  # noqa: E402
@@ -23,6 +26,8 @@ class IkClient:
         self.node = node
         self.trajectories, self.statuses = [], []
         self.client = node.create_client(SolveIK, f"{namespace}/solve_ik")
+        self.set_client = node.create_client(SetParameters, f"{namespace}/set_parameters")
+        self.get_client = node.create_client(GetParameters, f"{namespace}/get_parameters")
         self.publisher = node.create_publisher(Path, f"{namespace}/path", 10)
         node.create_subscription(JointTrajectory, f"{namespace}/joint_trajectory",
                                  self.trajectories.append, 10)
@@ -37,12 +42,55 @@ class IkClient:
                              self.spin)
                 and wait_for(lambda: self.node.count_publishers(
                     self.publisher.topic_name.replace("/path", "/path_status")) > 0, timeout,
-                    self.spin))
+                    self.spin)
+                and wait_for(self.get_client.service_is_ready, timeout, self.spin)
+                and (self.warm_up() or True))
+
+    def warm_up(self, timeout=30.0):
+        """Fast DDS drops a response when the server has not yet matched the client's response
+        reader (it waits 100 ms: "failed to send response ... client will not receive
+        response"), which can happen right after service_is_ready() on a loaded machine. Send
+        requests that change nothing (a zero quaternion is refused; GetParameters) until each
+        service has answered once."""
+        deadline = time.monotonic() + timeout
+        for client, request in ((self.client, SolveIK.Request()),
+                                (self.get_client, GetParameters.Request(names=["rng_seed"]))):
+            while True:
+                future = client.call_async(request)
+                if wait_for(future.done, 2.0, self.spin):
+                    break
+                client.remove_pending_request(future)
+                assert time.monotonic() < deadline, f"{client.srv_name} never answered"
+        n_status = len(self.statuses)            # the same for topics: an empty Path is refused
+        while True:
+            self.publisher.publish(Path())
+            if wait_for(lambda: len(self.statuses) > n_status, 2.0, self.spin):
+                break
+            assert time.monotonic() < deadline, "~/path_status never arrived"
 
     def solve(self, target, seed=(), timeout=60.0):
         future = self.client.call_async(SolveIK.Request(target=target, seed=list(seed)))
         assert wait_for(future.done, timeout, self.spin), "no answer from ~/solve_ik"
         return future.result()
+
+    def _call(self, client, request, timeout=30.0):
+        assert wait_for(client.service_is_ready, timeout, self.spin), "parameter service down"
+        future = client.call_async(request)
+        assert wait_for(future.done, timeout, self.spin), f"no answer from {client.srv_name}"
+        return future.result()
+
+    def set_parameters(self, **values):
+        """Set parameters through the node's real rcl_interfaces/srv/SetParameters service;
+        one SetParametersResult per parameter. A value may be a Parameter (to force a type)."""
+        parameters = [(v if isinstance(v, Parameter) else Parameter(name.replace("__", "."),
+                                                                     value=v)).to_parameter_msg()
+                      for name, v in values.items()]
+        return self._call(self.set_client, SetParameters.Request(parameters=parameters)).results
+
+    def get_parameters(self, *names):
+        """Current values through rcl_interfaces/srv/GetParameters (None where not set)."""
+        response = self._call(self.get_client, GetParameters.Request(names=list(names)))
+        return [parameter_value_to_python(v) for v in response.values]
 
     def send_path(self, msg, timeout=120.0):
         """Publish a Path; return (status, trajectory or None) for it."""

@@ -11,38 +11,13 @@ import yaml
 from geometry_msgs.msg import Pose
 
 from pso_ik_ros.conversions import matrix_to_pose, path_message
-from pso_ik_ros.core import circle_path, load_robot, pose_errors, square_path
+from pso_ik_ros.core import circle_path, pose_errors, square_path
 from pso_ik_ros.launching import NodeProcess, ros_environment
 
-SIA = load_robot("sia20d")
-SDA = load_robot("sda20d")
+from checks import (SDA, SIA, assert_still_serving, check_solution, check_trajectory,
+                    joint_positions)
+
 ROOT = FilePath(__file__).resolve().parents[2]
-
-
-def joint_positions(response):
-    return np.array(response.solution.position)
-
-
-def seconds(duration):
-    return duration.sec + duration.nanosec * 1e-9
-
-
-def check_solution(robot, response, target):
-    """The answer's joints, checked by our own forward kinematics."""
-    q = joint_positions(response)
-    assert list(response.solution.name) == list(robot.joint_names)
-    assert robot.within_limits(q)
-    position, angle = pose_errors(target, robot.fk(q))
-    assert position == pytest.approx(response.position_error, abs=1e-9)
-    assert angle == pytest.approx(response.orientation_error, abs=1e-7)
-    return q, float(position), float(angle)
-
-
-def assert_still_serving(client, robot=SIA):
-    target = robot.fk(robot.home)
-    response = client.solve(matrix_to_pose(target))
-    assert response.success, response.message
-    check_solution(robot, response, target)
 
 
 def test_service_solves_a_reachable_pose(sia):
@@ -111,20 +86,6 @@ def test_bad_seeds_are_refused(sia):
     response = client.solve(pose, seed=[0.0, math.nan, 0.0, 0.0, 0.0, 0.0, 0.0])
     assert not response.success and "NaN" in response.message
     assert_still_serving(client)
-
-
-def check_trajectory(robot, trajectory, targets, tolerance=(1e-4, 1e-3)):
-    assert list(trajectory.joint_names) == list(robot.joint_names)
-    assert len(trajectory.points) == len(targets)
-    q = np.array([p.positions for p in trajectory.points])
-    times = np.array([seconds(p.time_from_start) for p in trajectory.points])
-    assert np.all(np.diff(times) > 0)
-    assert np.all(robot.within_limits(q))
-    reached = robot.fk(q)
-    for target, pose in zip(targets, reached):
-        position, angle = pose_errors(target, pose)
-        assert position <= tolerance[0] and angle <= tolerance[1]
-    return q, times
 
 
 def test_square_path_yields_a_velocity_limited_joint_trajectory(sia):

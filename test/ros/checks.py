@@ -1,0 +1,49 @@
+"""Checks shared by the node tests: every answer is confirmed by our own forward kinematics."""
+import numpy as np
+import pytest
+
+from pso_ik_ros.conversions import matrix_to_pose
+from pso_ik_ros.core import load_robot, pose_errors
+
+SIA = load_robot("sia20d")
+SDA = load_robot("sda20d")
+
+
+def joint_positions(response):
+    return np.array(response.solution.position)
+
+
+def seconds(duration):
+    return duration.sec + duration.nanosec * 1e-9
+
+
+def check_solution(robot, response, target):
+    """The answer's joints, checked by our own forward kinematics."""
+    q = joint_positions(response)
+    assert list(response.solution.name) == list(robot.joint_names)
+    assert robot.within_limits(q)
+    position, angle = pose_errors(target, robot.fk(q))
+    assert position == pytest.approx(response.position_error, abs=1e-9)
+    assert angle == pytest.approx(response.orientation_error, abs=1e-7)
+    return q, float(position), float(angle)
+
+
+def assert_still_serving(client, robot=SIA):
+    target = robot.fk(robot.home)
+    response = client.solve(matrix_to_pose(target))
+    assert response.success, response.message
+    check_solution(robot, response, target)
+
+
+def check_trajectory(robot, trajectory, targets, tolerance=(1e-4, 1e-3)):
+    assert list(trajectory.joint_names) == list(robot.joint_names)
+    assert len(trajectory.points) == len(targets)
+    q = np.array([p.positions for p in trajectory.points])
+    times = np.array([seconds(p.time_from_start) for p in trajectory.points])
+    assert np.all(np.diff(times) > 0)
+    assert np.all(robot.within_limits(q))
+    reached = robot.fk(q)
+    for target, pose in zip(targets, reached):
+        position, angle = pose_errors(target, pose)
+        assert position <= tolerance[0] and angle <= tolerance[1]
+    return q, times

@@ -1,0 +1,386 @@
+"""The node never dies: mixed sequences on one long-lived node, faults forced inside its
+callbacks, runtime parameters through the real parameter services, determinism, shutdown.
+Everything over real DDS on loopback."""
+import math
+import random
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import Pose
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.parameter import Parameter
+
+from pso_ik_ros import node as node_module
+from pso_ik_ros.conversions import matrix_to_pose, path_message
+from pso_ik_ros.core import IkSolver, circle_path, line_path, pose_errors, square_path
+from pso_ik_ros.core.timing import velocity_limited_times
+from pso_ik_ros.launching import wait_for
+
+from checks import SIA, assert_still_serving, check_solution, check_trajectory, seconds
+from conftest import IkClient
+
+# Out of reach along x, as a new user tried it (the README's home pose moved to x = 3 m).
+OUT_OF_REACH = Pose()
+OUT_OF_REACH.position.x, OUT_OF_REACH.position.z, OUT_OF_REACH.orientation.w = 3.0, 0.7727, 1.0
+
+
+def impossible_orientation(rng):
+    """Within reach, but with the tool pointing back at the shoulder from 1.05 m: the wrist
+    centre would be 1.23 m from the shoulder, the arm reaches 0.91 m. No solution exists."""
+    shoulder = np.array([0.0, 0.0, SIA.d[0]])
+    direction = rng.normal(size=3)
+    direction /= np.linalg.norm(direction)
+    target = np.eye(4)
+    target[:3, 3] = shoulder + 1.05 * direction
+    z = -direction
+    x = np.cross(z, [0.0, 0.0, 1.0] if abs(z[2]) < 0.9 else [1.0, 0.0, 0.0])
+    x /= np.linalg.norm(x)
+    target[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    return target
+
+
+def random_reachable(rng):
+    q = rng.uniform(SIA.lower, SIA.upper) * 0.9
+    return q, SIA.fk(q)
+
+
+def test_unsolved_after_solved_then_path_then_parameter_keeps_serving(start_node):
+    # The sequence that once killed the node: solved, then unsolved (a second log severity from
+    # one call site raised inside the callback), then a Path and a parameter change.
+    _, client = start_node("pso_ik_sequence", "-p", "rng_seed:=5")
+    home = SIA.fk(SIA.home)
+    assert client.solve(matrix_to_pose(home)).success
+    for pose in (OUT_OF_REACH, matrix_to_pose(impossible_orientation(np.random.default_rng(0)))):
+        response = client.solve(pose)
+        assert not response.success and response.message.startswith("not solved"), \
+            response.message
+    assert "out of reach" in client.solve(OUT_OF_REACH).message
+    status, trajectory = client.send_path(path_message(square_path(home)[:10], "base_link"))
+    assert status.published, status.message
+    check_trajectory(SIA, trajectory, square_path(home)[:10])
+    [result] = client.set_parameters(position_tolerance=1e-6)
+    assert result.successful, result.reason
+    response = client.solve(matrix_to_pose(home))
+    assert response.success and response.position_error <= 1e-6
+    assert not client.solve(OUT_OF_REACH).success
+    assert_still_serving(client)
+
+
+# ------------------------------------------------------------------ faults forced in-process
+
+
+@pytest.fixture
+def in_process_node(ros_node):
+    """A PsoIkNode in this process, spun by the node module's own spin loop in a thread, so a
+    test can force exceptions inside it; the client reaches it over DDS like any other."""
+    node = node_module.PsoIkNode(namespace="/in_process",
+                                 parameter_overrides=[Parameter("rng_seed", value=11)])
+    executor = MultiThreadedExecutor(num_threads=3)
+    executor.add_node(node)
+    stop = threading.Event()
+    thread = threading.Thread(target=node_module.spin, args=(node, executor, stop), daemon=True)
+    thread.start()
+    client = IkClient(ros_node, "/in_process/pso_ik")
+    assert client.ready()
+    yield node, client
+    stop.set()
+    thread.join(5)
+    node.stop()
+    executor.shutdown(timeout_sec=0)
+    node.destroy_node()
+
+
+def _boom(*args, **kwargs):
+    raise RuntimeError("injected fault")
+
+
+def test_an_exception_in_the_solver_is_answered_and_the_next_request_served(
+        in_process_node, monkeypatch):
+    _, client = in_process_node
+    home = matrix_to_pose(SIA.fk(SIA.home))
+    with monkeypatch.context() as patch:
+        patch.setattr(IkSolver, "solve", _boom)
+        response = client.solve(home)
+        assert not response.success
+        assert response.message == "internal error: RuntimeError('injected fault')"
+        status, trajectory = client.send_path(path_message(square_path(SIA.fk(SIA.home))[:3],
+                                                           "base_link"))
+        assert "internal error" in status.message and trajectory is None
+    assert_still_serving(client)
+    status, _ = client.send_path(path_message(square_path(SIA.fk(SIA.home))[:3], "base_link"))
+    assert status.published, status.message
+
+
+def test_an_exception_outside_the_solver_is_answered_too(in_process_node, monkeypatch):
+    _, client = in_process_node
+    with monkeypatch.context() as patch:
+        patch.setattr(node_module, "joint_state", _boom)         # building the response
+        response = client.solve(matrix_to_pose(SIA.fk(SIA.home)))
+        assert not response.success and "injected fault" in response.message
+        patch.setattr(node_module, "build_config", _boom)        # the parameter callback
+        [result] = client.set_parameters(velocity_scaling=0.5)
+        assert not result.successful and "injected fault" in result.reason
+    assert client.get_parameters("velocity_scaling") == [1.0]   # nothing changed
+    assert_still_serving(client)
+
+
+def test_an_exception_escaping_a_callback_does_not_end_the_spin_loop(in_process_node):
+    node, client = in_process_node
+    fired = threading.Event()
+
+    def unguarded_timer():
+        fired.set()
+        raise RuntimeError("injected fault in a timer")
+
+    timer = node.create_timer(0.05, unguarded_timer)
+    assert fired.wait(5)
+    time.sleep(0.3)                                            # the executor re-raises it
+    timer.cancel()
+    assert_still_serving(client)
+
+
+# ------------------------------------------------------------------ parameters over DDS
+
+
+def test_runtime_parameters_are_validated_like_start_up_and_change_nothing_when_refused(sia):
+    _, client = sia
+    settable = ["position_tolerance", "velocity_scaling", "pso.preset", "pso.swarm_size",
+                "max_path_poses", "start_time", "allow_partial_path", "pso.c1"]
+    before = client.get_parameters(*settable)
+    refused = {
+        "pso__swarm_size": (-5, "swarm_size must be >= 1"),
+        "position_tolerance": (0.0, "position_tolerance must be a finite number > 0"),
+        "orientation_tolerance": (Parameter("orientation_tolerance", Parameter.Type.DOUBLE,
+                                            math.nan), "must be a finite number > 0"),
+        "pso__preset": ("fast", "pso.preset must be one of paper, default"),
+        "velocity_scaling": (1.5, "velocity_scaling must be in (0, 1]"),
+        "pso__c1": (Parameter("pso.c1", Parameter.Type.DOUBLE, math.nan), "pso.c1 must not be NaN"),
+        "max_path_poses": (0, "max_path_poses must be >= 1"),
+        "start_time": ("soon", "start_time: expected float, got str"),
+        "robot__lower": ([0.0] * 7, "read-only"),
+        "rng_seed": (3, "read-only"),
+    }
+    for name, (value, words) in refused.items():
+        [result] = client.set_parameters(**{name: value})
+        assert not result.successful and words in result.reason, (name, result.reason)
+    assert client.get_parameters(*settable) == before
+    assert_still_serving(client)
+
+
+def test_valid_runtime_parameters_apply_from_the_next_request(start_node):
+    _, client = start_node("pso_ik_params", "-p", "rng_seed:=4")
+    home = SIA.fk(SIA.home)
+    targets = square_path(home)[:8]
+    assert client.send_path(path_message(targets, "base_link"))[0].published
+    results = client.set_parameters(max_path_poses=5, velocity_scaling=0.5, start_time=2)
+    assert all(r.successful for r in results), [r.reason for r in results]
+    assert client.get_parameters("start_time", "max_path_poses") == [2, 5]
+    status, _ = client.send_path(path_message(targets, "base_link"))
+    assert "more than max_path_poses = 5" in status.message
+    status, trajectory = client.send_path(path_message(targets[:4], "base_link"))
+    assert status.published, status.message
+    q, times = check_trajectory(SIA, trajectory, targets[:4])
+    assert times[0] == pytest.approx(2.0)
+    np.testing.assert_allclose(times, velocity_limited_times(q, SIA.max_velocity, start_time=2.0,
+                                                             scaling=0.5), atol=1e-6)
+    # The paper preset runs a swarm from mid-range (no local solver, no restarts).
+    results = client.set_parameters(pso__preset="paper", pso__swarm_size=20)
+    assert all(r.successful for r in results), [r.reason for r in results]
+    response = client.solve(matrix_to_pose(SIA.fk(np.radians([10, 20, 0, 50, 0, 30, 0]))),
+                            seed=SIA.mid.tolist())
+    assert response.generations > 0 and "local solver" not in response.message
+    assert client.set_parameters(pso__preset="default")[0].successful
+    assert_still_serving(client)
+
+
+def test_a_parameter_change_during_a_path_never_applies_half_way(start_node):
+    # The paper preset keeps a 150-pose path busy for seconds; velocity_scaling changes while it
+    # is solved, and the whole trajectory is still timed with the value it started with.
+    _, client = start_node("pso_ik_torn", "-p", "pso.preset:=paper", "-p", "rng_seed:=1",
+                           "-p", "position_tolerance:=0.05", "-p", "orientation_tolerance:=1.0")
+    targets = circle_path(SIA.fk(SIA.home), radius=0.05, points=150)
+    n_status = len(client.statuses)
+    client.publisher.publish(path_message(targets, "base_link"))
+    time.sleep(0.5)
+    assert all(r.successful for r in client.set_parameters(velocity_scaling=0.25,
+                                                           position_tolerance=1e-9))
+    assert len(client.statuses) == n_status, "the Path finished first: make it longer"
+    assert wait_for(lambda: len(client.statuses) > n_status, 300, client.spin)
+    wait_for(lambda: len(client.trajectories) > 0, 2, client.spin)
+    status = client.statuses[n_status]
+    assert status.published and status.solved == 150, status.message
+    trajectory = client.trajectories[-1]
+    q = np.array([p.positions for p in trajectory.points])
+    times = np.array([seconds(p.time_from_start) for p in trajectory.points])
+    np.testing.assert_allclose(times, velocity_limited_times(q, SIA.max_velocity, start_time=0.5,
+                                                             scaling=1.0), atol=1e-6)
+    assert status.max_position_error > 1e-9        # solved with the tolerance it started with
+
+
+# ------------------------------------------------------------------ one long-lived node
+
+
+class Model:
+    """What the test expects of the node: the parameters it has set."""
+
+    def __init__(self):
+        self.tolerance = (1e-4, 1e-3)
+        self.max_path_poses = 2000
+        self.allow_partial = False
+
+
+def _malformed_request(rng):
+    pose = matrix_to_pose(SIA.fk(SIA.home))
+    kind = rng.integers(4)
+    if kind == 0:
+        pose.position.y = [math.nan, math.inf, -math.inf][rng.integers(3)]
+        return pose, [], "refused: target.position.y is"
+    if kind == 1:
+        pose.orientation.x = pose.orientation.y = pose.orientation.z = pose.orientation.w = 0.0
+        return pose, [], "zero quaternion"
+    if kind == 2:
+        return pose, [0.0] * int(rng.integers(0, 3) * 4 + 1), "values, the robot has 7 joints"
+    return pose, [0.0, 0.0, 0.0, 9.0, 0.0, 0.0, 0.0], "outside the limits of joint_u"
+
+
+def test_random_interleavings_on_one_long_lived_node(start_node):
+    """Seeded random mixes of every kind of input against one node: each request answered,
+    each success confirmed by FK within the tolerance in force, the node serving at the end."""
+    process, client = start_node("pso_ik_stateful", "-p", "rng_seed:=9")
+    rng = np.random.default_rng(2026)
+    pick = random.Random(2026)
+    model, counts = Model(), {}
+    home = SIA.fk(SIA.home)
+    deadline = time.monotonic() + 120
+    for step in range(70):
+        assert time.monotonic() < deadline, f"too slow at step {step}: {counts}"
+        kind = pick.choice(["solvable", "solvable", "solvable", "out_of_reach", "impossible",
+                            "malformed", "path", "path_partial", "path_bad", "parameter",
+                            "parameter_bad"])
+        counts[kind] = counts.get(kind, 0) + 1
+        if kind == "solvable":
+            q, target = random_reachable(rng)
+            seed = rng.uniform(SIA.lower, SIA.upper).tolist() if pick.random() < 0.3 else []
+            response = client.solve(matrix_to_pose(target), seed=seed)
+            assert response.message
+            if response.success:
+                _, position, angle = check_solution(SIA, response, target)
+                assert position <= model.tolerance[0] and angle <= model.tolerance[1]
+        elif kind in ("out_of_reach", "impossible"):
+            target = impossible_orientation(rng) if kind == "impossible" else None
+            pose = OUT_OF_REACH if target is None else matrix_to_pose(target)
+            response = client.solve(pose)
+            assert not response.success and response.message.startswith("not solved")
+            if target is not None:
+                check_solution(SIA, response, target)
+        elif kind == "malformed":
+            pose, seed, words = _malformed_request(rng)
+            response = client.solve(pose, seed=seed)
+            assert not response.success and words in response.message, response.message
+        elif kind.startswith("path"):
+            _, start = random_reachable(rng) if pick.random() < 0.5 else (None, home)
+            targets = line_path(start, rng.normal(size=3), length=0.05, points=6)
+            frame = "base_link"
+            if kind == "path_partial":
+                targets[3, :3, 3] = (4.0, 0.0, 0.0)
+            msg = path_message(targets, frame)
+            if kind == "path_bad":
+                bad = pick.choice(["frame", "empty", "nan", "pose_frame", "long"])
+                if bad == "frame":
+                    msg.header.frame_id = "world"
+                elif bad == "empty":
+                    msg.poses = []
+                elif bad == "nan":
+                    msg.poses[2].pose.orientation.z = math.nan
+                elif bad == "pose_frame":
+                    msg.poses[1].header.frame_id = "camera"
+                else:
+                    msg = path_message(np.repeat(targets, model.max_path_poses // 6 + 1, axis=0),
+                                       frame)
+            status, trajectory = client.send_path(msg)
+            assert status.message
+            if kind == "path_bad":
+                assert status.message.startswith("refused") and trajectory is None
+                assert not status.published and status.fraction == 0.0
+            else:
+                if kind == "path_partial":
+                    assert status.solved <= 3 and status.first_failed_index >= 0
+                assert status.published == (trajectory is not None)
+                assert status.published == (status.solved == 6 or (
+                    model.allow_partial and status.solved > 0)), status.message
+                if trajectory is not None:
+                    check_trajectory(SIA, trajectory, targets[:status.solved], model.tolerance)
+        elif kind == "parameter":
+            choice = pick.choice(["tolerance", "partial", "poses", "preset", "swarm"])
+            if choice == "tolerance":
+                model.tolerance = (float(10 ** rng.uniform(-6, -4)),
+                                   float(10 ** rng.uniform(-5, -3)))
+                values = dict(position_tolerance=model.tolerance[0],
+                              orientation_tolerance=model.tolerance[1])
+            elif choice == "partial":
+                model.allow_partial = not model.allow_partial
+                values = dict(allow_partial_path=model.allow_partial)
+            elif choice == "poses":
+                model.max_path_poses = pick.choice([6, 50, 2000])
+                values = dict(max_path_poses=model.max_path_poses)
+            elif choice == "preset":
+                values = dict(pso__preset=pick.choice(["default", "default", "paper"]))
+            else:
+                values = dict(pso__swarm_size=pick.choice([20, 50, 80]))
+            assert all(r.successful for r in client.set_parameters(**values)), values
+        else:
+            name, value = pick.choice([("pso__swarm_size", 0), ("velocity_scaling", 0.0),
+                                       ("position_tolerance", -1.0), ("pso__preset", "x"),
+                                       ("robot__name", "other")])
+            [result] = client.set_parameters(**{name: value})
+            assert not result.successful and result.reason
+    assert process.process.poll() is None, "the node died"
+    assert client.set_parameters(pso__preset="default")[0].successful
+    assert_still_serving(client)
+    assert set(counts) >= {"solvable", "malformed", "path", "parameter"}, counts
+
+
+# ------------------------------------------------------------------ determinism, shutdown
+
+
+def _sequence(client):
+    rng = np.random.default_rng(42)
+    answers = []
+    for _ in range(6):
+        _, target = random_reachable(rng)
+        response = client.solve(matrix_to_pose(target))
+        answers.append((response.success, tuple(response.solution.position),
+                        response.generations))
+    answers.append(client.solve(matrix_to_pose(impossible_orientation(rng))).solution.position)
+    status, trajectory = client.send_path(path_message(square_path(SIA.fk(SIA.home))[:5], ""))
+    answers.append(tuple(tuple(p.positions) for p in trajectory.points))
+    return answers
+
+
+def test_a_fixed_rng_seed_repeats_the_answers(start_node):
+    first = _sequence(start_node("pso_ik_det_a", "-p", "rng_seed:=123")[1])
+    second = _sequence(start_node("pso_ik_det_b", "-p", "rng_seed:=123")[1])
+    other = _sequence(start_node("pso_ik_det_c", "-p", "rng_seed:=124")[1])
+    assert first == second
+    assert first != other
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_ends_the_node_cleanly_while_a_long_path_is_solved(start_node, sig):
+    process, client = start_node(f"pso_ik_{sig.name.lower()}", "-p", "pso.preset:=paper",
+                                 "-p", "position_tolerance:=0.05",
+                                 "-p", "orientation_tolerance:=1.0")
+    n_status = len(client.statuses)
+    client.publisher.publish(path_message(circle_path(SIA.fk(SIA.home), 0.05, 2000), ""))
+    time.sleep(1.0)
+    assert len(client.statuses) == n_status            # still solving
+    sent = time.monotonic()
+    process.process.send_signal(sig)
+    code = process.process.wait(10)
+    elapsed = time.monotonic() - sent
+    log = process.log()
+    assert code == 0 and elapsed < 2.0, (code, elapsed, log)
+    assert "Traceback" not in log and f"shutting down ({sig.name})" in log, log
