@@ -6,6 +6,7 @@ import random
 import signal
 import threading
 import time
+from pathlib import Path as FilePath
 
 import numpy as np
 import pytest
@@ -384,3 +385,9 @@ def test_a_signal_ends_the_node_cleanly_while_a_long_path_is_solved(start_node, 
     log = process.log()
     assert code == 0 and elapsed < 2.0, (code, elapsed, log)
     assert "Traceback" not in log and f"shutting down ({sig.name})" in log, log
+
+
+def test_the_readme_parameter_table_is_the_one_the_node_declares():
+    from pso_ik_ros.params import markdown_table
+    readme = (FilePath(__file__).resolve().parents[2] / "README.md").read_text()
+    assert markdown_table() in readme, "run python -m pso_ik_ros.params and paste it in"
