@@ -385,6 +385,7 @@ def test_a_signal_ends_the_node_cleanly_while_a_long_path_is_solved(start_node, 
     log = process.log()
     assert code == 0 and elapsed < 2.0, (code, elapsed, log)
     assert "Traceback" not in log and f"shutting down ({sig.name})" in log, log
+    assert "path aborted at pose" in log and "the node is shutting down" in log, log
 
 
 def test_the_readme_parameter_table_is_the_one_the_node_declares():
