@@ -1,7 +1,9 @@
-"""Robot model: a serial revolute arm in standard DH form, its joint limits and names.
+"""Robot model: a serial arm (one :class:`~.chain.Chain`), its joint limits and names.
 
-The model is a value (:class:`DHRobot`). It is read from a ROS 2 params file (the same file the
-node loads with ``--ros-args --params-file``); everything is SI: metres and radians.
+The model is a value (:class:`Robot`). It is built from DH rows (:class:`DHRobot`, read from a
+ROS 2 params file, the same file the node loads with ``--ros-args --params-file``) or from a URDF
+(:func:`~.urdf.robot_from_urdf`); both share one forward kinematics and Jacobian. Everything is
+SI: metres and radians.
 """
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from . import kinematics
+from .chain import Chain, dh_chain
 
 BUILTIN_ROBOTS = ("sia20d", "sda20d")
 
@@ -24,21 +26,18 @@ class ConfigError(ValueError):
 
 
 @dataclass(frozen=True, eq=False)
-class DHRobot:
-    """A serial revolute manipulator in standard DH convention.
+class Robot:
+    """A serial manipulator: a kinematic chain with joint names and limits.
 
-    Link i is ``Rz(theta_i + theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i)`` (the paper's eq. 3).
-    Arrays have shape (n,), in metres (``d``, ``a``), radians (``alpha``, ``theta_offset``,
-    ``lower``, ``upper``, ``home``) and rad/s (``max_velocity``). ``tool`` (4, 4) [m] is the
-    tool frame in the last link's frame (a TCP beyond the flange); None: the flange itself.
+    Arrays have shape (n,), in radians (revolute joints) or metres (prismatic ones): ``lower``,
+    ``upper``, ``home``; ``max_velocity`` in rad/s or m/s. ``chain`` runs from ``base_frame`` to
+    the last link; ``tool`` (4, 4) [m] is the tool frame (``tool_frame``) in the last link's
+    frame (a TCP beyond the flange); None: the last link itself.
     """
 
     name: str
     joint_names: tuple[str, ...]
-    d: np.ndarray
-    a: np.ndarray
-    alpha: np.ndarray
-    theta_offset: np.ndarray
+    chain: Chain
     lower: np.ndarray
     upper: np.ndarray
     max_velocity: np.ndarray | None = None
@@ -46,10 +45,16 @@ class DHRobot:
     base_frame: str = "base_link"
     tool_frame: str = "tool0"
     tool: np.ndarray | None = None
-    _link_terms: tuple = field(init=False, repr=False)
+    _kinematics: Chain = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "_link_terms", kinematics.link_terms(self.d, self.a, self.alpha))
+        n = self.chain.dof
+        if n == 0 or len(self.joint_names) != n or np.shape(self.lower) != (n,) \
+                or np.shape(self.upper) != (n,):
+            raise ConfigError(f"robot {self.name!r}: {n} joints in the chain need as many joint "
+                              f"names, lower and upper limits")
+        # The tool is folded into the last link: fk, frames and the Jacobian all end at the tool.
+        object.__setattr__(self, "_kinematics", self.chain.followed_by(self.tool))
 
     @property
     def dof(self) -> int:
@@ -63,33 +68,55 @@ class DHRobot:
 
     def fk(self, q: np.ndarray) -> np.ndarray:
         """Tool pose in the base frame: q (n,) -> (4, 4), or Q (P, n) -> (P, 4, 4); metres."""
-        pose = kinematics.fk(self._link_terms, np.asarray(q, dtype=float) + self.theta_offset)
-        return pose if self.tool is None else pose @ self.tool
+        return self._kinematics.fk(q)
 
     def frames(self, q: np.ndarray) -> np.ndarray:
-        """Every joint frame: (n,) -> (n + 1, 4, 4) or (P, n) -> (P, n + 1, 4, 4); frame 0 is the base."""
-        return kinematics.frames(self._link_terms, np.asarray(q, dtype=float) + self.theta_offset)
+        """Every joint's frame before it moves (z along the joint axis), then the tool frame
+        (what :meth:`fk` returns): (n,) -> (n + 1, 4, 4) or (P, n) -> (P, n + 1, 4, 4); for a DH
+        robot frame i is DH frame i (frame 0 the base)."""
+        return self._kinematics.frames(q)
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
-        """Geometric Jacobian in the base frame, rows (v [m/s], omega [rad/s]) per rad/s of each
-        joint: (n,) -> (6, n) or (P, n) -> (P, 6, n)."""
-        frames = self.frames(q)
-        if self.tool is not None:        # the tool point moves; the joint axes do not
-            frames[..., -1, :, :] = frames[..., -1, :, :] @ self.tool
-        return kinematics.jacobian(frames)
+        """Geometric Jacobian of the tool in the base frame, rows (v [m/s], omega [rad/s]) per
+        unit speed of each joint: (n,) -> (6, n) or (P, n) -> (P, 6, n)."""
+        return self._kinematics.jacobian(q)
+
+    def fk_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`fk` and :meth:`jacobian` from one pass: (n,) -> ((4, 4), (6, n)) or
+        (P, n) -> ((P, 4, 4), (P, 6, n))."""
+        return self._kinematics.fk_and_jacobian(q)
 
     @property
     def max_reach(self) -> float:
         """Upper bound [m] on the tool's distance from the base origin: the sum of every fixed
-        translation of the chain (each DH row's sqrt(d^2 + a^2), and the tool's). A target
-        further away than this cannot be reached in any configuration."""
-        links = float(np.sum(np.hypot(self.d, self.a)))
-        return links + (0.0 if self.tool is None else float(np.linalg.norm(self.tool[:3, 3])))
+        translation of the chain (each DH row's sqrt(d^2 + a^2), and the tool's) plus each
+        prismatic joint's longest travel. A target further away cannot be reached."""
+        return self._kinematics.max_reach(self.lower, self.upper)
 
     def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> np.ndarray:
-        """True where every joint of q (n,) or (P, n) lies inside [lower, upper] (+ tol rad)."""
+        """True where every joint of q (n,) or (P, n) lies inside [lower, upper] (+ tol)."""
         q = np.asarray(q, dtype=float)
         return np.all((q >= self.lower - tol) & (q <= self.upper + tol), axis=-1)
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class DHRobot(Robot):
+    """A serial revolute manipulator in standard DH convention.
+
+    Link i is ``Rz(theta_i + theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i)`` (the paper's eq. 3):
+    a revolute z axis, then a fixed transform. ``d``, ``a`` [m], ``alpha``, ``theta_offset``
+    [rad] have shape (n,) and are keyword-only; the chain is built from them.
+    """
+
+    d: np.ndarray
+    a: np.ndarray
+    alpha: np.ndarray
+    theta_offset: np.ndarray
+    chain: Chain = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "chain", dh_chain(self.d, self.a, self.alpha, self.theta_offset))
+        super().__post_init__()
 
 
 # ---------------------------------------------------------------------------------------------

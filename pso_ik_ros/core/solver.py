@@ -11,7 +11,7 @@ import numpy as np
 from .costs import make_cost_fn, pose_errors
 from .local import LocalParams, refine
 from .pso import PsoParams, run_swarm
-from .robot import DHRobot
+from .robot import Robot
 
 
 @dataclass(frozen=True)
@@ -42,7 +42,7 @@ class IkSolver:
     and 1 mrad). ``rng``: seed or ``numpy.random.Generator``.
     """
 
-    def __init__(self, robot: DHRobot, params: PsoParams | None = None, rng=None, *,
+    def __init__(self, robot: Robot, params: PsoParams | None = None, rng=None, *,
                  local: LocalParams | None = None, position_tolerance: float = 1e-4,
                  orientation_tolerance: float = 1e-3):
         if position_tolerance <= 0 or orientation_tolerance <= 0:
