@@ -11,7 +11,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/config", glob("config/*.yaml") + glob("config/*.urdf")),
     ],
     python_requires=">=3.10",
     install_requires=["setuptools", "numpy", "PyYAML", "matplotlib", "tqdm"],
@@ -25,6 +25,7 @@ setup(
     entry_points={
         "console_scripts": [
             "pso-ik-bench = pso_ik_ros.bench:main",
+            "pso-ik-urdf = pso_ik_ros.urdf_cli:main",
             "pso_ik_node = pso_ik_ros.node:main",
             "pso_ik_demo = pso_ik_ros.demo:main",
         ],

@@ -17,6 +17,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from .chain import Chain, dh_chain
+from .rotations import matrix_from_rpy
 
 BUILTIN_ROBOTS = ("sia20d", "sda20d")
 
@@ -148,13 +149,19 @@ def robot_file(name_or_path: str | os.PathLike) -> Path:
     return path
 
 
-def load_robot(name_or_path: str | os.PathLike) -> DHRobot:
-    """Load a robot from a built-in name (``"sia20d"``, ``"sda20d"``) or a params-file path.
+def load_robot(name_or_path: str | os.PathLike) -> Robot:
+    """Load a robot from a built-in name (``"sia20d"``, ``"sda20d"``) or a params-file path:
+    DH rows under ``robot`` (a :class:`DHRobot`), or a URDF in ``robot_description`` with
+    ``base_link`` and ``tip_link`` (see :func:`~.urdf.robot_from_description`).
 
     Raises :class:`ConfigError` naming the field when the file is not a valid robot description.
     """
     path = robot_file(name_or_path)
-    return robot_from_params(read_ros_parameters(path), source=str(path))
+    params = read_ros_parameters(path)
+    if "robot_description" in params:           # a URDF robot: robot_description, base/tip_link
+        from .urdf import robot_from_description  # (urdf.py imports this module)
+        return robot_from_description(params, source=str(path))
+    return robot_from_params(params, source=str(path))
 
 
 def flat_parameters(name_or_path: str | os.PathLike) -> dict[str, Any]:
@@ -219,13 +226,9 @@ def _tool_transform(xyz, rpy) -> np.ndarray | None:
     (URDF's convention: R = Rz(yaw) Ry(pitch) Rx(roll)); None when neither is given."""
     if xyz is None and rpy is None:
         return None
-    roll, pitch, yaw = rpy if rpy is not None else (0.0, 0.0, 0.0)
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                              math.cos(yaw), math.sin(yaw))
     tool = np.eye(4)
-    tool[:3, :3] = [[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                    [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                    [-sp, cp * sr, cp * cr]]
+    if rpy is not None:
+        tool[:3, :3] = matrix_from_rpy(*rpy)
     if xyz is not None:
         tool[:3, 3] = xyz
     return tool

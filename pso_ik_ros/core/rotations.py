@@ -90,3 +90,26 @@ def axis_angle_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
     axis = axis / np.linalg.norm(axis)
     half = 0.5 * angle
     return matrix_from_quaternion(np.concatenate([[np.cos(half)], np.sin(half) * axis]))
+
+
+def matrix_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """Rotation (3, 3) of fixed-axis roll, pitch, yaw [rad], URDF's convention:
+    R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, sr, cp, sp, cy, sy = (np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch),
+                              np.cos(yaw), np.sin(yaw))
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def rpy_from_matrix(rotation: np.ndarray) -> tuple[float, float, float]:
+    """Fixed-axis (roll, pitch, yaw) [rad] of a rotation (3, 3), the inverse of
+    :func:`matrix_from_rpy`; pitch in [-pi/2, pi/2]. At pitch = +-pi/2 only roll -+ yaw is
+    defined: yaw is then 0."""
+    r = np.asarray(rotation, dtype=float)
+    cos_pitch = float(np.hypot(r[0, 0], r[1, 0]))
+    pitch = float(np.arctan2(-r[2, 0], cos_pitch))
+    if cos_pitch > 1e-9:
+        return float(np.arctan2(r[2, 1], r[2, 2])), pitch, float(np.arctan2(r[1, 0], r[0, 0]))
+    # Gimbal lock: with yaw = 0 the middle row of R is (0, cos roll, -sin roll).
+    return float(np.arctan2(-r[1, 2], r[1, 1])), pitch, 0.0
