@@ -217,6 +217,9 @@ def random_poses_report(robot_name, preset, count, seed, overrides) -> str:
 
 def run_experiment(robot_name, objective, preset, runs, seed, plots, overrides, progress):
     robot = load_robot(robot_name)
+    if robot.home is None:       # e.g. a URDF robot: the square starts at the home pose
+        raise SystemExit(f"pso-ik-bench: robot {robot.name!r} has no home configuration to start "
+                         f"the square from; use --random-poses N")
     params = PsoParams.preset(preset, **overrides)
     if objective is not None:
         params = dataclasses.replace(params, objective=objective)

@@ -298,6 +298,14 @@ def test_bad_urdf_is_refused_naming_the_problem(text, base, tip, message):
     assert message in str(info.value)
 
 
+def test_an_entity_expansion_bomb_is_refused_not_expanded():
+    entities = '<!ENTITY e0 "lol">' + "".join(
+        f'<!ENTITY e{i} "{f"&e{i - 1};" * 10}">' for i in range(1, 10))
+    bomb = f'<?xml version="1.0"?><!DOCTYPE robot [{entities}]><robot name="&e9;"/>'
+    with pytest.raises(ConfigError, match="not well-formed XML"):
+        robot_from_urdf(bomb, "a", "b")
+
+
 def test_a_mimic_or_floating_joint_off_the_chain_is_ignored(arm):
     # ARM's URDF has both (the right finger, the camera); it loaded. Without them: the same FK.
     plain = robot_from_urdf(arm_urdf(branches=[]).replace("floating", "fixed"), "base_link", "tcp")
