@@ -49,6 +49,11 @@ class Robot:
     _kinematics: Chain = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        for name in ("lower", "upper", "max_velocity", "home", "tool"):   # lists work too
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, np.asarray(value, dtype=float))
+        object.__setattr__(self, "joint_names", tuple(self.joint_names))
         n = self.chain.dof
         if n == 0 or len(self.joint_names) != n or np.shape(self.lower) != (n,) \
                 or np.shape(self.upper) != (n,):
