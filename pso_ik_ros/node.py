@@ -3,10 +3,12 @@ topic pair. A thin adapter: all mathematics is in :mod:`pso_ik_ros.core`, every 
 described in :mod:`pso_ik_ros.params`."""
 from __future__ import annotations
 
+import dataclasses
 import functools
 import signal
 import sys
 import threading
+import time
 import traceback
 
 import numpy as np
@@ -16,8 +18,9 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from pso_ik_interfaces.msg import PathStatus
@@ -25,7 +28,7 @@ from pso_ik_interfaces.srv import SolveIK
 
 from .conversions import joint_state, joint_trajectory, pose_to_matrix, time_to_seconds
 from .core import (ConfigError, IkSolver, peak_velocity_ratio, robot_from_params,
-                   velocity_limited_times)
+                   robot_from_urdf, velocity_limited_times)
 from .core.robot import flat_parameters
 from .params import SPECS, NodeConfig, ParameterError, build_config, declaration, descriptor
 
@@ -142,12 +145,16 @@ class PsoIkNode(Node):
                                "floats with a decimal point, e.g. 0.0)") from exc
 
     def _load_robot(self, values):
+        """The robot from robot_description (parameter, or topic), else from DH parameters."""
         given = {name: value for name, value in values.items()
                  if name.startswith("robot.") and value is not None}
         try:
-            if "robot.joint_names" in given:   # the parameters describe a whole robot
+            urdf = self._urdf_source(values)
+            if urdf is not None:
+                robot = self._robot_from_urdf(*urdf, given)
+            elif "robot.joint_names" in given:   # the parameters describe a whole robot
                 robot = robot_from_params(given, source="parameters")
-            else:                              # robot_config, with any robot.* set on top
+            else:                                # robot_config, with any robot.* set on top
                 config = values["robot_config"]
                 robot = robot_from_params({**flat_parameters(config), **given},
                                           source=f"robot_config {config!r} + parameters")
@@ -155,7 +162,62 @@ class PsoIkNode(Node):
             raise StartupError(f"robot: {exc}") from exc
         if robot.max_velocity is None:
             raise StartupError("parameter robot.max_velocity is required by the node: it times "
-                               "the published trajectories (rad/s, one per joint)")
+                               "the published trajectories (rad/s, one per joint; a URDF gives "
+                               "them as <limit velocity=...>)")
+        return robot
+
+    def _urdf_source(self, values):
+        """(urdf, base_link, tip_link, where from), or None for a DH robot."""
+        urdf, base, tip = (values[k] for k in ("robot_description", "base_link", "tip_link"))
+        if not urdf and not (base or tip):
+            config = flat_parameters(values["robot_config"])   # a URDF params file?
+            if "robot_description" not in config:
+                return None
+            urdf, base, tip = (config.get(k, "") for k in ("robot_description", "base_link",
+                                                           "tip_link"))
+            where = f"robot_config {values['robot_config']!r}"
+        else:
+            where = "parameter robot_description"
+        for name, link in (("base_link", base), ("tip_link", tip)):
+            if not link:
+                raise StartupError(f"parameter {name} is empty: a URDF robot needs base_link "
+                                   "and tip_link, the ends of the chain to solve")
+        if not urdf:
+            urdf, where = self._wait_for_description(values["robot_description_timeout"]), \
+                "topic /robot_description"
+        return urdf, base, tip, where
+
+    def _wait_for_description(self, timeout):
+        """The URDF from /robot_description (std_msgs/String, transient local, as
+        robot_state_publisher publishes it), waited for at start-up."""
+        received = []
+        qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        subscription = self.create_subscription(String, "/robot_description",
+                                                lambda msg: received.append(msg.data), qos)
+        self.get_logger().info(f"waiting up to {timeout:g} s for /robot_description")
+        deadline = time.monotonic() + timeout
+        while not received and time.monotonic() < deadline and self.context.ok():
+            rclpy.spin_once(self, timeout_sec=0.1)
+        self.destroy_subscription(subscription)
+        if not received:
+            raise StartupError(f"parameter robot_description is empty and nothing arrived on "
+                               f"/robot_description within robot_description_timeout = "
+                               f"{timeout:g} s")
+        return received[0]
+
+    def _robot_from_urdf(self, urdf, base, tip, where, given):
+        robot = robot_from_urdf(urdf, base, tip, source=where)
+        ignored = sorted(set(given) - {"robot.max_velocity"})
+        if "robot.max_velocity" in given:      # for URDFs without <limit velocity>
+            velocity = np.asarray(given["robot.max_velocity"], dtype=float)
+            if velocity.shape != (robot.dof,) or not np.all(velocity > 0):
+                raise StartupError(f"parameter robot.max_velocity must hold {robot.dof} values "
+                                   "> 0 rad/s, one per joint of the URDF chain")
+            robot = dataclasses.replace(robot, max_velocity=velocity)
+        self.get_logger().info(
+            f"robot from {where}: {robot.dof} joints {base} -> {tip} "
+            f"({', '.join(robot.joint_names)}); robot_config and the DH robot.* parameters "
+            f"are not used" + (f" (ignored: {', '.join(ignored)})" if ignored else ""))
         return robot
 
     def config(self) -> NodeConfig:
@@ -362,7 +424,14 @@ def spin(node: Node, executor, stop: threading.Event, period: float = 0.1) -> No
 def main(args=None):
     # Our own SIGINT / SIGTERM handlers: both end the node cleanly with exit status 0 (the
     # `ros2 run` and launch convention), also while a long Path is being solved.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # noqa: BLE001 - rcl could not parse the --ros-args
+        print(f"[FATAL] [pso_ik]: cannot start: the command-line ROS arguments could not be "
+              f"parsed ({type(exc).__name__}: {str(exc)[:300]}); a -p value is read as YAML, so "
+              f"a URDF containing ': ' must come from a params file or the /robot_description "
+              f"topic instead", file=sys.stderr)
+        sys.exit(1)
     stop = threading.Event()
     received = []
 

@@ -85,6 +85,14 @@ SPECS: tuple[Spec, ...] = (
     Spec("robot_config", str, "sia20d", "built-in robot (sia20d, sda20d) or params-file path; "
          "robot.* parameters override it, and replace it when they include robot.joint_names",
          read_only=True),
+    Spec("robot_description", str, "", "the robot's URDF (expanded XML, as robot_state_publisher "
+         "takes it); when set it defines the robot and robot_config and the DH robot.* are not "
+         "used. Empty with base_link and tip_link set: read from the /robot_description topic",
+         read_only=True),
+    Spec("base_link", str, "", "root link of the IK chain in robot_description", read_only=True),
+    Spec("tip_link", str, "", "tool link of the IK chain in robot_description", read_only=True),
+    Spec("robot_description_timeout", float, 10.0, "how long start-up waits for the "
+         "/robot_description topic [s]", read_only=True, check=_positive, range="> 0"),
     Spec("rng_seed", int, -1, "random seed of the swarms; -1 draws one. Read-only: a fixed seed "
          "makes a node's answers repeat for the same request sequence", read_only=True,
          check=_at_least(-1), range=">= -1"),

@@ -209,7 +209,7 @@ def urdf_from_robot(robot: Robot, radius: float = 0.04) -> str:
     """
     chain, n = robot.chain, robot.dof
     root = ET.Element("robot", name=robot.name)
-    root.append(ET.Comment(f" {robot.name}: kinematics written by pso-ik-urdf (pso_ik_ros); "
+    root.append(ET.Comment(f" {robot.name}, kinematics written by pso-ik-urdf (pso_ik_ros); "
                            f"visuals are plain cylinders, effort=0 means unknown "))
     material = ET.SubElement(root, "material", name="pso_ik_grey")
     ET.SubElement(material, "color", rgba="0.65 0.67 0.7 1")

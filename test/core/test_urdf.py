@@ -451,3 +451,9 @@ def test_panda_solves_random_reachable_targets(panda):
         assert np.linalg.norm(reached[:3, 3] - target[:3, 3]) <= 1e-4
         cos_angle = (np.trace(reached[:3, :3].T @ target[:3, :3]) - 1) / 2
         assert math.acos(min(1.0, cos_angle)) <= 1e-3 + 1e-9
+
+
+def test_written_urdfs_can_be_passed_as_a_command_line_parameter():
+    # rcl reads `-p robot_description:=...` as YAML: ": " anywhere would make it a mapping.
+    for name in ("sia20d", "sda20d"):
+        assert ": " not in urdf_from_robot(load_robot(name))
