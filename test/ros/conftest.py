@@ -53,7 +53,9 @@ class IkClient:
         requests that change nothing (a zero quaternion is refused; GetParameters) until each
         service has answered once."""
         deadline = time.monotonic() + timeout
-        for client, request in ((self.client, SolveIK.Request()),
+        refused = SolveIK.Request()
+        refused.target.orientation.w = 0.0              # the zero quaternion: refused at once
+        for client, request in ((self.client, refused),
                                 (self.get_client, GetParameters.Request(names=["rng_seed"]))):
             while True:
                 future = client.call_async(request)
