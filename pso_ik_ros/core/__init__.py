@@ -14,6 +14,7 @@ from .pso import PRESETS, PsoParams
 from .robot import BUILTIN_ROBOTS, ConfigError, DHRobot, Robot, load_robot, robot_from_params
 from .rotations import matrix_from_quaternion, quaternion_from_matrix, rotation_angle
 from .solver import IkResult, IkSolver, path_joint_steps
+from .targets import random_targets, tool_down_targets
 from .timing import peak_velocity_ratio, velocity_limited_times
 from .urdf import robot_from_description, robot_from_urdf, urdf_from_robot
 
@@ -22,6 +23,6 @@ __all__ = [
     "OBJECTIVES", "PRESETS", "PsoParams", "circle_path", "line_path", "load_robot",
     "make_cost_fn", "matrix_from_quaternion", "path_joint_steps", "pose_errors",
     "peak_velocity_ratio", "quaternion_from_matrix", "robot_from_params", "rotation_angle",
-    "Robot", "robot_from_description", "robot_from_urdf", "square_path", "urdf_from_robot",
+    "Robot", "robot_from_description", "robot_from_urdf", "random_targets", "square_path", "tool_down_targets", "urdf_from_robot",
     "velocity_limited_times",
 ]
