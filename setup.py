@@ -27,6 +27,7 @@ setup(
             "pso-ik-bench = pso_ik_ros.bench:main",
             "pso_ik_node = pso_ik_ros.node:main",
             "pso_ik_demo = pso_ik_ros.demo:main",
+            "pso-ik-stress = pso_ik_ros.stress:main",
         ],
     },
 )
