@@ -58,16 +58,17 @@ class NodeSettings:
     rng_seed: int = 0
     extra: tuple[str, ...] = ()             # further "name:=value" parameters (solver settings)
 
-    def ros_args(self, name: str = NODE_NAME) -> list[str]:
+    def parameters(self) -> list[str]:
+        """``-p name:=value`` arguments for the node."""
         params = [f"position_tolerance:={self.position_tolerance!r}",
                   f"orientation_tolerance:={self.orientation_tolerance!r}",
                   f"quaternion_norm_tolerance:={self.quaternion_norm_tolerance!r}",
                   f"max_path_poses:={self.max_path_poses}", f"rng_seed:={self.rng_seed}",
                   *self.extra]
-        args = ["-r", f"__node:={name}"]
-        for p in params:
-            args += ["-p", p]
-        return args
+        return [arg for p in params for arg in ("-p", p)]
+
+    def ros_args(self, name: str = NODE_NAME) -> list[str]:
+        return ["-r", f"__node:={name}", *self.parameters()]
 
 
 # Cheaper solver for the 10 000-request fuzz run: one swarm of 30 generations (plus the local
@@ -138,6 +139,7 @@ class Report:
     tables: list[tuple[str, list[str], list[list[str]]]] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
     counts: dict = field(default_factory=dict)   # crashes, lost, wrong, ... (must be 0)
+    values: dict = field(default_factory=dict)   # the key figures as numbers, for tests
     node_log: str = ""
 
     @property
@@ -988,23 +990,32 @@ class RequestChecker:
             self.problems.append(text)
 
 
-def final_check(link: NodeLink, process, robot, settings, report: Report) -> None:
-    """The node process is alive and solves its home pose (from the home seed) correctly."""
+def solve_home(link: NodeLink, robot, timeout: float = 30.0):
+    """SolveIK of the home pose from the home seed (the node's last solution is then home);
+    the response, or None without an answer within ``timeout`` [s]."""
     from .conversions import matrix_to_pose
     from pso_ik_interfaces.srv import SolveIK
+    future = link.client.call_async(SolveIK.Request(target=matrix_to_pose(robot.fk(robot.home)),
+                                                    seed=[float(v) for v in robot.home]))
+    deadline = time.monotonic() + timeout
+    while not future.done() and time.monotonic() < deadline:
+        link.spin(0.02)
+    if not future.done():
+        link.client.remove_pending_request(future)
+        return None
+    return future.result()
+
+
+def final_check(link: NodeLink, process, robot, settings, report: Report) -> None:
+    """The node process is alive and solves its home pose (from the home seed) correctly."""
     alive = process.process.poll() is None
     answer = "node process exited"
     if alive:
         target = robot.fk(robot.home)
-        future = link.client.call_async(SolveIK.Request(target=matrix_to_pose(target),
-                                                        seed=[float(v) for v in robot.home]))
-        deadline = time.monotonic() + 30.0
-        while not future.done() and time.monotonic() < deadline:
-            link.spin(0.02)
-        if not future.done():
+        response = solve_home(link, robot)
+        if response is None:
             answer = "no answer within 30 s"
         else:
-            response = future.result()
             request = IkRequest("final", tuple(target[:3, 3]), _xyzw(target),
                                 list(robot.home), None, target)
             problems = check_response(robot, settings, request, response)
@@ -1070,6 +1081,11 @@ def run_fuzz(node, namespace: str, process, settings: NodeSettings = FUZZ_SETTIN
     p50, p99 = percentiles_ms([x for t in checker.tallies.values() for x in t.latencies])
     n_status = sum(t.answered for t in path_tallies.values())
     n_malformed = sum(c.refusal is not None for c in cases[:traffic.next])
+    report.values.update(sent=sum(t.sent for t in checker.tallies.values()), answered=answered,
+                         paths_sent=traffic.next, malformed_sent=n_malformed,
+                         statuses=n_status, p50_ms=p50, p99_ms=p99,
+                         categories=sorted(checker.tallies),
+                         path_categories=sorted(path_tallies))
     report.figures[0:0] = [
         ("requests sent", str(sum(t.sent for t in checker.tallies.values()))),
         ("responses received", str(answered)),
@@ -1200,8 +1216,15 @@ def _load_phase(link: NodeLink, process, settings, *, clients, requests, seed, w
     path_info = None
     n_status, n_traj = len(link.statuses), len(link.trajectories)
     if path_case is not None:
+        # A Path starts from the node's last solution: make it the home pose, where the long
+        # Path starts, so that its outcome does not depend on the clients' last request.
+        if solve_home(link, _robot()) is None:
+            report.problem("no answer to the home solve before the long Path")
         link.path_pub.publish(path_case.msg)
         path_info = {"sent": time.monotonic()}
+        deadline = time.monotonic() + 0.3   # the node takes the Path (and its seed) first
+        while time.monotonic() < deadline:
+            link.spin(0.01)
     go.set()
     outs = []
     overall = time.monotonic() + timeout + requests * clients * 2.0
@@ -1297,6 +1320,8 @@ def run_load(node, namespace: str, process, settings: NodeSettings = LOAD_SETTIN
                     (f"{name}: latency p50 / p99", f"{p50:.1f} / {p99:.1f} ms"),
                     (f"{name}: wall time", f"{elapsed:.1f} s")]
         report.tables.append((f"{name}: requests by category", TALLY_HEADER, tally_rows(tallies)))
+        report.values[f"phase{index + 1}"] = dict(sent=sent, answered=answered, wrong=wrong,
+                                                  lost=lost, p50_ms=p50, p99_ms=p99)
         if clients * requests - sent:
             report.counts["unsent"] = report.counts.get("unsent", 0) + clients * requests - sent
         if path_case is not None:
@@ -1330,6 +1355,9 @@ def _path_figures(robot, settings, case, info, records, report) -> list:
         report.problem(f"long Path: {'; '.join(problems)}; status: {status.message[:200]!r}")
     during = [lat for sent, lat, _ in records if info["sent"] <= sent <= info["arrival"]]
     p50, p99 = percentiles_ms(during)
+    report.values["long_path"] = dict(published=status.published, solved=status.solved,
+                                      poses=status.poses, problems=problems,
+                                      requests_during=len(during), p99_during_ms=p99)
     outcome = (f"published={status.published}, solved {status.solved}/{status.poses}, fraction "
                f"{status.fraction:.3f}, node solve time {status.solve_time:.2f} s"
                + ("; trajectory checked by FK" if not problems else "; WRONG"))
@@ -1415,6 +1443,8 @@ def run_memory(node, namespace: str, process, settings: NodeSettings = MEMORY_SE
         ("latency p50 / p99", f"{p50:.1f} / {p99:.1f} ms"),
         ("wall time", f"{elapsed:.1f} s"),
     ]
+    report.values.update(rss_before_kib=before, rss_after_kib=after, answered=tally.answered,
+                         solved=tally.solved)
     report.tables.append(("RSS after each chunk of solves", ["solves", "RSS [MiB]",
                                                              "growth [MiB]"], rows))
     report.counts.update(wrong=checker.wrong, lost=checker.lost,
