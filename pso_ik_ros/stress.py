@@ -763,8 +763,9 @@ def check_trajectory(robot, settings: NodeSettings, trajectory, targets) -> list
         problems.append(f"trajectory point {i} misses its pose by {position[i]:.3g} m, "
                         f"{angle[i]:.3g} rad")
     times = np.array([_seconds(p.time_from_start) for p in trajectory.points])
-    if not np.all(np.isfinite(times)) or np.any(np.diff(times) < 0):
-        problems.append("time_from_start not finite and non-decreasing")
+    if not np.all(np.isfinite(times)) or np.any(np.diff(times) < 0) or np.any(times < 0):
+        problems.append("time_from_start not finite, >= 0 and non-decreasing: "
+                        f"{[(p.time_from_start.sec, p.time_from_start.nanosec) for p in trajectory.points[:4]]} ...")
     return problems
 
 
