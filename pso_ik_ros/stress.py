@@ -1288,8 +1288,8 @@ def run_load(node, namespace: str, process, settings: NodeSettings = LOAD_SETTIN
     from .conversions import path_message
     robot = _robot()
     link = NodeLink(node, namespace)
-    report = Report(f"LOAD: {clients} client processes x {requests} requests, then the same "
-                    f"with a {path_poses}-pose Path")
+    report = Report(f"LOAD: {clients} client processes x {requests} requests"
+                    + (f", then the same with a {path_poses}-pose Path" if path_poses > 0 else ""))
     report.notes += [f"node: {robot.name}, `{' '.join(settings.ros_args())}` (default preset)",
                      f"clients: multiprocessing (spawn), each its own rclpy context and node, "
                      f"at most {window} requests outstanding; 60 % reachable (FK of random "
@@ -1469,10 +1469,16 @@ def main(argv=None) -> int:
     fuzz.add_argument("--requests", type=int, default=10_000)
     fuzz.add_argument("--paths", type=int, default=500, help="malformed Paths (plus 1 valid "
                                                              "per 10)")
+    fuzz.add_argument("--window", type=int, default=4, help="requests outstanding at most")
     load = sub.add_parser("load", help="concurrent client processes, then with a long Path")
     load.add_argument("--clients", type=int, default=4)
     load.add_argument("--requests", type=int, default=500, help="per client and phase")
-    load.add_argument("--path-poses", type=int, default=2000)
+    load.add_argument("--path-poses", type=int, default=2000, help="0: no second phase")
+    load.add_argument("--window", type=int, default=2,
+                      help="requests outstanding per client at most (the service queue of the "
+                           "node holds 10: more than 10 in all is a flood)")
+    load.add_argument("--timeout", type=float, default=120.0,
+                      help="a request not answered within this [s] is lost")
     memory = sub.add_parser("memory", help="node RSS before and after many solves")
     memory.add_argument("--solves", type=int, default=10_000)
     memory.add_argument("--warmup", type=int, default=500)
@@ -1514,11 +1520,13 @@ def main(argv=None) -> int:
         link.destroy()
         if args.command == "fuzz":
             report = run_fuzz(node, f"/{NODE_NAME}", process, settings, requests=args.requests,
-                              paths=args.paths, seed=args.seed, progress=progress)
+                              paths=args.paths, seed=args.seed, window=args.window,
+                              progress=progress)
         elif args.command == "load":
             report = run_load(node, f"/{NODE_NAME}", process, settings, clients=args.clients,
                               requests=args.requests, path_poses=args.path_poses,
-                              seed=args.seed, progress=progress)
+                              seed=args.seed, window=args.window, timeout=args.timeout,
+                              progress=progress)
         else:
             report = run_memory(node, f"/{NODE_NAME}", process, settings, solves=args.solves,
                                 warmup=args.warmup, seed=args.seed,
