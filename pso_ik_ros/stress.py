@@ -618,7 +618,8 @@ class PathFuzzer:
             stamps = [(int(rng.integers(*INT32)), int(rng.integers(0, 2 ** 32))) for _ in range(n)]
         for p, (sec, nsec) in zip(msg.poses, stamps):
             p.header.stamp = Time(sec=int(np.clip(sec, *INT32)), nanosec=int(nsec))
-        msg.header.stamp = Time(sec=int(rng.integers(*INT32)), nanosec=int(rng.integers(0, 10 ** 9)))
+        msg.header.stamp = Time(sec=int(rng.integers(*INT32)),
+                                nanosec=int(rng.integers(0, 10 ** 9)))
 
     def _bad_pose(self, msg, i: int, kind: str) -> None:
         rng = self.rng
@@ -764,8 +765,10 @@ def check_trajectory(robot, settings: NodeSettings, trajectory, targets) -> list
                         f"{angle[i]:.3g} rad")
     times = np.array([_seconds(p.time_from_start) for p in trajectory.points])
     if not np.all(np.isfinite(times)) or np.any(np.diff(times) < 0) or np.any(times < 0):
-        problems.append("time_from_start not finite, >= 0 and non-decreasing: "
-                        f"{[(p.time_from_start.sec, p.time_from_start.nanosec) for p in trajectory.points[:4]]} ...")
+        first = [(p.time_from_start.sec, p.time_from_start.nanosec)
+                 for p in trajectory.points[:4]]
+        problems.append(f"time_from_start not finite, >= 0 and non-decreasing: (sec, nanosec) "
+                        f"{first} ...")
     return problems
 
 
@@ -1104,7 +1107,8 @@ def run_fuzz(node, namespace: str, process, settings: NodeSettings = FUZZ_SETTIN
                          lost=checker.lost + traffic.lost,
                          unsent=requests - answered - checker.lost
                          + len(cases) - n_status - traffic.lost)
-    report.tables.append(("SolveIK requests by category (latency: send to answer at the client, including the wait behind the other outstanding requests)",
+    report.tables.append(("SolveIK requests by category (latency: send to answer at the "
+                          "client, including the wait behind the other outstanding requests)",
                           TALLY_HEADER, tally_rows(checker.tallies)))
     report.tables.append(("Paths by category ('success' = published; latency: publish to "
                           "PathStatus)", TALLY_HEADER, tally_rows(path_tallies)))
@@ -1535,7 +1539,8 @@ def main(argv=None) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
         code = process.stop()
-    report.notes.append(f"command: `pso-ik-stress {' '.join(argv if argv is not None else sys.argv[1:])}`"
+    command = " ".join(argv if argv is not None else sys.argv[1:])
+    report.notes.append(f"command: `pso-ik-stress {command}`"
                         f" (ROS_DOMAIN_ID={domain}, loopback); node exit code after SIGINT: {code}")
     print(report.text())
     if report.failed:

@@ -1,6 +1,7 @@
 """Small runs of the stress benches (pso_ik_ros.stress) over real DDS, and the checks they rely
 on: the same seeded generators as `pso-ik-stress fuzz / load / memory`, a few hundred inputs."""
 import math
+import time
 
 import numpy as np
 import pytest
@@ -53,7 +54,9 @@ def test_generators_repeat_with_their_seed_and_cover_every_kind():
 
 def test_expected_refusals_follow_the_documented_contract():
     ok = ((0.5, 0.0, 0.8), (0.0, 0.0, 0.0, 1.0))
-    refusal = lambda p, o, seed=(): stress.request_refusal(SIA, stress.FUZZ_SETTINGS, p, o, seed)  # noqa: E731
+    def refusal(position, orientation, seed=()):
+        return stress.request_refusal(SIA, stress.FUZZ_SETTINGS, position, orientation, seed)
+
     assert refusal(*ok) is None
     assert refusal((math.nan, 0, 0), ok[1]).startswith("target")
     assert refusal(ok[0], (0.0, 0.0, 0.0, 0.0)) == "target: zero quaternion"
@@ -82,7 +85,9 @@ def test_the_response_check_catches_wrong_answers():
     q = np.radians([20, 30, -10, 60, 15, -40, 5])
     target = SIA.fk(q)
     request = fuzzer.make("reachable", target[:3, 3], stress._xyzw(target), [])
-    check = lambda response: stress.check_response(SIA, stress.FUZZ_SETTINGS, request, response)  # noqa: E731
+    def check(response, request=request):
+        return stress.check_response(SIA, stress.FUZZ_SETTINGS, request, response)
+
     from pso_ik_ros.core import pose_errors
     p, a = (float(v) for v in pose_errors(target, SIA.fk(q)))
     assert check(fake_response(True, "solved", q, p, a)) == []
@@ -96,7 +101,9 @@ def test_the_response_check_catches_wrong_answers():
     assert check(fake_response(False, "not solved", outside, 1.0, 1.0))   # outside the limits
     assert check(fake_response(False, "internal error: boom"))
     bad = fuzzer.make("seed", target[:3, 3], stress._xyzw(target), [0.0] * 3)
-    check_bad = lambda response: stress.check_response(SIA, stress.FUZZ_SETTINGS, bad, response)  # noqa: E731
+    def check_bad(response):
+        return check(response, bad)
+
     assert check_bad(fake_response(False, "refused: seed has 3 values")) == []
     assert check_bad(fake_response(False, "not solved"))                  # not "refused"
     assert check_bad(fake_response(True, "refused: seed has 3 values", q, p, a))
@@ -154,3 +161,34 @@ def test_small_memory_run_reads_the_node_rss(ros_node, start_node):
     v = report.values
     assert v["answered"] == 200 and v["solved"] >= 190
     assert 10_000 < v["rss_before_kib"] < 2_000_000 and v["rss_after_kib"] > 0
+
+
+@pytest.mark.xfail(strict=True, reason="node bug found by `pso-ik-stress fuzz`: pose stamps "
+                   "more than 2^31 s apart give a time_from_start beyond int32 seconds, which "
+                   "wraps to a negative Duration on the wire (remove this mark once fixed)")
+def test_pose_stamps_spanning_more_than_int32_seconds_never_publish_negative_times(ros_node,
+                                                                                 start_node):
+    from builtin_interfaces.msg import Time
+    from pso_ik_ros.core import line_path
+    name = "pso_ik_stress_stamps"
+    process, _ = start_node(name, *stress.FUZZ_SETTINGS.parameters())
+    link = stress.NodeLink(ros_node, f"/{name}")
+    try:
+        msg = path_message(line_path(SIA.fk(SIA.home), length=0.01, points=2), "base_link")
+        msg.poses[0].header.stamp = Time(sec=-2 ** 31, nanosec=0)
+        msg.poses[1].header.stamp = Time(sec=2 ** 31 - 1, nanosec=0)
+        link.path_pub.publish(msg)
+        deadline = time.monotonic() + 30
+        while not link.statuses and time.monotonic() < deadline:
+            link.spin(0.02)
+        assert link.statuses, "no PathStatus"
+        status = link.statuses[0][1]
+        while status.published and not link.trajectories and time.monotonic() < deadline:
+            link.spin(0.02)
+        times = [p.time_from_start for p in link.trajectories[0][1].points] \
+            if link.trajectories else []
+        # Either refused / timed otherwise, or published with times that are >= 0, increasing.
+        assert all(t.sec >= 0 for t in times), [(t.sec, t.nanosec) for t in times]
+        assert process.process.poll() is None
+    finally:
+        link.destroy()
