@@ -28,6 +28,7 @@ setup(
             "pso-ik-urdf = pso_ik_ros.urdf_cli:main",
             "pso_ik_node = pso_ik_ros.node:main",
             "pso_ik_demo = pso_ik_ros.demo:main",
+            "pso-ik-stress = pso_ik_ros.stress:main",
         ],
     },
 )
