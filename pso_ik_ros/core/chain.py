@@ -97,14 +97,18 @@ class Chain:
         frames = self._frames(np.asarray(q, dtype=float))          # (n + 1, ..., 4, 4)
         tip = frames[-1]
         z = frames[:-1, ..., :3, 2]                                 # joint axes, base frame
-        linear = np.cross(z, tip[..., :3, 3] - frames[:-1, ..., :3, 3])
-        angular = z
+        d = tip[..., :3, 3] - frames[:-1, ..., :3, 3]               # joint origin -> tip
+        jac = np.empty((6,) + z.shape[:-1])                         # (6, n, ...)
+        # z x d by components: np.cross costs about three times as much on these small arrays
+        np.subtract(z[..., 1] * d[..., 2], z[..., 2] * d[..., 1], out=jac[0])
+        np.subtract(z[..., 2] * d[..., 0], z[..., 0] * d[..., 2], out=jac[1])
+        np.subtract(z[..., 0] * d[..., 1], z[..., 1] * d[..., 0], out=jac[2])
+        jac[3:] = z.transpose((z.ndim - 1,) + tuple(range(z.ndim - 1)))
         if self._prismatic.any():                                   # a slide moves, never turns
-            linear[self._prismatic] = z[self._prismatic]
-            angular = z.copy()
-            angular[self._prismatic] = 0.0
-        jac = np.concatenate([linear, angular], axis=-1)            # (n, ..., 6)
-        return tip, np.moveaxis(jac, 0, -1)
+            jac[:3, self._prismatic] = jac[3:, self._prismatic]
+            jac[3:, self._prismatic] = 0.0
+        batch = tuple(range(2, jac.ndim))                           # transpose: moveaxis is slow
+        return tip, jac.transpose(batch + (0, 1))                   # (..., 6, n)
 
     def _frames(self, q: np.ndarray) -> np.ndarray:
         links = link_matrices(self._terms, q)
@@ -177,7 +181,7 @@ def link_matrices(terms: np.ndarray, q: np.ndarray) -> np.ndarray:
     Joint-major so that each link's batch is one contiguous block: the chain of matrix
     products runs about a quarter faster than on strided slices.
     """
-    q = np.moveaxis(q, -1, 0)
+    q = q.transpose((q.ndim - 1,) + tuple(range(q.ndim - 1)))    # joint-major (moveaxis is slow)
     n, batch = q.shape[0], q.shape[1:]
     flat = q.reshape(n, -1)
     basis = np.empty((n, flat.shape[1], 4))      # one (B, 4) @ (4, 16) product per joint
