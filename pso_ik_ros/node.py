@@ -33,8 +33,11 @@ from .core.robot import flat_parameters
 from .params import SPECS, NodeConfig, ParameterError, build_config, declaration, descriptor
 
 # Bounded queues: a flood of Paths or requests is dropped by DDS beyond these depths instead of
-# growing memory (a client should keep at most this many service requests outstanding).
+# growing memory (all clients together should keep at most SERVICE_QUEUE_DEPTH requests waiting).
 QUEUE_DEPTH = 10
+SERVICE_QUEUE_DEPTH = 100          # requests waiting for the service; more are dropped by DDS
+# builtin_interfaces/Duration holds int32 seconds: a longer time_from_start would wrap negative.
+MAX_TIME_FROM_START = 2.0 ** 31 - 1.0
 
 
 class StartupError(RuntimeError):
@@ -122,7 +125,7 @@ class PsoIkNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.create_service(SolveIK, "~/solve_ik", self._on_solve_ik,
-                            qos_profile=QoSProfile(depth=QUEUE_DEPTH),
+                            qos_profile=QoSProfile(depth=SERVICE_QUEUE_DEPTH),
                             callback_group=MutuallyExclusiveCallbackGroup())
         self.create_subscription(Path, "~/path", self._on_path, QUEUE_DEPTH,
                                  callback_group=MutuallyExclusiveCallbackGroup())
@@ -375,7 +378,10 @@ class PsoIkNode(Node):
             log.error(f"path: {status.message}")
             return
         q = np.array(solved)
-        times, timing = self._times(msg, q, config)
+        try:
+            times, timing = self._times(msg, q, config)
+        except ValueError as exc:
+            return self._refuse(status, str(exc))
         self._trajectory_pub.publish(joint_trajectory(self.robot.joint_names, q, times,
                                                       self.robot.base_frame))
         status.published = True
@@ -394,13 +400,20 @@ class PsoIkNode(Node):
         vmax = self.robot.max_velocity
         if len(q) > 1 and np.all(np.diff(stamps) > 0):
             times = start + stamps - stamps[0]
-            ratio = peak_velocity_ratio(q, times, vmax)
-            if ratio > 1.0:
-                self.get_logger().warning(
-                    f"path: the pose stamps ask for {ratio:.2f}x the joint velocity limits")
-            return times, f"from the pose stamps, peak {ratio:.2f} of the velocity limits"
+            if times[-1] < MAX_TIME_FROM_START:
+                ratio = peak_velocity_ratio(q, times, vmax)
+                if ratio > 1.0:
+                    self.get_logger().warning(
+                        f"path: the pose stamps ask for {ratio:.2f}x the joint velocity limits")
+                return times, f"from the pose stamps, peak {ratio:.2f} of the velocity limits"
+            self.get_logger().warning(
+                f"path: the pose stamps span {times[-1]:.6g} s, beyond what a Duration holds; "
+                "timed by the velocity limits instead")
         times = velocity_limited_times(q, vmax, start_time=start,
                                        scaling=config["velocity_scaling"])
+        if times[-1] >= MAX_TIME_FROM_START:
+            raise ValueError(f"the trajectory would last {times[-1]:.6g} s, more than a "
+                             "Duration holds (raise velocity_scaling)")
         return times, f"velocity-limited at {config['velocity_scaling']:g} of robot.max_velocity"
 
     # ---------------------------------------------------------------- life cycle

@@ -163,9 +163,6 @@ def test_small_memory_run_reads_the_node_rss(ros_node, start_node):
     assert 10_000 < v["rss_before_kib"] < 2_000_000 and v["rss_after_kib"] > 0
 
 
-@pytest.mark.xfail(strict=True, reason="node bug found by `pso-ik-stress fuzz`: pose stamps "
-                   "more than 2^31 s apart give a time_from_start beyond int32 seconds, which "
-                   "wraps to a negative Duration on the wire (remove this mark once fixed)")
 def test_pose_stamps_spanning_more_than_int32_seconds_never_publish_negative_times(ros_node,
                                                                                  start_node):
     from builtin_interfaces.msg import Time
