@@ -51,10 +51,17 @@ class Run:
     tool_positions: np.ndarray    # (poses, 3) [m]
 
 
-def run_trajectory(robot, params: PsoParams, seed: int) -> Run:
+# The reproduction's success test: 0.1 mm (the repeatability the paper cites) and 1 mrad.
+# `--tolerances 1e-6 1e-5` gives the solver's and the node's defaults.
+PAPER_TOLERANCES = (1e-4, 1e-3)
+
+
+def run_trajectory(robot, params: PsoParams, seed: int,
+                   tolerances: tuple[float, float] = PAPER_TOLERANCES) -> Run:
     """Solve the square once, from the robot's home configuration, and time it."""
     targets = square_path(robot.fk(robot.home), **SQUARE)
-    solver = IkSolver(robot, params, rng=seed)
+    solver = IkSolver(robot, params, rng=seed, position_tolerance=tolerances[0],
+                      orientation_tolerance=tolerances[1])
     start = time.perf_counter()
     results = solver.solve_path(targets, seed=robot.home)
     elapsed = time.perf_counter() - start
@@ -193,13 +200,15 @@ def parse_overrides(items: list[str]) -> dict:
     return out
 
 
-def random_poses_report(robot_name, preset, count, seed, overrides) -> str:
+def random_poses_report(robot_name, preset, count, seed, overrides,
+                        tolerances: tuple[float, float] = PAPER_TOLERANCES) -> str:
     """Single poses from no seed: FK of random configurations inside the limits."""
     robot = load_robot(robot_name)
     params = PsoParams.preset(preset, **overrides)
     rng = np.random.default_rng(seed)
     configurations = rng.uniform(robot.lower, robot.upper, (count, robot.dof))
-    solver = IkSolver(robot, params, rng=seed + 1)
+    solver = IkSolver(robot, params, rng=seed + 1, position_tolerance=tolerances[0],
+                      orientation_tolerance=tolerances[1])
     results = [solver.solve(robot.fk(q)) for q in configurations]
     solved = [r for r in results if r.success]
     times = [r.solve_time for r in results]
@@ -215,7 +224,8 @@ def random_poses_report(robot_name, preset, count, seed, overrides) -> str:
     return "\n".join(lines) + "\n"
 
 
-def run_experiment(robot_name, objective, preset, runs, seed, plots, overrides, progress):
+def run_experiment(robot_name, objective, preset, runs, seed, plots, overrides, progress,
+                   tolerances: tuple[float, float] = PAPER_TOLERANCES):
     robot = load_robot(robot_name)
     if robot.home is None:       # e.g. a URDF robot: the square starts at the home pose
         raise SystemExit(f"pso-ik-bench: robot {robot.name!r} has no home configuration to start "
@@ -231,7 +241,7 @@ def run_experiment(robot_name, objective, preset, runs, seed, plots, overrides, 
         iterator = tqdm(iterator, desc=f"{robot_name} {objective} {preset}", unit="run",
                         file=sys.stderr)
     for i in iterator:
-        results.append(run_trajectory(robot, params, seed + i))
+        results.append(run_trajectory(robot, params, seed + i, tolerances))
     text = report(robot.name, objective, preset, results)
     if plots:
         figures = plot_runs(robot, results, objective, preset, Path(plots))
@@ -258,6 +268,10 @@ def main(argv=None) -> int:
     parser.add_argument("--random-poses", type=int, metavar="N",
                         help="solve N random reachable poses with no seed instead of the square")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--tolerances", type=float, nargs=2, default=PAPER_TOLERANCES,
+                        metavar=("POSITION_M", "ORIENTATION_RAD"),
+                        help="success test (default 1e-4 1e-3: 0.1 mm, the repeatability the "
+                             "paper cites; the solver's own default is 1e-6 1e-5)")
     args = parser.parse_args(argv)
     if args.runs < 1:
         parser.error("--runs must be >= 1")
@@ -281,12 +295,13 @@ def main(argv=None) -> int:
             if objective is not None:
                 overrides["objective"] = objective
             text = random_poses_report(robot_name, args.preset, args.random_poses, args.seed,
-                                       overrides)
+                                       overrides, tuple(args.tolerances))
             print(text, flush=True)
             texts.append(text)
             continue
         text = run_experiment(robot_name, objective, args.preset, args.runs, args.seed,
-                              args.plots, overrides, not args.no_progress)
+                              args.plots, overrides, not args.no_progress,
+                              tuple(args.tolerances))
         print(text, flush=True)
         texts.append(text)
     if args.output:

@@ -261,7 +261,8 @@ class PsoIkNode(Node):
     def _solver(self, config: NodeConfig, rng) -> IkSolver:
         return IkSolver(self.robot, config.pso, rng,
                         position_tolerance=config["position_tolerance"],
-                        orientation_tolerance=config["orientation_tolerance"])
+                        orientation_tolerance=config["orientation_tolerance"],
+                        timeout=config["timeout"], position_only=config["position_only"])
 
     # ---------------------------------------------------------------- service
 

@@ -96,10 +96,15 @@ SPECS: tuple[Spec, ...] = (
     Spec("rng_seed", int, -1, "random seed of the swarms; -1 draws one. Read-only: a fixed seed "
          "makes a node's answers repeat for the same request sequence", read_only=True,
          check=_at_least(-1), range=">= -1"),
-    Spec("position_tolerance", float, 1e-4, "success threshold on the position error [m]",
+    Spec("position_tolerance", float, 1e-6, "success threshold on the position error [m]",
          check=_positive, range="> 0"),
-    Spec("orientation_tolerance", float, 1e-3, "success threshold on the orientation error "
+    Spec("orientation_tolerance", float, 1e-5, "success threshold on the orientation error "
          "[rad]", check=_positive, range="> 0"),
+    Spec("timeout", float, 0.1, "time budget of one pose's solve [s] (MoveIt's "
+         "kinematics_solver_timeout): the best found is returned when it runs out",
+         check=_positive, range="> 0"),
+    Spec("position_only", bool, False, "ignore the tool orientation (a symmetric tool): "
+         "solve and test the position only"),
     Spec("quaternion_norm_tolerance", float, 0.05, "quaternions within this of unit norm are "
          "normalised; others are refused", check=_below_one, range="(0, 1)"),
     Spec("max_path_poses", int, 2000, "longer Paths are refused", check=_at_least(1),
@@ -209,5 +214,19 @@ def markdown_table() -> str:
     return "\n".join(rows)
 
 
-if __name__ == "__main__":   # python -m pso_ik_ros.params prints the README's table
-    print(markdown_table())
+def update_readme(path: str) -> None:
+    """Replace the parameter table in the README at ``path`` by :func:`markdown_table`."""
+    with open(path) as f:
+        text = f.read()
+    start = text.index(markdown_table().splitlines()[0])
+    end = text.index("\n\n", start)
+    with open(path, "w") as f:
+        f.write(text[:start] + markdown_table() + text[end:])
+
+
+if __name__ == "__main__":   # python -m pso_ik_ros.params [--update README.md]
+    import sys
+    if sys.argv[1:2] == ["--update"]:
+        update_readme(sys.argv[2])
+    else:
+        print(markdown_table())

@@ -1,7 +1,8 @@
 """Local solver: damped least squares (Levenberg-Marquardt) on the pose error, inside the limits.
 
-Not in the paper. The default preset uses it to polish the swarm's best particle and, on a path,
-to try the previous solution first, before any swarm is drawn (pick_ik's gradient-then-memetic).
+Not in the paper. The default preset uses it on a path to try the previous solution first, then
+on many starts at once (cold solves), and to polish each swarm's best particle (pick_ik's
+gradient-then-memetic). One batched implementation serves all three.
 """
 from __future__ import annotations
 
@@ -9,7 +10,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .rotations import quaternion_from_matrix
 
 
 @dataclass(frozen=True)
@@ -26,51 +26,6 @@ class LocalParams:
                 or self.rotation_scale <= 0:
             raise ValueError("LocalParams: max_iterations >= 0, damping, max_step and "
                              "rotation_scale > 0")
-
-
-def pose_residual(target: np.ndarray, pose: np.ndarray) -> np.ndarray:
-    """(p_d - p_c [m], rotation vector of R_d R_c^T [rad]) in the base frame: (6,)."""
-    q = quaternion_from_matrix(target[:3, :3] @ pose[:3, :3].T)
-    vector_norm = np.linalg.norm(q[1:])
-    angle = 2.0 * np.arctan2(vector_norm, q[0])
-    axis_angle = q[1:] * (angle / vector_norm) if vector_norm > 1e-300 else 2.0 * q[1:]
-    return np.concatenate([target[:3, 3] - pose[:3, 3], axis_angle])
-
-
-def refine(robot, target: np.ndarray, q0: np.ndarray, params: LocalParams,
-           position_tolerance: float, orientation_tolerance: float) -> tuple[np.ndarray, int]:
-    """Improve q0 (n,) [rad] towards ``target`` (4, 4); every iterate stays inside the limits.
-
-    Stops at ``max_iterations`` or once position [m] and orientation [rad] errors are below a
-    tenth of the given tolerances. Returns the best joints found and the steps taken.
-    """
-    weights = np.array([1.0, 1.0, 1.0] + [params.rotation_scale] * 3)
-    q = np.clip(np.asarray(q0, dtype=float), robot.lower, robot.upper)
-    residual = pose_residual(target, robot.fk(q))
-    damping = params.damping
-    steps = 0
-    while steps < params.max_iterations:
-        # |residual[:3]| is the position error [m], |residual[3:]| the geodesic angle [rad].
-        if (np.linalg.norm(residual[:3]) < 0.1 * position_tolerance
-                and np.linalg.norm(residual[3:]) < 0.1 * orientation_tolerance):
-            break
-        steps += 1
-        jac = robot.jacobian(q) * weights[:, None]
-        weighted = residual * weights
-        step = jac.T @ np.linalg.solve(jac @ jac.T + damping ** 2 * np.eye(6), weighted)
-        largest = np.max(np.abs(step))
-        if largest > params.max_step:
-            step *= params.max_step / largest
-        candidate = np.clip(q + step, robot.lower, robot.upper)
-        new_residual = pose_residual(target, robot.fk(candidate))
-        if np.sum((new_residual * weights) ** 2) < np.sum(weighted ** 2):
-            q, residual = candidate, new_residual
-            damping = max(damping * 0.3, 1e-6)
-        else:
-            damping *= 10.0
-            if damping > 1e3:
-                break
-    return q, steps
 
 
 def pose_residuals(target: np.ndarray, tips: np.ndarray, position_only: bool = False):
@@ -97,13 +52,14 @@ def pose_residuals(target: np.ndarray, tips: np.ndarray, position_only: bool = F
 @dataclass(frozen=True)
 class BatchOutcome:
     """Best row of a batched local solve: joints (n,) [rad], its errors [m], [rad], whether it
-    met the tolerances, iterations run."""
+    met the tolerances, iterations run; ``rows`` (k, n): where every row ended."""
 
     q: np.ndarray
     position_error: float
     orientation_error: float
     success: bool
     iterations: int
+    rows: np.ndarray
 
 
 def solve_batch(robot, target: np.ndarray, q0: np.ndarray, params: LocalParams,
@@ -129,7 +85,7 @@ def solve_batch(robot, target: np.ndarray, q0: np.ndarray, params: LocalParams,
 
     def finish(i):
         return BatchOutcome(q[i].copy(), float(position[i]), float(angle[i]), bool(ok[i]),
-                            iterations)
+                            iterations, q)
 
     while True:
         ok = position <= position_tolerance

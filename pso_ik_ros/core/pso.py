@@ -43,6 +43,15 @@ class PsoParams:
     restarts: int = 0                    # new swarms drawn when a solve ends outside tolerance
     refine: bool = False                 # local solver: from the seed first, then on the swarm's best
                                          # (not in the paper)
+    starts: int = 0                      # Levenberg-Marquardt rows solved together before any
+                                         # swarm, stalled rows restarting at random (0: none)
+    start_iterations: int = 40           # iterations of that multi-start stage at most
+    start_library: int = 0               # configurations sampled once per robot: the starts are
+                                         # the ones whose poses lie nearest the target (0: random)
+    memetic_every: int = 0               # every this many generations the best particles take
+                                         # Levenberg-Marquardt steps (0: never, as the paper)
+    memetic_elite: int = 4               # how many of the best personal bests take them
+    memetic_iterations: int = 3          # local iterations per memetic step
 
     def __post_init__(self) -> None:
         checks = [
@@ -52,6 +61,11 @@ class PsoParams:
             (self.desired_error >= 0, "desired_error must be >= 0"),
             (self.seed_spread >= 0, "seed_spread must be >= 0"),
             (self.restarts >= 0, "restarts must be >= 0"),
+            (self.starts >= 0 and self.start_iterations >= 0 and self.start_library >= 0,
+             "starts, start_iterations and start_library must be >= 0"),
+            (self.memetic_every >= 0 and self.memetic_elite >= 1
+             and self.memetic_iterations >= 1,
+             "memetic_every must be >= 0, memetic_elite and memetic_iterations >= 1"),
             (self.c1 >= 0 and self.c2 >= 0, "c1 and c2 must be >= 0"),
             (self.inertia_step >= 0, "inertia_step must be >= 0"),
             (self.quaternion_weight > 0 and self.matrix_weight > 0,
@@ -85,12 +99,15 @@ PRESETS: dict[str, PsoParams] = {
     # conversion, a uniform swarm in the limits plus the previous solution as elite particle.
     "paper": PsoParams(),
     # Ours: the local solver from the seed first (on a path it almost always succeeds, so no
-    # swarm is drawn); else shorter swarms with w floored at 0.4 (it never diverges) and the
+    # swarm is drawn); then the multi-start stage below; else shorter swarms with w floored at 0.4 (it never diverges) and the
     # sign-invariant objective, each best particle polished by the local solver, and up to
     # nine new swarms while the result is outside tolerance (100 % of random reachable poses
     # solved, against 98 % with four).
+    # Only if those fail: 8 Levenberg-Marquardt starts at once, taken from 2000 sampled
+    # configurations whose poses lie nearest the target (most poses: 4 iterations, < 1 ms).
     "default": PsoParams(max_generations=100, inertia_min=0.4, objective="quaternion_invariant",
-                         quaternion_conversion="shepperd", restarts=9, refine=True),
+                         quaternion_conversion="shepperd", restarts=9, refine=True, starts=8,
+                         start_library=2000, memetic_every=10),
 }
 
 
@@ -105,13 +122,20 @@ class SwarmOutcome:
 
 def run_swarm(evaluate: Callable[[np.ndarray], np.ndarray], lower: np.ndarray, upper: np.ndarray,
               params: PsoParams, rng: np.random.Generator,
-              seed: np.ndarray | None = None) -> SwarmOutcome:
+              seed: np.ndarray | None = None, deadline: float | None = None,
+              clock: Callable[[], float] | None = None,
+              local_step: Callable[[np.ndarray], tuple[np.ndarray, bool]] | None = None
+              ) -> SwarmOutcome:
     """Minimise ``evaluate`` ((P, n) joints [rad] -> (P,) costs) inside [lower, upper].
 
     Algorithm 1: random swarm in the limits (plus the seed as an elite particle), zero velocity;
     each generation updates velocity by eq. (1), limits it, moves by eq. (2), clamps to the
     joint limits, re-evaluates, updates personal and global bests, stops when the global best
-    cost is below ``desired_error``, and lowers w by ``inertia_step``.
+    cost is below ``desired_error``, and lowers w by ``inertia_step``. ``deadline``: a time
+    (``clock()`` seconds) after which no new generation starts. ``local_step`` (the memetic
+    step, every ``memetic_every`` generations): takes the best ``memetic_elite`` personal bests
+    (m, n) and returns where local steps took them and whether one met the goal (the swarm then
+    stops at once); improved ones replace those particles and their personal bests.
     """
     p, n = params.swarm_size, lower.shape[0]
     span = upper - lower
@@ -133,6 +157,8 @@ def run_swarm(evaluate: Callable[[np.ndarray], np.ndarray], lower: np.ndarray, u
     shape = (2, 1, 1) if params.random_coefficients == "scalar" else (2, p, n)
     generation = 0
     while global_cost >= params.desired_error and generation < params.max_generations:
+        if deadline is not None and clock() > deadline:
+            break
         generation += 1
         r = rng.random(shape)
         r *= accel
@@ -152,8 +178,23 @@ def run_swarm(evaluate: Callable[[np.ndarray], np.ndarray], lower: np.ndarray, u
         better = cost < best_cost
         np.copyto(best_x, x, where=better[:, None])
         np.copyto(best_cost, cost, where=better)
+        solved = False
+        if local_step is not None and params.memetic_every and \
+                generation % params.memetic_every == 0:
+            elite = np.argsort(best_cost)[:params.memetic_elite]
+            moved, solved = local_step(best_x[elite])
+            moved_cost = evaluate(moved)
+            take = moved_cost < best_cost[elite]
+            if solved:                       # the goal is met whatever the cost says
+                take[0] = True
+                moved_cost[0] = -math.inf
+            best_x[elite[take]] = moved[take]
+            best_cost[elite[take]] = moved_cost[take]
+            x[elite[take]] = moved[take]
         g = int(best_cost.argmin())
         if best_cost[g] < global_cost:
             global_x, global_cost = best_x[g].copy(), float(best_cost[g])
+        if solved:
+            break
         w = max(w - params.inertia_step, params.inertia_min)
     return SwarmOutcome(global_x, global_cost, generation)

@@ -2,14 +2,16 @@
 from __future__ import annotations
 
 import dataclasses
+import threading
 import time
+import weakref
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
 import numpy as np
 
-from .costs import make_cost_fn, pose_errors
-from .local import LocalParams, refine
+from .costs import make_cost_fn, position_error_mm
+from .local import LocalParams, pose_residuals, solve_batch
 from .pso import PsoParams, run_swarm
 from .robot import Robot
 
@@ -38,21 +40,30 @@ class IkSolver:
     """PSO inverse kinematics for one robot.
 
     ``position_tolerance`` [m] and ``orientation_tolerance`` [rad] decide ``success``; they are
-    a solution test separate from the cost (default 0.1 mm, the repeatability the paper cites,
-    and 1 mrad). ``rng``: seed or ``numpy.random.Generator``.
+    a solution test separate from the cost (default 1 um and 1e-5 rad, TRAC-IK's 1e-5 order; the
+    paper preset still stops by its own desired error). ``rng``: seed or
+    ``numpy.random.Generator``. ``timeout`` [s]: the time budget of one solve (None: none);
+    the best found so far is returned when it runs out, ``success`` saying whether it meets the
+    tolerances. ``position_only``: ignore the orientation (a symmetric tool), in the search and
+    in the success test.
     """
 
     def __init__(self, robot: Robot, params: PsoParams | None = None, rng=None, *,
-                 local: LocalParams | None = None, position_tolerance: float = 1e-4,
-                 orientation_tolerance: float = 1e-3):
-        if position_tolerance <= 0 or orientation_tolerance <= 0:
+                 local: LocalParams | None = None, position_tolerance: float = 1e-6,
+                 orientation_tolerance: float = 1e-5, timeout: float | None = None,
+                 position_only: bool = False):
+        if not (position_tolerance > 0 and orientation_tolerance > 0):
             raise ValueError("IkSolver: tolerances must be > 0 (metres, radians)")
+        if timeout is not None and not timeout > 0:
+            raise ValueError("IkSolver: timeout must be > 0 s, or None")
         self.robot = robot
         self.params = params if params is not None else PsoParams.preset("default")
         self.local = local if local is not None else LocalParams()
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         self.position_tolerance = position_tolerance
         self.orientation_tolerance = orientation_tolerance
+        self.timeout = timeout
+        self.position_only = position_only
 
     def check_seed(self, seed) -> np.ndarray | None:
         """The seed as a (n,) float array, or None; ValueError saying what is wrong with it."""
@@ -74,54 +85,120 @@ class IkSolver:
     def cost_fn(self, target: np.ndarray):
         """The configured objective for ``target`` (4, 4): poses (P, 4, 4) -> costs (P,)."""
         p = self.params
+        if self.position_only:
+            return lambda poses: position_error_mm(target, poses)
         return make_cost_fn(target, p.objective, quaternion_weight=p.quaternion_weight,
                             matrix_weight=p.matrix_weight,
                             quaternion_conversion=p.quaternion_conversion)
 
-    def solve(self, target: np.ndarray, seed=None) -> IkResult:
-        """Joints that put the tool at ``target`` (4, 4) [m]; ``seed`` (n,) [rad] or None."""
+    def solve(self, target: np.ndarray, seed=None, timeout: float | None = None) -> IkResult:
+        """Joints that put the tool at ``target`` (4, 4) [m]; ``seed`` (n,) [rad] or None;
+        ``timeout`` [s] overrides the solver's budget for this call.
+
+        Stages, each only if the one before did not meet the tolerances: the local solver from
+        the seed (``refine``); ``starts`` Levenberg-Marquardt rows at once (``starts`` > 0);
+        then up to 1 + ``restarts`` swarms, each best particle polished (``refine``)."""
         start = time.perf_counter()
         target = np.asarray(target, dtype=float)
         if target.shape != (4, 4) or not np.all(np.isfinite(target)):
             raise ValueError("target must be a finite (4, 4) homogeneous transform")
         seed = self.check_seed(seed)
-        params = self.params
+        budget = self.timeout if timeout is None else timeout
+        deadline = None if budget is None else start + budget
+        params, robot = self.params, self.robot
         cost_fn = self.cost_fn(target)
         distance = float(np.linalg.norm(target[:3, 3]))
-        if distance > self.robot.max_reach + self.position_tolerance:
+        if distance > robot.max_reach + self.position_tolerance:
             # No configuration gets there: answer at once instead of running every swarm.
-            q = self.robot.mid if seed is None else seed
+            q = robot.mid if seed is None else seed
             return self._result(target, q, 0, start, f"out of reach: the target is "
                                 f"{distance:.6g} m from the base origin, the arm reaches at most "
-                                f"{self.robot.max_reach:.6g} m", cost_fn)
+                                f"{robot.max_reach:.6g} m", cost_fn)
         best, generations = None, 0
+
+        def keep(result):
+            nonlocal best
+            if best is None or (result.success, -result.cost) > (best.success, -best.cost):
+                best = result
+            return result.success
+
+        def out_of_time():
+            return deadline is not None and time.perf_counter() > deadline
+
         if params.refine and seed is not None:
-            q, _ = refine(self.robot, target, seed, self.local, self.position_tolerance,
-                          self.orientation_tolerance)
-            best = self._result(target, q, 0, start, "local solver from the seed", cost_fn)
-            if best.success:
+            q = self._local(target, seed[None], self.local, deadline).q
+            if keep(self._result(target, q, 0, start, "local solver from the seed", cost_fn)):
                 return best
-        robot = self.robot
+        if params.starts > 0 and not out_of_time():
+            starts = self._starts(target, seed)
+            local = dataclasses.replace(self.local, max_iterations=params.start_iterations)
+            outcome = self._local(target, starts, local, deadline, restart=True)
+            if keep(self._result(target, outcome.q, 0, start, f"Levenberg-Marquardt from "
+                                 f"{len(starts)} starts, {outcome.iterations} iterations",
+                                 cost_fn)):
+                return best
+        step = dataclasses.replace(self.local, max_iterations=params.memetic_iterations)
+
+        def memetic(elite):
+            """Local steps for the swarm's best particles, solved row first when one meets
+            the tolerances."""
+            outcome = self._local(target, elite, step, deadline)
+            rows = outcome.rows.copy()
+            if outcome.success:
+                i = int(np.flatnonzero(np.all(rows == outcome.q, axis=1))[0])
+                rows[[0, i]] = rows[[i, 0]]
+            return rows, outcome.success
+
         for attempt in range(1 + params.restarts):
+            if out_of_time():
+                break
             outcome = run_swarm(lambda x: cost_fn(robot.fk(x)), robot.lower, robot.upper,
-                                params, self.rng, seed)
+                                params, self.rng, seed, deadline, time.perf_counter,
+                                memetic)
             generations += outcome.generations
             reason = ("desired error reached" if outcome.cost < params.desired_error
                       else "maximum generations reached")
             q = outcome.q
             if params.refine:
-                q, _ = refine(robot, target, q, self.local, self.position_tolerance,
-                              self.orientation_tolerance)
+                q = self._local(target, q[None], self.local, deadline).q
                 reason += ", then local solver"
             if attempt:
                 reason += f" (swarm {attempt + 1} of {1 + params.restarts})"
-            result = self._result(target, q, generations, start, reason, cost_fn)
-            if best is None or (result.success, -result.cost) > (best.success, -best.cost):
-                best = result
-            if result.success:
+            if keep(self._result(target, q, generations, start, reason, cost_fn)):
                 break
-        return dataclasses.replace(best, generations=generations,
+        if best is None:         # the budget ran out before anything ran
+            best = self._result(target, robot.mid if seed is None else seed, 0, start,
+                                "no time to search", cost_fn)
+        reason = best.reason
+        if out_of_time() and not best.success:
+            reason = f"timeout after {budget:g} s; best: {reason}"
+        return dataclasses.replace(best, generations=generations, reason=reason,
                                    solve_time=time.perf_counter() - start)
+
+    def _local(self, target, starts, local, deadline, restart=False):
+        return solve_batch(self.robot, target, starts, local, self.position_tolerance,
+                           self.orientation_tolerance, rng=self.rng if restart else None,
+                           position_only=self.position_only, deadline=deadline,
+                           clock=time.perf_counter)
+
+    def _starts(self, target, seed) -> np.ndarray:
+        """(starts, n) joints: the library configurations whose poses lie nearest the target
+        (position [m^2] plus 0.3 m^2 per unit of 3 - trace(R_t^T R)), else random; the seed, if
+        any, replaces the last row."""
+        count, robot = self.params.starts, self.robot
+        size = self.params.start_library
+        if size >= count:
+            q, positions, rotations = start_library(robot, size)
+            d = positions - target[:3, 3]
+            distance = np.einsum("ij,ij->i", d, d)
+            if not self.position_only:
+                distance += 0.3 * (3.0 - rotations @ target[:3, :3].ravel())
+            starts = q[np.argpartition(distance, count - 1)[:count]]
+        else:
+            starts = robot.lower + self.rng.random((count, robot.dof)) * (robot.upper - robot.lower)
+        if seed is not None:
+            starts[-1] = seed
+        return starts
 
     def solve_path(self, targets: Iterable[np.ndarray], seed=None) -> list[IkResult]:
         """Solve poses in order, each seeded with the previous solution (the paper's elitism),
@@ -136,12 +213,33 @@ class IkSolver:
 
     def _result(self, target, q, generations, start, reason, cost_fn) -> IkResult:
         pose = self.robot.fk(q)
-        position, angle = pose_errors(target, pose)
-        success = bool(position <= self.position_tolerance and angle <= self.orientation_tolerance)
+        _, position, angle = pose_residuals(target, pose[None], position_only=True)
+        position, angle = position[0], angle[0]
+        success = bool(position <= self.position_tolerance and
+                       (self.position_only or angle <= self.orientation_tolerance))
         return IkResult(q=q, success=success, position_error=float(position),
                         orientation_error=float(angle), cost=float(cost_fn(pose[None])[0]),
                         generations=generations, solve_time=time.perf_counter() - start,
                         reason=reason)
+
+
+_LIBRARIES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_LIBRARY_LOCK = threading.Lock()
+
+
+def start_library(robot: Robot, size: int):
+    """``size`` configurations drawn once per robot (fixed seed, so solves repeat) with their
+    tool positions (size, 3) [m] and flattened rotations (size, 9). Shared read-only by every
+    solver of that robot, in any thread."""
+    with _LIBRARY_LOCK:
+        cached = _LIBRARIES.get(robot, {}).get(size)
+        if cached is None:
+            rng = np.random.default_rng(20210903)
+            q = robot.lower + rng.random((size, robot.dof)) * (robot.upper - robot.lower)
+            poses = robot.fk(q)
+            cached = (q, poses[:, :3, 3].copy(), poses[:, :3, :3].reshape(size, 9).copy())
+            _LIBRARIES.setdefault(robot, {})[size] = cached
+        return cached
 
 
 def path_joint_steps(results: Sequence[IkResult]) -> np.ndarray:

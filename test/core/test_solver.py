@@ -79,7 +79,7 @@ def test_reachable_poses_are_solved_inside_the_limits(robot):
         result = solver.solve(robot.fk(q_true))
         assert isinstance(result, IkResult)
         assert result.success, result
-        assert result.position_error <= 1e-4 and result.orientation_error <= 1e-3
+        assert result.position_error <= 1e-6 and result.orientation_error <= 1e-5
         assert robot.within_limits(result.q)
         check = robot.fk(result.q)
         assert np.linalg.norm(check[:3, 3] - robot.fk(q_true)[:3, 3]) == pytest.approx(

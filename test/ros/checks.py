@@ -35,7 +35,7 @@ def assert_still_serving(client, robot=SIA):
     check_solution(robot, response, target)
 
 
-def check_trajectory(robot, trajectory, targets, tolerance=(1e-4, 1e-3)):
+def check_trajectory(robot, trajectory, targets, tolerance=(1e-6, 1e-5)):
     assert list(trajectory.joint_names) == list(robot.joint_names)
     assert len(trajectory.points) == len(targets)
     q = np.array([p.positions for p in trajectory.points])

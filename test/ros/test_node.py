@@ -27,7 +27,7 @@ def test_service_solves_a_reachable_pose(sia):
     response = client.solve(matrix_to_pose(target))
     assert response.success, response.message
     _, position, angle = check_solution(SIA, response, target)
-    assert position <= 1e-4 and angle <= 1e-3
+    assert position <= 1e-6 and angle <= 1e-5
     assert response.solve_time > 0 and response.generations >= 0 and response.message
 
 
@@ -93,7 +93,7 @@ def test_square_path_yields_a_velocity_limited_joint_trajectory(sia):
     targets = square_path(SIA.fk(SIA.home))
     status, trajectory = client.send_path(path_message(targets, "base_link"))
     assert status.published and status.fraction == 1.0 and status.solved == 100, status.message
-    assert status.first_failed_index == -1 and status.max_position_error <= 1e-4
+    assert status.first_failed_index == -1 and status.max_position_error <= 1e-6
     assert trajectory is not None and trajectory.header.frame_id == "base_link"
     q, times = check_trajectory(SIA, trajectory, targets)
     assert times[0] == pytest.approx(0.5)                       # start_time
@@ -234,4 +234,4 @@ def test_a_tool_offset_parameter_moves_the_solved_tool_point(start_node):
     assert response.success, response.message
     q = joint_positions(response)
     position, angle = pose_errors(target, SIA.fk(q) @ tcp)
-    assert position <= 1e-4 and angle <= 1e-3
+    assert position <= 1e-6 and angle <= 1e-5

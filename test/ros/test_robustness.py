@@ -62,10 +62,10 @@ def test_unsolved_after_solved_then_path_then_parameter_keeps_serving(start_node
     status, trajectory = client.send_path(path_message(square_path(home)[:10], "base_link"))
     assert status.published, status.message
     check_trajectory(SIA, trajectory, square_path(home)[:10])
-    [result] = client.set_parameters(position_tolerance=1e-6)
+    [result] = client.set_parameters(position_tolerance=5e-7)
     assert result.successful, result.reason
     response = client.solve(matrix_to_pose(home))
-    assert response.success and response.position_error <= 1e-6
+    assert response.success and response.position_error <= 5e-7
     assert not client.solve(OUT_OF_REACH).success
     assert_still_serving(client)
 
@@ -228,7 +228,7 @@ class Model:
     """What the test expects of the node: the parameters it has set."""
 
     def __init__(self):
-        self.tolerance = (1e-4, 1e-3)
+        self.tolerance = (1e-6, 1e-5)
         self.max_path_poses = 2000
         self.allow_partial = False
 
@@ -362,9 +362,10 @@ def _sequence(client):
 
 
 def test_a_fixed_rng_seed_repeats_the_answers(start_node):
-    first = _sequence(start_node("pso_ik_det_a", "-p", "rng_seed:=123")[1])
-    second = _sequence(start_node("pso_ik_det_b", "-p", "rng_seed:=123")[1])
-    other = _sequence(start_node("pso_ik_det_c", "-p", "rng_seed:=124")[1])
+    # A solve cut short by its time budget depends on the machine's speed: give it room.
+    first = _sequence(start_node("pso_ik_det_a", "-p", "rng_seed:=123", "-p", "timeout:=30.0")[1])
+    second = _sequence(start_node("pso_ik_det_b", "-p", "rng_seed:=123", "-p", "timeout:=30.0")[1])
+    other = _sequence(start_node("pso_ik_det_c", "-p", "rng_seed:=124", "-p", "timeout:=30.0")[1])
     assert first == second
     assert first != other
 
@@ -391,4 +392,4 @@ def test_a_signal_ends_the_node_cleanly_while_a_long_path_is_solved(start_node, 
 def test_the_readme_parameter_table_is_the_one_the_node_declares():
     from pso_ik_ros.params import markdown_table
     readme = (FilePath(__file__).resolve().parents[2] / "README.md").read_text()
-    assert markdown_table() in readme, "run python -m pso_ik_ros.params and paste it in"
+    assert markdown_table() in readme, "run python -m pso_ik_ros.params --update README.md"

@@ -28,7 +28,7 @@ def solve_random_targets(client, robot, count, seed):
         if response.success:
             solved += 1
             _, position, angle = check_solution(robot, response, target)
-            assert position <= 1e-4 and angle <= 1e-3
+            assert position <= 1e-6 and angle <= 1e-5
     return solved
 
 

@@ -1,0 +1,138 @@
+"""Cold solves at 1 um: the multi-start local stage, the memetic step, the time budget,
+position-only solving and the tool-down (180 degree) family."""
+import time
+
+import numpy as np
+import pytest
+
+from pso_ik_ros.core import (IkSolver, PsoParams, load_robot, pose_errors, random_targets,
+                             tool_down_targets)
+from pso_ik_ros.core.local import LocalParams, pose_residuals, solve_batch
+from pso_ik_ros.core.pso import run_swarm
+from pso_ik_ros.core.rotations import rotation_angle, quaternion_from_matrix
+
+
+@pytest.fixture(scope="module", params=["sia20d", "sda20d"])
+def robot(request):
+    return load_robot(request.param)
+
+
+def test_defaults_are_one_micrometre_and_1e_5_rad(robot):
+    solver = IkSolver(robot)
+    assert (solver.position_tolerance, solver.orientation_tolerance) == (1e-6, 1e-5)
+
+
+def test_cold_solves_of_random_targets_meet_one_micrometre(robot):
+    solver = IkSolver(robot, rng=0)
+    targets = random_targets(robot, 40, 5)
+    results = [solver.solve(t) for t in targets]
+    assert sum(r.success for r in results) >= 39
+    for target, result in zip(targets, results):
+        position, angle = pose_errors(target, robot.fk(result.q))
+        assert position == pytest.approx(result.position_error, abs=1e-12)
+        assert angle == pytest.approx(result.orientation_error, abs=1e-9)
+        if result.success:
+            assert position <= 1e-6 and angle <= 1e-5 and robot.within_limits(result.q)
+    # most are solved by the multi-start stage alone, without any swarm
+    assert sum("starts" in r.reason and r.generations == 0 for r in results) >= 35
+
+
+def test_residuals_match_pose_errors_up_to_half_a_turn(robot):
+    rng = np.random.default_rng(1)
+    tips = robot.fk(robot.lower + rng.random((50, robot.dof)) * (robot.upper - robot.lower))
+    target = robot.fk(robot.mid)
+    target[:3, :3] = target[:3, :3] @ np.diag([1.0, -1.0, -1.0])      # half a turn away
+    residual, position, angle = pose_residuals(target, np.concatenate([tips, target[None]]))
+    for i, tip in enumerate(tips):
+        p, a = pose_errors(target, tip)
+        assert position[i] == pytest.approx(p, abs=1e-12) and angle[i] == pytest.approx(a, abs=1e-9)
+        assert np.linalg.norm(residual[i, 3:]) == pytest.approx(a, abs=1e-9)
+    assert angle[-1] == 0.0 and np.all(residual[-1] == 0.0)
+
+
+def test_batched_local_solver_stops_at_the_first_row_in_tolerance(robot):
+    q_true = robot.mid + 0.3
+    target = robot.fk(q_true)
+    starts = np.stack([robot.lower + 0.05, q_true + 1e-3, robot.upper - 0.05])
+    out = solve_batch(robot, target, starts, LocalParams(), 1e-6, 1e-5)
+    assert out.success and out.rows.shape == starts.shape
+    assert np.allclose(out.q, q_true, atol=1e-3)         # the row started next to it
+    assert out.iterations <= 5
+
+
+def test_the_memetic_step_runs_on_the_best_particles_and_stops_the_swarm_when_solved():
+    lower, upper = np.full(3, -1.0), np.full(3, 1.0)
+    centre = np.array([0.3, -0.2, 0.5])
+    calls = []
+
+    def step(elite):
+        calls.append(elite.copy())
+        moved = elite + 0.5 * (centre - elite)            # half-way to the optimum
+        return moved, bool(np.linalg.norm(moved[0] - centre) < 1e-3)
+
+    params = PsoParams.preset("paper", desired_error=0.0, memetic_every=5, memetic_elite=3)
+    out = run_swarm(lambda x: np.sum((x - centre) ** 2, axis=1), lower, upper, params,
+                    np.random.default_rng(0), local_step=step)
+    assert all(c.shape == (3, 3) for c in calls)
+    assert out.generations == 5 * len(calls) < 300          # every 5th generation, then stopped
+    assert np.linalg.norm(out.q - centre) < 1e-3
+    plain = run_swarm(lambda x: np.sum((x - centre) ** 2, axis=1), lower, upper,
+                      PsoParams.preset("paper", desired_error=0.0, max_generations=5 * len(calls)),
+                      np.random.default_rng(0))
+    assert plain.cost > out.cost
+
+
+def test_the_memetic_swarm_solves_what_the_plain_swarm_does_not(robot):
+    targets = random_targets(robot, 6, 8)
+    plain = PsoParams.preset("default", starts=0, restarts=0, refine=False, memetic_every=0)
+    memetic = PsoParams.preset("default", starts=0, restarts=0, refine=False, memetic_every=10)
+    solved = {}
+    for name, params in (("plain", plain), ("memetic", memetic)):
+        solver = IkSolver(robot, params, rng=3)
+        solved[name] = sum(solver.solve(t).success for t in targets)
+    assert solved["plain"] == 0 and solved["memetic"] >= 5, solved
+
+
+def test_a_time_budget_returns_the_best_in_time(robot):
+    target = tool_down_targets(robot, 1, 0)[0]
+    target[:3, 3] = (0.05, 0.0, 0.1)                     # inside the reach, not solvable
+    solver = IkSolver(robot, rng=0, timeout=0.02)
+    started = time.perf_counter()
+    result = solver.solve(target)
+    elapsed = time.perf_counter() - started
+    assert not result.success and "timeout after 0.02 s" in result.reason
+    assert elapsed < 0.02 + 0.015 and robot.within_limits(result.q)
+    assert solver.solve(target, timeout=0.005).solve_time < 0.005 + 0.015
+    assert IkSolver(robot, rng=0, timeout=0.5).solve(robot.fk(robot.mid + 0.2)).success
+    with pytest.raises(ValueError, match="timeout"):
+        IkSolver(robot, timeout=0.0)
+
+
+def test_position_only_ignores_the_orientation(robot):
+    q = robot.mid + 0.25
+    target = robot.fk(q)
+    target[:3, :3] = target[:3, :3] @ np.diag([1.0, -1.0, -1.0])     # tool flipped
+    target[:3, 3] = robot.fk(robot.mid + 0.4)[:3, 3]
+    loose = IkSolver(robot, rng=0, position_only=True).solve(target)
+    position, angle = pose_errors(target, robot.fk(loose.q))
+    assert loose.success and position <= 1e-6
+    assert angle == pytest.approx(loose.orientation_error) and angle > 1e-3   # not pursued
+
+
+def test_the_tool_down_family_is_solved(robot):
+    # Feasible by construction: configurations whose tool points (nearly) down, found by a
+    # position-only solve with the tool axis pulled down, then the exact 180-degree rotation
+    # Rz(yaw) diag(1, -1, -1) of each as the target.
+    rng = np.random.default_rng(4)
+    targets, solver = [], IkSolver(robot, rng=1)
+    while len(targets) < 12:
+        down = tool_down_targets(robot, 1, rng)[0]
+        result = solver.solve(down)
+        if result.success:
+            targets.append(down)
+    assert all(np.array_equal(t[:3, 2], [0.0, 0.0, -1.0]) for t in targets)
+    fresh = IkSolver(robot, rng=9)
+    assert sum(fresh.solve(t).success for t in targets) == len(targets)
+    # the paper's quaternion conversion is exactly where this family breaks (eta = 0)
+    q = quaternion_from_matrix(targets[0][:3, :3])
+    assert abs(q[0]) < 1e-12 and rotation_angle(q, -q) == pytest.approx(0.0, abs=1e-12)
