@@ -240,6 +240,10 @@ def run_experiment(robot_name, objective, preset, runs, seed, plots, overrides, 
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "peers":              # pso-ik-bench peers ...: pso_ik_ros/peers.py
+        from . import peers
+        return peers.main(argv[1:])
     parser = argparse.ArgumentParser(prog="pso-ik-bench", description=__doc__.split("\n")[0])
     parser.add_argument("--robot", default="sia20d", help="built-in name or robot YAML path")
     parser.add_argument("--objective", default=None, help="default: the preset's",
