@@ -15,7 +15,12 @@ setup(
     ],
     python_requires=">=3.10",
     install_requires=["setuptools", "numpy", "PyYAML", "matplotlib", "tqdm"],
-    extras_require={"test": ["pytest"]},
+    extras_require={
+        "test": ["pytest"],
+        # pso-ik-bench peers (pso_ik_ros/peers.py): the solvers we compare with; versions measured
+        "peers": ["pytracik>=0.0.3", "roboticstoolbox-python>=1.5.0", "ikpy>=4.2.1",
+                  "pyswarms>=1.3.0"],
+    },
     zip_safe=True,
     maintainer="pso_ik_ros developers",
     maintainer_email="pso-ik-ros@example.com",
