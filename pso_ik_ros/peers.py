@@ -549,8 +549,9 @@ def plot(rows: list[Row], path: Path) -> None:
 
     path.parent.mkdir(parents=True, exist_ok=True)
     markers = {"random": "o", "tool-down": "v", "square": "s"}
-    colours = {name: f"C{i}" for i, name in enumerate(dict.fromkeys(r.solver for r in rows))}
-    fig, ax = plt.subplots(figsize=(8, 5))
+    names = list(dict.fromkeys(list(SOLVERS) + [r.solver for r in rows]))
+    colours = {name: f"C{i % 10}" for i, name in enumerate(names)}      # fixed per solver
+    fig, ax = plt.subplots(figsize=(9, 5))
     seen = set()
     for r in rows:
         if r.status != "ok" or not r.poses:
@@ -568,10 +569,30 @@ def plot(rows: list[Row], path: Path) -> None:
            title="IK peers: 1e-6 m / 1e-5 rad by our FK (large, outlined: SDA20D)")
     ax.set_ylim(-5, 105)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8, loc="center right")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))   # outside: no point hidden
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+CONVENTIONS = """Conventions and settings (by construction, not measured):
+
+- Tool-down targets put the tool straight down at positions the arm reaches with SOME
+  orientation: many are not reachable pointing down, so no solver reaches 100 % there; the
+  solve rates of the exact solvers (TRAC-IK, ik_LM) bound what is reachable.
+- TRAC-IK: `pytracik.ik` takes the quaternion as x, y, z, w (ours is w, x, y, z); its URDF
+  reader keeps joint limits in single precision (pi reads as 3.1415927410, outside our limits),
+  so we hand it our limits with `set_joint_limits`. `eps` bounds each twist component, not the
+  norm: 1e-6 / sqrt(3) per component keeps the position within 1e-6 m.
+- ik_LM: `tol` bounds E = 1/2 e'e over the 6-vector error (m, rad), not the position: its
+  default 1e-6 lets |e| reach 1.4e-3; 5e-13 = 1/2 (1e-6)^2 keeps |e| below 1e-6.
+- pyswarms: the paper's w = 1 - 0.01 (g - 1) with no floor is set by replacing its options
+  handler (its `lin_variation` strategy always ends at 0.4 when called from `optimize`);
+  velocities start random inside the clamp (ours start at 0); no desired-error stop, so it
+  always runs 300 iterations; the first particle is the seed on the square (the paper's elitism).
+- The paper preset and pyswarms aim at a cost of 0.1 (0.1 mm, ~1 mrad), not at 1e-6 m: they are
+  expected to fail this test; their errors show how far they get.
+"""
 
 
 def main(argv=None) -> int:
@@ -612,7 +633,8 @@ def main(argv=None) -> int:
             f"solvers interleaved per pose. Cold sets: {args.targets} poses "
             f"({args.slow_targets} for paper and pyswarms); square: {args.square_poses} poses "
             f"tracked, each seeded with the solver's previous answer.", "",
-            results_table(rows, args.slow_targets), "", "Solvers:", "", setup_list(setups)]
+            results_table(rows, args.slow_targets), "", "Solvers:", "", setup_list(setups), "",
+            CONVENTIONS]
     if not args.no_loop:
         loops = [swarm_loop(r, args.seed, with_pyswarms="pyswarms" in solvers) for r in robots]
         text += ["", "Swarm loop, paper preset (50 particles, all 300 generations): µs per "
