@@ -117,12 +117,15 @@ def _urdf_file(urdf: str, folder: str) -> str:
 
 def ours(preset: str) -> Callable:
     def make(robot, urdf, seed, workdir) -> Peer:
+        # The default preset gets TRAC-IK's time budget; the paper's algorithm has none.
+        timeout = TRAC_IK_TIMEOUT if preset == "default" else None
         solver = IkSolver(robot, PsoParams.preset(preset), rng=seed,
                           position_tolerance=POSITION_TOLERANCE,
-                          orientation_tolerance=ORIENTATION_TOLERANCE)
+                          orientation_tolerance=ORIENTATION_TOLERANCE, timeout=timeout)
+        budget = "no timeout" if timeout is None else f"timeout {1000 * timeout:g} ms"
         return Peer(preset, robot.fk,
                     lambda target, q0: solver.solve(target, seed=q0).q, "",
-                    "IkSolver, tolerances 1e-6 m / 1e-5 rad; uses our FK")
+                    f"IkSolver, tolerances 1e-6 m / 1e-5 rad, {budget}; uses our FK")
     return make
 
 

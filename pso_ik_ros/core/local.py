@@ -28,31 +28,60 @@ class LocalParams:
                              "rotation_scale > 0")
 
 
-def pose_residuals(target: np.ndarray, tips: np.ndarray, position_only: bool = False):
+def _probe_terms() -> np.ndarray:
+    """Constant (3, 3, 4) tensor C with rotation_probe(R_d) = einsum(C, R_d) (see there)."""
+    terms = np.zeros((3, 3, 4))                 # [a, b, column]
+    for column, (a, b) in enumerate([(2, 1), (0, 2), (1, 0)]):   # v = (r21 - r12, ...) / 2
+        terms[a, b, column] += 0.5
+        terms[b, a, column] -= 0.5
+    for a in range(3):
+        terms[a, a, 3] = 1.0                                      # the trace
+    return terms
+
+
+_PROBE_TERMS = _probe_terms()
+
+
+def rotation_probe(target: np.ndarray) -> np.ndarray:
+    """(9, 4) matrix B with ``R_c.ravel() @ B = (v, trace)`` of R_d R_c^T for the target's
+    rotation R_d: v = sin(angle) * axis (half the skew part) and the trace, both linear in R_c
+    ((R_d R_c^T)[a, b] = sum_j R_d[a, j] R_c[b, j]), so a batch of them is one (k, 9) @ (9, 4)
+    product."""
+    rd = np.asarray(target, dtype=float)[:3, :3]
+    return np.einsum("abc,aj->bjc", _PROBE_TERMS, rd).reshape(9, 4)
+
+
+def pose_residuals(target: np.ndarray, tips: np.ndarray, position_only: bool = False,
+                   probe: np.ndarray | None = None):
     """Residuals of a batch of tip poses (k, 4, 4) against ``target`` (4, 4).
 
     Returns (residual (k, 6) or (k, 3): p_d - p_c [m] then the rotation vector of R_d R_c^T
     [rad]; position errors (k,) [m]; geodesic angles (k,) [rad]). The angle is atan2 of the
-    half-difference vector's norm and the half trace, exact from 0 to 180 degrees.
+    half-difference vector's norm and the half trace, exact from 0 to 180 degrees. ``probe``:
+    :func:`rotation_probe` of the target, if already computed.
     """
+    if probe is None:
+        probe = rotation_probe(target)
+    k = len(tips)
     dp = target[:3, 3] - tips[:, :3, 3]
     position = np.sqrt(np.einsum("ij,ij->i", dp, dp))
-    rel = (target[:3, :3] @ tips[:, :3, :3].transpose(0, 2, 1)).reshape(-1, 9)
-    v = rel[:, [7, 2, 3]]                                        # sin(angle) * axis, below
-    v -= rel[:, [5, 6, 1]]
-    v *= 0.5
+    vt = tips[:, :3, :3].reshape(k, 9) @ probe                     # (v, trace) per row
+    v = vt[:, :3]
     sine = np.sqrt(np.einsum("ij,ij->i", v, v))
-    angle = np.arctan2(sine, 0.5 * (rel[:, 0] + rel[:, 4] + rel[:, 8] - 1.0))
+    angle = np.arctan2(sine, 0.5 * (vt[:, 3] - 1.0))
     if position_only:
         return dp, position, angle
     scale = np.divide(angle, sine, out=np.ones_like(angle), where=sine > 1e-12)
-    return np.concatenate([dp, v * scale[:, None]], axis=1), position, angle
+    out = np.empty((k, 6))
+    out[:, :3] = dp
+    np.multiply(v, scale[:, None], out=out[:, 3:])
+    return out, position, angle
 
 
 @dataclass(frozen=True)
 class BatchOutcome:
     """Best row of a batched local solve: joints (n,) [rad], its errors [m], [rad], whether it
-    met the tolerances, iterations run; ``rows`` (k, n): where every row ended."""
+    met the tolerances, iterations run; ``rows`` (k, n): where every row ended; its ``tip``."""
 
     q: np.ndarray
     position_error: float
@@ -60,32 +89,39 @@ class BatchOutcome:
     success: bool
     iterations: int
     rows: np.ndarray
+    tip: np.ndarray                  # (4, 4) tool pose of q [m]
 
 
 def solve_batch(robot, target: np.ndarray, q0: np.ndarray, params: LocalParams,
                 position_tolerance: float, orientation_tolerance: float, *,
                 rng: np.random.Generator | None = None, position_only: bool = False,
-                deadline: float | None = None, clock=None) -> BatchOutcome:
+                deadline: float | None = None, clock=None,
+                initial: tuple[np.ndarray, np.ndarray] | None = None) -> BatchOutcome:
     """Levenberg-Marquardt on k starts at once, q0 (k, n) [rad]: one batched FK + Jacobian and
     one (k, 6, 6) solve per iteration, no loop over rows. Each row keeps its own damping; a row
     whose step made it worse goes back (the Jacobian of its last accepted point is kept, so no
     extra FK) and damps harder. With ``rng``, a row that stalls restarts from random joints
     (TRAC-IK's random restarts). Stops at the first row inside both tolerances, after
-    ``max_iterations``, or at ``deadline`` (``clock()`` seconds)."""
+    ``max_iterations``, or at ``deadline`` (``clock()`` seconds). ``initial``: the starts'
+    tip poses (k, 4, 4) and Jacobians (k, 6, n) when known already (a start library)."""
     lower, upper = robot.lower, robot.upper
     q = np.clip(np.array(q0, dtype=float, ndmin=2), lower, upper)
     k = len(q)
     rows = 3 if position_only else 6
     weights = np.array([1.0, 1.0, 1.0] + [params.rotation_scale] * 3)[:rows]
     eye = np.eye(rows)
-    tips, jac = robot.fk_and_jacobian(q)
-    residual, position, angle = pose_residuals(target, tips, position_only)
+    tips, jac = robot.fk_and_jacobian(q) if initial is None else initial
+    tips, jac = np.array(tips), np.array(jac)      # own, writable copies (kept per row below)
+    probe = rotation_probe(target)
+    residual, position, angle = pose_residuals(target, tips, position_only, probe)
+    ew = residual * weights                        # the weighted residual and its square
+    cost = np.einsum("ij,ij->i", ew, ew)
     damping = np.full(k, params.damping)
     iterations = 0
 
     def finish(i):
         return BatchOutcome(q[i].copy(), float(position[i]), float(angle[i]), bool(ok[i]),
-                            iterations, q)
+                            iterations, q, tips[i].copy())
 
     while True:
         ok = position <= position_tolerance
@@ -94,23 +130,21 @@ def solve_batch(robot, target: np.ndarray, q0: np.ndarray, params: LocalParams,
         if ok.any():
             return finish(int(np.argmax(ok)))
         if iterations >= params.max_iterations or (deadline is not None and clock() > deadline):
-            best = np.einsum("ij,ij->i", residual * weights, residual * weights)
-            return finish(int(np.argmin(best)))
+            return finish(int(np.argmin(cost)))
         iterations += 1
         jw = jac[:, :rows] * weights[:, None]
-        ew = residual * weights
         jwt = jw.transpose(0, 2, 1)
         normal = jw @ jwt
         normal += (damping ** 2)[:, None, None] * eye
         step = (jwt @ np.linalg.solve(normal, ew[..., None]))[..., 0]
         largest = np.abs(step).max(axis=1)
-        step *= np.minimum(1.0, params.max_step / np.maximum(largest, 1e-300))[:, None]
+        step *= (params.max_step / np.maximum(largest, params.max_step))[:, None]
         candidate = np.clip(q + step, lower, upper)
         tips_c, jac_c = robot.fk_and_jacobian(candidate)
-        residual_c, position_c, angle_c = pose_residuals(target, tips_c, position_only)
-        cost = np.einsum("ij,ij->i", ew, ew)
+        residual_c, position_c, angle_c = pose_residuals(target, tips_c, position_only, probe)
         ew_c = residual_c * weights
-        better = np.einsum("ij,ij->i", ew_c, ew_c) < cost
+        cost_c = np.einsum("ij,ij->i", ew_c, ew_c)
+        better = cost_c < cost
         damping = np.where(better, np.maximum(damping * 0.3, 1e-6), damping * 10.0)
         if rng is not None:
             stalled = damping > 1e2
@@ -118,11 +152,16 @@ def solve_batch(robot, target: np.ndarray, q0: np.ndarray, params: LocalParams,
                 candidate[stalled] = lower + rng.random((int(stalled.sum()), len(lower))) * (
                     upper - lower)
                 tips_c, jac_c = robot.fk_and_jacobian(candidate)
-                residual_c, position_c, angle_c = pose_residuals(target, tips_c, position_only)
+                residual_c, position_c, angle_c = pose_residuals(target, tips_c, position_only,
+                                                                 probe)
+                ew_c = residual_c * weights
+                cost_c = np.einsum("ij,ij->i", ew_c, ew_c)
                 better |= stalled
                 damping[stalled] = params.damping
         np.copyto(q, candidate, where=better[:, None])
+        np.copyto(tips, tips_c, where=better[:, None, None])
         np.copyto(jac, jac_c, where=better[:, None, None])
-        np.copyto(residual, residual_c, where=better[:, None])
+        np.copyto(ew, ew_c, where=better[:, None])
+        np.copyto(cost, cost_c, where=better)
         np.copyto(position, position_c, where=better)
         np.copyto(angle, angle_c, where=better)

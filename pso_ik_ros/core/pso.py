@@ -48,6 +48,7 @@ class PsoParams:
     start_iterations: int = 40           # iterations of that multi-start stage at most
     start_library: int = 0               # configurations sampled once per robot: the starts are
                                          # the ones whose poses lie nearest the target (0: random)
+    start_max_step: float = 0.5          # largest joint change of one multi-start step [rad]
     memetic_every: int = 0               # every this many generations the best particles take
                                          # Levenberg-Marquardt steps (0: never, as the paper)
     memetic_elite: int = 4               # how many of the best personal bests take them
@@ -61,6 +62,7 @@ class PsoParams:
             (self.desired_error >= 0, "desired_error must be >= 0"),
             (self.seed_spread >= 0, "seed_spread must be >= 0"),
             (self.restarts >= 0, "restarts must be >= 0"),
+            (self.start_max_step > 0, "start_max_step must be > 0"),
             (self.starts >= 0 and self.start_iterations >= 0 and self.start_library >= 0,
              "starts, start_iterations and start_library must be >= 0"),
             (self.memetic_every >= 0 and self.memetic_elite >= 1

@@ -126,16 +126,19 @@ class IkSolver:
             return deadline is not None and time.perf_counter() > deadline
 
         if params.refine and seed is not None:
-            q = self._local(target, seed[None], self.local, deadline).q
-            if keep(self._result(target, q, 0, start, "local solver from the seed", cost_fn)):
+            outcome = self._local(target, seed[None], self.local, deadline)
+            if keep(self._result(target, outcome.q, 0, start, "local solver from the seed",
+                                 cost_fn, outcome)):
                 return best
         if params.starts > 0 and not out_of_time():
-            starts = self._starts(target, seed)
-            local = dataclasses.replace(self.local, max_iterations=params.start_iterations)
-            outcome = self._local(target, starts, local, deadline, restart=True)
+            starts, initial = self._starts(target, seed)
+            local = dataclasses.replace(self.local, max_iterations=params.start_iterations,
+                                        max_step=params.start_max_step)
+            outcome = self._local(target, starts, local, deadline, restart=True,
+                                  initial=initial)
             if keep(self._result(target, outcome.q, 0, start, f"Levenberg-Marquardt from "
                                  f"{len(starts)} starts, {outcome.iterations} iterations",
-                                 cost_fn)):
+                                 cost_fn, outcome)):
                 return best
         step = dataclasses.replace(self.local, max_iterations=params.memetic_iterations)
 
@@ -175,30 +178,34 @@ class IkSolver:
         return dataclasses.replace(best, generations=generations, reason=reason,
                                    solve_time=time.perf_counter() - start)
 
-    def _local(self, target, starts, local, deadline, restart=False):
+    def _local(self, target, starts, local, deadline, restart=False, initial=None):
         return solve_batch(self.robot, target, starts, local, self.position_tolerance,
                            self.orientation_tolerance, rng=self.rng if restart else None,
                            position_only=self.position_only, deadline=deadline,
-                           clock=time.perf_counter)
+                           clock=time.perf_counter, initial=initial)
 
-    def _starts(self, target, seed) -> np.ndarray:
-        """(starts, n) joints: the library configurations whose poses lie nearest the target
-        (position [m^2] plus 0.3 m^2 per unit of 3 - trace(R_t^T R)), else random; the seed, if
-        any, replaces the last row."""
+    def _starts(self, target, seed):
+        """(starts, n) joints and, for library starts, their (tips, Jacobians): the library
+        configurations whose poses lie nearest the target (position [m^2] plus 0.3 m^2 per unit
+        of 3 - trace(R_t^T R)), else random ones; the seed, if any, replaces the last row."""
         count, robot = self.params.starts, self.robot
         size = self.params.start_library
-        if size >= count:
-            q, positions, rotations = start_library(robot, size)
-            d = positions - target[:3, 3]
-            distance = np.einsum("ij,ij->i", d, d)
-            if not self.position_only:
-                distance += 0.3 * (3.0 - rotations @ target[:3, :3].ravel())
-            starts = q[np.argpartition(distance, count - 1)[:count]]
-        else:
+        if size < count:
             starts = robot.lower + self.rng.random((count, robot.dof)) * (robot.upper - robot.lower)
+            if seed is not None:
+                starts[-1] = seed
+            return starts, None
+        library = start_library(robot, size)
+        d = library.positions - target[:3, 3]
+        distance = np.einsum("ij,ij->i", d, d)
+        if not self.position_only:
+            distance += 0.3 * (3.0 - library.rotations @ target[:3, :3].ravel())
+        rows = np.argpartition(distance, count - 1)[:count]
+        starts, tips, jac = library.q[rows], library.tips[rows], library.jacobians[rows]
         if seed is not None:
             starts[-1] = seed
-        return starts
+            tips[-1], jac[-1] = robot.fk_and_jacobian(seed)
+        return starts, (tips, jac)
 
     def solve_path(self, targets: Iterable[np.ndarray], seed=None) -> list[IkResult]:
         """Solve poses in order, each seeded with the previous solution (the paper's elitism),
@@ -211,10 +218,15 @@ class IkSolver:
             previous = result.q
         return results
 
-    def _result(self, target, q, generations, start, reason, cost_fn) -> IkResult:
-        pose = self.robot.fk(q)
-        _, position, angle = pose_residuals(target, pose[None], position_only=True)
-        position, angle = position[0], angle[0]
+    def _result(self, target, q, generations, start, reason, cost_fn, local=None) -> IkResult:
+        """The IkResult of joints q; ``local``: the BatchOutcome that found them, whose pose
+        and errors are then reused."""
+        if local is not None:
+            pose, position, angle = local.tip, local.position_error, local.orientation_error
+        else:
+            pose = self.robot.fk(q)
+            _, position, angle = pose_residuals(target, pose[None], position_only=True)
+            position, angle = position[0], angle[0]
         success = bool(position <= self.position_tolerance and
                        (self.position_only or angle <= self.orientation_tolerance))
         return IkResult(q=q, success=success, position_error=float(position),
@@ -227,17 +239,31 @@ _LIBRARIES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 _LIBRARY_LOCK = threading.Lock()
 
 
-def start_library(robot: Robot, size: int):
-    """``size`` configurations drawn once per robot (fixed seed, so solves repeat) with their
-    tool positions (size, 3) [m] and flattened rotations (size, 9). Shared read-only by every
-    solver of that robot, in any thread."""
+@dataclass(frozen=True)
+class StartLibrary:
+    """Configurations q (size, n) [rad] sampled once per robot, with their tool poses
+    (size, 4, 4), positions (size, 3) [m], flattened rotations (size, 9) and Jacobians
+    (size, 6, n): a cold solve starts from the rows nearest its target without computing them."""
+
+    q: np.ndarray
+    tips: np.ndarray
+    positions: np.ndarray
+    rotations: np.ndarray
+    jacobians: np.ndarray
+
+
+def start_library(robot: Robot, size: int) -> StartLibrary:
+    """The robot's library of ``size`` starts, drawn once (fixed seed, so solves repeat) and
+    shared read-only by every solver of that robot, in any thread."""
     with _LIBRARY_LOCK:
         cached = _LIBRARIES.get(robot, {}).get(size)
         if cached is None:
             rng = np.random.default_rng(20210903)
             q = robot.lower + rng.random((size, robot.dof)) * (robot.upper - robot.lower)
-            poses = robot.fk(q)
-            cached = (q, poses[:, :3, 3].copy(), poses[:, :3, :3].reshape(size, 9).copy())
+            tips, jacobians = robot.fk_and_jacobian(q)
+            cached = StartLibrary(q, np.ascontiguousarray(tips), tips[:, :3, 3].copy(),
+                                  tips[:, :3, :3].reshape(size, 9).copy(),
+                                  np.ascontiguousarray(jacobians))
             _LIBRARIES.setdefault(robot, {})[size] = cached
         return cached
 
