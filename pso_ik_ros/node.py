@@ -122,6 +122,7 @@ class PsoIkNode(Node):
         self._service_rng, self._path_rng = np.random.default_rng(
             None if seed < 0 else seed).spawn(2)
 
+        self._solver(self._config, self._service_rng)      # builds the start library now
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.create_service(SolveIK, "~/solve_ik", self._on_solve_ik,

@@ -510,6 +510,35 @@ def results_table(rows: list[Row], slow_targets: int) -> str:
     return "\n".join(lines)
 
 
+def headline_table(rows: list[Row]) -> str:
+    """The figures the issue asks for, per robot: our default preset's cold median against
+    TRAC-IK's (ratio) with both solve rates, the tool-down counts, and the tracked square's
+    time per pose with its largest errors."""
+    find = {(r.solver, r.robot, r.targets): r for r in rows if r.status == "ok" and r.poses}
+    lines = ["| Robot | Cold median: default / TRAC-IK [ms] (ratio) | Cold solved: default / "
+             "TRAC-IK | Tool-down solved: default / TRAC-IK | Square, default: ms per pose, "
+             "largest pos. [m] / ori. [rad] error |", "|---|---|---|---|---|"]
+    for robot in dict.fromkeys(r.robot for r in rows):
+        ours_r, trac_r = find.get(("default", robot, "random")), find.get(("trac-ik", robot, "random"))
+        ours_d, trac_d = find.get(("default", robot, "tool-down")), find.get(("trac-ik", robot, "tool-down"))
+        square = find.get(("default", robot, "square"))
+        cells = [robot]
+        if ours_r and trac_r:
+            a, b = (1000 * statistics.median(x.times) for x in (ours_r, trac_r))
+            cells += [f"{a:.3g} / {b:.3g} ({a / b:.2f}x)",
+                      f"{ours_r.solved}/{ours_r.poses} / {trac_r.solved}/{trac_r.poses}"]
+        else:
+            cells += ["–", "–"]
+        cells.append(f"{ours_d.solved}/{ours_d.poses} / {trac_d.solved}/{trac_d.poses}"
+                     if ours_d and trac_d else "–")
+        cells.append(f"{1000 * statistics.mean(square.times):.3g} ms mean, "
+                     f"{1000 * statistics.median(square.times):.3g} median; "
+                     f"{max(square.position_errors):.2g} / {max(square.orientation_errors):.2g}, "
+                     f"{square.solved}/{square.poses} within tolerance" if square else "–")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def loop_table(loops: list[LoopRow]) -> str:
     lines = ["| Robot | ours: run_swarm [µs/gen] | floor: robot.fk on (50, n) [µs] | "
              "fk + paper cost [µs] | pyswarms [µs/iter] | paper [µs/gen] | paper / ours |",
@@ -636,6 +665,7 @@ def main(argv=None) -> int:
             f"solvers interleaved per pose. Cold sets: {args.targets} poses "
             f"({args.slow_targets} for paper and pyswarms); square: {args.square_poses} poses "
             f"tracked, each seeded with the solver's previous answer.", "",
+            "Headline:", "", headline_table(rows), "",
             results_table(rows, args.slow_targets), "", "Solvers:", "", setup_list(setups), "",
             CONVENTIONS]
     if not args.no_loop:

@@ -7,6 +7,7 @@ SI: metres and radians.
 """
 from __future__ import annotations
 
+import functools
 import math
 import os
 import sysconfig
@@ -92,7 +93,7 @@ class Robot:
         (P, n) -> ((P, 4, 4), (P, 6, n))."""
         return self._kinematics.fk_and_jacobian(q)
 
-    @property
+    @functools.cached_property                 # every solve asks; the chain never changes
     def max_reach(self) -> float:
         """Upper bound [m] on the tool's distance from the base origin: the sum of every fixed
         translation of the chain (each DH row's sqrt(d^2 + a^2), and the tool's) plus each

@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
+import math
 import threading
 import time
 import weakref
@@ -64,6 +66,8 @@ class IkSolver:
         self.orientation_tolerance = orientation_tolerance
         self.timeout = timeout
         self.position_only = position_only
+        if self.params.starts and self.params.start_library >= self.params.starts:
+            start_library(robot, self.params.start_library)   # built once, not in a solve
 
     def check_seed(self, seed) -> np.ndarray | None:
         """The seed as a (n,) float array, or None; ValueError saying what is wrong with it."""
@@ -107,7 +111,7 @@ class IkSolver:
         deadline = None if budget is None else start + budget
         params, robot = self.params, self.robot
         cost_fn = self.cost_fn(target)
-        distance = float(np.linalg.norm(target[:3, 3]))
+        distance = math.sqrt(float(target[:3, 3] @ target[:3, 3]))
         if distance > robot.max_reach + self.position_tolerance:
             # No configuration gets there: answer at once instead of running every swarm.
             q = robot.mid if seed is None else seed
@@ -132,20 +136,16 @@ class IkSolver:
                 return best
         if params.starts > 0 and not out_of_time():
             starts, initial = self._starts(target, seed)
-            local = dataclasses.replace(self.local, max_iterations=params.start_iterations,
-                                        max_step=params.start_max_step)
-            outcome = self._local(target, starts, local, deadline, restart=True,
+            outcome = self._local(target, starts, self._start_local, deadline, restart=True,
                                   initial=initial)
             if keep(self._result(target, outcome.q, 0, start, f"Levenberg-Marquardt from "
                                  f"{len(starts)} starts, {outcome.iterations} iterations",
                                  cost_fn, outcome)):
                 return best
-        step = dataclasses.replace(self.local, max_iterations=params.memetic_iterations)
-
         def memetic(elite):
             """Local steps for the swarm's best particles, solved row first when one meets
             the tolerances."""
-            outcome = self._local(target, elite, step, deadline)
+            outcome = self._local(target, elite, self._memetic_local, deadline)
             rows = outcome.rows.copy()
             if outcome.success:
                 i = int(np.flatnonzero(np.all(rows == outcome.q, axis=1))[0])
@@ -178,6 +178,17 @@ class IkSolver:
         return dataclasses.replace(best, generations=generations, reason=reason,
                                    solve_time=time.perf_counter() - start)
 
+    @functools.cached_property
+    def _start_local(self) -> LocalParams:
+        """The local solver's settings in the multi-start stage."""
+        return dataclasses.replace(self.local, max_iterations=self.params.start_iterations,
+                                   max_step=self.params.start_max_step)
+
+    @functools.cached_property
+    def _memetic_local(self) -> LocalParams:
+        """The local solver's settings in a memetic step."""
+        return dataclasses.replace(self.local, max_iterations=self.params.memetic_iterations)
+
     def _local(self, target, starts, local, deadline, restart=False, initial=None):
         return solve_batch(self.robot, target, starts, local, self.position_tolerance,
                            self.orientation_tolerance, rng=self.rng if restart else None,
@@ -196,10 +207,12 @@ class IkSolver:
                 starts[-1] = seed
             return starts, None
         library = start_library(robot, size)
-        d = library.positions - target[:3, 3]
-        distance = np.einsum("ij,ij->i", d, d)
-        if not self.position_only:
-            distance += 0.3 * (3.0 - library.rotations @ target[:3, :3].ravel())
+        # |p - p_t|^2 + 0.3 (3 - R : R_t), less what is the same for every row: one product
+        probe = np.empty(13)
+        probe[:3] = -2.0 * target[:3, 3]
+        probe[3:12] = 0.0 if self.position_only else -START_ROTATION_WEIGHT * target[:3, :3].ravel()
+        probe[12] = 1.0
+        distance = library.features @ probe
         rows = np.argpartition(distance, count - 1)[:count]
         starts, tips, jac = library.q[rows], library.tips[rows], library.jacobians[rows]
         if seed is not None:
@@ -235,6 +248,8 @@ class IkSolver:
                         reason=reason)
 
 
+# m^2 per unit of 3 - trace(R_t^T R) (4 at half a turn) when choosing library starts
+START_ROTATION_WEIGHT = 0.3
 _LIBRARIES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 _LIBRARY_LOCK = threading.Lock()
 
@@ -242,13 +257,12 @@ _LIBRARY_LOCK = threading.Lock()
 @dataclass(frozen=True)
 class StartLibrary:
     """Configurations q (size, n) [rad] sampled once per robot, with their tool poses
-    (size, 4, 4), positions (size, 3) [m], flattened rotations (size, 9) and Jacobians
-    (size, 6, n): a cold solve starts from the rows nearest its target without computing them."""
+    (size, 4, 4), pose features (size, 13) and Jacobians (size, 6, n): a cold solve starts from
+    the rows nearest its target without computing them."""
 
     q: np.ndarray
     tips: np.ndarray
-    positions: np.ndarray
-    rotations: np.ndarray
+    features: np.ndarray             # (size, 13): position, flattened rotation, |position|^2
     jacobians: np.ndarray
 
 
@@ -261,8 +275,10 @@ def start_library(robot: Robot, size: int) -> StartLibrary:
             rng = np.random.default_rng(20210903)
             q = robot.lower + rng.random((size, robot.dof)) * (robot.upper - robot.lower)
             tips, jacobians = robot.fk_and_jacobian(q)
-            cached = StartLibrary(q, np.ascontiguousarray(tips), tips[:, :3, 3].copy(),
-                                  tips[:, :3, :3].reshape(size, 9).copy(),
+            position = tips[:, :3, 3]
+            features = np.concatenate([position, tips[:, :3, :3].reshape(size, 9),
+                                       np.einsum("ij,ij->i", position, position)[:, None]], 1)
+            cached = StartLibrary(q, np.ascontiguousarray(tips), features,
                                   np.ascontiguousarray(jacobians))
             _LIBRARIES.setdefault(robot, {})[size] = cached
         return cached
