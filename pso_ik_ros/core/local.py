@@ -133,6 +133,12 @@ def solve_batch(robot, target: np.ndarray, q0: np.ndarray, params: LocalParams,
             return finish(int(np.argmin(cost)))
         iterations += 1
         jw = jac[:, :rows] * weights[:, None]
+        # Joints held at a limit by the descent direction J^T e stay there: their columns go,
+        # so the others do the work (an active set) instead of steps clipped away every time.
+        descent = (ew[:, None, :] @ jw)[:, 0]
+        blocked = ((q <= lower) & (descent < 0.0)) | ((q >= upper) & (descent > 0.0))
+        if blocked.any():
+            jw *= ~blocked[:, None, :]
         jwt = jw.transpose(0, 2, 1)
         normal = jw @ jwt
         normal += (damping ** 2)[:, None, None] * eye
