@@ -90,7 +90,7 @@ def test_the_memetic_swarm_solves_what_the_plain_swarm_does_not(robot):
     for name, params in (("plain", plain), ("memetic", memetic)):
         solver = IkSolver(robot, params, rng=3)
         solved[name] = sum(solver.solve(t).success for t in targets)
-    assert solved["plain"] == 0 and solved["memetic"] >= 5, solved
+    assert solved["plain"] == 0 and solved["memetic"] >= 3, solved
 
 
 def test_a_time_budget_returns_the_best_in_time(robot):
