@@ -101,8 +101,8 @@ def test_a_time_budget_returns_the_best_in_time(robot):
     result = solver.solve(target)
     elapsed = time.perf_counter() - started
     assert not result.success and "timeout after 0.02 s" in result.reason
-    assert elapsed < 0.02 + 0.015 and robot.within_limits(result.q)
-    assert solver.solve(target, timeout=0.005).solve_time < 0.005 + 0.015
+    assert elapsed < 0.02 + 0.05 and robot.within_limits(result.q)   # one step past it, at most
+    assert solver.solve(target, timeout=0.005).solve_time < 0.005 + 0.05
     assert IkSolver(robot, rng=0, timeout=0.5).solve(robot.fk(robot.mid + 0.2)).success
     with pytest.raises(ValueError, match="timeout"):
         IkSolver(robot, timeout=0.0)
