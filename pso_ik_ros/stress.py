@@ -807,8 +807,28 @@ class NodeLink:
         while time.monotonic() < deadline and alive():
             if (self.client.service_is_ready() and self.path_pub.get_subscription_count() > 0
                     and self.node.count_publishers(status_topic) > 0):
-                return True
+                return self.warm_up(deadline - time.monotonic())
             self.spin(0.05)
+        return False
+
+    def warm_up(self, timeout: float = 30.0) -> bool:
+        """Fast DDS drops a response sent before the server has matched this client's reader
+        (it waits 100 ms: "failed to send response ... client will not receive response"),
+        which happens right after service_is_ready() on a busy machine. Send a request the
+        node refuses at once (the zero quaternion) until one is answered, so no counted
+        request is lost to discovery."""
+        from pso_ik_interfaces.srv import SolveIK
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            request = SolveIK.Request()
+            request.target.orientation.w = 0.0
+            future = self.client.call_async(request)
+            answer_by = min(deadline, time.monotonic() + 2.0)
+            while not future.done() and time.monotonic() < answer_by:
+                self.spin(0.02)
+            if future.done():
+                return True
+            self.client.remove_pending_request(future)
         return False
 
     def destroy(self) -> None:
@@ -1057,6 +1077,7 @@ def run_fuzz(node, namespace: str, process, settings: NodeSettings = FUZZ_SETTIN
     path_tallies: dict = {}
     sent = [0]
     node_link = NodeLink(node, namespace)
+    node_link.wait_ready(60.0)                 # this client's own discovery, warmed up
     # Paths go out at the pace of the requests, so both end together.
     traffic = PathTraffic(node_link, robot, settings, cases, report, path_tallies,
                           pace=lambda i: i / max(1, len(cases)) <= sent[0] / max(1, requests))
@@ -1174,6 +1195,7 @@ def _load_client(job: LoadJob, ready, go, results) -> None:
         deadline = time.monotonic() + 30
         while not link.client.service_is_ready() and time.monotonic() < deadline:
             link.spin(0.05)
+        link.warm_up(max(1.0, deadline - time.monotonic()))
         ready.put(job.index)
         if not go.wait(120):
             raise RuntimeError("no start signal")
@@ -1292,6 +1314,7 @@ def run_load(node, namespace: str, process, settings: NodeSettings = LOAD_SETTIN
     from .conversions import path_message
     robot = _robot()
     link = NodeLink(node, namespace)
+    link.wait_ready(60.0)
     report = Report(f"LOAD: {clients} client processes x {requests} requests"
                     + (f", then the same with a {path_poses}-pose Path" if path_poses > 0 else ""))
     report.notes += [f"node: {robot.name}, `{' '.join(settings.ros_args())}` (default preset)",
@@ -1391,6 +1414,7 @@ def run_memory(node, namespace: str, process, settings: NodeSettings = MEMORY_SE
     ``warmup`` solves that are not counted); growth above ``max_growth_mib`` fails."""
     robot = _robot()
     link = NodeLink(node, namespace)
+    link.wait_ready(60.0)
     pid = process.process.pid
     report = Report(f"MEMORY: node RSS over {solves} solves of reachable targets")
     report.notes += [f"node: {robot.name}, `{' '.join(settings.ros_args())}` (default preset)",
