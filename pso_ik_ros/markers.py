@@ -1,0 +1,122 @@
+"""Path results -> visualization_msgs/MarkerArray for RViz (beside conversions.py; no node code).
+
+One array per Path, always the same few markers whatever the Path's length:
+
+    id  kind                 type         what
+    --  DELETEALL            -            clears this namespace's markers of the previous Path
+    0   REQUESTED_AXES_ID    LINE_LIST    x / y / z axes of every requested pose (red, green, blue)
+    1   REACHED_PATH_ID      LINE_STRIP   the tool path actually reached, in order
+    2   UNSOLVED_ID          SPHERE_LIST  the requested positions that were not solved (red)
+
+All in one ``ns`` so that the DELETEALL (which carries it) clears only these markers even when
+several publishers share a display. A marker with nothing to show is left out rather than sent
+empty (the DELETEALL has removed its old version). Frame-locked false, lifetime 0 (forever).
+"""
+from __future__ import annotations
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, Vector3
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+from .core import matrix_from_quaternion, quaternion_from_matrix
+
+REQUESTED_AXES_ID = 0
+REACHED_PATH_ID = 1
+UNSOLVED_ID = 2
+
+AXIS_LENGTH = 0.03        # length of each requested pose's axis [m]
+AXIS_WIDTH = 0.002        # line width of the axes [m]
+PATH_WIDTH = 0.003        # line width of the reached tool path [m]
+UNSOLVED_DIAMETER = 0.012  # diameter of an unsolved pose's sphere [m]
+
+# RGBA in [0, 1]; the axes as RViz draws its own: x red, y green, z blue
+AXIS_COLORS = ((1.0, 0.0, 0.0, 1.0), (0.0, 1.0, 0.0, 1.0), (0.0, 0.0, 1.0, 1.0))
+REACHED_COLOR = (0.0, 0.9, 0.7, 1.0)      # green-cyan
+UNSOLVED_COLOR = (1.0, 0.0, 0.0, 1.0)     # red
+# Per-point colours decide a LINE_LIST's colour; the marker's own is left opaque white.
+WHITE = (1.0, 1.0, 1.0, 1.0)
+
+
+def path_markers(targets: np.ndarray, reached: np.ndarray, solved: np.ndarray, frame_id: str,
+                 stamp: Time | None = None, namespace: str = "pso_ik") -> MarkerArray:
+    """Markers of one Path's result, in ``frame_id`` (the robot's base frame).
+
+    targets: (N, 4, 4) requested tool poses [m]. reached: (M, 4, 4) tool poses reached, in path
+    order, 0 <= M <= N: the forward kinematics of the solved prefix (M = solved count) or one per
+    requested pose (M = N). solved: (N,) bool, per requested pose. stamp: header stamp of every
+    marker (None: zero, i.e. RViz uses the latest transform). ValueError on a bad shape, a
+    non-boolean ``solved`` or a non-finite pose (RViz cannot draw NaN).
+    """
+    targets = _poses(targets, "targets")
+    reached = _poses(reached, "reached")
+    solved = np.asarray(solved)
+    n = len(targets)
+    if solved.shape != (n,) or not (solved.dtype == bool or n == 0):
+        raise ValueError(f"solved must be an ({n},) bool array (one per target), "
+                         f"got shape {solved.shape} of {solved.dtype}")
+    if len(reached) > n:
+        raise ValueError(f"reached has {len(reached)} poses, more than the {n} targets")
+    stamp = Time() if stamp is None else stamp
+
+    def marker(**fields) -> Marker:
+        m = Marker(ns=namespace, frame_locked=False, **fields)
+        m.header.frame_id, m.header.stamp = frame_id, stamp
+        m.pose.orientation.w = 1.0                   # points are in the frame itself
+        return m
+
+    markers = [marker(action=Marker.DELETEALL)]
+    if n:
+        markers.append(_requested_axes(marker, targets))
+    if len(reached) >= 2:                            # a LINE_STRIP needs two points
+        markers.append(marker(id=REACHED_PATH_ID, type=Marker.LINE_STRIP, action=Marker.ADD,
+                              scale=_scale(PATH_WIDTH), color=_color(REACHED_COLOR),
+                              points=_points(reached[:, :3, 3])))
+    if n and not solved.all():
+        markers.append(marker(id=UNSOLVED_ID, type=Marker.SPHERE_LIST, action=Marker.ADD,
+                              scale=_scale(UNSOLVED_DIAMETER, UNSOLVED_DIAMETER,
+                                           UNSOLVED_DIAMETER),
+                              color=_color(UNSOLVED_COLOR),
+                              points=_points(targets[~solved, :3, 3])))
+    return MarkerArray(markers=markers)
+
+
+def _requested_axes(marker, targets: np.ndarray) -> Marker:
+    """One LINE_LIST: three segments per pose, origin -> origin + AXIS_LENGTH * axis."""
+    # Through the unit quaternion: a slightly non-orthonormal input still gives three
+    # orthogonal axes of exactly AXIS_LENGTH.
+    rotations = matrix_from_quaternion(quaternion_from_matrix(targets))      # (N, 3, 3)
+    origins = targets[:, :3, 3]
+    tips = origins[:, None, :] + AXIS_LENGTH * np.swapaxes(rotations, 1, 2)  # (N, 3 axes, 3)
+    segments = np.stack([np.broadcast_to(origins[:, None, :], tips.shape), tips], axis=2)
+    colors = [_color(c) for _ in range(len(targets)) for c in AXIS_COLORS for _ in range(2)]
+    return marker(id=REQUESTED_AXES_ID, type=Marker.LINE_LIST, action=Marker.ADD,
+                  scale=_scale(AXIS_WIDTH), color=_color(WHITE),
+                  points=_points(segments.reshape(-1, 3)), colors=colors)
+
+
+def _poses(poses, what: str) -> np.ndarray:
+    array = np.asarray(poses, dtype=float)
+    if array.size == 0:
+        array = array.reshape(0, 4, 4)               # [] or any empty list: no poses
+    if array.ndim != 3 or array.shape[1:] != (4, 4):
+        raise ValueError(f"{what} must be an (N, 4, 4) array of transforms, got shape "
+                         f"{array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{what} holds a non-finite value")
+    return array
+
+
+def _points(xyz: np.ndarray) -> list[Point]:
+    return [Point(x=x, y=y, z=z) for x, y, z in xyz.tolist()]
+
+
+def _color(rgba) -> ColorRGBA:
+    r, g, b, a = rgba
+    return ColorRGBA(r=r, g=g, b=b, a=a)
+
+
+def _scale(x: float, y: float = 0.0, z: float = 0.0) -> Vector3:
+    """Marker.scale [m]: lines use x only (the width); spheres x, y, z (the diameters)."""
+    return Vector3(x=x, y=y, z=z)
