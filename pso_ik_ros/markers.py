@@ -45,9 +45,9 @@ def path_markers(targets: np.ndarray, reached: np.ndarray, solved: np.ndarray, f
 
     targets: (N, 4, 4) requested tool poses [m]. reached: (M, 4, 4) tool poses reached, in path
     order, 0 <= M <= N: the forward kinematics of the solved prefix (M = solved count) or one per
-    requested pose (M = N). solved: (N,) bool, per requested pose. stamp: header stamp of every
-    marker (None: zero, i.e. RViz uses the latest transform). ValueError on a bad shape, a
-    non-boolean ``solved`` or a non-finite pose (RViz cannot draw NaN).
+    requested pose (M = N). solved: (N,) bool, per requested pose. stamp: builtin_interfaces/Time
+    of every marker's header (None: zero, i.e. RViz uses the latest transform). ValueError on a
+    bad shape, a non-boolean ``solved`` or a non-finite pose (RViz cannot draw NaN).
     """
     targets = _poses(targets, "targets")
     reached = _poses(reached, "reached")
@@ -62,7 +62,8 @@ def path_markers(targets: np.ndarray, reached: np.ndarray, solved: np.ndarray, f
 
     def marker(**fields) -> Marker:
         m = Marker(ns=namespace, frame_locked=False, **fields)
-        m.header.frame_id, m.header.stamp = frame_id, stamp
+        m.header.frame_id = frame_id
+        m.header.stamp = Time(sec=stamp.sec, nanosec=stamp.nanosec)   # a copy: no shared field
         m.pose.orientation.w = 1.0                   # points are in the frame itself
         return m
 
@@ -113,7 +114,8 @@ def _points(xyz: np.ndarray) -> list[Point]:
 
 
 def _color(rgba) -> ColorRGBA:
-    r, g, b, a = rgba
+    # ColorRGBA holds float32: round here so that the message equals what a subscriber receives
+    r, g, b, a = (float(v) for v in np.float32(rgba))
     return ColorRGBA(r=r, g=g, b=b, a=a)
 
 
