@@ -1,0 +1,257 @@
+"""Cartesian paths over the arm's branches: many solutions tracked together, self-motion used to
+stay away from the joint limits, no step larger than ``max_joint_step``.
+
+A 7- or 8-joint arm has a whole family of solutions for each pose. The greedy tracker (each pose
+seeded with the previous answer) follows one of them; when that one runs into a joint limit the
+path fails although another branch would go through. The planner, after ROS-Industrial
+Descartes' ladder graph and MoveIt's ``compute_cartesian_path``:
+
+1. tracks greedily from the seed (the robot's current configuration); a complete path ends it;
+2. else collects diverse solutions of the first pose and of the pose where tracking failed, and
+   tracks all of them at once (one batched Levenberg-Marquardt per pose over every branch) —
+   the first-pose set forward, the failure-pose set backward to the start and forward to the end;
+3. keeps the complete branch with the least joint motion plus distance from the seed, else the
+   branch that got furthest (``fraction``, ``first_failed_index``, as today).
+
+Every tracking step adds a null-space motion that pulls the joints towards mid-range (it does
+not move the tool), so paths that pass near a limit keep room to complete. Units: metres,
+radians.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .local import LocalParams, pose_residuals, rotation_probe
+from .solver import IkResult, IkSolver
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    """Parameters of :func:`plan_path`."""
+
+    max_joint_step: float = 0.5          # largest joint change between consecutive poses [rad]
+                                         # (MoveIt's jump threshold); a larger one fails the pose
+    branches: int = 8                    # diverse solutions tracked together when greedy fails
+    distinct: float = 0.3                # two solutions closer than this (max |dq|) are one [rad]
+    limit_gain: float = 0.05             # null-space pull per step on a joint at its limit,
+                                         # as a fraction of its range (0 in the middle 60 %)
+    seed_weight: float = 1.0             # cost of distance from the seed vs joint motion
+    iterations: int = 25                 # Levenberg-Marquardt iterations per pose and branch
+
+    def __post_init__(self) -> None:
+        if not (self.max_joint_step > 0 and self.branches >= 1 and self.distinct >= 0
+                and self.limit_gain >= 0 and self.seed_weight >= 0 and self.iterations >= 1):
+            raise ValueError("PlannerParams: max_joint_step > 0, branches >= 1, iterations >= 1, "
+                             "distinct, limit_gain, seed_weight >= 0")
+
+
+@dataclass(frozen=True)
+class PathPlan:
+    """A planned path: one IkResult per pose solved (the solved prefix when incomplete).
+
+    q (solved, n) [rad]; fraction: solved / poses; first_failed_index: -1 when complete;
+    joint_steps (solved - 1,): largest joint change between consecutive poses [rad];
+    joint_length: sum over steps of the Euclidean joint change [rad]; branches_tried: 1 when
+    greedy tracking completed; solve_time [s]; reason: how it ended.
+    """
+
+    results: tuple[IkResult, ...]
+    poses: int
+    fraction: float
+    first_failed_index: int
+    joint_steps: np.ndarray
+    joint_length: float
+    branches_tried: int
+    solve_time: float
+    reason: str
+
+    @property
+    def q(self) -> np.ndarray:
+        return np.array([r.q for r in self.results]).reshape(len(self.results), -1)
+
+    @property
+    def complete(self) -> bool:
+        return self.first_failed_index < 0
+
+
+def track_rows(robot, target: np.ndarray, q_prev: np.ndarray, local: LocalParams,
+               position_tolerance: float, orientation_tolerance: float, *,
+               limit_gain: float = 0.05, position_only: bool = False):
+    """Move every row of q_prev (B, n) [rad] to ``target`` (4, 4): batched Levenberg-Marquardt,
+    each row on its own, plus a null-space step towards mid-range (no tool motion to first
+    order). Returns (q (B, n), success (B,), position errors (B,) [m], angles (B,) [rad])."""
+    lower, upper = robot.lower, robot.upper
+    mid, span = 0.5 * (lower + upper), upper - lower
+    q = np.clip(np.array(q_prev, dtype=float, ndmin=2), lower, upper)
+    ok = np.zeros(len(q), bool)
+    rows = 3 if position_only else 6
+    weights = np.array([1.0, 1.0, 1.0] + [local.rotation_scale] * 3)[:rows]
+    eye = np.eye(rows)
+    probe = rotation_probe(target)
+    damping = local.damping
+    for iteration in range(local.max_iterations + 1):
+        tips, jac = robot.fk_and_jacobian(q)
+        residual, position, angle = pose_residuals(target, tips, position_only, probe)
+        ok = position <= position_tolerance
+        if not position_only:
+            ok &= angle <= orientation_tolerance
+        if ok.all():
+            break
+        jw = jac[:, :rows] * weights[:, None]
+        jwt = jw.transpose(0, 2, 1)
+        normal = jw @ jwt + damping ** 2 * eye
+        step = (jwt @ np.linalg.solve(normal, (residual * weights)[..., None]))[..., 0]
+        if limit_gain > 0 and iteration == 0:
+            # once per pose (later steps converge exactly): self-motion, (I - J^+ J): joints
+            # in the outer 40 % of their range are pulled towards mid-range, harder the
+            # closer they are; the tool does not move (to first order), and joints in the
+            # middle of their range feel nothing (no jitter on an ordinary path)
+            offset = 2.0 * (q - mid) / span                           # -1 .. 1
+            near = np.clip((np.abs(offset) - 0.6) / 0.4, 0.0, 1.0)
+            if near.any():
+                pull = -limit_gain * near * np.sign(offset) * span
+                inside = np.linalg.solve(normal, (jw @ pull[..., None]))
+                step += pull - (jwt @ inside)[..., 0]                 # (I - J^+ J) pull
+        largest = np.abs(step).max(axis=1)
+        step *= (local.max_step / np.maximum(largest, local.max_step))[:, None]
+        step[ok] = 0.0                                              # solved rows stay put
+        q = np.clip(q + step, lower, upper)
+    return q, ok, position, angle
+
+
+def _distinct(candidates: np.ndarray, count: int, spacing: float) -> np.ndarray:
+    """Up to ``count`` rows of candidates (K, n), each at least ``spacing`` (max |dq|) from the
+    ones kept before it."""
+    kept = []
+    for row in candidates:
+        if all(np.max(np.abs(row - other)) >= spacing for other in kept):
+            kept.append(row)
+        if len(kept) == count:
+            break
+    return np.array(kept).reshape(len(kept), candidates.shape[1])
+
+
+def diverse_solutions(solver: IkSolver, target: np.ndarray, count: int, spacing: float,
+                      rng: np.random.Generator) -> np.ndarray:
+    """Up to ``count`` distinct solutions (K, n) of one pose: the library's nearest starts and
+    random ones, all tracked to the pose at once; those inside tolerance, most distinct kept."""
+    robot = solver.robot
+    starts = robot.lower + rng.random((4 * count, robot.dof)) * (robot.upper - robot.lower)
+    if solver.params.starts and solver.params.start_library >= solver.params.starts:
+        library_starts, _ = solver._starts(target, None)
+        starts = np.concatenate([library_starts, starts])
+    local = LocalParams(max_iterations=30, max_step=0.5)
+    q, ok, _, _ = track_rows(robot, target, starts, local, solver.position_tolerance,
+                             solver.orientation_tolerance, limit_gain=0.0,
+                             position_only=solver.position_only)
+    return _distinct(q[ok], count, spacing)
+
+
+def _track(solver, targets, start_q, start_index, direction, params, local):
+    """Track branches (B, n), solved at pose ``start_index``, pose by pose in ``direction``
+    (+1 / -1). Returns q (B, poses, n) with NaN where a branch had failed, and the index each
+    branch failed at (poses or -1 when it reached the end)."""
+    robot, count = solver.robot, len(start_q)
+    poses = len(targets)
+    q_all = np.full((count, poses, robot.dof), np.nan)
+    q_all[:, start_index] = start_q
+    alive = np.ones(count, bool)
+    failed_at = np.full(count, poses if direction > 0 else -1)
+    current = start_q.copy()
+    i = start_index + direction
+    while 0 <= i < poses and alive.any():
+        q, ok, _, _ = track_rows(robot, targets[i], current[alive], local,
+                                 solver.position_tolerance, solver.orientation_tolerance,
+                                 limit_gain=params.limit_gain, position_only=solver.position_only)
+        jump = np.max(np.abs(q - current[alive]), axis=1) > params.max_joint_step
+        ok &= ~jump
+        index = np.flatnonzero(alive)
+        current[index[ok]] = q[ok]
+        q_all[index[ok], i] = q[ok]
+        failed_at[index[~ok]] = i
+        alive[index[~ok]] = False
+        i += direction
+    return q_all, failed_at
+
+
+def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None = None,
+              rng=None) -> PathPlan:
+    """Joints for every pose of ``targets`` (N, 4, 4) [m], starting near ``seed`` (n,) [rad]
+    (the robot's current configuration; None: mid-range), in the solver's tolerances; see the
+    module docstring. ``rng``: seed or Generator for the diverse solutions."""
+    started = time.perf_counter()
+    params = params or PlannerParams()
+    rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    targets = np.asarray(targets, dtype=float)
+    if targets.ndim != 3 or targets.shape[1:] != (4, 4) or not np.all(np.isfinite(targets)):
+        raise ValueError("targets must be a finite (N, 4, 4) array of poses")
+    robot = solver.robot
+    poses = len(targets)
+    seed = solver.check_seed(seed)
+    seed = robot.mid if seed is None else seed
+    local = LocalParams(max_iterations=params.iterations, max_step=min(0.2, params.max_joint_step))
+
+    # 1. greedy from the seed: the first pose by the full solver, then tracking
+    first = solver.solve(targets[0], seed=seed)
+    best_q, best_failed, tried = None, 0, 1
+    if first.success:
+        q_all, failed_at = _track(solver, targets, first.q[None], 0, +1, params, local)
+        best_q, best_failed = q_all[0], int(failed_at[0])
+    if best_failed == poses:
+        return _plan(solver, targets, best_q, poses, tried, started, "tracked from the seed")
+
+    # 2. branches: diverse solutions of the first pose, and of the pose where tracking failed
+    failure = best_failed if first.success else 0
+    complete, partial = [], []
+    if best_q is not None:
+        partial.append((best_failed, best_q))
+    for anchor in dict.fromkeys([0, failure]):
+        starts = diverse_solutions(solver, targets[anchor], params.branches, params.distinct, rng)
+        tried += len(starts)
+        if not len(starts):
+            continue
+        forward, fail_f = _track(solver, targets, starts, anchor, +1, params, local)
+        if anchor > 0:
+            backward, fail_b = _track(solver, targets, starts, anchor, -1, params, local)
+            both = np.where(np.isnan(forward), backward, forward)
+            whole = (fail_f == poses) & (fail_b == -1)
+            reach = np.where(fail_b == -1, fail_f, 0)     # a branch broken before 0 has no prefix
+        else:
+            both, whole, reach = forward, fail_f == poses, fail_f
+        for k in range(len(starts)):
+            if whole[k]:
+                complete.append(both[k])
+            else:
+                partial.append((int(reach[k]), both[k]))
+    if complete:
+        def cost(q):
+            steps = np.linalg.norm(np.diff(q, axis=0), axis=1).sum()
+            return steps + params.seed_weight * np.linalg.norm(q[0] - seed)
+        choice = min(complete, key=cost)
+        return _plan(solver, targets, choice, poses, tried, started,
+                     f"greedy tracking failed at pose {failure}; completed on another branch "
+                     f"({len(complete)} of {tried} complete)")
+    if not partial:
+        return _plan(solver, targets, np.zeros((0, robot.dof)), poses, tried, started,
+                     "no solution of the first pose")
+    reach, q = max(partial, key=lambda item: item[0])
+    return _plan(solver, targets, q[:reach], poses, tried, started,
+                 f"no branch completes; the furthest reaches pose {reach} of {poses}")
+
+
+def _plan(solver, targets, q, poses, tried, started, reason) -> PathPlan:
+    """The PathPlan of the solved prefix q (M, n)."""
+    q = np.asarray(q, dtype=float).reshape(-1, solver.robot.dof)
+    q = q[:int(np.argmax(np.isnan(q).any(axis=1)))] if np.isnan(q).any() else q
+    results = tuple(solver._result(targets[i], q[i], 0, started, "planned",
+                                   solver.cost_fn(targets[i])) for i in range(len(q)))
+    solved = len(results)
+    steps = np.max(np.abs(np.diff(q, axis=0)), axis=1) if solved > 1 else np.zeros(0)
+    length = float(np.linalg.norm(np.diff(q, axis=0), axis=1).sum()) if solved > 1 else 0.0
+    return PathPlan(results=results, poses=poses, fraction=solved / poses if poses else 0.0,
+                    first_failed_index=-1 if solved == poses else solved, joint_steps=steps,
+                    joint_length=length, branches_tried=tried,
+                    solve_time=time.perf_counter() - started, reason=reason)
