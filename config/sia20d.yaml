@@ -23,6 +23,11 @@
       # check them against your controller before sending trajectories to hardware.
       max_velocity: [2.2689280275926285, 2.2689280275926285, 2.9670597283903604, 2.2689280275926285,
                      3.490658503988659, 3.490658503988659, 6.981317007977318]
+      # rad/s^2: OUR CHOICE, not Yaskawa's: the data sheet gives no accelerations. About 2 x
+      # max_velocity per second, rounded down (every joint needs at least 0.5 s to full speed),
+      # a conservative guess for trajectory timing. Check them against your controller (its
+      # acceleration settings and the payload) before sending trajectories to hardware.
+      max_acceleration: [4.5, 4.5, 5.9, 4.5, 6.9, 6.9, 13.9]
       # rad: start configuration of the paper's square trajectory (bench and demo); the paper shows
       # it only in a figure, so this one is ours: (0, 0, 0, 90, 0, 45, 0) deg, elbow bent, tool
       # plate at (0.547, 0, 0.773) m, pointing forward and 45 deg down.

@@ -32,7 +32,8 @@ class Robot:
     """A serial manipulator: a kinematic chain with joint names and limits.
 
     Arrays have shape (n,), in radians (revolute joints) or metres (prismatic ones): ``lower``,
-    ``upper``, ``home``; ``max_velocity`` in rad/s or m/s. ``chain`` runs from ``base_frame`` to
+    ``upper``, ``home``; ``max_velocity`` in rad/s or m/s; ``max_acceleration`` in rad/s^2 or
+    m/s^2 (None: not known; URDF has none). ``chain`` runs from ``base_frame`` to
     the last link; ``tool`` (4, 4) [m] is the tool frame (``tool_frame``) in the last link's
     frame (a TCP beyond the flange); None: the last link itself.
     """
@@ -47,10 +48,11 @@ class Robot:
     base_frame: str = "base_link"
     tool_frame: str = "tool0"
     tool: np.ndarray | None = None
+    max_acceleration: np.ndarray | None = None
     _kinematics: Chain = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        for name in ("lower", "upper", "max_velocity", "home", "tool"):   # lists work too
+        for name in ("lower", "upper", "max_velocity", "home", "tool", "max_acceleration"):   # lists work too
             value = getattr(self, name)
             if value is not None:
                 object.__setattr__(self, name, np.asarray(value, dtype=float))
@@ -60,6 +62,11 @@ class Robot:
                 or np.shape(self.upper) != (n,):
             raise ConfigError(f"robot {self.name!r}: {n} joints in the chain need as many joint "
                               f"names, lower and upper limits")
+        accel = self.max_acceleration          # set by hand for a URDF robot: checked here too
+        if accel is not None and (np.shape(accel) != (n,) or not np.all(np.isfinite(accel))
+                                  or np.any(accel <= 0)):
+            raise ConfigError(f"robot {self.name!r}: max_acceleration must be {n} finite values "
+                              f"> 0 rad/s^2 (one per joint), got {accel}")
         # The tool is folded into the last link: fk, frames and the Jacobian all end at the tool.
         object.__setattr__(self, "_kinematics", self.chain.followed_by(self.tool))
 
@@ -198,6 +205,11 @@ def robot_from_params(params: Mapping[str, Any], source: str = "parameters") -> 
     get = _FieldReader(flat, source)
     names = get.names("robot.joint_names")
     n = len(names)
+    max_acceleration = get.vector("robot.max_acceleration", n, default=None)
+    if max_acceleration is not None and np.any(max_acceleration <= 0):
+        i = int(np.flatnonzero(max_acceleration <= 0)[0])
+        raise ConfigError(f"{source}: robot.max_acceleration[{i}] = {max_acceleration[i]} must be "
+                          f"> 0 rad/s^2 (joint {names[i]!r})")
     robot = DHRobot(
         name=get.string("robot.name", default="robot"),
         joint_names=tuple(names),
@@ -208,6 +220,7 @@ def robot_from_params(params: Mapping[str, Any], source: str = "parameters") -> 
         lower=get.vector("robot.lower", n),
         upper=get.vector("robot.upper", n),
         max_velocity=get.vector("robot.max_velocity", n, default=None),
+        max_acceleration=max_acceleration,
         home=get.vector("robot.home", n, default=None),
         base_frame=get.string("robot.base_frame", default="base_link"),
         tool_frame=get.string("robot.tool_frame", default="tool0"),
