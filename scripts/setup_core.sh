@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
-# Creates .venv-core: the ROS-free environment (numpy, PyYAML, matplotlib, tqdm, pytest) with
+# Creates .venv-core: the ROS-free environment (numpy, PyYAML, matplotlib, tqdm, toppra, pytest) with
 # this package installed in editable mode. The core tests run here, with no ROS importable.
 # Idempotent: a re-run with nothing changed returns in well under a second.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
 VENV="$ROOT/.venv-core"
 PYTHON=${PYTHON:-python3}
-PACKAGES=(numpy pyyaml matplotlib tqdm pytest)
+PACKAGES=(numpy pyyaml matplotlib tqdm toppra pytest)
 unset _ROS_WHEELS_BOOTSTRAP_COMPLETE
 
 # What the install depends on: the package list, the setup files and the Python packages' layout.

@@ -15,7 +15,8 @@ from .robot import BUILTIN_ROBOTS, ConfigError, DHRobot, Robot, load_robot, robo
 from .rotations import matrix_from_quaternion, quaternion_from_matrix, rotation_angle
 from .solver import IkResult, IkSolver, path_joint_steps
 from .targets import random_targets, tool_down_targets
-from .timing import peak_velocity_ratio, velocity_limited_times
+from .timing import (TimedPath, peak_velocity_ratio, sample_quintic, time_from_stamps,
+                     time_parameterize, velocity_limited_times)
 from .urdf import robot_from_description, robot_from_urdf, urdf_from_robot
 
 __all__ = [
@@ -24,5 +25,6 @@ __all__ = [
     "make_cost_fn", "matrix_from_quaternion", "path_joint_steps", "pose_errors",
     "peak_velocity_ratio", "quaternion_from_matrix", "robot_from_params", "rotation_angle",
     "Robot", "robot_from_description", "robot_from_urdf", "random_targets", "square_path", "tool_down_targets", "urdf_from_robot",
-    "velocity_limited_times",
+    "velocity_limited_times", "TimedPath", "time_parameterize", "time_from_stamps",
+    "sample_quintic",
 ]
