@@ -1,0 +1,80 @@
+"""Compare trajectory timings on our IK paths: toppra, ruckig, our own numpy spline.
+
+    .venv-core/bin/pip install ruckig && .venv-core/bin/python scripts/compare_timing.py
+
+Prints the markdown table of docs/timing.md. Every timing is checked the way the controller
+replays it: the quintic Hermite spline through the points with their velocities and
+accelerations, sampled at 256 instants per segment.
+"""
+import time
+
+import numpy as np
+
+from pso_ik_ros.core import IkSolver, circle_path, line_path, load_robot, square_path
+from pso_ik_ros.core.timing import _peak_ratios, sample_quintic, time_parameterize
+
+
+def ruckig_chain(q, vmax, amax, waypoint_v, waypoint_a, jerk_factor=100.0):
+    """ruckig (community edition: no intermediate waypoints offline) state to state from each
+    point to the next, reaching each with the given velocity and acceleration."""
+    import ruckig
+    n = q.shape[1]
+    otg, times = ruckig.Ruckig(n), [0.0]
+    for i in range(len(q) - 1):
+        inp = ruckig.InputParameter(n)
+        inp.current_position, inp.target_position = q[i].tolist(), q[i + 1].tolist()
+        inp.current_velocity, inp.target_velocity = waypoint_v[i].tolist(), waypoint_v[i + 1].tolist()
+        inp.current_acceleration, inp.target_acceleration = waypoint_a[i].tolist(), waypoint_a[i + 1].tolist()
+        inp.max_velocity, inp.max_acceleration = vmax.tolist(), amax.tolist()
+        inp.max_jerk = (jerk_factor * amax).tolist()
+        traj = ruckig.Trajectory(n)
+        result = otg.calculate(inp, traj)
+        if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+            raise RuntimeError(f"ruckig segment {i}: {result}")
+        times.append(times[-1] + traj.duration)
+    return np.array(times)
+
+
+def check(q, times, vel, acc, vmax, amax):
+    _, _, v, a = sample_quintic(q, times, vel, acc, 256)
+    return np.max(np.abs(v) / vmax), np.max(np.abs(a) / amax)
+
+
+def main():
+    robot = load_robot("sia20d")
+    vmax, amax = robot.max_velocity, robot.max_acceleration
+    solver = IkSolver(robot, rng=0)
+    start = robot.fk(robot.home)
+    rows = []
+    for name, path in (("square", square_path(start)), ("circle", circle_path(start)),
+                       ("line", line_path(start))):
+        q = np.array([r.q for r in solver.solve_path(path, seed=robot.home)])
+        zero = np.zeros_like(q)
+        for method in ("toppra", "spline"):
+            time_parameterize(q, vmax, amax, method=method)                # warm (imports)
+            t0 = time.perf_counter()
+            tp = time_parameterize(q, vmax, amax, method=method)
+            run = time.perf_counter() - t0
+            rows.append((name, len(q), method if method == "toppra" else "ours (numpy spline)",
+                         tp.duration, run, *check(q, tp.times, tp.velocities, tp.accelerations,
+                                                  vmax, amax)))
+        spline = time_parameterize(q, vmax, amax, method="spline")
+        for label, wv, wa in (("ruckig, stop at every point", zero, zero),
+                              ("ruckig, through ours' point states", spline.velocities,
+                               spline.accelerations)):
+            t0 = time.perf_counter()
+            times = ruckig_chain(q, vmax, amax, wv, wa)
+            run = time.perf_counter() - t0
+            vr, ar = check(q, times, wv, wa, vmax, amax)
+            rows.append((name, len(q), label, times[-1], run, vr, ar))
+            stretch = max(1.0, vr, np.sqrt(ar))
+            rows.append((name, len(q), label + " + quintic stretch", times[-1] * stretch, run,
+                         vr / stretch, ar / stretch**2))
+    print("| path | points | method | duration [s] | run time [ms] | peak v / v_max | peak a / a_max |")
+    print("|---|---|---|---|---|---|---|")
+    for name, n, method, duration, run, vr, ar in rows:
+        print(f"| {name} | {n} | {method} | {duration:.3f} | {run * 1e3:.1f} | {vr:.4f} | {ar:.4f} |")
+
+
+if __name__ == "__main__":
+    main()
