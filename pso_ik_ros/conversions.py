@@ -88,15 +88,23 @@ def joint_state(names: Sequence[str], q: np.ndarray, stamp: Time) -> JointState:
 
 
 def joint_trajectory(names: Sequence[str], q: np.ndarray, times: np.ndarray,
-                     frame_id: str) -> JointTrajectory:
-    """JointTrajectory with one point per row of q (N, n) [rad] at ``times`` (N,) [s].
+                     frame_id: str, velocities: np.ndarray | None = None,
+                     accelerations: np.ndarray | None = None) -> JointTrajectory:
+    """JointTrajectory with one point per row of q (N, n) [rad] at ``times`` (N,) [s], with
+    velocities [rad/s] and accelerations [rad/s^2] (N, n) when given (a controller then
+    interpolates a quintic spline through them).
 
     header.stamp stays zero: a joint_trajectory_controller then starts it on receipt.
     """
     msg = JointTrajectory()
     msg.header.frame_id = frame_id
     msg.joint_names = list(names)
-    for row, t in zip(q, times):
-        msg.points.append(JointTrajectoryPoint(positions=[float(x) for x in row],
-                                               time_from_start=seconds_to_duration(float(t))))
+    for i, (row, t) in enumerate(zip(q, times)):
+        point = JointTrajectoryPoint(positions=[float(x) for x in row],
+                                     time_from_start=seconds_to_duration(float(t)))
+        if velocities is not None:
+            point.velocities = [float(x) for x in velocities[i]]
+        if accelerations is not None:
+            point.accelerations = [float(x) for x in accelerations[i]]
+        msg.points.append(point)
     return msg

@@ -22,13 +22,17 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
 
 from pso_ik_interfaces.msg import PathStatus
 from pso_ik_interfaces.srv import SolveIK
 
 from .conversions import joint_state, joint_trajectory, pose_to_matrix, time_to_seconds
-from .core import (ConfigError, IkSolver, peak_velocity_ratio, robot_from_params,
-                   robot_from_urdf, velocity_limited_times)
+from .core import (ConfigError, IkSolver, robot_from_params, robot_from_urdf,
+                   velocity_limited_times)
+from .core.planner import PlanAborted, PlannerParams, plan_path
+from .core.timing import TimedPath, time_from_stamps, time_parameterize
+from .markers import path_markers
 from .core.robot import flat_parameters
 from .params import SPECS, NodeConfig, ParameterError, build_config, declaration, descriptor
 
@@ -133,6 +137,7 @@ class PsoIkNode(Node):
         self._trajectory_pub = self.create_publisher(JointTrajectory, "~/joint_trajectory",
                                                      QUEUE_DEPTH)
         self._status_pub = self.create_publisher(PathStatus, "~/path_status", QUEUE_DEPTH)
+        self._markers_pub = self.create_publisher(MarkerArray, "~/path_markers", QUEUE_DEPTH)
         config = self._config
         self.get_logger().info(
             f"serving {self.robot.name} ({self.robot.dof} joints, base frame "
@@ -348,31 +353,39 @@ class PsoIkNode(Node):
         solver = self._solver(config, self._path_rng)
         with self._lock:
             seed = self.robot.mid if self._last_solution is None else self._last_solution
-        solved, results = [], []
-        for i, target in enumerate(targets):
-            if self._stopping.is_set():
-                status.first_failed_index = i
-                status.message = f"aborted at pose {i} of {len(targets)}: the node is shutting down"
-                log.warning(f"path {status.message}")
-                return
-            result = solver.solve(target, seed=seed)
-            results.append(result)
-            if not result.success:
-                status.first_failed_index = i
-                log.error(f"path pose {i} of {len(targets)} not solved within tolerance: "
-                          f"errors {result.position_error:.3g} m, "
-                          f"{result.orientation_error:.3g} rad ({result.reason})")
-                break
-            solved.append(result.q)
-            seed = result.q
-        status.solve_time = sum(r.solve_time for r in results)
+        target_array = np.array(targets)
+        try:
+            if config.pso.refine:      # the planner: branches, self-motion, max_joint_step
+                plan = plan_path(solver, target_array, seed,
+                                 PlannerParams(max_joint_step=config["max_joint_step"]),
+                                 rng=self._path_rng, stop=self._stopping.is_set)
+                results, failed, how = list(plan.results), plan.first_failed_index, plan.reason
+                elapsed = plan.solve_time
+            else:                      # a preset without the local solver: the paper's greedy
+                results, failed, how = self._greedy(solver, target_array, seed, config)
+                elapsed = sum(r.solve_time for r in results)
+        except PlanAborted as exc:
+            status.first_failed_index = 0
+            status.message = f"aborted ({exc}): the node is shutting down"
+            log.warning(f"path {status.message}")
+            return
+        solved = [r.q for r in results]
+        if failed >= 0:
+            status.first_failed_index = failed
+            log.error(f"path pose {failed} of {len(targets)} not solved within tolerance or "
+                      f"max_joint_step: {how}")
+        status.solve_time = elapsed
         status.solved = len(solved)
         status.fraction = len(solved) / len(targets)
         if solved:
-            status.max_position_error = max(r.position_error for r in results[:len(solved)])
-            status.max_orientation_error = max(r.orientation_error for r in results[:len(solved)])
+            status.max_position_error = max(r.position_error for r in results)
+            status.max_orientation_error = max(r.orientation_error for r in results)
             with self._lock:
                 self._last_solution = solved[-1]
+        reached = self.robot.fk(np.array(solved)) if solved else np.zeros((0, 4, 4))
+        flags = np.arange(len(targets)) < len(solved)
+        self._markers_pub.publish(path_markers(target_array, reached, flags,
+                                               self.robot.base_frame))
         complete = len(solved) == len(targets)
         if not solved or not (complete or config["allow_partial_path"]):
             status.message = (f"solved {len(solved)} of {len(targets)} poses; no trajectory "
@@ -381,42 +394,75 @@ class PsoIkNode(Node):
             return
         q = np.array(solved)
         try:
-            times, timing = self._times(msg, q, config)
+            timed, timing = self._times(msg, q, config)
         except ValueError as exc:
             return self._refuse(status, str(exc))
-        self._trajectory_pub.publish(joint_trajectory(self.robot.joint_names, q, times,
-                                                      self.robot.base_frame))
+        self._trajectory_pub.publish(joint_trajectory(
+            self.robot.joint_names, q, timed.times, self.robot.base_frame,
+            timed.velocities, timed.accelerations))
         status.published = True
         status.message = (f"solved {len(solved)} of {len(targets)} poses in "
-                          f"{status.solve_time:.3f} s; published {len(q)} points over "
-                          f"{times[-1]:.3f} s ({timing})")
+                          f"{status.solve_time:.3f} s ({how}); published {len(q)} points over "
+                          f"{timed.times[-1]:.3f} s ({timing})")
         if complete:
             log.info(f"path: {status.message}")
         else:
             log.warning(f"path: {status.message}")
 
+    def _greedy(self, solver, targets, seed, config):
+        """Each pose solved by the full solver seeded with the previous answer (the paper's
+        elitism); stops at the first pose missed or reached by a step over max_joint_step."""
+        results = []
+        for i, target in enumerate(targets):
+            if self._stopping.is_set():
+                raise PlanAborted(f"stopped at pose {i} of {len(targets)}")
+            result = solver.solve(target, seed=seed)
+            if not result.success:
+                return results, i, f"not solved: {result.reason}"
+            step = float(np.max(np.abs(result.q - seed))) if results else 0.0
+            if step > config["max_joint_step"]:
+                return results, i, (f"a joint step of {step:.3g} rad, more than max_joint_step "
+                                    f"= {config['max_joint_step']:g} rad")
+            results.append(result)
+            seed = result.q
+        return results, -1, "greedy, each pose from the previous one"
+
     def _times(self, msg: Path, q: np.ndarray, config: NodeConfig):
-        """time_from_start of each point [s], and how it was chosen."""
+        """TimedPath of the points (times [s], velocities, accelerations), and how it was chosen:
+        the pose stamps when they strictly increase, else the fastest timing within
+        velocity_scaling and acceleration_scaling of the robot's limits (velocity only when
+        the robot has no max_acceleration)."""
         start = config["start_time"]
         stamps = np.array([time_to_seconds(p.header.stamp) for p in msg.poses[:len(q)]])
-        vmax = self.robot.max_velocity
+        vmax, amax = self.robot.max_velocity, self.robot.max_acceleration
         if len(q) > 1 and np.all(np.diff(stamps) > 0):
             times = start + stamps - stamps[0]
             if times[-1] < MAX_TIME_FROM_START:
-                ratio = peak_velocity_ratio(q, times, vmax)
+                timed = time_from_stamps(q, times, vmax, amax)
+                ratio = float(np.nanmax([timed.peak_velocity_ratio,
+                                         timed.peak_acceleration_ratio]))
                 if ratio > 1.0:
                     self.get_logger().warning(
-                        f"path: the pose stamps ask for {ratio:.2f}x the joint velocity limits")
-                return times, f"from the pose stamps, peak {ratio:.2f} of the velocity limits"
+                        f"path: the pose stamps ask for {ratio:.2f}x the joint limits")
+                return timed, f"from the pose stamps, peak {ratio:.2f} of the limits"
             self.get_logger().warning(
                 f"path: the pose stamps span {times[-1]:.6g} s, beyond what a Duration holds; "
-                "timed by the velocity limits instead")
-        times = velocity_limited_times(q, vmax, start_time=start,
-                                       scaling=config["velocity_scaling"])
-        if times[-1] >= MAX_TIME_FROM_START:
-            raise ValueError(f"the trajectory would last {times[-1]:.6g} s, more than a "
+                "timed by the limits instead")
+        if len(q) > 1 and amax is not None:
+            timed = time_parameterize(q, vmax, amax, velocity_scaling=config["velocity_scaling"],
+                                      acceleration_scaling=config["acceleration_scaling"],
+                                      start_time=start)
+            how = (f"{timed.method}, within {config['velocity_scaling']:g} of the velocity and "
+                   f"{config['acceleration_scaling']:g} of the acceleration limits")
+        else:
+            times = velocity_limited_times(q, vmax, start_time=start,
+                                           scaling=config["velocity_scaling"])
+            timed = TimedPath(times, None, None, "velocity-limited")
+            how = f"velocity-limited at {config['velocity_scaling']:g} of robot.max_velocity"
+        if timed.times[-1] >= MAX_TIME_FROM_START:
+            raise ValueError(f"the trajectory would last {timed.times[-1]:.6g} s, more than a "
                              "Duration holds (raise velocity_scaling)")
-        return times, f"velocity-limited at {config['velocity_scaling']:g} of robot.max_velocity"
+        return timed, how
 
     # ---------------------------------------------------------------- life cycle
 

@@ -75,6 +75,8 @@ _ROBOT = [
     ("robot.lower", list[float], "lower joint limits [rad]"),
     ("robot.upper", list[float], "upper joint limits [rad]"),
     ("robot.max_velocity", list[float], "joint velocity limits [rad/s], time the trajectories"),
+    ("robot.max_acceleration", list[float], "joint acceleration limits [rad/s^2] (URDF has "
+     "none: set them here for a URDF robot); without them trajectories are timed by velocity"),
     ("robot.home", list[float], "start configuration of the square (bench, demo) [rad]"),
     ("robot.tool_xyz", list[float], "tool (TCP) translation in the flange frame [m]"),
     ("robot.tool_rpy", list[float], "tool roll, pitch, yaw in the flange frame [rad]"),
@@ -113,6 +115,11 @@ SPECS: tuple[Spec, ...] = (
          "part way"),
     Spec("velocity_scaling", float, 1.0, "fraction of robot.max_velocity used to time "
          "trajectories", check=_fraction, range="(0, 1]"),
+    Spec("acceleration_scaling", float, 1.0, "fraction of robot.max_acceleration used to "
+         "time trajectories", check=_fraction, range="(0, 1]"),
+    Spec("max_joint_step", float, 0.5, "largest joint change between consecutive Path poses "
+         "[rad] (MoveIt's jump threshold): a larger one fails the Path at that pose",
+         check=_positive, range="> 0"),
     Spec("start_time", float, 0.5, "time_from_start of the first trajectory point [s]",
          check=_non_negative, range=">= 0"),
     Spec("pso.preset", str, "default", "PSO preset; pso.<field> values override it",

@@ -150,7 +150,7 @@ def diverse_solutions(solver: IkSolver, target: np.ndarray, count: int, spacing:
     return _distinct(q[ok], count, spacing)
 
 
-def _track(solver, targets, start_q, start_index, direction, params, local):
+def _track(solver, targets, start_q, start_index, direction, params, local, stop=None):
     """Track branches (B, n), solved at pose ``start_index``, pose by pose in ``direction``
     (+1 / -1). Returns q (B, poses, n) with NaN where a branch had failed, and the index each
     branch failed at (poses or -1 when it reached the end)."""
@@ -163,6 +163,8 @@ def _track(solver, targets, start_q, start_index, direction, params, local):
     current = start_q.copy()
     i = start_index + direction
     while 0 <= i < poses and alive.any():
+        if stop is not None and stop():
+            raise PlanAborted(f"stopped at pose {i} of {poses}")
         q, ok, _, _ = track_rows(robot, targets[i], current[alive], local,
                                  solver.position_tolerance, solver.orientation_tolerance,
                                  limit_gain=params.limit_gain, position_only=solver.position_only)
@@ -177,11 +179,16 @@ def _track(solver, targets, start_q, start_index, direction, params, local):
     return q_all, failed_at
 
 
+class PlanAborted(RuntimeError):
+    """``stop()`` asked the planner to end (the node is shutting down)."""
+
+
 def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None = None,
-              rng=None) -> PathPlan:
+              rng=None, stop=None) -> PathPlan:
     """Joints for every pose of ``targets`` (N, 4, 4) [m], starting near ``seed`` (n,) [rad]
     (the robot's current configuration; None: mid-range), in the solver's tolerances; see the
-    module docstring. ``rng``: seed or Generator for the diverse solutions."""
+    module docstring. ``rng``: seed or Generator for the diverse solutions; ``stop()``: checked
+    before every pose, raises :class:`PlanAborted` when true."""
     started = time.perf_counter()
     params = params or PlannerParams()
     rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
@@ -198,7 +205,7 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
     first = solver.solve(targets[0], seed=seed)
     best_q, best_failed, tried = None, 0, 1
     if first.success:
-        q_all, failed_at = _track(solver, targets, first.q[None], 0, +1, params, local)
+        q_all, failed_at = _track(solver, targets, first.q[None], 0, +1, params, local, stop)
         best_q, best_failed = q_all[0], int(failed_at[0])
     if best_failed == poses:
         return _plan(solver, targets, best_q, poses, tried, started, "tracked from the seed")
@@ -213,9 +220,9 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
         tried += len(starts)
         if not len(starts):
             continue
-        forward, fail_f = _track(solver, targets, starts, anchor, +1, params, local)
+        forward, fail_f = _track(solver, targets, starts, anchor, +1, params, local, stop)
         if anchor > 0:
-            backward, fail_b = _track(solver, targets, starts, anchor, -1, params, local)
+            backward, fail_b = _track(solver, targets, starts, anchor, -1, params, local, stop)
             both = np.where(np.isnan(forward), backward, forward)
             whole = (fail_f == poses) & (fail_b == -1)
             reach = np.where(fail_b == -1, fail_f, 0)     # a branch broken before 0 has no prefix

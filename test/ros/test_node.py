@@ -12,6 +12,7 @@ from geometry_msgs.msg import Pose
 
 from pso_ik_ros.conversions import matrix_to_pose, path_message
 from pso_ik_ros.core import circle_path, pose_errors, square_path
+from pso_ik_ros.core.timing import sample_quintic
 from pso_ik_ros.launching import NodeProcess, ros_environment
 
 from checks import (SDA, SIA, assert_still_serving, check_solution, check_trajectory,
@@ -88,7 +89,7 @@ def test_bad_seeds_are_refused(sia):
     assert_still_serving(client)
 
 
-def test_square_path_yields_a_velocity_limited_joint_trajectory(sia):
+def test_square_path_yields_a_trajectory_within_velocity_and_acceleration_limits(sia):
     _, client = sia
     targets = square_path(SIA.fk(SIA.home))
     status, trajectory = client.send_path(path_message(targets, "base_link"))
@@ -97,10 +98,17 @@ def test_square_path_yields_a_velocity_limited_joint_trajectory(sia):
     assert trajectory is not None and trajectory.header.frame_id == "base_link"
     q, times = check_trajectory(SIA, trajectory, targets)
     assert times[0] == pytest.approx(0.5)                       # start_time
-    # Shortest timing within the limits: some joint runs at its limit in every segment.
-    speed = np.abs(np.diff(q, axis=0)) / np.diff(times)[:, None] / SIA.max_velocity
-    assert np.all(speed <= 1 + 1e-6)
-    assert np.all((speed.max(axis=1) > 0.999) | (np.diff(times) <= 1e-3 + 1e-9))
+    v = np.array([p.velocities for p in trajectory.points])
+    a = np.array([p.accelerations for p in trajectory.points])
+    assert v.shape == a.shape == q.shape
+    assert np.all(v[[0, -1]] == 0.0) and np.all(a[[0, -1]] == 0.0)      # at rest at both ends
+    # what joint_trajectory_controller replays: the quintic through positions, velocities and
+    # accelerations, sampled densely, stays within the limits
+    _, _, vs, acc = sample_quintic(q, times, v, a, samples=64)
+    assert np.all(np.abs(vs) <= SIA.max_velocity * (1 + 1e-6))
+    assert np.all(np.abs(acc) <= SIA.max_acceleration * (1 + 1e-6))
+    assert np.max(np.abs(vs) / SIA.max_velocity) > 0.5 or \
+        np.max(np.abs(acc) / SIA.max_acceleration) > 0.9           # and uses them
 
 
 def test_increasing_pose_stamps_set_the_timing(sia):

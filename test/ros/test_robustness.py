@@ -17,7 +17,7 @@ from rclpy.parameter import Parameter
 from pso_ik_ros import node as node_module
 from pso_ik_ros.conversions import matrix_to_pose, path_message
 from pso_ik_ros.core import IkSolver, circle_path, line_path, pose_errors, square_path
-from pso_ik_ros.core.timing import velocity_limited_times
+from pso_ik_ros.core.timing import time_parameterize
 from pso_ik_ros.launching import wait_for
 
 from checks import SIA, assert_still_serving, check_solution, check_trajectory, seconds
@@ -185,8 +185,9 @@ def test_valid_runtime_parameters_apply_from_the_next_request(start_node):
     assert status.published, status.message
     q, times = check_trajectory(SIA, trajectory, targets[:4])
     assert times[0] == pytest.approx(2.0)
-    np.testing.assert_allclose(times, velocity_limited_times(q, SIA.max_velocity, start_time=2.0,
-                                                             scaling=0.5), atol=1e-6)
+    np.testing.assert_allclose(times, time_parameterize(
+        q, SIA.max_velocity, SIA.max_acceleration, velocity_scaling=0.5, start_time=2.0).times,
+        atol=1e-6)
     # The paper preset runs a swarm from mid-range (no local solver, no restarts).
     results = client.set_parameters(pso__preset="paper", pso__swarm_size=20)
     assert all(r.successful for r in results), [r.reason for r in results]
@@ -216,8 +217,9 @@ def test_a_parameter_change_during_a_path_never_applies_half_way(start_node):
     trajectory = client.trajectories[-1]
     q = np.array([p.positions for p in trajectory.points])
     times = np.array([seconds(p.time_from_start) for p in trajectory.points])
-    np.testing.assert_allclose(times, velocity_limited_times(q, SIA.max_velocity, start_time=0.5,
-                                                             scaling=1.0), atol=1e-6)
+    np.testing.assert_allclose(times, time_parameterize(
+        q, SIA.max_velocity, SIA.max_acceleration, velocity_scaling=1.0, start_time=0.5).times,
+        atol=1e-6)
     assert status.max_position_error > 1e-9        # solved with the tolerance it started with
 
 
@@ -386,7 +388,7 @@ def test_a_signal_ends_the_node_cleanly_while_a_long_path_is_solved(start_node, 
     log = process.log()
     assert code == 0 and elapsed < 2.0, (code, elapsed, log)
     assert "Traceback" not in log and f"shutting down ({sig.name})" in log, log
-    assert "path aborted at pose" in log and "the node is shutting down" in log, log
+    assert "path aborted (stopped at pose" in log and "the node is shutting down" in log, log
 
 
 def test_the_readme_parameter_table_is_the_one_the_node_declares():
