@@ -90,20 +90,24 @@ class BatchOutcome:
     iterations: int
     rows: np.ndarray
     tip: np.ndarray                  # (4, 4) tool pose of q [m]
+    solved: np.ndarray               # (k,) bool: which rows are inside both tolerances
 
 
 def solve_batch(robot, target: np.ndarray, q0: np.ndarray, params: LocalParams,
                 position_tolerance: float, orientation_tolerance: float, *,
                 rng: np.random.Generator | None = None, position_only: bool = False,
                 deadline: float | None = None, clock=None,
-                initial: tuple[np.ndarray, np.ndarray] | None = None) -> BatchOutcome:
+                initial: tuple[np.ndarray, np.ndarray] | None = None,
+                every_row: bool = False) -> BatchOutcome:
     """Levenberg-Marquardt on k starts at once, q0 (k, n) [rad]: one batched FK + Jacobian and
     one (k, 6, 6) solve per iteration, no loop over rows. Each row keeps its own damping; a row
     whose step made it worse goes back (the Jacobian of its last accepted point is kept, so no
     extra FK) and damps harder. With ``rng``, a row that stalls restarts from random joints
     (TRAC-IK's random restarts). Stops at the first row inside both tolerances, after
     ``max_iterations``, or at ``deadline`` (``clock()`` seconds). ``initial``: the starts'
-    tip poses (k, 4, 4) and Jacobians (k, 6, n) when known already (a start library)."""
+    tip poses (k, 4, 4) and Jacobians (k, 6, n) when known already (a start library).
+    ``every_row``: the rows are separate problems (branches of a path): go on until every row
+    is inside tolerance (a solved row stays put), and report which are in ``solved``."""
     lower, upper = robot.lower, robot.upper
     q = np.clip(np.array(q0, dtype=float, ndmin=2), lower, upper)
     k = len(q)
@@ -121,13 +125,13 @@ def solve_batch(robot, target: np.ndarray, q0: np.ndarray, params: LocalParams,
 
     def finish(i):
         return BatchOutcome(q[i].copy(), float(position[i]), float(angle[i]), bool(ok[i]),
-                            iterations, q, tips[i].copy())
+                            iterations, q, tips[i].copy(), ok)
 
     while True:
         ok = position <= position_tolerance
         if not position_only:
             ok &= angle <= orientation_tolerance
-        if ok.any():
+        if ok.all() if every_row else ok.any():
             return finish(int(np.argmax(ok)))
         if iterations >= params.max_iterations or (deadline is not None and clock() > deadline):
             return finish(int(np.argmin(cost)))
@@ -145,6 +149,8 @@ def solve_batch(robot, target: np.ndarray, q0: np.ndarray, params: LocalParams,
         step = (jwt @ np.linalg.solve(normal, ew[..., None]))[..., 0]
         largest = np.abs(step).max(axis=1)
         step *= (params.max_step / np.maximum(largest, params.max_step))[:, None]
+        if every_row:
+            step[ok] = 0.0
         candidate = np.clip(q + step, lower, upper)
         tips_c, jac_c = robot.fk_and_jacobian(candidate)
         residual_c, position_c, angle_c = pose_residuals(target, tips_c, position_only, probe)

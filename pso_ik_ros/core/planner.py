@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .local import LocalParams, pose_residuals, rotation_probe
+from .local import LocalParams, solve_batch
 from .solver import IkResult, IkSolver
 
 
@@ -55,7 +55,9 @@ class PathPlan:
     q (solved, n) [rad]; fraction: solved / poses; first_failed_index: -1 when complete;
     joint_steps (solved - 1,): largest joint change between consecutive poses [rad];
     joint_length: sum over steps of the Euclidean joint change [rad]; branches_tried: 1 when
-    greedy tracking completed; solve_time [s]; reason: how it ended.
+    greedy tracking completed; solve_time [s]; reason: how it ended. The results' ``cost`` is
+    NaN (the planner tracks by local steps, not by the swarm's objective) and their
+    ``solve_time`` the whole plan's.
     """
 
     results: tuple[IkResult, ...]
@@ -80,46 +82,34 @@ class PathPlan:
 def track_rows(robot, target: np.ndarray, q_prev: np.ndarray, local: LocalParams,
                position_tolerance: float, orientation_tolerance: float, *,
                limit_gain: float = 0.05, position_only: bool = False):
-    """Move every row of q_prev (B, n) [rad] to ``target`` (4, 4): batched Levenberg-Marquardt,
-    each row on its own, plus a null-space step towards mid-range (no tool motion to first
-    order). Returns (q (B, n), success (B,), position errors (B,) [m], angles (B,) [rad])."""
+    """Move every row of q_prev (B, n) [rad] to ``target`` (4, 4): first a self-motion step
+    away from the joint limits, then batched Levenberg-Marquardt, each row on its own.
+    Returns (q (B, n), success (B,))."""
+    q = np.clip(np.array(q_prev, dtype=float, ndmin=2), robot.lower, robot.upper)
+    if limit_gain > 0:
+        q = self_motion(robot, q, limit_gain, position_only)
+    out = solve_batch(robot, target, q, local, position_tolerance, orientation_tolerance,
+                      position_only=position_only, every_row=True)
+    return out.rows, out.solved
+
+
+def self_motion(robot, q: np.ndarray, gain: float, position_only: bool = False) -> np.ndarray:
+    """One null-space step (I - J^+ J) for rows q (B, n) [rad]: joints in the outer 20 % of
+    their range are pulled towards mid-range, harder the closer they are to a limit (``gain``:
+    the pull at the limit, as a fraction of the range); the tool does not move to first order,
+    and joints in the middle of their range feel nothing, so an ordinary path has no jitter."""
     lower, upper = robot.lower, robot.upper
     mid, span = 0.5 * (lower + upper), upper - lower
-    q = np.clip(np.array(q_prev, dtype=float, ndmin=2), lower, upper)
-    ok = np.zeros(len(q), bool)
-    rows = 3 if position_only else 6
-    weights = np.array([1.0, 1.0, 1.0] + [local.rotation_scale] * 3)[:rows]
-    eye = np.eye(rows)
-    probe = rotation_probe(target)
-    damping = local.damping
-    for iteration in range(local.max_iterations + 1):
-        tips, jac = robot.fk_and_jacobian(q)
-        residual, position, angle = pose_residuals(target, tips, position_only, probe)
-        ok = position <= position_tolerance
-        if not position_only:
-            ok &= angle <= orientation_tolerance
-        if ok.all():
-            break
-        jw = jac[:, :rows] * weights[:, None]
-        jwt = jw.transpose(0, 2, 1)
-        normal = jw @ jwt + damping ** 2 * eye
-        step = (jwt @ np.linalg.solve(normal, (residual * weights)[..., None]))[..., 0]
-        if limit_gain > 0 and iteration == 0:
-            # once per pose (later steps converge exactly): self-motion, (I - J^+ J): joints
-            # in the outer 40 % of their range are pulled towards mid-range, harder the
-            # closer they are; the tool does not move (to first order), and joints in the
-            # middle of their range feel nothing (no jitter on an ordinary path)
-            offset = 2.0 * (q - mid) / span                           # -1 .. 1
-            near = np.clip((np.abs(offset) - 0.6) / 0.4, 0.0, 1.0)
-            if near.any():
-                pull = -limit_gain * near * np.sign(offset) * span
-                inside = np.linalg.solve(normal, (jw @ pull[..., None]))
-                step += pull - (jwt @ inside)[..., 0]                 # (I - J^+ J) pull
-        largest = np.abs(step).max(axis=1)
-        step *= (local.max_step / np.maximum(largest, local.max_step))[:, None]
-        step[ok] = 0.0                                              # solved rows stay put
-        q = np.clip(q + step, lower, upper)
-    return q, ok, position, angle
+    offset = 2.0 * (q - mid) / span                                  # -1 .. 1
+    near = np.clip((np.abs(offset) - 0.8) / 0.2, 0.0, 1.0)
+    if not near.any():
+        return q
+    pull = -gain * near * np.sign(offset) * span
+    _, jac = robot.fk_and_jacobian(q)
+    jac = jac[:, :3] if position_only else jac
+    jt = jac.transpose(0, 2, 1)
+    inside = np.linalg.solve(jac @ jt + 1e-6 * np.eye(jac.shape[1]), (jac @ pull[..., None]))
+    return np.clip(q + pull - (jt @ inside)[..., 0], lower, upper)
 
 
 def _distinct(candidates: np.ndarray, count: int, spacing: float) -> np.ndarray:
@@ -144,9 +134,9 @@ def diverse_solutions(solver: IkSolver, target: np.ndarray, count: int, spacing:
         library_starts, _ = solver._starts(target, None)
         starts = np.concatenate([library_starts, starts])
     local = LocalParams(max_iterations=30, max_step=0.5)
-    q, ok, _, _ = track_rows(robot, target, starts, local, solver.position_tolerance,
-                             solver.orientation_tolerance, limit_gain=0.0,
-                             position_only=solver.position_only)
+    q, ok = track_rows(robot, target, starts, local, solver.position_tolerance,
+                       solver.orientation_tolerance, limit_gain=0.0,
+                       position_only=solver.position_only)
     return _distinct(q[ok], count, spacing)
 
 
@@ -165,7 +155,7 @@ def _track(solver, targets, start_q, start_index, direction, params, local, stop
     while 0 <= i < poses and alive.any():
         if stop is not None and stop():
             raise PlanAborted(f"stopped at pose {i} of {poses}")
-        q, ok, _, _ = track_rows(robot, targets[i], current[alive], local,
+        q, ok = track_rows(robot, targets[i], current[alive], local,
                                  solver.position_tolerance, solver.orientation_tolerance,
                                  limit_gain=params.limit_gain, position_only=solver.position_only)
         jump = np.max(np.abs(q - current[alive]), axis=1) > params.max_joint_step
@@ -253,9 +243,22 @@ def _plan(solver, targets, q, poses, tried, started, reason) -> PathPlan:
     """The PathPlan of the solved prefix q (M, n)."""
     q = np.asarray(q, dtype=float).reshape(-1, solver.robot.dof)
     q = q[:int(np.argmax(np.isnan(q).any(axis=1)))] if np.isnan(q).any() else q
-    results = tuple(solver._result(targets[i], q[i], 0, started, "planned",
-                                   solver.cost_fn(targets[i])) for i in range(len(q)))
-    solved = len(results)
+    solved = len(q)
+    poses_reached = solver.robot.fk(q) if solved else np.zeros((0, 4, 4))
+    position = np.linalg.norm(targets[:solved, :3, 3] - poses_reached[:, :3, 3], axis=1)
+    relative = targets[:solved, :3, :3] @ poses_reached[:, :3, :3].transpose(0, 2, 1)
+    skew = 0.5 * np.stack([relative[:, 2, 1] - relative[:, 1, 2],
+                           relative[:, 0, 2] - relative[:, 2, 0],
+                           relative[:, 1, 0] - relative[:, 0, 1]], axis=-1)
+    angle = np.arctan2(np.linalg.norm(skew, axis=1),
+                       0.5 * (np.trace(relative, axis1=1, axis2=2) - 1.0))
+    ok = position <= solver.position_tolerance
+    if not solver.position_only:
+        ok &= angle <= solver.orientation_tolerance
+    elapsed = time.perf_counter() - started
+    results = tuple(IkResult(q=q[i], success=bool(ok[i]), position_error=float(position[i]),
+                             orientation_error=float(angle[i]), cost=float("nan"), generations=0,
+                             solve_time=elapsed, reason="planned") for i in range(solved))
     steps = np.max(np.abs(np.diff(q, axis=0)), axis=1) if solved > 1 else np.zeros(0)
     length = float(np.linalg.norm(np.diff(q, axis=0), axis=1).sum()) if solved > 1 else 0.0
     return PathPlan(results=results, poses=poses, fraction=solved / poses if poses else 0.0,
