@@ -254,6 +254,9 @@ def main(argv=None) -> int:
     if argv and argv[0] == "peers":              # pso-ik-bench peers ...: pso_ik_ros/peers.py
         from . import peers
         return peers.main(argv[1:])
+    if argv and argv[0] == "paths":              # pso-ik-bench paths ...: pso_ik_ros/path_bench.py
+        from . import path_bench
+        return path_bench.main(argv[1:])
     parser = argparse.ArgumentParser(prog="pso-ik-bench", description=__doc__.split("\n")[0])
     parser.add_argument("--robot", default="sia20d", help="built-in name or robot YAML path")
     parser.add_argument("--objective", default=None, help="default: the preset's",

@@ -142,14 +142,16 @@ def diverse_solutions(solver: IkSolver, target: np.ndarray, count: int, spacing:
 
 def _track(solver, targets, start_q, start_index, direction, params, local, stop=None):
     """Track branches (B, n), solved at pose ``start_index``, pose by pose in ``direction``
-    (+1 / -1). Returns q (B, poses, n) with NaN where a branch had failed, and the index each
-    branch failed at (poses or -1 when it reached the end)."""
+    (+1 / -1). Returns q (B, poses, n) with NaN where a branch had failed, the index each
+    branch failed at (poses or -1 when it reached the end), and whether it failed by a step
+    over ``max_joint_step`` (B,)."""
     robot, count = solver.robot, len(start_q)
     poses = len(targets)
     q_all = np.full((count, poses, robot.dof), np.nan)
     q_all[:, start_index] = start_q
     alive = np.ones(count, bool)
     failed_at = np.full(count, poses if direction > 0 else -1)
+    jumped = np.zeros(count, bool)          # failed by a step over max_joint_step
     current = start_q.copy()
     i = start_index + direction
     while 0 <= i < poses and alive.any():
@@ -159,14 +161,15 @@ def _track(solver, targets, start_q, start_index, direction, params, local, stop
                                  solver.position_tolerance, solver.orientation_tolerance,
                                  limit_gain=params.limit_gain, position_only=solver.position_only)
         jump = np.max(np.abs(q - current[alive]), axis=1) > params.max_joint_step
-        ok &= ~jump
         index = np.flatnonzero(alive)
+        jumped[index[ok & jump]] = True
+        ok &= ~jump
         current[index[ok]] = q[ok]
         q_all[index[ok], i] = q[ok]
         failed_at[index[~ok]] = i
         alive[index[~ok]] = False
         i += direction
-    return q_all, failed_at
+    return q_all, failed_at, jumped
 
 
 class PlanAborted(RuntimeError):
@@ -195,8 +198,9 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
     first = solver.solve(targets[0], seed=seed)
     best_q, best_failed, tried = None, 0, 1
     if first.success:
-        q_all, failed_at = _track(solver, targets, first.q[None], 0, +1, params, local, stop)
-        best_q, best_failed = q_all[0], int(failed_at[0])
+        q_all, failed_at, jumped = _track(solver, targets, first.q[None], 0, +1, params, local,
+                                          stop)
+        best_q, best_failed, best_jumped = q_all[0], int(failed_at[0]), bool(jumped[0])
     if best_failed == poses:
         return _plan(solver, targets, best_q, poses, tried, started, "tracked from the seed")
 
@@ -204,15 +208,17 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
     failure = best_failed if first.success else 0
     complete, partial = [], []
     if best_q is not None:
-        partial.append((best_failed, best_q))
+        partial.append((best_failed, best_q, best_jumped))
     for anchor in dict.fromkeys([0, failure]):
         starts = diverse_solutions(solver, targets[anchor], params.branches, params.distinct, rng)
         tried += len(starts)
         if not len(starts):
             continue
-        forward, fail_f = _track(solver, targets, starts, anchor, +1, params, local, stop)
+        forward, fail_f, jump_f = _track(solver, targets, starts, anchor, +1, params, local,
+                                         stop)
         if anchor > 0:
-            backward, fail_b = _track(solver, targets, starts, anchor, -1, params, local, stop)
+            backward, fail_b, jump_b = _track(solver, targets, starts, anchor, -1, params, local,
+                                              stop)
             both = np.where(np.isnan(forward), backward, forward)
             whole = (fail_f == poses) & (fail_b == -1)
             reach = np.where(fail_b == -1, fail_f, 0)     # a branch broken before 0 has no prefix
@@ -222,7 +228,7 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
             if whole[k]:
                 complete.append(both[k])
             else:
-                partial.append((int(reach[k]), both[k]))
+                partial.append((int(reach[k]), both[k], bool(jump_f[k])))
     if complete:
         def cost(q):
             steps = np.linalg.norm(np.diff(q, axis=0), axis=1).sum()
@@ -234,9 +240,11 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
     if not partial:
         return _plan(solver, targets, np.zeros((0, robot.dof)), poses, tried, started,
                      "no solution of the first pose")
-    reach, q = max(partial, key=lambda item: item[0])
+    reach, q, jumped = max(partial, key=lambda item: item[0])
+    why = (f"; it stops at a joint step over max_joint_step = {params.max_joint_step:g} rad"
+           if jumped else "")
     return _plan(solver, targets, q[:reach], poses, tried, started,
-                 f"no branch completes; the furthest reaches pose {reach} of {poses}")
+                 f"no branch completes; the furthest reaches pose {reach} of {poses}{why}")
 
 
 def _plan(solver, targets, q, poses, tried, started, reason) -> PathPlan:

@@ -38,7 +38,8 @@ def test_a_path_whose_seed_branch_runs_into_a_limit_is_completed_on_another(tria
     # a start on another branch of the first pose (the robot happens to be there)
     seed = diverse_solutions(solver, targets[0], 8, 0.3, np.random.default_rng(1))[branch]
     assert np.max(np.abs(seed - q_true[0])) > 0.3
-    tracked, failed = _track(solver, targets, seed[None], 0, +1, PlannerParams(), LocalParams())
+    tracked, failed, _ = _track(solver, targets, seed[None], 0, +1, PlannerParams(),
+                                LocalParams())
     assert failed[0] < len(targets)                        # greedy tracking from it fails
     last = tracked[0, failed[0] - 1]
     assert np.min(np.minimum(last - SIA.lower, SIA.upper - last)) < 0.05   # at a limit
@@ -100,6 +101,7 @@ def test_max_joint_step_fails_a_forced_flip():
     b = SIA.fk(np.radians([150, 30, 0, 60, 0, 40, 0]))   # the arm turned 150 deg about S
     plan = plan_path(solver, np.stack([a, b]), seed=np.radians([0, 30, 0, 60, 0, 40, 0]), rng=0)
     assert not plan.complete and plan.first_failed_index == 1 and plan.fraction == 0.5
+    assert "max_joint_step" in plan.reason
     loose = plan_path(solver, np.stack([a, b]), seed=np.radians([0, 30, 0, 60, 0, 40, 0]),
                       params=PlannerParams(max_joint_step=4.0), rng=0)
     assert loose.complete and loose.joint_steps.max() > 2.0

@@ -1,0 +1,71 @@
+"""Paths on the node: the planner completes from another branch, a forced flip is refused by
+max_joint_step, the trajectory is within the limits, RViz markers arrive over DDS."""
+import sys
+from pathlib import Path as FilePath
+
+import numpy as np
+from visualization_msgs.msg import Marker, MarkerArray
+
+from pso_ik_ros.conversions import matrix_to_pose, path_message
+from pso_ik_ros.core import IkSolver
+from pso_ik_ros.core.planner import PlannerParams, _track, diverse_solutions
+from pso_ik_ros.core.local import LocalParams
+from pso_ik_ros.launching import wait_for
+
+from checks import SIA, check_trajectory
+
+sys.path.insert(0, str(FilePath(__file__).resolve().parents[1] / "core"))
+from test_planner import constructed_path  # noqa: E402
+
+
+def markers_of(ros_node, client, name):
+    received = []
+    ros_node.create_subscription(MarkerArray, f"/{name}/path_markers", received.append, 10)
+    return received
+
+
+def test_a_path_from_another_branch_completes_and_draws_its_markers(ros_node, start_node):
+    name = "pso_ik_planner"
+    _, client = start_node(name, "-p", "rng_seed:=3")
+    markers = markers_of(ros_node, client, name)
+    _, targets = constructed_path(0)
+    solver = IkSolver(SIA, rng=0)
+    seed = diverse_solutions(solver, targets[0], 8, 0.3, np.random.default_rng(1))[1]
+    _, failed, _ = _track(solver, targets, seed[None], 0, +1, PlannerParams(), LocalParams())
+    assert failed[0] < len(targets)                        # greedy tracking from it fails
+    # put the node's last solution on that branch, as three unrelated calls might
+    response = client.solve(matrix_to_pose(targets[0]), seed=seed.tolist())
+    assert response.success and np.allclose(response.solution.position, seed, atol=1e-3)
+    status, trajectory = client.send_path(path_message(targets, "base_link"))
+    assert status.published and status.solved == len(targets), status.message
+    assert "another branch" in status.message
+    check_trajectory(SIA, trajectory, targets)
+    assert wait_for(lambda: markers, 5.0, client.spin)
+    array = markers[-1]
+    assert array.markers[0].action == Marker.DELETEALL
+    kinds = {m.type: m for m in array.markers[1:]}
+    assert len(kinds[Marker.LINE_STRIP].points) == len(targets)        # the reached tool path
+    assert Marker.SPHERE_LIST not in kinds                             # nothing unsolved
+    assert all(m.header.frame_id == "base_link" for m in array.markers[1:])
+
+
+def test_a_forced_flip_fails_the_path_at_that_pose(ros_node, start_node):
+    name = "pso_ik_flip"
+    _, client = start_node(name, "-p", "rng_seed:=4", "-p", "allow_partial_path:=true")
+    markers = markers_of(ros_node, client, name)
+    q_a = np.radians([0, 30, 0, 60, 0, 40, 0])
+    a, b = SIA.fk(q_a), SIA.fk(np.radians([150, 30, 0, 60, 0, 40, 0]))
+    assert client.solve(matrix_to_pose(a), seed=q_a.tolist()).success
+    status, trajectory = client.send_path(path_message(np.stack([a, b]), "base_link"))
+    assert status.solved == 1 and status.first_failed_index == 1 and status.fraction == 0.5
+    assert "max_joint_step" in status.message and status.published
+    assert trajectory is not None and len(trajectory.points) == 1     # the solved prefix
+    assert wait_for(lambda: markers, 5.0, client.spin)
+    unsolved = [m for m in markers[-1].markers if m.type == Marker.SPHERE_LIST]
+    assert len(unsolved) == 1 and len(unsolved[0].points) == 1
+    assert unsolved[0].color.r == 1.0 and unsolved[0].color.g == 0.0
+    # with a loose threshold the same Path goes through, flip and all
+    assert client.set_parameters(max_joint_step=4.0)[0].successful
+    assert client.solve(matrix_to_pose(a), seed=q_a.tolist()).success
+    status, trajectory = client.send_path(path_message(np.stack([a, b]), "base_link"))
+    assert status.published and status.solved == 2, status.message
