@@ -216,17 +216,19 @@ class PsoIkNode(Node):
 
     def _robot_from_urdf(self, urdf, base, tip, where, given):
         robot = robot_from_urdf(urdf, base, tip, source=where)
-        ignored = sorted(set(given) - {"robot.max_velocity"})
-        if "robot.max_velocity" in given:      # for URDFs without <limit velocity>
-            velocity = np.asarray(given["robot.max_velocity"], dtype=float)
-            if velocity.shape != (robot.dof,) or not np.all(velocity > 0):
-                raise StartupError(f"parameter robot.max_velocity must hold {robot.dof} values "
-                                   "> 0 rad/s, one per joint of the URDF chain")
-            robot = dataclasses.replace(robot, max_velocity=velocity)
+        limits = ("robot.max_velocity", "robot.max_acceleration")
+        ignored = sorted(set(given) - set(limits))
+        for name, unit in zip(limits, ("rad/s", "rad/s^2")):   # URDF has no accelerations
+            if name in given:
+                values = np.asarray(given[name], dtype=float)
+                if values.shape != (robot.dof,) or not np.all(values > 0):
+                    raise StartupError(f"parameter {name} must hold {robot.dof} values > 0 "
+                                       f"{unit}, one per joint of the URDF chain")
+                robot = dataclasses.replace(robot, **{name.split(".")[1]: values})
         self.get_logger().info(
             f"robot from {where}: {robot.dof} joints {base} -> {tip} "
             f"({', '.join(robot.joint_names)}); robot_config and the DH robot.* parameters "
-            f"are not used" + (f" (ignored: {', '.join(ignored)})" if ignored else ""))
+            f"are not used (robot.max_velocity and robot.max_acceleration apply)" + (f" (ignored: {', '.join(ignored)})" if ignored else ""))
         return robot
 
     def config(self) -> NodeConfig:

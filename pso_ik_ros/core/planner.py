@@ -36,7 +36,7 @@ class PlannerParams:
                                          # (MoveIt's jump threshold); a larger one fails the pose
     branches: int = 8                    # diverse solutions tracked together when greedy fails
     distinct: float = 0.3                # two solutions closer than this (max |dq|) are one [rad]
-    limit_gain: float = 0.05             # null-space pull per step on a joint at its limit,
+    limit_gain: float = 0.02             # null-space pull per pose on a joint at its limit,
                                          # as a fraction of its range (0 in the middle 60 %)
     seed_weight: float = 1.0             # cost of distance from the seed vs joint motion
     iterations: int = 25                 # Levenberg-Marquardt iterations per pose and branch
@@ -81,7 +81,7 @@ class PathPlan:
 
 def track_rows(robot, target: np.ndarray, q_prev: np.ndarray, local: LocalParams,
                position_tolerance: float, orientation_tolerance: float, *,
-               limit_gain: float = 0.05, position_only: bool = False):
+               limit_gain: float = 0.02, position_only: bool = False):
     """Move every row of q_prev (B, n) [rad] to ``target`` (4, 4): first a self-motion step
     away from the joint limits, then batched Levenberg-Marquardt, each row on its own.
     Returns (q (B, n), success (B,))."""

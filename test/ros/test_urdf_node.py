@@ -11,6 +11,7 @@ from std_msgs.msg import String
 from pso_ik_ros.conversions import matrix_to_pose, path_message
 from pso_ik_ros.core import circle_path, load_robot, urdf_from_robot
 from pso_ik_ros.core.robot import builtin_config_path
+from pso_ik_ros.core.timing import sample_quintic
 from pso_ik_ros.launching import NodeProcess, ros_environment
 
 from checks import SIA, check_solution, check_trajectory
@@ -51,13 +52,17 @@ def test_robot_description_on_the_command_line_with_a_velocity_override(start_no
     process, client = start_node("pso_ik_urdf_arg", "-p", f"robot_description:={urdf}",
                                  "-p", "base_link:=base_link", "-p", "tip_link:=tool0",
                                  "-p", "robot.max_velocity:=[1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]",
+                                 "-p", "robot.max_acceleration:=[2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0]",
                                  "-p", "rng_seed:=2")
     assert solve_random_targets(client, SIA, 4, seed=1) >= 3
     targets = circle_path(SIA.fk(SIA.home), radius=0.03, points=10)
     status, trajectory = client.send_path(path_message(targets, "base_link"))
     q, times = check_trajectory(SIA, trajectory, targets)
-    speed = np.abs(np.diff(q, axis=0)) / np.diff(times)[:, None]
-    assert speed.max() <= 1.0 + 1e-6                      # timed with the 1 rad/s override
+    v = np.array([p.velocities for p in trajectory.points])
+    a = np.array([p.accelerations for p in trajectory.points])
+    _, _, vs, acc = sample_quintic(q, times, v, a, samples=64)
+    assert np.abs(vs).max() <= 1.0 + 1e-6                 # timed with the 1 rad/s override
+    assert np.abs(acc).max() <= 2.0 + 1e-6                # and the 2 rad/s^2 one
 
 
 def test_the_urdf_can_come_from_the_robot_description_topic(ros_node, start_node):
