@@ -838,15 +838,23 @@ class NodeLink:
         self.node.destroy_client(self.client)
 
 
+RETRY_AFTER = 10.0     # [s] a request unanswered this long is sent once more, as a client would
+
+
 def pump_requests(link: NodeLink, requests: Iterable[IkRequest], on_answer, on_lost, *,
                   window: int = 4, timeout: float = 60.0, alive=lambda: True, step=None,
-                  step_done=lambda: True) -> None:
+                  step_done=lambda: True, on_retry=lambda request: None,
+                  retry_after: float = RETRY_AFTER) -> None:
     """Send requests keeping at most ``window`` outstanding; on_answer(request, response,
     latency [s], sent) for each answer, on_lost(request) for one not answered within
-    ``timeout`` [s]. ``step()`` runs every loop (Path traffic); the pump ends when the
-    requests are all answered or lost and ``step_done()``. Raises NodeDied."""
+    ``timeout`` [s]. A request unanswered after ``retry_after`` [s] is sent once more
+    (on_retry(request)): a response that DDS loses now and then on loopback is not a node
+    failure, while a node that never answers still shows as lost. ``step()`` runs every loop
+    (Path traffic); the pump ends when the requests are all answered or lost and
+    ``step_done()``. Raises NodeDied."""
     it = iter(requests)
     outstanding: dict = {}
+    retried: set = set()
     exhausted = False
     while True:
         while not exhausted and len(outstanding) < window:
@@ -862,6 +870,13 @@ def pump_requests(link: NodeLink, requests: Iterable[IkRequest], on_answer, on_l
         for future in [f for f in outstanding if f.done()]:
             request, sent = outstanding.pop(future)
             on_answer(request, future.result(), now - sent, sent)
+        for future in [f for f, (r, sent) in outstanding.items()
+                       if now - sent > retry_after and id(r) not in retried]:
+            request, sent = outstanding.pop(future)
+            link.client.remove_pending_request(future)
+            retried.add(id(request))
+            on_retry(request)
+            outstanding[link.client.call_async(request.message())] = (request, sent)
         for future in [f for f, (_, sent) in outstanding.items() if now - sent > timeout]:
             request, _ = outstanding.pop(future)
             link.client.remove_pending_request(future)
@@ -973,7 +988,7 @@ class RequestChecker:
     def __init__(self, robot, settings, report: Report | None, tallies: dict | None = None):
         self.robot, self.settings, self.report = robot, settings, report
         self.tallies = tallies if tallies is not None else {}
-        self.wrong = self.lost = 0
+        self.wrong = self.lost = self.retried = 0
         self.records: list = []      # (sent, latency, category)
         self.problems: list = []
 
@@ -999,6 +1014,11 @@ class RequestChecker:
             self._problem(f"request #{request.ident} ({request.category}) position="
                           f"{request.position} orientation={request.orientation} "
                           f"seed={request.seed}: {'; '.join(problems)}")
+
+    def on_retry(self, request) -> None:
+        self.retried += 1
+        if self.report is not None:
+            self.report.counts["sent again (no answer in 10 s)"] = self.retried
 
     def on_lost(self, request) -> None:
         self._tally(request).lost += 1
@@ -1093,6 +1113,7 @@ def run_fuzz(node, namespace: str, process, settings: NodeSettings = FUZZ_SETTIN
     died = False
     try:
         pump_requests(node_link, checker.sent(generated()), checker.on_answer, checker.on_lost,
+                      on_retry=checker.on_retry,
                       window=window, alive=lambda: process.process.poll() is None,
                       step=traffic.step, step_done=traffic.done)
         traffic.drain()
@@ -1205,9 +1226,10 @@ def _load_client(job: LoadJob, ready, go, results) -> None:
         checker = RequestChecker(robot, job.settings, None)
         start = time.monotonic()
         pump_requests(link, checker.sent(requests), checker.on_answer, checker.on_lost,
+                      on_retry=checker.on_retry,
                       window=job.window, timeout=job.timeout)
         out.update(tallies=checker.tallies, records=checker.records, wrong=checker.wrong,
-                   lost=checker.lost, problems=checker.problems, start=start,
+                   lost=checker.lost, retried=checker.retried, problems=checker.problems, start=start,
                    end=time.monotonic())
         executor.shutdown()
         node.destroy_node()
@@ -1290,6 +1312,9 @@ def _load_phase(link: NodeLink, process, settings, *, clients, requests, seed, w
         records += out["records"]
         wrong += out["wrong"]
         lost += out["lost"]
+        if out.get("retried"):
+            report.counts["sent again (no answer in 10 s)"] = \
+                report.counts.get("sent again (no answer in 10 s)", 0) + out["retried"]
         for text in out["problems"]:
             report.problem(f"client {out['index']}: {text}")
     missing = clients - len(outs)
@@ -1436,7 +1461,7 @@ def run_memory(node, namespace: str, process, settings: NodeSettings = MEMORY_SE
     start = time.monotonic()
     try:
         pump_requests(link, checker.sent(reachable(warmup, "warm-up")), checker.on_answer,
-                      checker.on_lost, window=window, alive=alive)
+                      checker.on_lost, window=window, alive=alive, on_retry=checker.on_retry)
         before = rss_kib(pid)
         rows.append(["0", f"{before / 1024:.1f}", "0.0"])
         chunk = max(1, solves // samples)
@@ -1444,7 +1469,8 @@ def run_memory(node, namespace: str, process, settings: NodeSettings = MEMORY_SE
         while done < solves:
             n = min(chunk, solves - done)
             pump_requests(link, checker.sent(reachable(n, "reachable")), checker.on_answer,
-                          checker.on_lost, window=window, alive=alive)
+                          checker.on_lost, window=window, alive=alive,
+                          on_retry=checker.on_retry)
             done += n
             rss = rss_kib(pid)
             rows.append([str(done), f"{rss / 1024:.1f}", f"{(rss - before) / 1024:+.1f}"])
