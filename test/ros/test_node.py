@@ -178,7 +178,8 @@ def test_service_answers_while_a_long_path_is_solved(start_node):
     # The paper preset takes ~35 ms a pose, so 200 poses keep the path callback busy for seconds;
     # loose tolerances let it go on to the end instead of stopping at its first miss.
     _, client = start_node("pso_ik_busy", "-p", "pso.preset:=paper", "-p", "rng_seed:=1",
-                           "-p", "position_tolerance:=0.5", "-p", "orientation_tolerance:=3.2", "-p", "max_joint_step:=10.0")
+                           "-p", "position_tolerance:=0.5", "-p", "orientation_tolerance:=3.2",
+                           "-p", "max_joint_step:=10.0")   # the paper swarm jumps
     start = SIA.fk(SIA.home)
     long_path = circle_path(start, radius=0.1, points=200)
     n_status = len(client.statuses)

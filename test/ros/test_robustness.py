@@ -202,7 +202,8 @@ def test_a_parameter_change_during_a_path_never_applies_half_way(start_node):
     # The paper preset keeps a 150-pose path busy for seconds; velocity_scaling changes while it
     # is solved, and the whole trajectory is still timed with the value it started with.
     _, client = start_node("pso_ik_torn", "-p", "pso.preset:=paper", "-p", "rng_seed:=1",
-                           "-p", "position_tolerance:=0.5", "-p", "orientation_tolerance:=3.2", "-p", "max_joint_step:=10.0")
+                           "-p", "position_tolerance:=0.5", "-p", "orientation_tolerance:=3.2",
+                           "-p", "max_joint_step:=10.0")   # the paper swarm jumps
     targets = circle_path(SIA.fk(SIA.home), radius=0.05, points=150)
     n_status = len(client.statuses)
     client.publisher.publish(path_message(targets, "base_link"))
@@ -376,7 +377,8 @@ def test_a_fixed_rng_seed_repeats_the_answers(start_node):
 def test_a_signal_ends_the_node_cleanly_while_a_long_path_is_solved(start_node, sig):
     process, client = start_node(f"pso_ik_{sig.name.lower()}", "-p", "pso.preset:=paper",
                                  "-p", "position_tolerance:=0.5",
-                                 "-p", "orientation_tolerance:=3.2", "-p", "max_joint_step:=10.0")
+                                 "-p", "orientation_tolerance:=3.2",
+                                 "-p", "max_joint_step:=10.0")   # the paper swarm jumps
     n_status = len(client.statuses)
     client.publisher.publish(path_message(circle_path(SIA.fk(SIA.home), 0.05, 2000), ""))
     time.sleep(1.0)
