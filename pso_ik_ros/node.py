@@ -127,6 +127,12 @@ class PsoIkNode(Node):
             None if seed < 0 else seed).spawn(2)
 
         self._solver(self._config, self._service_rng)      # builds the start library now
+        if self.robot.max_acceleration is not None:
+            # import toppra (and scipy) now: an import inside the first Path would hold the
+            # interpreter for seconds on a cold machine and stall the service meanwhile
+            mid = self.robot.mid
+            time_parameterize(np.stack([mid, mid + 0.01]), self.robot.max_velocity,
+                              self.robot.max_acceleration)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self.create_service(SolveIK, "~/solve_ik", self._on_solve_ik,

@@ -144,7 +144,8 @@ class Report:
 
     @property
     def failed(self) -> bool:
-        return any(self.counts.values())
+        """Any failure count; a request sent again (and then answered) is not a failure."""
+        return any(v for k, v in self.counts.items() if not k.startswith("sent again"))
 
     def problem(self, text: str, limit: int = 30) -> None:
         if len(self.problems) < limit:
