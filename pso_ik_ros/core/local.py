@@ -139,9 +139,10 @@ def solve_batch(robot, target: np.ndarray, q0: np.ndarray, params: LocalParams,
         jw = jac[:, :rows] * weights[:, None]
         # Joints held at a limit by the descent direction J^T e stay there: their columns go,
         # so the others do the work (an active set) instead of steps clipped away every time.
-        descent = (ew[:, None, :] @ jw)[:, 0]
-        blocked = ((q <= lower) & (descent < 0.0)) | ((q >= upper) & (descent > 0.0))
-        if blocked.any():
+        at_lower, at_upper = q <= lower, q >= upper
+        if at_lower.any() or at_upper.any():
+            descent = (ew[:, None, :] @ jw)[:, 0]
+            blocked = (at_lower & (descent < 0.0)) | (at_upper & (descent > 0.0))
             jw *= ~blocked[:, None, :]
         jwt = jw.transpose(0, 2, 1)
         normal = jw @ jwt
