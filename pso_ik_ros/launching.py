@@ -52,6 +52,31 @@ class NodeProcess:
         return self.process.returncode
 
 
+def answered_once(client, make_request, spin, timeout: float = 30.0, attempt: float = 2.0) -> bool:
+    """Call ``client`` with ``make_request()`` (a request that changes nothing on the server)
+    until one answer arrives, each try given ``attempt`` [s]; False after ``timeout`` [s].
+
+    Fast DDS drops a response when the server has not yet matched the client's response reader
+    (it waits 100 ms: "failed to send response ... client will not receive response"), which
+    happens right after ``service_is_ready()`` on a loaded machine: a client that must not lose
+    a counted request warms up with this first."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        future = client.call_async(make_request())
+        if wait_for(future.done, min(attempt, max(0.0, deadline - time.monotonic())), spin):
+            return True
+        client.remove_pending_request(future)
+    return False
+
+
+def refused_solve_request():
+    """A SolveIK request the node refuses at once (the zero quaternion): it changes nothing."""
+    from pso_ik_interfaces.srv import SolveIK
+    request = SolveIK.Request()
+    request.target.orientation.w = 0.0
+    return request
+
+
 def wait_for(predicate, timeout: float, spin=None, period: float = 0.05) -> bool:
     """Call spin() (if given) until predicate() is true or timeout [s] passes."""
     deadline = time.monotonic() + timeout

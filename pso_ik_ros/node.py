@@ -34,7 +34,8 @@ from .core.planner import PlanAborted, PlannerParams, plan_path
 from .core.timing import TimedPath, time_from_stamps, time_parameterize
 from .markers import path_markers
 from .core.robot import flat_parameters
-from .params import SPECS, NodeConfig, ParameterError, build_config, declaration, descriptor
+from .params import (BY_NAME, SPECS, NodeConfig, ParameterError, build_config, declaration,
+                     descriptor)
 
 # Bounded queues: a flood of Paths or requests is dropped by DDS beyond these depths instead of
 # growing memory (all clients together should keep at most SERVICE_QUEUE_DEPTH requests waiting).
@@ -252,7 +253,7 @@ class PsoIkNode(Node):
     def _on_set_parameters(self, parameters):
         """Refuse, with a reason, any change that start-up would refuse; change nothing then."""
         for parameter in parameters:
-            spec = next((s for s in SPECS if s.name == parameter.name), None)
+            spec = BY_NAME.get(parameter.name)
             if spec is not None and spec.read_only:
                 return SetParametersResult(successful=False, reason=(
                     f"parameter {spec.name} is read-only after start-up"))

@@ -21,6 +21,7 @@ import numpy as np
 
 from .core import IkSolver, circle_path, line_path, load_robot, square_path
 from .core.planner import PlannerParams, plan_path
+from .core.targets import random_configurations
 
 FAMILIES = ("circle", "line", "square", "constructed")
 
@@ -38,7 +39,7 @@ class Tally:
 
 def make_path(robot, family: str, rng: np.random.Generator):
     """(targets (N, 4, 4), seed (n,)) for one random case of ``family``."""
-    start = robot.lower + rng.random(robot.dof) * (robot.upper - robot.lower)
+    start = random_configurations(robot, 1, rng)[0]
     normal = rng.normal(size=3)
     normal /= np.linalg.norm(normal)
     first = np.cross(normal, rng.normal(size=3))
@@ -55,7 +56,7 @@ def make_path(robot, family: str, rng: np.random.Generator):
     qa = np.clip(start, low, high)
     qb = np.clip(qa + rng.normal(size=robot.dof) * 0.6, low, high)
     q = qa + np.linspace(0.0, 1.0, 40)[:, None] * (qb - qa)
-    return robot.fk(q), robot.lower + rng.random(robot.dof) * (robot.upper - robot.lower)
+    return robot.fk(q), random_configurations(robot, 1, rng)[0]
 
 
 def greedy(solver, targets, seed, max_joint_step):

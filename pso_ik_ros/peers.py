@@ -30,6 +30,7 @@ from .core import (IkSolver, PsoParams, load_robot, make_cost_fn, pose_errors,
                    quaternion_from_matrix, random_targets, square_path, tool_down_targets,
                    urdf_from_robot)
 from .core.pso import run_swarm
+from .core.targets import random_configurations
 
 POSITION_TOLERANCE = 1e-6        # [m] success test for every solver
 ORIENTATION_TOLERANCE = 1e-5     # [rad] geodesic angle
@@ -146,7 +147,7 @@ def trac_ik(robot, urdf, seed, workdir) -> Peer:
 
     def solve(target, q0):
         if q0 is None:      # cold: a random start in the limits (TRAC-IK then restarts itself)
-            q0 = robot.lower + rng.random(robot.dof) * (robot.upper - robot.lower)
+            q0 = random_configurations(robot, 1, rng)[0]
         w, x, y, z = quaternion_from_matrix(target)
         out = pytracik.ik(solver, np.asarray(q0, dtype=float), *target[:3, 3], x, y, z, w)
         return out[1:] if out[0] >= 0 else None
@@ -237,7 +238,7 @@ def pyswarms_peer(robot, urdf, seed, workdir) -> Peer:
     def solve(target, q0):
         cost = make_cost_fn(target, params.objective, quaternion_weight=params.quaternion_weight,
                             quaternion_conversion=params.quaternion_conversion)
-        start = robot.lower + rng.random((params.swarm_size, robot.dof)) * span
+        start = random_configurations(robot, params.swarm_size, rng)
         if q0 is not None:
             start[0] = q0       # the paper's elitism: the previous solution is a particle
         optimizer = ps.single.GlobalBestPSO(
@@ -273,7 +274,7 @@ def fk_disagreement(robot, fk: Callable, rng, count: int = FK_CHECKS) -> float:
     position [m] and rotation-matrix entries, whichever is larger."""
     rng = np.random.default_rng(rng)
     worst = 0.0
-    for q in robot.lower + rng.random((count, robot.dof)) * (robot.upper - robot.lower):
+    for q in random_configurations(robot, count, rng):
         theirs = np.asarray(fk(q), dtype=float)
         if theirs.shape != (4, 4) or not np.all(np.isfinite(theirs)):
             return math.inf
@@ -444,7 +445,7 @@ def swarm_loop(robot_name: str, seed: int = 0, repeats: int = 5,
         start = time.perf_counter()
         outcome = run_swarm(lambda x: cost(robot.fk(x)), robot.lower, robot.upper, params, rng)
         per_generation.append((time.perf_counter() - start) / outcome.generations)
-    x = robot.lower + rng.random((params.swarm_size, robot.dof)) * (robot.upper - robot.lower)
+    x = random_configurations(robot, params.swarm_size, rng)
     fk_only = _per_call(lambda: robot.fk(x))
     fk_cost = _per_call(lambda: cost(robot.fk(x)))
     pyswarms_us = None

@@ -813,24 +813,11 @@ class NodeLink:
         return False
 
     def warm_up(self, timeout: float = 30.0) -> bool:
-        """Fast DDS drops a response sent before the server has matched this client's reader
-        (it waits 100 ms: "failed to send response ... client will not receive response"),
-        which happens right after service_is_ready() on a busy machine. Send a request the
-        node refuses at once (the zero quaternion) until one is answered, so no counted
-        request is lost to discovery."""
-        from pso_ik_interfaces.srv import SolveIK
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            request = SolveIK.Request()
-            request.target.orientation.w = 0.0
-            future = self.client.call_async(request)
-            answer_by = min(deadline, time.monotonic() + 2.0)
-            while not future.done() and time.monotonic() < answer_by:
-                self.spin(0.02)
-            if future.done():
-                return True
-            self.client.remove_pending_request(future)
-        return False
+        """One refused request answered before any counted one (see
+        :func:`pso_ik_ros.launching.answered_once`): none is lost to discovery."""
+        from .launching import answered_once, refused_solve_request
+        return answered_once(self.client, refused_solve_request, lambda: self.spin(0.02),
+                             timeout)
 
     def destroy(self) -> None:
         for sub in self._subs:

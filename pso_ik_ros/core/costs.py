@@ -99,9 +99,10 @@ def make_cost_fn(target: np.ndarray, objective: str, *, quaternion_weight: float
 
 
 def pose_errors(target: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Position error [m] and geodesic orientation error [rad] of poses (..., 4, 4) to target."""
+    """Position error [m] and geodesic orientation error [rad] of poses (..., 4, 4) to target
+    (4, 4), or pose by pose to targets (..., 4, 4)."""
     target = np.asarray(target, dtype=float)
-    position = _row_norm(poses[..., :3, 3] - target[:3, 3])
+    position = _row_norm(poses[..., :3, 3] - target[..., :3, 3])
     angle = rotation_angle(quaternion_from_matrix(target), quaternion_from_matrix(poses))
     return position, angle
 

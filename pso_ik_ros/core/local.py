@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .targets import random_configurations
+
 
 
 @dataclass(frozen=True)
@@ -114,12 +116,17 @@ def solve_batch(robot, target: np.ndarray, q0: np.ndarray, params: LocalParams,
     rows = 3 if position_only else 6
     weights = np.array([1.0, 1.0, 1.0] + [params.rotation_scale] * 3)[:rows]
     eye = np.eye(rows)
-    tips, jac = robot.fk_and_jacobian(q) if initial is None else initial
-    tips, jac = np.array(tips), np.array(jac)      # own, writable copies (kept per row below)
     probe = rotation_probe(target)
-    residual, position, angle = pose_residuals(target, tips, position_only, probe)
-    ew = residual * weights                        # the weighted residual and its square
-    cost = np.einsum("ij,ij->i", ew, ew)
+
+    def evaluate(rows_q, known=None):
+        """Tips, Jacobians, errors [m], [rad], weighted residuals and their squares of rows."""
+        tips_, jac_ = robot.fk_and_jacobian(rows_q) if known is None else known
+        residual, position_, angle_ = pose_residuals(target, tips_, position_only, probe)
+        ew_ = residual * weights
+        return tips_, jac_, position_, angle_, ew_, np.einsum("ij,ij->i", ew_, ew_)
+
+    tips, jac, position, angle, ew, cost = evaluate(q, initial)
+    tips, jac = np.array(tips), np.array(jac)      # own, writable copies (kept per row below)
     damping = np.full(k, params.damping)
     iterations = 0
 
@@ -153,22 +160,14 @@ def solve_batch(robot, target: np.ndarray, q0: np.ndarray, params: LocalParams,
         if every_row:
             step[ok] = 0.0
         candidate = np.clip(q + step, lower, upper)
-        tips_c, jac_c = robot.fk_and_jacobian(candidate)
-        residual_c, position_c, angle_c = pose_residuals(target, tips_c, position_only, probe)
-        ew_c = residual_c * weights
-        cost_c = np.einsum("ij,ij->i", ew_c, ew_c)
+        tips_c, jac_c, position_c, angle_c, ew_c, cost_c = evaluate(candidate)
         better = cost_c < cost
         damping = np.where(better, np.maximum(damping * 0.3, 1e-6), damping * 10.0)
         if rng is not None:
             stalled = damping > 1e2
             if stalled.any():        # a fresh random start, taken whatever its cost
-                candidate[stalled] = lower + rng.random((int(stalled.sum()), len(lower))) * (
-                    upper - lower)
-                tips_c, jac_c = robot.fk_and_jacobian(candidate)
-                residual_c, position_c, angle_c = pose_residuals(target, tips_c, position_only,
-                                                                 probe)
-                ew_c = residual_c * weights
-                cost_c = np.einsum("ij,ij->i", ew_c, ew_c)
+                candidate[stalled] = random_configurations(robot, int(stalled.sum()), rng)
+                tips_c, jac_c, position_c, angle_c, ew_c, cost_c = evaluate(candidate)
                 better |= stalled
                 damping[stalled] = params.damping
         np.copyto(q, candidate, where=better[:, None])

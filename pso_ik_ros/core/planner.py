@@ -24,8 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .costs import pose_errors
 from .local import LocalParams, solve_batch
 from .solver import IkResult, IkSolver
+from .targets import random_configurations
 
 
 @dataclass(frozen=True)
@@ -129,7 +131,7 @@ def diverse_solutions(solver: IkSolver, target: np.ndarray, count: int, spacing:
     """Up to ``count`` distinct solutions (K, n) of one pose: the library's nearest starts and
     random ones, all tracked to the pose at once; those inside tolerance, most distinct kept."""
     robot = solver.robot
-    starts = robot.lower + rng.random((4 * count, robot.dof)) * (robot.upper - robot.lower)
+    starts = random_configurations(robot, 4 * count, rng)
     if solver.params.starts and solver.params.start_library >= solver.params.starts:
         library_starts, _ = solver._starts(target, None)
         starts = np.concatenate([library_starts, starts])
@@ -250,16 +252,8 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
 def _plan(solver, targets, q, poses, tried, started, reason) -> PathPlan:
     """The PathPlan of the solved prefix q (M, n)."""
     q = np.asarray(q, dtype=float).reshape(-1, solver.robot.dof)
-    q = q[:int(np.argmax(np.isnan(q).any(axis=1)))] if np.isnan(q).any() else q
     solved = len(q)
-    poses_reached = solver.robot.fk(q) if solved else np.zeros((0, 4, 4))
-    position = np.linalg.norm(targets[:solved, :3, 3] - poses_reached[:, :3, 3], axis=1)
-    relative = targets[:solved, :3, :3] @ poses_reached[:, :3, :3].transpose(0, 2, 1)
-    skew = 0.5 * np.stack([relative[:, 2, 1] - relative[:, 1, 2],
-                           relative[:, 0, 2] - relative[:, 2, 0],
-                           relative[:, 1, 0] - relative[:, 0, 1]], axis=-1)
-    angle = np.arctan2(np.linalg.norm(skew, axis=1),
-                       0.5 * (np.trace(relative, axis1=1, axis2=2) - 1.0))
+    position, angle = pose_errors(targets[:solved], solver.robot.fk(q).reshape(solved, 4, 4))
     ok = position <= solver.position_tolerance
     if not solver.position_only:
         ok &= angle <= solver.orientation_tolerance

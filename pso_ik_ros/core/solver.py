@@ -16,6 +16,7 @@ from .costs import make_cost_fn, position_error_mm
 from .local import LocalParams, pose_residuals, solve_batch
 from .pso import PsoParams, run_swarm
 from .robot import Robot
+from .targets import random_configurations
 
 
 @dataclass(frozen=True)
@@ -66,8 +67,10 @@ class IkSolver:
         self.orientation_tolerance = orientation_tolerance
         self.timeout = timeout
         self.position_only = position_only
-        if self.params.starts and self.params.start_library >= self.params.starts:
-            start_library(robot, self.params.start_library)   # built once, not in a solve
+        # the robot's start library, built once per robot (not in a solve) and kept at hand
+        p = self.params
+        self._library = (start_library(robot, p.start_library)
+                         if p.starts and p.start_library >= p.starts else None)
 
     def check_seed(self, seed) -> np.ndarray | None:
         """The seed as a (n,) float array, or None; ValueError saying what is wrong with it."""
@@ -148,7 +151,7 @@ class IkSolver:
             outcome = self._local(target, elite, self._memetic_local, deadline)
             rows = outcome.rows.copy()
             if outcome.success:
-                i = int(np.flatnonzero(np.all(rows == outcome.q, axis=1))[0])
+                i = int(np.argmax(outcome.solved))
                 rows[[0, i]] = rows[[i, 0]]
             return rows, outcome.success
 
@@ -199,14 +202,12 @@ class IkSolver:
         """(starts, n) joints and, for library starts, their (tips, Jacobians): the library
         configurations whose poses lie nearest the target (position [m^2] plus 0.3 m^2 per unit
         of 3 - trace(R_t^T R)), else random ones; the seed, if any, replaces the last row."""
-        count, robot = self.params.starts, self.robot
-        size = self.params.start_library
-        if size < count:
-            starts = robot.lower + self.rng.random((count, robot.dof)) * (robot.upper - robot.lower)
+        count, robot, library = self.params.starts, self.robot, self._library
+        if library is None:
+            starts = random_configurations(robot, count, self.rng)
             if seed is not None:
                 starts[-1] = seed
             return starts, None
-        library = start_library(robot, size)
         # |p - p_t|^2 + 0.3 (3 - R : R_t), less what is the same for every row: one product
         probe = np.empty(13)
         probe[:3] = -2.0 * target[:3, 3]
@@ -273,7 +274,7 @@ def start_library(robot: Robot, size: int) -> StartLibrary:
         cached = _LIBRARIES.get(robot, {}).get(size)
         if cached is None:
             rng = np.random.default_rng(20210903)
-            q = robot.lower + rng.random((size, robot.dof)) * (robot.upper - robot.lower)
+            q = random_configurations(robot, size, rng)
             tips, jacobians = robot.fk_and_jacobian(q)
             position = tips[:, :3, 3]
             features = np.concatenate([position, tips[:, :3, :3].reshape(size, 9),

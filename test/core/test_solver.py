@@ -1,9 +1,6 @@
 """PSO solver, paths and presets."""
 import dataclasses
 import math
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,7 +9,7 @@ from pso_ik_ros.core import (IkResult, IkSolver, PsoParams, circle_path, line_pa
                              path_joint_steps, square_path)
 from pso_ik_ros.core.pso import run_swarm
 
-ROOT = Path(__file__).resolve().parents[2]
+from hidden import run_hiding
 
 
 @pytest.fixture(scope="module", params=["sia20d", "sda20d"])
@@ -167,22 +164,15 @@ def test_solver_arguments_are_checked():
 
 def test_core_runs_with_rclpy_absent():
     # In a fresh interpreter that cannot import any ROS module, the core imports and solves.
-    code = (
-        "import sys, importlib.abc\n"
-        "class Hide(importlib.abc.MetaPathFinder):\n"
-        "    def find_spec(self, name, path=None, target=None):\n"
-        "        if name.split('.')[0] in ('rclpy', 'geometry_msgs', 'nav_msgs', 'sensor_msgs',"
-        " 'trajectory_msgs', 'std_msgs', 'pso_ik_interfaces'):\n"
-        "            raise ImportError(name)\n"
-        "sys.meta_path.insert(0, Hide())\n"
+    out = run_hiding(
+        ("rclpy", "geometry_msgs", "nav_msgs", "sensor_msgs", "trajectory_msgs", "std_msgs",
+         "pso_ik_interfaces"),
         "from pso_ik_ros.core import load_robot, IkSolver\n"
         "r = load_robot('sia20d')\n"
         "res = IkSolver(r, rng=0).solve(r.fk(r.home))\n"
         "assert res.success, res\n"
         "assert not any(m.split('.')[0] == 'rclpy' for m in sys.modules)\n"
         "print('ok')\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
-                         timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
 
 

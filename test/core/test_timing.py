@@ -1,6 +1,4 @@
 """Trajectory timing (core/timing.py): limits on the controller's quintic, waypoints, rest, input."""
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -9,6 +7,8 @@ import pytest
 from pso_ik_ros.core import (ConfigError, IkSolver, load_robot, robot_from_params, square_path,
                              TimedPath, sample_quintic, time_from_stamps, time_parameterize)
 from pso_ik_ros.core.robot import flat_parameters
+
+from hidden import run_hiding
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -174,19 +174,13 @@ def test_urdf_robots_have_no_acceleration_until_one_is_set():
 
 def test_the_core_imports_without_toppra():
     # toppra is imported inside time_parameterize only: the rest of the core works without it.
-    code = ("import sys, importlib.abc\n"
-            "class Hide(importlib.abc.MetaPathFinder):\n"
-            "    def find_spec(self, name, path=None, target=None):\n"
-            "        if name.split('.')[0] in ('toppra', 'scipy'):\n"
-            "            raise ImportError(name)\n"
-            "sys.meta_path.insert(0, Hide())\n"
-            "import numpy as np\n"
-            "from pso_ik_ros.core import load_robot, time_parameterize, time_from_stamps\n"
-            "r = load_robot('sia20d')\n"
-            "q = np.array([r.home, r.home + 0.2])\n"
-            "time_from_stamps(q, [0.0, 1.0], r.max_velocity, r.max_acceleration)\n"
-            "time_parameterize(q, r.max_velocity, r.max_acceleration, method='spline')\n"
-            "print('ok')\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
-                         timeout=60)
+    out = run_hiding(
+        ("toppra", "scipy"),
+        "import numpy as np\n"
+        "from pso_ik_ros.core import load_robot, time_parameterize, time_from_stamps\n"
+        "r = load_robot('sia20d')\n"
+        "q = np.array([r.home, r.home + 0.2])\n"
+        "time_from_stamps(q, [0.0, 1.0], r.max_velocity, r.max_acceleration)\n"
+        "time_parameterize(q, r.max_velocity, r.max_acceleration, method='spline')\n"
+        "print('ok')\n", timeout=60)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr

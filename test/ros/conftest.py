@@ -16,7 +16,8 @@ from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 from pso_ik_interfaces.msg import PathStatus  # noqa: E402
 from pso_ik_interfaces.srv import SolveIK  # noqa: E402
 from pso_ik_ros.core.robot import builtin_config_path  # noqa: E402
-from pso_ik_ros.launching import NodeProcess, ros_environment, wait_for  # noqa: E402
+from pso_ik_ros.launching import (NodeProcess, answered_once, refused_solve_request,  # noqa: E402
+                                  ros_environment, wait_for)
 
 
 class IkClient:
@@ -47,22 +48,14 @@ class IkClient:
                 and (self.warm_up() or True))
 
     def warm_up(self, timeout=30.0):
-        """Fast DDS drops a response when the server has not yet matched the client's response
-        reader (it waits 100 ms: "failed to send response ... client will not receive
-        response"), which can happen right after service_is_ready() on a loaded machine. Send
-        requests that change nothing (a zero quaternion is refused; GetParameters) until each
-        service has answered once."""
+        """Each service answers once, and a Path status arrives, before any test request
+        (Fast DDS may drop the first responses: see launching.answered_once). The requests
+        change nothing: a refused SolveIK, a GetParameters, an empty Path."""
         deadline = time.monotonic() + timeout
-        refused = SolveIK.Request()
-        refused.target.orientation.w = 0.0              # the zero quaternion: refused at once
-        for client, request in ((self.client, refused),
-                                (self.get_client, GetParameters.Request(names=["rng_seed"]))):
-            while True:
-                future = client.call_async(request)
-                if wait_for(future.done, 2.0, self.spin):
-                    break
-                client.remove_pending_request(future)
-                assert time.monotonic() < deadline, f"{client.srv_name} never answered"
+        for client, make in ((self.client, refused_solve_request),
+                             (self.get_client, lambda: GetParameters.Request(names=["rng_seed"]))):
+            assert answered_once(client, make, self.spin, timeout), \
+                f"{client.srv_name} never answered"
         n_status = len(self.statuses)            # the same for topics: an empty Path is refused
         while True:
             self.publisher.publish(Path())

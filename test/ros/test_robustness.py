@@ -16,7 +16,7 @@ from rclpy.parameter import Parameter
 
 from pso_ik_ros import node as node_module
 from pso_ik_ros.conversions import matrix_to_pose, path_message
-from pso_ik_ros.core import IkSolver, circle_path, line_path, pose_errors, square_path
+from pso_ik_ros.core import IkSolver, circle_path, line_path, square_path
 from pso_ik_ros.core.timing import time_parameterize
 from pso_ik_ros.launching import wait_for
 

@@ -4,7 +4,6 @@ import math
 import time
 
 import numpy as np
-import pytest
 from pso_ik_interfaces.srv import SolveIK
 
 from pso_ik_ros import stress
