@@ -14,8 +14,10 @@ setup(
         ("share/" + package_name + "/config", glob("config/*.yaml") + glob("config/*.urdf")),
     ],
     python_requires=">=3.10",
-    # toppra (and its scipy): trajectory timing, imported only inside core/timing.py
-    install_requires=["setuptools", "numpy", "PyYAML", "matplotlib", "tqdm", "toppra>=0.6.10"],
+    # toppra (and its scipy): trajectory timing, imported only inside core/timing.py;
+    # numba: the compiled kernels of core/kernels.py (every hot loop)
+    install_requires=["setuptools", "numpy", "PyYAML", "matplotlib", "tqdm", "toppra>=0.6.10",
+                      "numba>=0.60"],
     extras_require={
         "test": ["pytest"],
         # pso-ik-bench peers (pso_ik_ros/peers.py): the solvers we compare with; versions measured

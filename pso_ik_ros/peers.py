@@ -443,7 +443,7 @@ def swarm_loop(robot_name: str, seed: int = 0, repeats: int = 5,
     per_generation = []
     for _ in range(repeats):
         start = time.perf_counter()
-        outcome = run_swarm(lambda x: cost(robot.fk(x)), robot.lower, robot.upper, params, rng)
+        outcome = run_swarm(robot, target, params, rng, np.array([seed], dtype=np.uint64))
         per_generation.append((time.perf_counter() - start) / outcome.generations)
     x = random_configurations(robot, params.swarm_size, rng)
     fk_only = _per_call(lambda: robot.fk(x))

@@ -13,7 +13,7 @@ CHECK=${CHECK:-import pso_ik_ros.core, matplotlib, tqdm, pytest}
 VENV="$ROOT/$VENV_NAME"
 TAG="setup_${VENV_NAME#.venv-}"
 PYTHON=${PYTHON:-python3}
-PACKAGES=(numpy pyyaml matplotlib tqdm toppra pytest)
+PACKAGES=(numpy pyyaml matplotlib tqdm toppra "numba>=0.60" pytest)
 unset _ROS_WHEELS_BOOTSTRAP_COMPLETE
 
 # What the install depends on: the package list, the extra, the setup files and the Python

@@ -1,6 +1,7 @@
 """Pose objectives, each a plain function of a batch of tool poses built by a small factory.
 
-Every cost function maps poses (P, 4, 4) [m] to costs (P,). The paper's costs are in its own
+Every cost function maps poses (P, 4, 4) [m] to costs (P,); the arithmetic is the compiled
+:func:`.kernels.pose_costs`, the very code the swarm evaluates its particles with. The paper's costs are in its own
 units: position error in millimetres plus a weighted orientation term (eqs. 10-14). The solution
 test (is the pose reached?) lives apart from the costs, in SI units: :func:`pose_errors`.
 """
@@ -10,7 +11,8 @@ from typing import Callable
 
 import numpy as np
 
-from .rotations import quaternion_from_matrix, quaternion_from_matrix_paper, rotation_angle
+from . import kernels
+from .rotations import quaternion_from_matrix
 
 CostFn = Callable[[np.ndarray], np.ndarray]
 
@@ -22,9 +24,36 @@ def _row_norm(x: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("...i,...i->...", x, x))
 
 
+def _flat_poses(poses: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(np.asarray(poses, dtype=float).reshape(-1, 4, 4))
+
+
+def kernel_objective(objective: str, conversion: str = "paper") -> tuple[int, int]:
+    """(objective, conversion) codes of :func:`.kernels.pose_costs` and the swarm."""
+    codes = {"quaternion": kernels.OBJ_QUATERNION, "matrix": kernels.OBJ_MATRIX,
+             "quaternion_invariant": kernels.OBJ_INVARIANT, "position": kernels.OBJ_POSITION}
+    if objective not in codes:
+        raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+    return codes[objective], kernels.CONV_PAPER if conversion == "paper" else kernels.CONV_SHEPPERD
+
+
+def _kernel_cost(target: np.ndarray, objective: str, weight: float,
+                 conversion: str = "paper") -> CostFn:
+    code, conv = kernel_objective(objective, conversion)
+    target = np.ascontiguousarray(target, dtype=float)
+
+    def cost(poses: np.ndarray) -> np.ndarray:
+        flat = _flat_poses(poses)
+        out = np.empty(len(flat))
+        kernels.pose_costs(target, flat, code, conv, weight, out)
+        return out.reshape(np.shape(poses)[:-2])
+
+    return cost
+
+
 def position_error_mm(target: np.ndarray, poses: np.ndarray) -> np.ndarray:
     """Euclidean distance (eq. 10) between target (4, 4) and poses (P, 4, 4), in millimetres."""
-    return 1000.0 * _row_norm(poses[..., :3, 3] - target[:3, 3])
+    return _kernel_cost(target, "position", 1.0)(poses)
 
 
 def make_quaternion_cost(target: np.ndarray, weight: float = 200.0,
@@ -35,32 +64,12 @@ def make_quaternion_cost(target: np.ndarray, weight: float = 200.0,
     Not invariant to q -> -q: near a 180 deg target rotation the paper's conversion can flip the
     sign of one side and report a large error for the same rotation.
     """
-    to_quat = quaternion_from_matrix_paper if conversion == "paper" else quaternion_from_matrix
-    target = np.asarray(target, dtype=float)
-    qd = to_quat(target)
-
-    def cost(poses: np.ndarray) -> np.ndarray:
-        dq = qd - to_quat(poses)
-        orientation = np.abs(dq[..., 0]) + _row_norm(dq[..., 1:])
-        orientation *= weight
-        orientation += position_error_mm(target, poses)
-        return orientation
-
-    return cost
+    return _kernel_cost(target, "quaternion", weight, conversion)
 
 
 def make_matrix_cost(target: np.ndarray, weight: float = 60.0) -> CostFn:
     """The paper's rotation-matrix objective: mm + weight * sum of |R_d - R_c| over nine entries."""
-    target = np.asarray(target, dtype=float)
-    rd = target[:3, :3]
-
-    def cost(poses: np.ndarray) -> np.ndarray:
-        orientation = np.abs(poses[..., :3, :3] - rd).sum(axis=(-1, -2))
-        orientation *= weight
-        orientation += position_error_mm(target, poses)
-        return orientation
-
-    return cost
+    return _kernel_cost(target, "matrix", weight)
 
 
 def make_invariant_quaternion_cost(target: np.ndarray, weight: float = 200.0) -> CostFn:
@@ -71,19 +80,7 @@ def make_invariant_quaternion_cost(target: np.ndarray, weight: float = 200.0) ->
     the paper's s + v (~ theta / 2 for small errors). It is computed without extracting
     quaternions: |R_d - R_c|_F = 2 sqrt(2) sin(theta / 2), which keeps full precision near 0.
     """
-    target = np.asarray(target, dtype=float)
-    rd = target[:3, :3]
-
-    def cost(poses: np.ndarray) -> np.ndarray:
-        diff = (poses[..., :3, :3] - rd).reshape(poses.shape[:-2] + (9,))
-        half_angle = _row_norm(diff)
-        half_angle *= 1.0 / (2.0 * np.sqrt(2.0))
-        np.arcsin(np.minimum(half_angle, 1.0, out=half_angle), out=half_angle)
-        half_angle *= weight
-        half_angle += position_error_mm(target, poses)
-        return half_angle
-
-    return cost
+    return _kernel_cost(target, "quaternion_invariant", weight)
 
 
 def make_cost_fn(target: np.ndarray, objective: str, *, quaternion_weight: float = 200.0,
@@ -100,11 +97,18 @@ def make_cost_fn(target: np.ndarray, objective: str, *, quaternion_weight: float
 
 def pose_errors(target: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Position error [m] and geodesic orientation error [rad] of poses (..., 4, 4) to target
-    (4, 4), or pose by pose to targets (..., 4, 4)."""
-    target = np.asarray(target, dtype=float)
-    position = _row_norm(poses[..., :3, 3] - target[..., :3, 3])
-    angle = rotation_angle(quaternion_from_matrix(target), quaternion_from_matrix(poses))
-    return position, angle
+    (4, 4), or pose by pose to targets (..., 4, 4). Scalars for one pose."""
+    poses = np.asarray(poses, dtype=float)
+    flat = _flat_poses(poses)
+    targets = _flat_poses(target)
+    if len(targets) not in (1, len(flat)):
+        raise ValueError("pose_errors: one target, or one per pose")
+    position, angle = np.empty(len(flat)), np.empty(len(flat))
+    kernels.pose_errors(targets, flat, position, angle)
+    shape = poses.shape[:-2]
+    if not shape:
+        return position[0], angle[0]
+    return position.reshape(shape), angle.reshape(shape)
 
 
 def paper_orientation_error(target: np.ndarray, poses: np.ndarray) -> np.ndarray:

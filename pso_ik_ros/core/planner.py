@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kernels
 from .costs import pose_errors
 from .local import LocalParams, solve_batch
 from .solver import IkResult, IkSolver
@@ -96,22 +97,15 @@ def track_rows(robot, target: np.ndarray, q_prev: np.ndarray, local: LocalParams
 
 
 def self_motion(robot, q: np.ndarray, gain: float, position_only: bool = False) -> np.ndarray:
-    """One null-space step (I - J^+ J) for rows q (B, n) [rad]: joints in the outer 20 % of
-    their range are pulled towards mid-range, harder the closer they are to a limit (``gain``:
-    the pull at the limit, as a fraction of the range); the tool does not move to first order,
-    and joints in the middle of their range feel nothing, so an ordinary path has no jitter."""
-    lower, upper = robot.lower, robot.upper
-    mid, span = 0.5 * (lower + upper), upper - lower
-    offset = 2.0 * (q - mid) / span                                  # -1 .. 1
-    near = np.clip((np.abs(offset) - 0.8) / 0.2, 0.0, 1.0)
-    if not near.any():
-        return q
-    pull = -gain * near * np.sign(offset) * span
-    _, jac = robot.fk_and_jacobian(q)
-    jac = jac[:, :3] if position_only else jac
-    jt = jac.transpose(0, 2, 1)
-    inside = np.linalg.solve(jac @ jt + 1e-6 * np.eye(jac.shape[1]), (jac @ pull[..., None]))
-    return np.clip(q + pull - (jt @ inside)[..., 0], lower, upper)
+    """One null-space step (I - J^+ J) for rows q (B, n) [rad] (compiled:
+    :func:`.kernels.self_motion`): joints in the outer 20 % of their range are pulled towards
+    mid-range, harder the closer they are to a limit (``gain``: the pull at the limit, as a
+    fraction of the range); the tool does not move to first order, and joints in the middle of
+    their range feel nothing, so an ordinary path has no jitter. Returns a new array."""
+    out = np.array(q, dtype=float, ndmin=2, order="C")
+    links, prismatic = robot.kernel_args
+    kernels.self_motion(links, prismatic, robot.limits, out, float(gain), bool(position_only))
+    return out
 
 
 def _distinct(candidates: np.ndarray, count: int, spacing: float) -> np.ndarray:
@@ -132,9 +126,8 @@ def diverse_solutions(solver: IkSolver, target: np.ndarray, count: int, spacing:
     random ones, all tracked to the pose at once; those inside tolerance, most distinct kept."""
     robot = solver.robot
     starts = random_configurations(robot, 4 * count, rng)
-    if solver.params.starts and solver.params.start_library >= solver.params.starts:
-        library_starts, _ = solver._starts(target, None)
-        starts = np.concatenate([library_starts, starts])
+    if solver.params.starts:
+        starts = np.concatenate([solver.starts(target, solver.params.starts), starts])
     local = LocalParams(max_iterations=30, max_step=0.5)
     q, ok = track_rows(robot, target, starts, local, solver.position_tolerance,
                        solver.orientation_tolerance, limit_gain=0.0,
@@ -160,8 +153,8 @@ def _track(solver, targets, start_q, start_index, direction, params, local, stop
         if stop is not None and stop():
             raise PlanAborted(f"stopped at pose {i} of {poses}")
         q, ok = track_rows(robot, targets[i], current[alive], local,
-                                 solver.position_tolerance, solver.orientation_tolerance,
-                                 limit_gain=params.limit_gain, position_only=solver.position_only)
+                           solver.position_tolerance, solver.orientation_tolerance,
+                           limit_gain=params.limit_gain, position_only=solver.position_only)
         jump = np.max(np.abs(q - current[alive]), axis=1) > params.max_joint_step
         index = np.flatnonzero(alive)
         jumped[index[ok & jump]] = True

@@ -1,7 +1,7 @@
 """Global solver: particle swarm optimisation over joint space, as the paper's Algorithm 1.
 
-The swarm is one (P, n) array: every generation is a handful of numpy operations on the whole
-swarm and one batched forward-kinematics call; there is no Python loop over particles.
+The swarm is one (P, n) array drawn here; its generations run in one compiled kernel
+(:func:`.kernels.swarm_run`), with no Python between particles or generations.
 """
 from __future__ import annotations
 
@@ -12,7 +12,9 @@ from typing import Callable
 
 import numpy as np
 
-from .costs import OBJECTIVES
+from . import kernels
+from .costs import OBJECTIVES, kernel_objective
+from .local import Rows
 
 
 @dataclass(frozen=True)
@@ -115,88 +117,81 @@ PRESETS: dict[str, PsoParams] = {
 
 @dataclass(frozen=True)
 class SwarmOutcome:
-    """What one swarm run found: best joints (n,) [rad], their cost, generations run."""
+    """What one swarm run found: best joints (n,) [rad], their cost, generations run, and whether
+    a memetic step met the solution test (the swarm then stopped at once)."""
 
     q: np.ndarray
     cost: float
     generations: int
+    solved: bool = False
 
 
-def run_swarm(evaluate: Callable[[np.ndarray], np.ndarray], lower: np.ndarray, upper: np.ndarray,
-              params: PsoParams, rng: np.random.Generator,
-              seed: np.ndarray | None = None, deadline: float | None = None,
-              clock: Callable[[], float] | None = None,
-              local_step: Callable[[np.ndarray], tuple[np.ndarray, bool]] | None = None
-              ) -> SwarmOutcome:
-    """Minimise ``evaluate`` ((P, n) joints [rad] -> (P,) costs) inside [lower, upper].
+def pso_settings(params: PsoParams) -> np.ndarray:
+    """The kernel's swarm settings (kernels.P_SIZE,) from PsoParams."""
+    pso = np.empty(kernels.P_SIZE)
+    pso[kernels.P_W_STEP] = params.inertia_step
+    pso[kernels.P_W_MIN] = params.inertia_min
+    pso[kernels.P_C1], pso[kernels.P_C2] = params.c1, params.c2
+    pso[kernels.P_SCALAR_R] = float(params.random_coefficients == "scalar")
+    pso[kernels.P_DESIRED] = params.desired_error
+    pso[kernels.P_MAX_GEN] = params.max_generations
+    pso[kernels.P_MEMETIC_EVERY] = params.memetic_every
+    pso[kernels.P_MEMETIC_ELITE] = params.memetic_elite
+    return pso
+
+
+def run_swarm(robot, target: np.ndarray, params: PsoParams, rng: np.random.Generator,
+              kernel_rng: np.ndarray, seed: np.ndarray | None = None,
+              deadline: float | None = None, clock: Callable[[], float] | None = None,
+              memetic: np.ndarray | None = None, position_only: bool = False,
+              chunk: int = 8) -> SwarmOutcome:
+    """Minimise the objective of ``params`` (position only if ``position_only``) for ``target``
+    (4, 4) [m] over the robot's joints inside its limits.
 
     Algorithm 1: random swarm in the limits (plus the seed as an elite particle), zero velocity;
-    each generation updates velocity by eq. (1), limits it, moves by eq. (2), clamps to the
-    joint limits, re-evaluates, updates personal and global bests, stops when the global best
-    cost is below ``desired_error``, and lowers w by ``inertia_step``. ``deadline``: a time
-    (``clock()`` seconds) after which no new generation starts. ``local_step`` (the memetic
-    step, every ``memetic_every`` generations): takes the best ``memetic_elite`` personal bests
-    (m, n) and returns where local steps took them and whether one met the goal (the swarm then
-    stops at once); improved ones replace those particles and their personal bests.
+    each generation (compiled: :func:`.kernels.swarm_run`) updates velocity by eq. (1), limits
+    it, moves by eq. (2), clamps to the joint limits, re-evaluates, updates personal and global
+    bests, stops when the global best cost is below ``desired_error``, and lowers w by
+    ``inertia_step``. The swarm is drawn from ``rng``; r1 and r2 from ``kernel_rng`` ((1,)
+    uint64 state). ``deadline``: a time (``clock()`` seconds) after which no new generation
+    starts (checked every ``chunk`` generations). ``memetic``: the LM settings
+    (:func:`.local.lm_config`) of the memetic step, every ``memetic_every`` generations on the
+    best ``memetic_elite`` personal bests; one inside tolerance stops the swarm at once.
     """
-    p, n = params.swarm_size, lower.shape[0]
+    lower, upper = robot.lower, robot.upper
+    p, n = params.swarm_size, robot.dof
     span = upper - lower
-    vmax = params.velocity_limit * span
     if seed is not None and params.seed_spread > 0:
         x = np.clip(seed + rng.normal(0.0, params.seed_spread, (p, n)) * span, lower, upper)
     else:
         x = lower + rng.random((p, n)) * span
     if seed is not None and params.elitism:
         x[0] = seed
-    v = np.zeros_like(x)
-    step = np.empty_like(x)
-    cost = evaluate(x)
-    best_x, best_cost = x.copy(), cost.copy()
+    links, prismatic = robot.kernel_args
+    target = np.ascontiguousarray(target, dtype=float)
+    code, conversion = kernel_objective("position" if position_only else params.objective,
+                                        params.quaternion_conversion)
+    weight = params.matrix_weight if params.objective == "matrix" else params.quaternion_weight
+    cost = np.empty(p)
+    kernels.swarm_costs(links, prismatic, target, code, conversion, weight, x, cost)
+    best_x, best_cost = x.copy(), cost
     g = int(np.argmin(best_cost))
-    global_x, global_cost = best_x[g].copy(), float(best_cost[g])
-    w = params.inertia_start
-    accel = np.array([params.c1, params.c2]).reshape(2, 1, 1)
-    shape = (2, 1, 1) if params.random_coefficients == "scalar" else (2, p, n)
-    generation = 0
-    while global_cost >= params.desired_error and generation < params.max_generations:
-        if deadline is not None and clock() > deadline:
+    global_x = best_x[g].copy()
+    state = np.array([0.0, params.inertia_start, best_cost[g], 0.0])
+    settings = pso_settings(params)
+    if memetic is None:
+        settings[kernels.P_MEMETIC_EVERY] = 0.0
+        memetic = np.zeros(kernels.C_SIZE)
+    rows = Rows(min(params.memetic_elite, p), n)
+    v = np.zeros_like(x)
+    vmax = params.velocity_limit * span
+    step = params.max_generations + 1 if deadline is None else chunk
+    while True:
+        ran = kernels.swarm_run(links, prismatic, robot.limits, target, code, conversion, weight,
+                                settings, vmax, x, v, best_x, best_cost, global_x, state,
+                                kernel_rng, step, memetic, rows.q, rows.tips, rows.jac, rows.err,
+                                rows.scal)
+        if ran < step or (deadline is not None and clock() > deadline):
             break
-        generation += 1
-        r = rng.random(shape)
-        r *= accel
-        v *= w                                            # eq. (1), term by term, in place
-        np.subtract(best_x, x, out=step)
-        step *= r[0]
-        v += step
-        np.subtract(global_x, x, out=step)
-        step *= r[1]
-        v += step
-        np.minimum(v, vmax, out=v)                        # velocity limiter
-        np.maximum(v, -vmax, out=v)
-        x += v                                            # eq. (2)
-        np.minimum(x, upper, out=x)                       # joint limits
-        np.maximum(x, lower, out=x)
-        cost = evaluate(x)
-        better = cost < best_cost
-        np.copyto(best_x, x, where=better[:, None])
-        np.copyto(best_cost, cost, where=better)
-        solved = False
-        if local_step is not None and params.memetic_every and \
-                generation % params.memetic_every == 0:
-            elite = np.argsort(best_cost)[:params.memetic_elite]
-            moved, solved = local_step(best_x[elite])
-            moved_cost = evaluate(moved)
-            take = moved_cost < best_cost[elite]
-            if solved:                       # the goal is met whatever the cost says
-                take[0] = True
-                moved_cost[0] = -math.inf
-            best_x[elite[take]] = moved[take]
-            best_cost[elite[take]] = moved_cost[take]
-            x[elite[take]] = moved[take]
-        g = int(best_cost.argmin())
-        if best_cost[g] < global_cost:
-            global_x, global_cost = best_x[g].copy(), float(best_cost[g])
-        if solved:
-            break
-        w = max(w - params.inertia_step, params.inertia_min)
-    return SwarmOutcome(global_x, global_cost, generation)
+    return SwarmOutcome(global_x, float(state[kernels.G_COST]), int(state[kernels.G_GENERATION]),
+                        bool(state[kernels.G_SOLVED]))

@@ -100,6 +100,16 @@ class Robot:
         (P, n) -> ((P, 4, 4), (P, 6, n))."""
         return self._kinematics.fk_and_jacobian(q)
 
+    @functools.cached_property
+    def limits(self) -> np.ndarray:
+        """(2, n) lower and upper limits, contiguous, as the kernels take them."""
+        return np.ascontiguousarray(np.stack([self.lower, self.upper]))
+
+    @property
+    def kernel_args(self) -> tuple[np.ndarray, np.ndarray]:
+        """The tool chain as :mod:`.kernels` takes it: (links (n + 1, 3, 4), prismatic (n,))."""
+        return self._kinematics.kernel_args
+
     @functools.cached_property                 # every solve asks; the chain never changes
     def max_reach(self) -> float:
         """Upper bound [m] on the tool's distance from the base origin: the sum of every fixed

@@ -5,6 +5,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernels
+
+
+def _quaternions(matrix: np.ndarray, conversion: int) -> np.ndarray:
+    m = np.asarray(matrix, dtype=float)
+    shape = m.shape[:-2]
+    flat = np.ascontiguousarray(m[..., :3, :3].reshape(-1, 3, 3))
+    out = np.empty((len(flat), 4))
+    kernels.quaternions(flat, conversion, out)
+    return out.reshape(shape + (4,))
+
 
 def quaternion_from_matrix(matrix: np.ndarray) -> np.ndarray:
     """Unit quaternion of a rotation, exact for every rotation including 180 deg (trace R = -1).
@@ -14,27 +25,7 @@ def quaternion_from_matrix(matrix: np.ndarray) -> np.ndarray:
     squared components is taken from the diagonal, the other three from off-diagonal sums, so no
     square root of a value near zero decides a sign.
     """
-    m = np.asarray(matrix, dtype=float)[..., :3, :3]
-    m00, m01, m02 = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
-    m10, m11, m12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
-    m20, m21, m22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
-    # Each row is 4*q_k times the quaternion, for k = w, x, y, z.
-    candidates = np.stack([
-        np.stack([1 + m00 + m11 + m22, m21 - m12, m02 - m20, m10 - m01], -1),
-        np.stack([m21 - m12, 1 + m00 - m11 - m22, m01 + m10, m02 + m20], -1),
-        np.stack([m02 - m20, m01 + m10, 1 - m00 + m11 - m22, m12 + m21], -1),
-        np.stack([m10 - m01, m02 + m20, m12 + m21, 1 - m00 - m11 + m22], -1),
-    ], -2)
-    diag = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22,
-                     1 - m00 + m11 - m22, 1 - m00 - m11 + m22], -1)
-    best = np.argmax(diag, axis=-1)[..., None, None]
-    q = np.take_along_axis(candidates, best, axis=-2)[..., 0, :]
-    q /= np.linalg.norm(q, axis=-1, keepdims=True)
-    return np.where(q[..., :1] < 0, -q, q)
-
-
-# eta^2, eps_x^2, eps_y^2, eps_z^2 (times 4, minus 1) as combinations of the diagonal (n_x, s_y, a_z)
-_PAPER_DIAGONAL = np.array([[1.0, 1.0, -1.0, -1.0], [1.0, -1.0, 1.0, -1.0], [1.0, -1.0, -1.0, 1.0]])
+    return _quaternions(matrix, kernels.CONV_SHEPPERD)
 
 
 def quaternion_from_matrix_paper(matrix: np.ndarray) -> np.ndarray:
@@ -44,21 +35,9 @@ def quaternion_from_matrix_paper(matrix: np.ndarray) -> np.ndarray:
     eps_y = 1/2 sgn(a_x - n_z) sqrt(s_y - n_x - a_z + 1), eps_z = 1/2 sgn(n_y - s_x)
     sqrt(a_z - n_x - s_y + 1), with sgn(0) = +1 (eq. 9). Correct while eta > 0; at 180 deg
     (eta = 0) every sgn() sees 0 +- rounding, so signs are arbitrary and q may come out as -q, or
-    as another rotation's quaternion. Kept for the paper preset only. (..., 4, 4) -> (..., 4).
+    as another rotation's quaternion. Kept for the paper preset only. (..., 3+, 3+) -> (..., 4).
     """
-    m = np.asarray(matrix, dtype=float)
-    if m.shape[-2:] != (4, 4):
-        m = np.concatenate([np.concatenate([m, np.zeros(m.shape[:-1] + (1,))], -1),
-                            np.zeros(m.shape[:-2] + (1, 4))], -2)
-    flat = m.reshape(m.shape[:-2] + (16,))
-    roots = np.diagonal(m[..., :3, :3], axis1=-2, axis2=-1) @ _PAPER_DIAGONAL
-    roots += 1.0
-    np.sqrt(np.maximum(roots, 0.0, out=roots), out=roots)
-    # (s_z - a_y, a_x - n_z, n_y - s_x); "+ 0.0" turns -0.0 into +0.0 so that sgn(0) = +1
-    signs = flat[..., [9, 2, 4]] - flat[..., [6, 8, 1]] + 0.0
-    np.copysign(roots[..., 1:], signs, out=roots[..., 1:])
-    roots *= 0.5
-    return roots
+    return _quaternions(matrix, kernels.CONV_PAPER)
 
 
 def matrix_from_quaternion(q: np.ndarray) -> np.ndarray:

@@ -12,8 +12,9 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from .costs import make_cost_fn, position_error_mm
-from .local import LocalParams, pose_residuals, solve_batch
+from . import kernels
+from .costs import kernel_objective, make_cost_fn, pose_errors, position_error_mm
+from .local import LocalParams, Rows, lm_config, solve_batch
 from .pso import PsoParams, run_swarm
 from .robot import Robot
 from .targets import random_configurations
@@ -63,6 +64,8 @@ class IkSolver:
         self.params = params if params is not None else PsoParams.preset("default")
         self.local = local if local is not None else LocalParams()
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        # the kernels' own generator (restarts, r1 and r2), seeded from rng: solves repeat
+        self._kernel_rng = np.array([self.rng.integers(2 ** 63)], dtype=np.uint64)
         self.position_tolerance = position_tolerance
         self.orientation_tolerance = orientation_tolerance
         self.timeout = timeout
@@ -71,23 +74,37 @@ class IkSolver:
         p = self.params
         self._library = (start_library(robot, p.start_library)
                          if p.starts and p.start_library >= p.starts else None)
+        # the kernels' settings, fixed for the solver's life (make a new solver to change them)
+        tolerances = (position_tolerance, orientation_tolerance, position_only)
+        batch = (dataclasses.replace(self.local, max_iterations=p.start_iterations,
+                                     max_step=p.start_max_step) if p.starts else self.local)
+        self._batch_cfg = lm_config(batch, *tolerances, restart=p.starts > 0)
+        self._local_cfg = lm_config(self.local, *tolerances)
+        self._memetic_cfg = lm_config(dataclasses.replace(self.local,
+                                                          max_iterations=p.memetic_iterations),
+                                      *tolerances)
+        objective = "position" if position_only else p.objective
+        weight = p.matrix_weight if p.objective == "matrix" else p.quaternion_weight
+        self._objective = (*kernel_objective(objective, p.quaternion_conversion), weight)
 
     def check_seed(self, seed) -> np.ndarray | None:
-        """The seed as a (n,) float array, or None; ValueError saying what is wrong with it."""
+        """The seed as a (n,) float array inside the limits, or None; ValueError saying what is
+        wrong with it."""
         if seed is None:
             return None
         q = np.asarray(seed, dtype=float)
-        if q.shape != (self.robot.dof,):
-            raise ValueError(f"seed has {q.size} values, the robot has {self.robot.dof} joints")
-        if not np.all(np.isfinite(q)):
+        robot = self.robot
+        if q.shape != (robot.dof,):
+            raise ValueError(f"seed has {q.size} values, the robot has {robot.dof} joints")
+        out = np.empty(robot.dof)
+        status = kernels.check_seed(q, robot.limits, 1e-9, out)
+        if status == -2:
             raise ValueError("seed contains NaN or inf")
-        outside = np.flatnonzero(~((q >= self.robot.lower - 1e-9) & (q <= self.robot.upper + 1e-9)))
-        if outside.size:
-            i = int(outside[0])
-            raise ValueError(f"seed[{i}] = {q[i]:.6g} rad is outside the limits of "
-                             f"{self.robot.joint_names[i]} [{self.robot.lower[i]:.6g}, "
-                             f"{self.robot.upper[i]:.6g}] rad")
-        return np.clip(q, self.robot.lower, self.robot.upper)
+        if status >= 0:
+            raise ValueError(f"seed[{status}] = {q[status]:.6g} rad is outside the limits of "
+                             f"{robot.joint_names[status]} [{robot.lower[status]:.6g}, "
+                             f"{robot.upper[status]:.6g}] rad")
+        return out
 
     def cost_fn(self, target: np.ndarray):
         """The configured objective for ``target`` (4, 4): poses (P, 4, 4) -> costs (P,)."""
@@ -98,30 +115,43 @@ class IkSolver:
                             matrix_weight=p.matrix_weight,
                             quaternion_conversion=p.quaternion_conversion)
 
+    def _cost(self, target: np.ndarray, tip: np.ndarray) -> float:
+        """The objective (paper units) of one tool pose (4, 4)."""
+        out = np.empty(1)
+        kernels.pose_costs(target, tip[None], *self._objective, out)
+        return float(out[0])
+
     def solve(self, target: np.ndarray, seed=None, timeout: float | None = None) -> IkResult:
         """Joints that put the tool at ``target`` (4, 4) [m]; ``seed`` (n,) [rad] or None;
         ``timeout`` [s] overrides the solver's budget for this call.
 
-        Stages, each only if the one before did not meet the tolerances: the local solver from
-        the seed (``refine``); ``starts`` Levenberg-Marquardt rows at once (``starts`` > 0);
-        then up to 1 + ``restarts`` swarms, each best particle polished (``refine``)."""
+        Stages, each only if the one before did not meet the tolerances:
+        1. one batch of Levenberg-Marquardt rows (``starts`` > 0, or a seed with ``refine``):
+           the seed, then the library configurations nearest the target (random ones without
+           a library), stepped best-first with random restarts; a seed near its solution
+           steps alone first while each step cuts its error tenfold (tracking: 2-3 steps);
+        2. up to 1 + ``restarts`` swarms, each best particle polished (``refine``)."""
         start = time.perf_counter()
-        target = np.asarray(target, dtype=float)
-        if target.shape != (4, 4) or not np.all(np.isfinite(target)):
+        target = np.ascontiguousarray(target, dtype=float)
+        distance = kernels.target_distance(target) if target.shape == (4, 4) else math.nan
+        if math.isnan(distance):
             raise ValueError("target must be a finite (4, 4) homogeneous transform")
         seed = self.check_seed(seed)
         budget = self.timeout if timeout is None else timeout
         deadline = None if budget is None else start + budget
         params, robot = self.params, self.robot
-        cost_fn = self.cost_fn(target)
-        distance = math.sqrt(float(target[:3, 3] @ target[:3, 3]))
         if distance > robot.max_reach + self.position_tolerance:
             # No configuration gets there: answer at once instead of running every swarm.
             q = robot.mid if seed is None else seed
             return self._result(target, q, 0, start, f"out of reach: the target is "
                                 f"{distance:.6g} m from the base origin, the arm reaches at most "
-                                f"{robot.max_reach:.6g} m", cost_fn)
-        best, generations = None, 0
+                                f"{robot.max_reach:.6g} m")
+        best = None
+        if params.starts > 0 or (params.refine and seed is not None):
+            best = self._solve_batch(target, seed, start, deadline)
+            if best.success:
+                return best
+        generations = 0
 
         def keep(result):
             nonlocal best
@@ -132,94 +162,89 @@ class IkSolver:
         def out_of_time():
             return deadline is not None and time.perf_counter() > deadline
 
-        if params.refine and seed is not None:
-            outcome = self._local(target, seed[None], self.local, deadline)
-            if keep(self._result(target, outcome.q, 0, start, "local solver from the seed",
-                                 cost_fn, outcome)):
-                return best
-        if params.starts > 0 and not out_of_time():
-            starts, initial = self._starts(target, seed)
-            outcome = self._local(target, starts, self._start_local, deadline, restart=True,
-                                  initial=initial)
-            if keep(self._result(target, outcome.q, 0, start, f"Levenberg-Marquardt from "
-                                 f"{len(starts)} starts, {outcome.iterations} iterations",
-                                 cost_fn, outcome)):
-                return best
-        def memetic(elite):
-            """Local steps for the swarm's best particles, solved row first when one meets
-            the tolerances."""
-            outcome = self._local(target, elite, self._memetic_local, deadline)
-            rows = outcome.rows.copy()
-            if outcome.success:
-                i = int(np.argmax(outcome.solved))
-                rows[[0, i]] = rows[[i, 0]]
-            return rows, outcome.success
-
+        memetic = self._memetic_cfg if params.memetic_every else None
         for attempt in range(1 + params.restarts):
             if out_of_time():
                 break
-            outcome = run_swarm(lambda x: cost_fn(robot.fk(x)), robot.lower, robot.upper,
-                                params, self.rng, seed, deadline, time.perf_counter,
-                                memetic)
+            outcome = run_swarm(robot, target, params, self.rng, self._kernel_rng, seed,
+                                deadline, time.perf_counter, memetic, self.position_only)
             generations += outcome.generations
             reason = ("desired error reached" if outcome.cost < params.desired_error
+                      else "a memetic step met the tolerances" if outcome.solved
                       else "maximum generations reached")
             q = outcome.q
             if params.refine:
-                q = self._local(target, q[None], self.local, deadline).q
+                polish = solve_batch(robot, target, q[None], self.local,
+                                     self.position_tolerance, self.orientation_tolerance,
+                                     position_only=self.position_only, deadline=deadline,
+                                     clock=time.perf_counter)
+                q = polish.q
                 reason += ", then local solver"
             if attempt:
                 reason += f" (swarm {attempt + 1} of {1 + params.restarts})"
-            if keep(self._result(target, q, generations, start, reason, cost_fn)):
+            if keep(self._result(target, q, generations, start, reason)):
                 break
         if best is None:         # the budget ran out before anything ran
             best = self._result(target, robot.mid if seed is None else seed, 0, start,
-                                "no time to search", cost_fn)
+                                "no time to search")
         reason = best.reason
         if out_of_time() and not best.success:
             reason = f"timeout after {budget:g} s; best: {reason}"
         return dataclasses.replace(best, generations=generations, reason=reason,
                                    solve_time=time.perf_counter() - start)
 
-    @functools.cached_property
-    def _start_local(self) -> LocalParams:
-        """The local solver's settings in the multi-start stage."""
-        return dataclasses.replace(self.local, max_iterations=self.params.start_iterations,
-                                   max_step=self.params.start_max_step)
+    def _solve_batch(self, target, seed, start, deadline) -> IkResult:
+        """Stage 1 of :meth:`solve`: the seed and the starts in one best-first LM batch
+        (:func:`.kernels.first_batch`), continued in chunks until the deadline if needed."""
+        params, robot = self.params, self.robot
+        seeded = seed is not None
+        k = max(params.starts, int(seeded))
+        rows = Rows(k, robot.dof)
+        cfg = self._batch_cfg if params.starts else self._local_cfg
+        if seeded:
+            rows.q[0] = seed
+        library = self._library or _NO_LIBRARY
+        links, prismatic = robot.kernel_args
+        cap = k * int(cfg[kernels.C_MAX_ITER]) + 1
+        answer, started, iterations, i, cost = kernels.first_batch(
+            links, prismatic, robot.limits, target, cfg, seeded, library.features_by_column,
+            library.q, library.tips, library.jacobians, START_ROTATION_WEIGHT, rows.q,
+            rows.tips, rows.jac, rows.err, rows.scal, self._kernel_rng, k,
+            cap if deadline is None else LM_CHUNK, self._objective)
+        if answer == kernels.BUDGET_USED and time.perf_counter() < deadline:
+            answer = rows.run(robot, target, cfg, self._kernel_rng, k, kernels.FIRST, deadline,
+                              time.perf_counter, LM_CHUNK)
+            i = answer if answer >= 0 else rows.best(k)
+            iterations = int(rows.scal[:k, kernels.S_ITERATIONS].sum())
+            cost = self._cost(target, rows.tip(i))
+        if started == 1 and seeded and answer == 0:
+            reason = "local solver from the seed"
+        else:
+            count = k - int(seeded)
+            what = (f"the seed and {count} library starts" if seeded
+                    else f"{count} library starts") if self._library else f"{k} starts"
+            reason = f"Levenberg-Marquardt from {what}, {iterations} steps"
+        scal = rows.scal[i]
+        return IkResult(q=rows.q[i].copy(), success=bool(scal[kernels.S_SOLVED] > 0.0),
+                        position_error=float(scal[kernels.S_POSITION]),
+                        orientation_error=float(scal[kernels.S_ANGLE]), cost=cost,
+                        generations=0, solve_time=time.perf_counter() - start, reason=reason)
 
-    @functools.cached_property
-    def _memetic_local(self) -> LocalParams:
-        """The local solver's settings in a memetic step."""
-        return dataclasses.replace(self.local, max_iterations=self.params.memetic_iterations)
-
-    def _local(self, target, starts, local, deadline, restart=False, initial=None):
-        return solve_batch(self.robot, target, starts, local, self.position_tolerance,
-                           self.orientation_tolerance, rng=self.rng if restart else None,
-                           position_only=self.position_only, deadline=deadline,
-                           clock=time.perf_counter, initial=initial)
-
-    def _starts(self, target, seed):
-        """(starts, n) joints and, for library starts, their (tips, Jacobians): the library
-        configurations whose poses lie nearest the target (position [m^2] plus 0.3 m^2 per unit
-        of 3 - trace(R_t^T R)), else random ones; the seed, if any, replaces the last row."""
-        count, robot, library = self.params.starts, self.robot, self._library
-        if library is None:
-            starts = random_configurations(robot, count, self.rng)
-            if seed is not None:
-                starts[-1] = seed
-            return starts, None
-        # |p - p_t|^2 + 0.3 (3 - R : R_t), less what is the same for every row: one product
-        probe = np.empty(13)
-        probe[:3] = -2.0 * target[:3, 3]
-        probe[3:12] = 0.0 if self.position_only else -START_ROTATION_WEIGHT * target[:3, :3].ravel()
-        probe[12] = 1.0
-        distance = library.features @ probe
-        rows = np.argpartition(distance, count - 1)[:count]
-        starts, tips, jac = library.q[rows], library.tips[rows], library.jacobians[rows]
-        if seed is not None:
-            starts[-1] = seed
-            tips[-1], jac[-1] = robot.fk_and_jacobian(seed)
-        return starts, (tips, jac)
+    def starts(self, target: np.ndarray, count: int) -> np.ndarray:
+        """``count`` cold starts (count, n) [rad] for ``target`` (4, 4): the library's nearest
+        configurations (random ones without a library), as the solver's first batch takes them."""
+        library = self._library or _NO_LIBRARY
+        rows = Rows(count, self.robot.dof)
+        cfg = self._batch_cfg.copy()
+        cfg[kernels.C_MAX_ITER] = 0                     # start the rows, step none
+        links, prismatic = self.robot.kernel_args
+        kernels.first_batch(links, prismatic, self.robot.limits,
+                            np.ascontiguousarray(target, dtype=float), cfg, False,
+                            library.features_by_column, library.q, library.tips,
+                            library.jacobians, START_ROTATION_WEIGHT, rows.q, rows.tips,
+                            rows.jac, rows.err, rows.scal, self._kernel_rng, count, 0,
+                            self._objective)
+        return rows.q
 
     def solve_path(self, targets: Iterable[np.ndarray], seed=None) -> list[IkResult]:
         """Solve poses in order, each seeded with the previous solution (the paper's elitism),
@@ -232,19 +257,14 @@ class IkSolver:
             previous = result.q
         return results
 
-    def _result(self, target, q, generations, start, reason, cost_fn, local=None) -> IkResult:
-        """The IkResult of joints q; ``local``: the BatchOutcome that found them, whose pose
-        and errors are then reused."""
-        if local is not None:
-            pose, position, angle = local.tip, local.position_error, local.orientation_error
-        else:
-            pose = self.robot.fk(q)
-            _, position, angle = pose_residuals(target, pose[None], position_only=True)
-            position, angle = position[0], angle[0]
+    def _result(self, target, q, generations, start, reason) -> IkResult:
+        """The IkResult of joints q."""
+        pose = self.robot.fk(q)
+        position, angle = pose_errors(target, pose)
         success = bool(position <= self.position_tolerance and
                        (self.position_only or angle <= self.orientation_tolerance))
         return IkResult(q=q, success=success, position_error=float(position),
-                        orientation_error=float(angle), cost=float(cost_fn(pose[None])[0]),
+                        orientation_error=float(angle), cost=self._cost(target, pose),
                         generations=generations, solve_time=time.perf_counter() - start,
                         reason=reason)
 
@@ -258,13 +278,25 @@ _LIBRARY_LOCK = threading.Lock()
 @dataclass(frozen=True)
 class StartLibrary:
     """Configurations q (size, n) [rad] sampled once per robot, with their tool poses
-    (size, 4, 4), pose features (size, 13) and Jacobians (size, 6, n): a cold solve starts from
+    (size, 3, 4) (the top rows), pose features (size, 13) and Jacobians (size, 6, n): a cold solve starts from
     the rows nearest its target without computing them."""
 
     q: np.ndarray
     tips: np.ndarray
     features: np.ndarray             # (size, 13): position, flattened rotation, |position|^2
     jacobians: np.ndarray
+
+    @functools.cached_property
+    def features_by_column(self) -> np.ndarray:
+        """(13, size): the features as the kernels' nearest-row search reads them."""
+        return np.ascontiguousarray(self.features.T, dtype=np.float32)
+
+
+# no library: the first batch draws random starts
+_NO_LIBRARY = StartLibrary(np.zeros((0, 1)), np.zeros((0, 3, 4)), np.zeros((0, 13), np.float32),
+                           np.zeros((0, 6, 1)))
+# row iterations of one kernel call when a deadline is checked between calls (about 0.1 ms)
+LM_CHUNK = 64
 
 
 def start_library(robot: Robot, size: int) -> StartLibrary:
@@ -279,7 +311,7 @@ def start_library(robot: Robot, size: int) -> StartLibrary:
             position = tips[:, :3, 3]
             features = np.concatenate([position, tips[:, :3, :3].reshape(size, 9),
                                        np.einsum("ij,ij->i", position, position)[:, None]], 1)
-            cached = StartLibrary(q, np.ascontiguousarray(tips), features,
+            cached = StartLibrary(q, np.ascontiguousarray(tips[:, :3]), features,
                                   np.ascontiguousarray(jacobians))
             _LIBRARIES.setdefault(robot, {})[size] = cached
         return cached

@@ -1,5 +1,6 @@
 """Cold solves at 1 um: the multi-start local stage, the memetic step, the time budget,
 position-only solving and the tool-down (180 degree) family."""
+import dataclasses
 import time
 
 import numpy as np
@@ -7,7 +8,8 @@ import pytest
 
 from pso_ik_ros.core import (IkSolver, PsoParams, load_robot, pose_errors, random_targets,
                              tool_down_targets)
-from pso_ik_ros.core.local import LocalParams, pose_residuals, solve_batch
+from pso_ik_ros.core import kernels
+from pso_ik_ros.core.local import LocalParams, Rows, lm_config, solve_batch
 from pso_ik_ros.core.pso import run_swarm
 from pso_ik_ros.core.rotations import rotation_angle, quaternion_from_matrix
 
@@ -39,15 +41,24 @@ def test_cold_solves_of_random_targets_meet_one_micrometre(robot):
 
 def test_residuals_match_pose_errors_up_to_half_a_turn(robot):
     rng = np.random.default_rng(1)
-    tips = robot.fk(robot.lower + rng.random((50, robot.dof)) * (robot.upper - robot.lower))
+    q = np.concatenate([robot.lower + rng.random((50, robot.dof)) * (robot.upper - robot.lower),
+                        [robot.mid]])
     target = robot.fk(robot.mid)
     target[:3, :3] = target[:3, :3] @ np.diag([1.0, -1.0, -1.0])      # half a turn away
-    residual, position, angle = pose_residuals(target, np.concatenate([tips, target[None]]))
+    rows = Rows(len(q), robot.dof)
+    rows.q[:] = q
+    rows.init(robot, target, lm_config(LocalParams(rotation_scale=1.0), 1e-6, 1e-5), 0, len(q))
+    tips = robot.fk(q)
     for i, tip in enumerate(tips):
         p, a = pose_errors(target, tip)
-        assert position[i] == pytest.approx(p, abs=1e-12) and angle[i] == pytest.approx(a, abs=1e-9)
-        assert np.linalg.norm(residual[i, 3:]) == pytest.approx(a, abs=1e-9)
-    assert angle[-1] == 0.0 and np.all(residual[-1] == 0.0)
+        assert rows.scal[i, kernels.S_POSITION] == pytest.approx(p, abs=1e-12)
+        assert rows.scal[i, kernels.S_ANGLE] == pytest.approx(a, abs=1e-9)
+        assert np.allclose(rows.tips[i], tip[:3], atol=1e-12)
+        assert np.allclose(rows.err[i, :3], target[:3, 3] - tip[:3, 3], atol=1e-12)
+        if a < np.pi - 1e-3:     # at exactly half a turn the rotation vector has no direction
+            assert np.linalg.norm(rows.err[i, 3:]) == pytest.approx(a, abs=1e-9)
+    assert rows.scal[-1, kernels.S_ANGLE] == pytest.approx(np.pi)
+    assert rows.scal[-1, kernels.S_POSITION] == 0.0
 
 
 def test_batched_local_solver_stops_at_the_first_row_in_tolerance(robot):
@@ -60,26 +71,20 @@ def test_batched_local_solver_stops_at_the_first_row_in_tolerance(robot):
     assert out.iterations <= 5
 
 
-def test_the_memetic_step_runs_on_the_best_particles_and_stops_the_swarm_when_solved():
-    lower, upper = np.full(3, -1.0), np.full(3, 1.0)
-    centre = np.array([0.3, -0.2, 0.5])
-    calls = []
-
-    def step(elite):
-        calls.append(elite.copy())
-        moved = elite + 0.5 * (centre - elite)            # half-way to the optimum
-        return moved, bool(np.linalg.norm(moved[0] - centre) < 1e-3)
-
-    params = PsoParams.preset("paper", desired_error=0.0, memetic_every=5, memetic_elite=3)
-    out = run_swarm(lambda x: np.sum((x - centre) ** 2, axis=1), lower, upper, params,
-                    np.random.default_rng(0), local_step=step)
-    assert all(c.shape == (3, 3) for c in calls)
-    assert out.generations == 5 * len(calls) < 300          # every 5th generation, then stopped
-    assert np.linalg.norm(out.q - centre) < 1e-3
-    plain = run_swarm(lambda x: np.sum((x - centre) ** 2, axis=1), lower, upper,
-                      PsoParams.preset("paper", desired_error=0.0, max_generations=5 * len(calls)),
-                      np.random.default_rng(0))
-    assert plain.cost > out.cost
+def test_the_memetic_step_runs_every_few_generations_and_stops_the_swarm_when_solved(robot):
+    target = robot.fk(robot.mid + 0.2)
+    params = PsoParams.preset("default", memetic_every=5, memetic_elite=3, desired_error=0.0)
+    memetic = lm_config(LocalParams(max_iterations=3), 1e-6, 1e-5)
+    kernel_rng = np.array([7], dtype=np.uint64)
+    out = run_swarm(robot, target, params, np.random.default_rng(0), kernel_rng,
+                    memetic=memetic)
+    assert out.solved and out.generations % 5 == 0 and out.generations < params.max_generations
+    position, angle = pose_errors(target, robot.fk(out.q))
+    assert position <= 1e-6 and angle <= 1e-5
+    plain = run_swarm(robot, target, dataclasses.replace(params, max_generations=out.generations),
+                      np.random.default_rng(0), kernel_rng)
+    assert not plain.solved and plain.generations == out.generations
+    assert pose_errors(target, robot.fk(plain.q))[0] > 1e-6
 
 
 def test_the_memetic_swarm_solves_what_the_plain_swarm_does_not(robot):

@@ -7,7 +7,11 @@ import pytest
 
 from pso_ik_ros.core import (IkResult, IkSolver, PsoParams, circle_path, line_path, load_robot,
                              path_joint_steps, square_path)
-from pso_ik_ros.core.pso import run_swarm
+from pso_ik_ros.core import kernels
+from pso_ik_ros.core.chain import Chain
+from pso_ik_ros.core.local import Rows
+from pso_ik_ros.core.pso import pso_settings, run_swarm
+from pso_ik_ros.core.robot import Robot
 
 from hidden import run_hiding
 
@@ -39,32 +43,57 @@ def test_bad_parameters_are_refused(bad):
         PsoParams.preset("fast")
 
 
+def _bowl() -> Robot:
+    """Three slides along x, y, z in [-1, 1] m: the position cost is a bowl, 1000 |q - p| mm."""
+    chain = Chain(base=np.eye(4), axes=np.eye(3), kinds=("prismatic",) * 3,
+                  after=np.tile(np.eye(4), (3, 1, 1)))
+    return Robot(name="xyz", joint_names=("x", "y", "z"), chain=chain, lower=np.full(3, -1.0),
+                 upper=np.full(3, 1.0))
+
+
 def test_swarm_follows_algorithm_1_on_a_bowl():
-    # A quadratic bowl in 3-D: the swarm must stay in the box, stop below the desired error,
-    # and the velocity limit must bound every step.
-    lower, upper = np.full(3, -1.0), np.full(3, 1.0)
-    centre = np.array([0.3, -0.2, 0.5])
-    positions = []
-
-    def bowl(x):
-        positions.append(x.copy())
-        return 1000 * np.sum((x - centre) ** 2, axis=1)
-
+    # The swarm must stay in the box, stop below the desired error, and the velocity limit must
+    # bound every step: one generation per kernel call, every position seen.
+    robot, centre = _bowl(), np.array([0.3, -0.2, 0.5])
+    target = np.eye(4)
+    target[:3, 3] = centre
     params = PsoParams.preset("paper", desired_error=1e-3, inertia_min=0.4)
-    out = run_swarm(bowl, lower, upper, params, np.random.default_rng(0))
-    assert out.cost < 1e-3 and 0 < out.generations < 300
-    assert len(positions) == out.generations + 1
+    rng = np.random.default_rng(0)
+    x = robot.lower + rng.random((params.swarm_size, 3)) * 2.0
+    v, cost = np.zeros_like(x), np.empty(len(x))
+    links, prismatic = robot.kernel_args
+    code = kernels.OBJ_POSITION
+    kernels.swarm_costs(links, prismatic, target, code, 0, 1.0, x, cost)
+    assert np.allclose(cost, 1000 * np.linalg.norm(x - centre, axis=1))
+    best_x, best_cost = x.copy(), cost.copy()
+    global_x = best_x[np.argmin(best_cost)].copy()
+    state = np.array([0.0, 1.0, best_cost.min(), 0.0])
+    positions, rows, kernel_rng = [x.copy()], Rows(1, 3), np.array([3], np.uint64)
+    while kernels.swarm_run(links, prismatic, robot.limits, target, code, 0, 1.0,
+                            pso_settings(params), 0.009 * (robot.upper - robot.lower), x, v,
+                            best_x, best_cost, global_x, state, kernel_rng, 1,
+                            np.zeros(kernels.C_SIZE), rows.q, rows.tips, rows.jac, rows.err,
+                            rows.scal):
+        positions.append(x.copy())
+    generations = int(state[kernels.G_GENERATION])
+    assert state[kernels.G_COST] < 1e-3 and 0 < generations < 300
+    assert len(positions) == generations + 1
+    assert np.linalg.norm(global_x - centre) < 1e-6
     steps = np.abs(np.diff(np.array(positions), axis=0))
     assert steps.max() <= 0.009 * 2.0 + 1e-12
     assert all(np.all((p >= -1) & (p <= 1)) for p in positions)
+    out = run_swarm(robot, target, params, np.random.default_rng(0), np.array([3], np.uint64),
+                    position_only=True)
+    assert out.generations == generations and np.allclose(out.q, global_x)
 
 
 def test_elitism_keeps_the_seed_when_nothing_is_better():
-    lower, upper = np.zeros(2), np.ones(2)
-    seed = np.array([0.25, 0.75])
-    out = run_swarm(lambda x: np.sum((x - seed) ** 2, axis=1), lower, upper,
-                    PsoParams.preset("paper", max_generations=5, desired_error=0.0),
-                    np.random.default_rng(0), seed)
+    robot = _bowl()
+    seed = np.array([0.25, 0.75, -0.5])
+    target = np.eye(4)
+    target[:3, 3] = seed
+    out = run_swarm(robot, target, PsoParams.preset("paper", max_generations=5, desired_error=0.0),
+                    np.random.default_rng(0), np.array([1], np.uint64), seed, position_only=True)
     np.testing.assert_array_equal(out.q, seed)
 
 

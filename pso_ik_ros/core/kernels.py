@@ -1,0 +1,793 @@
+"""Compiled kernels (numba) for every hot loop: chain FK and Jacobian, pose residuals and costs,
+batched Levenberg-Marquardt with active-set limits and restarts, the swarm, self-motion.
+
+Each kernel is the one implementation of its idea: the numpy-level functions in ``chain``,
+``costs``, ``rotations``, ``local``, ``pso`` and ``planner`` call these and keep only set-up.
+All are ``@njit(cache=True, nogil=True)``: compiled once per machine (cached beside this file),
+and they release the GIL, so the node's service and a Path run in parallel on two cores.
+
+Shapes and units (metres, radians; prismatic joint values in metres):
+
+- a chain is ``links`` (n + 1, 3, 4): ``links[0]`` the first joint's frame in the base frame,
+  ``links[i + 1]`` the next joint's frame (for the last joint, the tool) in the moved frame of
+  joint i, every joint frame turned so that the joint moves about / along its z axis; and
+  ``prismatic`` (n,) int64, 1 for a slide. ``limits`` (2, n): lower, upper.
+- a target is a (4, 4) pose; the residual of a pose is (p_d - p [m], rotation vector of
+  R_d R^T [rad]), the orientation part weighted by ``rotation_scale`` [m/rad] in the LM cost.
+- LM state of k rows: ``q`` (k, n); ``tips`` (k, 3, 4); ``jac`` (k, 6, n) geometric Jacobians
+  (v [m/s], omega [rad/s] per unit joint speed); ``err`` (k, 6) weighted residuals; ``scal``
+  (k, 8), see the ``S_*`` column names below. ``cfg`` (C_SIZE,) float64, see ``C_*``.
+- ``rng`` (1,) uint64: the state of a splitmix64 generator owned by the caller.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_JIT = dict(cache=True, nogil=True)
+
+# cfg columns (LM settings, float64)
+C_DAMPING, C_MAX_STEP, C_ROT_SCALE, C_POS_TOL, C_ORI_TOL, C_POSITION_ONLY, C_RESTART, \
+    C_MAX_ITER = range(8)
+C_SIZE = 8
+# scal columns (per-row LM state)
+S_COST, S_DAMPING, S_POSITION, S_ANGLE, S_PRIORITY, S_ITERATIONS, S_SLOW, S_SOLVED = range(8)
+S_SIZE = 8
+# lm_run modes
+FIRST, EVERY, FAST = 0, 1, 2
+# lm_run results besides a row index
+BUDGET_USED, EXHAUSTED = -1, -2
+# objectives of pose_costs / the swarm
+OBJ_QUATERNION, OBJ_MATRIX, OBJ_INVARIANT, OBJ_POSITION = 0, 1, 2, 3
+CONV_PAPER, CONV_SHEPPERD = 0, 1
+# A row whose step cut its cost by less than this factor is slow: its priority grows by
+# SLOW_PENALTY, so rows that converge take the next iterations (best-first scheduling).
+SLOW_RATIO = 0.1
+SLOW_PENALTY = 4.0
+FAST_SEED_ITERATIONS = 8
+
+
+# ------------------------------------------------------------------------------- random
+
+
+@njit(inline="always", **_JIT)
+def uniform(rng):
+    """One double in [0, 1) from the splitmix64 state rng (1,) uint64, advanced in place."""
+    z = rng[0] + np.uint64(0x9E3779B97F4A7C15)
+    rng[0] = z
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    z = z ^ (z >> np.uint64(31))
+    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+# ------------------------------------------------------------------------------- chain
+
+
+@njit(**_JIT)
+def _chain(links, prismatic, q, axes, origins, tip):
+    """Tip pose (3, 4) of joints q (n,) into ``tip``; each joint's axis and origin (n, 3) in
+    the base frame into ``axes`` and ``origins`` (skipped when they have no rows)."""
+    n = q.shape[0]
+    keep = axes.shape[0] > 0
+    for r in range(3):
+        for c in range(4):
+            tip[r, c] = links[0, r, c]
+    for i in range(n):
+        if keep:
+            for r in range(3):
+                axes[i, r] = tip[r, 2]
+                origins[i, r] = tip[r, 3]
+        qi = q[i]
+        if prismatic[i]:
+            for r in range(3):
+                tip[r, 3] += qi * tip[r, 2]
+        else:
+            c, s = math.cos(qi), math.sin(qi)
+            for r in range(3):
+                x, y = tip[r, 0], tip[r, 1]
+                tip[r, 0] = c * x + s * y
+                tip[r, 1] = c * y - s * x
+        a = links[i + 1]
+        for r in range(3):
+            f0, f1, f2 = tip[r, 0], tip[r, 1], tip[r, 2]
+            tip[r, 3] += f0 * a[0, 3] + f1 * a[1, 3] + f2 * a[2, 3]
+            tip[r, 0] = f0 * a[0, 0] + f1 * a[1, 0] + f2 * a[2, 0]
+            tip[r, 1] = f0 * a[0, 1] + f1 * a[1, 1] + f2 * a[2, 1]
+            tip[r, 2] = f0 * a[0, 2] + f1 * a[1, 2] + f2 * a[2, 2]
+
+
+@njit(**_JIT)
+def _jacobian(prismatic, axes, origins, tip, jac):
+    """Geometric Jacobian (6, n) of the tip from the joint axes and origins (n, 3)."""
+    for i in range(axes.shape[0]):
+        z0, z1, z2 = axes[i, 0], axes[i, 1], axes[i, 2]
+        if prismatic[i]:
+            jac[0, i], jac[1, i], jac[2, i] = z0, z1, z2
+            jac[3, i] = jac[4, i] = jac[5, i] = 0.0
+        else:
+            d0 = tip[0, 3] - origins[i, 0]
+            d1 = tip[1, 3] - origins[i, 1]
+            d2 = tip[2, 3] - origins[i, 2]
+            jac[0, i] = z1 * d2 - z2 * d1
+            jac[1, i] = z2 * d0 - z0 * d2
+            jac[2, i] = z0 * d1 - z1 * d0
+            jac[3, i], jac[4, i], jac[5, i] = z0, z1, z2
+
+
+@njit(**_JIT)
+def fk(links, prismatic, q, tips):
+    """Tool poses of configurations q (P, n) into tips (P, 4, 4)."""
+    empty = np.empty((0, 3))
+    for p in range(q.shape[0]):
+        _chain(links, prismatic, q[p], empty, empty, tips[p])
+        tips[p, 3, 0] = tips[p, 3, 1] = tips[p, 3, 2] = 0.0
+        tips[p, 3, 3] = 1.0
+
+
+@njit(**_JIT)
+def fk_jacobian(links, prismatic, q, tips, jac):
+    """Tool poses (P, 4, 4) and geometric Jacobians (P, 6, n) of q (P, n), in place."""
+    n = q.shape[1]
+    axes, origins = np.empty((n, 3)), np.empty((n, 3))
+    for p in range(q.shape[0]):
+        _chain(links, prismatic, q[p], axes, origins, tips[p])
+        tips[p, 3, 0] = tips[p, 3, 1] = tips[p, 3, 2] = 0.0
+        tips[p, 3, 3] = 1.0
+        _jacobian(prismatic, axes, origins, tips[p], jac[p])
+
+
+@njit(**_JIT)
+def frames(links, prismatic, q, out):
+    """Every joint's frame before it moves (z along its axis), then the tool: q (P, n) ->
+    out (P, n + 1, 4, 4)."""
+    n = q.shape[1]
+    f = np.empty((3, 4))
+    for p in range(q.shape[0]):
+        for r in range(3):
+            for c in range(4):
+                f[r, c] = links[0, r, c]
+        for i in range(n + 1):
+            for r in range(3):
+                for c in range(4):
+                    out[p, i, r, c] = f[r, c]
+            out[p, i, 3, 0] = out[p, i, 3, 1] = out[p, i, 3, 2] = 0.0
+            out[p, i, 3, 3] = 1.0
+            if i == n:
+                break
+            qi = q[p, i]
+            if prismatic[i]:
+                for r in range(3):
+                    f[r, 3] += qi * f[r, 2]
+            else:
+                c_, s_ = math.cos(qi), math.sin(qi)
+                for r in range(3):
+                    x, y = f[r, 0], f[r, 1]
+                    f[r, 0] = c_ * x + s_ * y
+                    f[r, 1] = c_ * y - s_ * x
+            a = links[i + 1]
+            for r in range(3):
+                f0, f1, f2 = f[r, 0], f[r, 1], f[r, 2]
+                f[r, 3] += f0 * a[0, 3] + f1 * a[1, 3] + f2 * a[2, 3]
+                f[r, 0] = f0 * a[0, 0] + f1 * a[1, 0] + f2 * a[2, 0]
+                f[r, 1] = f0 * a[0, 1] + f1 * a[1, 1] + f2 * a[2, 1]
+                f[r, 2] = f0 * a[0, 2] + f1 * a[1, 2] + f2 * a[2, 2]
+
+
+# ------------------------------------------------------------------------------- residuals
+
+
+@njit(**_JIT)
+def _residual(target, tip, rot_scale, position_only, err):
+    """Weighted residual of tip (3+, 4) against target (4, 4) into err (6,): p_d - p [m], then
+    rot_scale * the rotation vector of R_d R^T. Returns (cost = |err|^2, position error [m],
+    geodesic angle [rad], exact from 0 to 180 degrees)."""
+    d0 = target[0, 3] - tip[0, 3]
+    d1 = target[1, 3] - tip[1, 3]
+    d2 = target[2, 3] - tip[2, 3]
+    err[0], err[1], err[2] = d0, d1, d2
+    pos2 = d0 * d0 + d1 * d1 + d2 * d2
+    # M = R_d R^T: M[a, b] = sum_j R_d[a, j] R[b, j]; only its skew part and trace are needed
+    m = np.empty((3, 3))
+    for a in range(3):
+        for b in range(3):
+            m[a, b] = target[a, 0] * tip[b, 0] + target[a, 1] * tip[b, 1] + target[a, 2] * tip[b, 2]
+    v0 = 0.5 * (m[2, 1] - m[1, 2])
+    v1 = 0.5 * (m[0, 2] - m[2, 0])
+    v2 = 0.5 * (m[1, 0] - m[0, 1])
+    sine = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    angle = math.atan2(sine, 0.5 * (m[0, 0] + m[1, 1] + m[2, 2] - 1.0))
+    if position_only:
+        err[3] = err[4] = err[5] = 0.0
+        return pos2, math.sqrt(pos2), angle
+    scale = rot_scale * (angle / sine if sine > 1e-12 else 1.0)
+    err[3], err[4], err[5] = v0 * scale, v1 * scale, v2 * scale
+    return pos2 + err[3] * err[3] + err[4] * err[4] + err[5] * err[5], math.sqrt(pos2), angle
+
+
+@njit(**_JIT)
+def pose_errors(targets, poses, position, angle):
+    """Position error [m] and geodesic angle [rad] of poses (P, 4, 4) against targets (P, 4, 4)
+    (or one (1, 4, 4) target for every pose), into position (P,) and angle (P,)."""
+    err = np.empty(6)
+    one = targets.shape[0] == 1
+    for p in range(poses.shape[0]):
+        _, position[p], angle[p] = _residual(targets[0] if one else targets[p], poses[p], 1.0,
+                                             True, err)
+
+
+# ------------------------------------------------------------------------------- quaternions
+
+
+@njit(**_JIT)
+def _quaternion(r, conversion, out):
+    """Unit quaternion (w, x, y, z) of rotation r (3+, 3+) into out (4,). CONV_SHEPPERD: exact for
+    every rotation, w >= 0. CONV_PAPER: the paper's eqs. (7)-(9) with eq. (8) corrected, sgn(0)
+    = +1; its signs are arbitrary at 180 degrees."""
+    m00, m01, m02 = r[0, 0], r[0, 1], r[0, 2]
+    m10, m11, m12 = r[1, 0], r[1, 1], r[1, 2]
+    m20, m21, m22 = r[2, 0], r[2, 1], r[2, 2]
+    if conversion == CONV_PAPER:
+        out[0] = 0.5 * math.sqrt(max(m00 + m11 + m22 + 1.0, 0.0))
+        out[1] = 0.5 * math.sqrt(max(m00 - m11 - m22 + 1.0, 0.0))
+        out[2] = 0.5 * math.sqrt(max(m11 - m00 - m22 + 1.0, 0.0))
+        out[3] = 0.5 * math.sqrt(max(m22 - m00 - m11 + 1.0, 0.0))
+        if m21 - m12 < 0.0:          # -0.0 counts as +0: sgn(0) = +1
+            out[1] = -out[1]
+        if m02 - m20 < 0.0:
+            out[2] = -out[2]
+        if m10 - m01 < 0.0:
+            out[3] = -out[3]
+        return
+    t0 = 1.0 + m00 + m11 + m22
+    t1 = 1.0 + m00 - m11 - m22
+    t2 = 1.0 - m00 + m11 - m22
+    t3 = 1.0 - m00 - m11 + m22
+    if t0 >= t1 and t0 >= t2 and t0 >= t3:
+        w, x, y, z = t0, m21 - m12, m02 - m20, m10 - m01
+    elif t1 >= t2 and t1 >= t3:
+        w, x, y, z = m21 - m12, t1, m01 + m10, m02 + m20
+    elif t2 >= t3:
+        w, x, y, z = m02 - m20, m01 + m10, t2, m12 + m21
+    else:
+        w, x, y, z = m10 - m01, m02 + m20, m12 + m21, t3
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    if w < 0.0:
+        norm = -norm
+    out[0], out[1], out[2], out[3] = w / norm, x / norm, y / norm, z / norm
+
+
+@njit(**_JIT)
+def quaternions(matrices, conversion, out):
+    """Quaternions (P, 4) of rotations (P, 3+, 3+) into out; see _quaternion."""
+    for p in range(matrices.shape[0]):
+        _quaternion(matrices[p], conversion, out[p])
+
+
+# ------------------------------------------------------------------------------- costs
+
+
+@njit(**_JIT)
+def _cost(target, qd, tip, objective, conversion, weight, quat):
+    """The swarm's objective of one tip pose (3+, 4): position error [mm] plus ``weight`` times
+    the orientation term of ``objective`` (the paper's units, eqs. 10-14). qd (4,): the
+    target's quaternion in the same conversion; quat (4,): scratch."""
+    d0 = target[0, 3] - tip[0, 3]
+    d1 = target[1, 3] - tip[1, 3]
+    d2 = target[2, 3] - tip[2, 3]
+    cost = 1000.0 * math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    if objective == OBJ_QUATERNION:
+        _quaternion(tip, conversion, quat)
+        e0, e1, e2, e3 = qd[0] - quat[0], qd[1] - quat[1], qd[2] - quat[2], qd[3] - quat[3]
+        cost += weight * (abs(e0) + math.sqrt(e1 * e1 + e2 * e2 + e3 * e3))
+    elif objective == OBJ_MATRIX:
+        total = 0.0
+        for a in range(3):
+            for b in range(3):
+                total += abs(target[a, b] - tip[a, b])
+        cost += weight * total
+    elif objective == OBJ_INVARIANT:
+        # |R_d - R|_F = 2 sqrt(2) sin(theta / 2): arcsin of it is theta / 2, the distance of
+        # q_d to the nearer of +-q on the unit sphere, full precision near 0
+        total = 0.0
+        for a in range(3):
+            for b in range(3):
+                diff = target[a, b] - tip[a, b]
+                total += diff * diff
+        cost += weight * math.asin(min(math.sqrt(total) / (2.0 * math.sqrt(2.0)), 1.0))
+    return cost
+
+
+@njit(**_JIT)
+def pose_costs(target, poses, objective, conversion, weight, out):
+    """The objective of poses (P, 4, 4) against target (4, 4) into out (P,) [paper units]."""
+    qd, quat = np.empty(4), np.empty(4)
+    _quaternion(target, conversion, qd)
+    for p in range(poses.shape[0]):
+        out[p] = _cost(target, qd, poses[p], objective, conversion, weight, quat)
+
+
+# ------------------------------------------------------------------------------- LM
+
+
+@njit(**_JIT)
+def _chol_solve(a, b, m):
+    """Solve a y = b in place (b becomes y) for the SPD leading (m, m) block of a (destroyed)."""
+    for j in range(m):
+        s = a[j, j]
+        for k in range(j):
+            s -= a[j, k] * a[j, k]
+        d = math.sqrt(s) if s > 0.0 else 1e-300
+        a[j, j] = d
+        for i in range(j + 1, m):
+            s = a[i, j]
+            for k in range(j):
+                s -= a[i, k] * a[j, k]
+            a[i, j] = s / d
+    for i in range(m):
+        s = b[i]
+        for k in range(i):
+            s -= a[i, k] * b[k]
+        b[i] = s / a[i, i]
+    for i in range(m - 1, -1, -1):
+        s = b[i]
+        for k in range(i + 1, m):
+            s -= a[k, i] * b[k]
+        b[i] = s / a[i, i]
+
+
+@njit(**_JIT)
+def _evaluate(links, prismatic, target, cfg, q, tips, jac, err, scal, r, axes, origins):
+    """FK, Jacobian and residual of row r into its state (cost, errors, solved flag)."""
+    _chain(links, prismatic, q[r], axes, origins, tips[r])
+    _jacobian(prismatic, axes, origins, tips[r], jac[r])
+    _score(target, cfg, tips, err, scal, r)
+
+
+@njit(**_JIT)
+def _score(target, cfg, tips, err, scal, r):
+    """Residual, cost and solved flag of row r from its tip."""
+    cost, position, angle = _residual(target, tips[r], cfg[C_ROT_SCALE],
+                                      cfg[C_POSITION_ONLY] > 0.0, err[r])
+    scal[r, S_COST], scal[r, S_POSITION], scal[r, S_ANGLE] = cost, position, angle
+    ok = position <= cfg[C_POS_TOL] and (cfg[C_POSITION_ONLY] > 0.0 or angle <= cfg[C_ORI_TOL])
+    scal[r, S_SOLVED] = 1.0 if ok else 0.0
+
+
+@njit(**_JIT)
+def lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, known):
+    """Start rows first .. first + count: clip q into the limits is the caller's; compute FK and
+    Jacobian (unless ``known``: tips and jac hold them already), residuals, costs; damping
+    cfg[C_DAMPING], priority = cost, no iterations yet."""
+    n = q.shape[1]
+    axes, origins = np.empty((n, 3)), np.empty((n, 3))
+    for r in range(first, first + count):
+        if known:
+            _score(target, cfg, tips, err, scal, r)
+        else:
+            _evaluate(links, prismatic, target, cfg, q, tips, jac, err, scal, r, axes, origins)
+        scal[r, S_DAMPING] = cfg[C_DAMPING]
+        scal[r, S_PRIORITY] = scal[r, S_COST]
+        scal[r, S_ITERATIONS] = 0.0
+        scal[r, S_SLOW] = 0.0
+
+
+@njit(**_JIT)
+def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, r, w):
+    """One Levenberg-Marquardt step of row r. A joint held at a limit by the descent direction
+    J^T e keeps still (its column goes: an active set). The step is accepted if it lowers the
+    cost (damping / 0.3), else the row stays and damps harder (x 10); with cfg[C_RESTART] a
+    row whose damping passes 1e2 restarts from random joints (TRAC-IK's random restarts).
+    w: scratch (candidate q, tip, jac, err, scal rows at index 0; a, y, step, jw, axes, origins)."""
+    wq, wtip, wjac, werr, wscal, a, y, step, jw, axes, origins = w
+    n = q.shape[1]
+    m = 3 if cfg[C_POSITION_ONLY] > 0.0 else 6
+    lower, upper = limits[0], limits[1]
+    rot = cfg[C_ROT_SCALE]
+    for i in range(m):
+        scale = 1.0 if i < 3 else rot
+        for j in range(n):
+            jw[i, j] = jac[r, i, j] * scale
+    for j in range(n):
+        qj = q[r, j]
+        if qj <= lower[j] or qj >= upper[j]:
+            descent = 0.0
+            for i in range(m):
+                descent += err[r, i] * jw[i, j]
+            if (qj <= lower[j] and descent < 0.0) or (qj >= upper[j] and descent > 0.0):
+                for i in range(m):
+                    jw[i, j] = 0.0
+    lam2 = scal[r, S_DAMPING] * scal[r, S_DAMPING]
+    for i in range(m):
+        for k in range(i + 1):
+            s = 0.0
+            for j in range(n):
+                s += jw[i, j] * jw[k, j]
+            a[i, k] = s
+            a[k, i] = s
+        a[i, i] += lam2
+        y[i] = err[r, i]
+    _chol_solve(a, y, m)
+    largest = 0.0
+    for j in range(n):
+        s = 0.0
+        for i in range(m):
+            s += jw[i, j] * y[i]
+        step[j] = s
+        largest = max(largest, abs(s))
+    shrink = cfg[C_MAX_STEP] / largest if largest > cfg[C_MAX_STEP] else 1.0
+    for j in range(n):
+        wq[0, j] = min(max(q[r, j] + step[j] * shrink, lower[j]), upper[j])
+    _evaluate(links, prismatic, target, cfg, wq, wtip, wjac, werr, wscal, 0, axes, origins)
+    old = scal[r, S_COST]
+    better = wscal[0, S_COST] < old
+    damping = scal[r, S_DAMPING]
+    if better:
+        damping = max(damping * 0.3, 1e-6)
+    else:
+        damping *= 10.0
+        if cfg[C_RESTART] > 0.0 and damping > 1e2:     # a fresh random start, whatever its cost
+            for j in range(n):
+                wq[0, j] = lower[j] + uniform(rng) * (upper[j] - lower[j])
+            _evaluate(links, prismatic, target, cfg, wq, wtip, wjac, werr, wscal, 0, axes,
+                      origins)
+            better = True
+            damping = cfg[C_DAMPING]
+            scal[r, S_SLOW] = -1.0            # counted up to 0 below: a new row
+    if better:
+        q[r] = wq[0]
+        tips[r] = wtip[0]
+        jac[r] = wjac[0]
+        err[r] = werr[0]
+        for c in (S_COST, S_POSITION, S_ANGLE, S_SOLVED):
+            scal[r, c] = wscal[0, c]
+    scal[r, S_DAMPING] = damping
+    scal[r, S_ITERATIONS] += 1.0
+    if scal[r, S_COST] > SLOW_RATIO * old or scal[r, S_SLOW] < 0.0:
+        scal[r, S_SLOW] += 1.0
+    scal[r, S_PRIORITY] = scal[r, S_COST] * SLOW_PENALTY ** scal[r, S_SLOW]
+    return scal[r, S_COST] <= SLOW_RATIO * old
+
+
+@njit(**_JIT)
+def _workspace(n):
+    return (np.empty((1, n)), np.empty((1, 3, 4)), np.empty((1, 6, n)), np.empty((1, 6)),
+            np.empty((1, S_SIZE)), np.empty((6, 6)), np.empty(6), np.empty(n), np.empty((6, n)),
+            np.empty((n, 3)), np.empty((n, 3)))
+
+
+@njit(**_JIT)
+def lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, rows, budget,
+           mode):
+    """Levenberg-Marquardt on rows 0 .. rows - 1 (started by :func:`lm_init`), at most
+    ``budget`` row iterations in this call, each row at most cfg[C_MAX_ITER] in all.
+
+    mode FIRST: best-first, the row of lowest priority (cost, times SLOW_PENALTY for each slow
+    step) steps next; returns the first row inside both tolerances. EVERY: the rows are separate
+    problems (branches of a path), stepped in turn until every one is solved (a solved row stays
+    put); returns 0 when all are. FAST: row 0 alone while each step cuts its cost tenfold (a
+    seed near its solution), FAST_SEED_ITERATIONS at most; returns 0 when it is solved.
+    Otherwise BUDGET_USED (call again) or EXHAUSTED (every row at its cap, or FAST ended)."""
+    w = _workspace(q.shape[1])
+    cap = cfg[C_MAX_ITER]
+    for r in range(rows):
+        if scal[r, S_SOLVED] > 0.0 and mode != EVERY:
+            return r
+    if mode == FAST:
+        for _ in range(min(budget, FAST_SEED_ITERATIONS)):
+            if scal[0, S_ITERATIONS] >= cap:
+                break
+            fast = _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal,
+                               rng, 0, w)
+            if scal[0, S_SOLVED] > 0.0:
+                return 0
+            if not fast:
+                break
+        return EXHAUSTED
+    used = 0
+    turn = 0
+    while used < budget:
+        best = -1
+        if mode == FIRST:
+            lowest = np.inf
+            for r in range(rows):
+                if scal[r, S_ITERATIONS] < cap and scal[r, S_PRIORITY] < lowest:
+                    lowest, best = scal[r, S_PRIORITY], r
+        else:
+            unsolved = False
+            for k in range(rows):
+                r = (turn + k) % rows
+                if scal[r, S_SOLVED] == 0.0:
+                    unsolved = True
+                    if scal[r, S_ITERATIONS] < cap:
+                        best = r
+                        break
+            if not unsolved:
+                return 0
+            turn = best + 1
+        if best < 0:
+            return EXHAUSTED
+        _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, best, w)
+        used += 1
+        if mode == FIRST and scal[best, S_SOLVED] > 0.0:
+            return best
+    if mode == EVERY:
+        for r in range(rows):
+            if scal[r, S_SOLVED] == 0.0:
+                return BUDGET_USED
+        return 0
+    return BUDGET_USED
+
+
+@njit(fastmath=True, **_JIT)
+def nearest_rows(features, probe, count, out):
+    """Indices (count,) of the ``count`` columns of features (F, N) with the smallest
+    probe @ features, into out, nearest first: one pass per feature over contiguous rows
+    (vectorised; float32 features rank as well as float64 and stream twice as fast), then a
+    selection loop, no sort of all N."""
+    size = features.shape[1]
+    d = np.zeros(size, dtype=features.dtype)
+    for f in range(features.shape[0]):
+        pf = features.dtype.type(probe[f])
+        row = features[f]
+        for i in range(size):
+            d[i] += pf * row[i]
+    best = np.full(count, np.inf)
+    for i in range(size):
+        di = d[i]
+        if di < best[count - 1]:
+            k = count - 1
+            while k > 0 and best[k - 1] > di:
+                best[k] = best[k - 1]
+                out[k] = out[k - 1]
+                k -= 1
+            best[k] = di
+            out[k] = i
+
+
+@njit(**_JIT)
+def target_distance(target):
+    """Distance [m] of a (4, 4) target's position from the base origin; NaN when any entry of
+    the target is not finite."""
+    for a in range(4):
+        for b in range(4):
+            if not math.isfinite(target[a, b]):
+                return np.nan
+    return math.sqrt(target[0, 3] ** 2 + target[1, 3] ** 2 + target[2, 3] ** 2)
+
+
+@njit(**_JIT)
+def check_seed(seed, limits, slack, out):
+    """Copy seed (n,) clipped into the limits into out; returns -1 when it was inside them
+    (within ``slack``), -2 when a value is not finite, else the first joint outside."""
+    for j in range(seed.shape[0]):
+        x = seed[j]
+        if not math.isfinite(x):
+            return -2
+        if x < limits[0, j] - slack or x > limits[1, j] + slack:
+            return j
+        out[j] = min(max(x, limits[0, j]), limits[1, j])
+    return -1
+
+
+@njit(**_JIT)
+def first_batch(links, prismatic, limits, target, cfg, seeded, features, library_q,
+                library_tips, library_jac, rotation_weight, q, tips, jac, err, scal, rng, k,
+                budget, objective):
+    """See _first_batch; also returns the row iterations run and the objective (paper units)
+    of the answer's row (of the lowest-cost row when none is solved); objective: (code,
+    conversion, weight)."""
+    answer, started = _first_batch(links, prismatic, limits, target, cfg, seeded, features,
+                                   library_q, library_tips, library_jac, rotation_weight, q,
+                                   tips, jac, err, scal, rng, k, budget)
+    iterations = 0
+    best = 0
+    for r in range(started):
+        iterations += int(scal[r, S_ITERATIONS])
+        if scal[r, S_COST] < scal[best, S_COST]:
+            best = r
+    i = answer if answer >= 0 else best
+    qd, quat = np.empty(4), np.empty(4)
+    code, conversion, weight = objective
+    _quaternion(target, conversion, qd)
+    cost = _cost(target, qd, tips[i], code, conversion, weight, quat)
+    return answer, started, iterations, i, cost
+
+
+@njit(**_JIT)
+def _first_batch(links, prismatic, limits, target, cfg, seeded, features, library_q,
+                 library_tips, library_jac, rotation_weight, q, tips, jac, err, scal, rng, k,
+                 budget):
+    """The solver's first batch of k LM rows, in one call. Row 0 is the seed when ``seeded``
+    (q[0] holds it): it steps alone first while each step cuts its cost tenfold (FAST). Then
+    the other rows are the library configurations (columns of features (13, N), library_q
+    (N, n), library_tips (N, 3, 4), library_jac (N, 6, n)) whose poses lie nearest the target,
+    |p - p_t|^2 + rotation_weight (3 - R : R_t) [m^2] (random joints when N = 0), and every
+    row steps best-first (FIRST) for at most ``budget`` row iterations.
+    Returns (lm_run's answer, rows started)."""
+    first = 0
+    if seeded:
+        lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, 0, 1, False)
+        if lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, 1,
+                  budget, FAST) == 0:
+            return 0, 1
+        first = 1
+    count = k - first
+    if count == 0:
+        return lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, k,
+                      budget, FIRST), k
+    n = q.shape[1]
+    if features.shape[1] == 0:
+        for r in range(first, k):
+            for j in range(n):
+                q[r, j] = limits[0, j] + uniform(rng) * (limits[1, j] - limits[0, j])
+        lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, False)
+    else:
+        probe = np.zeros(13)       # |p - p_t|^2 + w (3 - R : R_t), less the constant terms
+        for a in range(3):
+            probe[a] = -2.0 * target[a, 3]
+            if cfg[C_POSITION_ONLY] == 0.0:
+                for b in range(3):
+                    probe[3 + 3 * a + b] = -rotation_weight * target[a, b]
+        probe[12] = 1.0
+        index = np.empty(count, np.int64)
+        nearest_rows(features, probe, count, index)
+        for c in range(count):
+            r, i = first + c, index[c]
+            q[r] = library_q[i]
+            tips[r] = library_tips[i]
+            jac[r] = library_jac[i]
+        lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, True)
+    return lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, k,
+                  budget, FIRST), k
+
+
+# ------------------------------------------------------------------------------- self-motion
+
+
+@njit(**_JIT)
+def self_motion(links, prismatic, limits, q, gain, position_only):
+    """One null-space step (I - J^+ J) for rows q (B, n) [rad], in place: joints in the outer
+    20 % of their range are pulled towards mid-range, harder the closer to a limit (``gain``:
+    the pull at the limit, a fraction of the range); the tool does not move to first order."""
+    n = q.shape[1]
+    m = 3 if position_only else 6
+    lower, upper = limits[0], limits[1]
+    tip, jac = np.empty((3, 4)), np.empty((6, n))
+    axes, origins = np.empty((n, 3)), np.empty((n, 3))
+    pull, a, y = np.empty(n), np.empty((6, 6)), np.empty(6)
+    for b in range(q.shape[0]):
+        any_near = False
+        for j in range(n):
+            span = upper[j] - lower[j]
+            offset = 2.0 * (q[b, j] - 0.5 * (lower[j] + upper[j])) / span
+            near = min(max((abs(offset) - 0.8) / 0.2, 0.0), 1.0)
+            pull[j] = -gain * near * span * (1.0 if offset > 0 else -1.0 if offset < 0 else 0.0)
+            any_near = any_near or near > 0.0
+        if not any_near:
+            continue
+        _chain(links, prismatic, q[b], axes, origins, tip)
+        _jacobian(prismatic, axes, origins, tip, jac)
+        for i in range(m):
+            s = 0.0
+            for j in range(n):
+                s += jac[i, j] * pull[j]
+            y[i] = s
+            for k in range(i + 1):
+                s = 0.0
+                for j in range(n):
+                    s += jac[i, j] * jac[k, j]
+                a[i, k] = s
+                a[k, i] = s
+            a[i, i] += 1e-6
+        _chol_solve(a, y, m)
+        for j in range(n):
+            s = pull[j]
+            for i in range(m):
+                s -= jac[i, j] * y[i]
+            q[b, j] = min(max(q[b, j] + s, lower[j]), upper[j])
+
+
+# ------------------------------------------------------------------------------- swarm
+
+# pso settings (float64), see PsoParams
+P_W_STEP, P_W_MIN, P_C1, P_C2, P_SCALAR_R, P_DESIRED, P_MAX_GEN, P_MEMETIC_EVERY, \
+    P_MEMETIC_ELITE = range(9)
+P_SIZE = 9
+# swarm state (float64): generation, inertia w, global best cost, stop flag (1 goal met by a
+# memetic step)
+G_GENERATION, G_W, G_COST, G_SOLVED = range(4)
+
+
+@njit(**_JIT)
+def swarm_costs(links, prismatic, target, objective, conversion, weight, x, cost):
+    """The objective (paper units) of every particle x (P, n) into cost (P,)."""
+    qd, quat, tip = np.empty(4), np.empty(4), np.empty((3, 4))
+    empty = np.empty((0, 3))
+    _quaternion(target, conversion, qd)
+    for p in range(x.shape[0]):
+        _chain(links, prismatic, x[p], empty, empty, tip)
+        cost[p] = _cost(target, qd, tip, objective, conversion, weight, quat)
+
+
+@njit(**_JIT)
+def swarm_run(links, prismatic, limits, target, objective, conversion, weight, pso, vmax,
+              x, v, best_x, best_cost, global_x, state, rng, generations,
+              cfg, mq, mtips, mjac, merr, mscal):
+    """Up to ``generations`` generations of the paper's Algorithm 1 on the swarm x (P, n) with
+    velocities v, personal bests best_x, best_cost (P,), global best global_x (n,) and
+    state (G_*), all updated in place; stops early once the global best cost is below
+    pso[P_DESIRED] or after pso[P_MAX_GEN] generations in all. Each generation: eq. (1) with
+    r1, r2 ~ U[0, 1] per particle and joint (one pair per generation if pso[P_SCALAR_R]),
+    |v_j| <= vmax_j, eq. (2), clamp to the limits, evaluate, personal and global bests, w
+    lowered by pso[P_W_STEP] down to pso[P_W_MIN]. Every pso[P_MEMETIC_EVERY] generations the
+    best pso[P_MEMETIC_ELITE] personal bests take cfg[C_MAX_ITER] LM steps (state rows mq ...);
+    improved ones replace those particles; one inside tolerance ends the swarm (G_SOLVED).
+    Returns the generations run in this call."""
+    p_count, n = x.shape
+    lower, upper = limits[0], limits[1]
+    cost = np.empty(p_count)
+    qd, quat, tip = np.empty(4), np.empty(4), np.empty((3, 4))
+    empty = np.empty((0, 3))
+    _quaternion(target, conversion, qd)
+    c1, c2 = pso[P_C1], pso[P_C2]
+    scalar = pso[P_SCALAR_R] > 0.0
+    every = int(pso[P_MEMETIC_EVERY])
+    elite_count = min(int(pso[P_MEMETIC_ELITE]), p_count)
+    elite = np.empty(elite_count, np.int64)
+    ran = 0
+    while ran < generations:
+        if state[G_COST] < pso[P_DESIRED] or state[G_GENERATION] >= pso[P_MAX_GEN] \
+                or state[G_SOLVED] > 0.0:
+            break
+        state[G_GENERATION] += 1.0
+        ran += 1
+        w = state[G_W]
+        r1s, r2s = uniform(rng), uniform(rng)
+        for p in range(p_count):
+            for j in range(n):
+                r1 = r1s if scalar else uniform(rng)
+                r2 = r2s if scalar else uniform(rng)
+                vj = w * v[p, j] + c1 * r1 * (best_x[p, j] - x[p, j]) \
+                    + c2 * r2 * (global_x[j] - x[p, j])
+                vj = min(max(vj, -vmax[j]), vmax[j])
+                v[p, j] = vj
+                x[p, j] = min(max(x[p, j] + vj, lower[j]), upper[j])
+            _chain(links, prismatic, x[p], empty, empty, tip)
+            c = _cost(target, qd, tip, objective, conversion, weight, quat)
+            if c < best_cost[p]:
+                best_cost[p] = c
+                for j in range(n):
+                    best_x[p, j] = x[p, j]
+        solved = -1
+        if every > 0 and int(state[G_GENERATION]) % every == 0:
+            nearest_rows(best_cost.reshape(1, p_count), np.ones(1), elite_count, elite)
+            for k in range(elite_count):
+                mq[k] = best_x[elite[k]]
+            lm_init(links, prismatic, target, cfg, mq, mtips, mjac, merr, mscal, 0, elite_count,
+                    False)
+            solved = lm_run(links, prismatic, limits, target, cfg, mq, mtips, mjac, merr, mscal,
+                            rng, elite_count, elite_count * int(cfg[C_MAX_ITER]), FIRST)
+            for k in range(elite_count):
+                _chain(links, prismatic, mq[k], empty, empty, tip)
+                c = _cost(target, qd, tip, objective, conversion, weight, quat)
+                if k == solved:              # the goal is met whatever the cost says
+                    c = -np.inf
+                if c < best_cost[elite[k]]:
+                    best_cost[elite[k]] = c
+                    best_x[elite[k]] = mq[k]
+                    x[elite[k]] = mq[k]
+        g = 0
+        for p in range(1, p_count):
+            if best_cost[p] < best_cost[g]:
+                g = p
+        if best_cost[g] < state[G_COST]:
+            state[G_COST] = best_cost[g]
+            global_x[:] = best_x[g]
+        if solved >= 0:
+            state[G_SOLVED] = 1.0
+            break
+        state[G_W] = max(w - pso[P_W_STEP], pso[P_W_MIN])
+    return ran
