@@ -52,65 +52,130 @@ FAST_SEED_ITERATIONS = 8
 # ------------------------------------------------------------------------------- random
 
 
+_GAMMA = np.uint64(0x9E3779B97F4A7C15)
+_MIX1, _MIX2 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
+
+
 @njit(inline="always", **_JIT)
-def uniform(rng):
-    """One double in [0, 1) from the splitmix64 state rng (1,) uint64, advanced in place."""
-    z = rng[0] + np.uint64(0x9E3779B97F4A7C15)
-    rng[0] = z
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+def _mix(z):
+    z = (z ^ (z >> np.uint64(30))) * _MIX1
+    z = (z ^ (z >> np.uint64(27))) * _MIX2
     z = z ^ (z >> np.uint64(31))
     return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
+@njit(**_JIT)
+def uniforms(rng, out):
+    """Fill out (m,) with the next m draws of :func:`uniform`, in a loop that vectorises
+    (splitmix64 is counter-based: draw i mixes state + (i + 1) * gamma)."""
+    base = rng[0]
+    m = out.shape[0]
+    for i in range(m):
+        out[i] = _mix(base + np.uint64(i + 1) * _GAMMA)
+    rng[0] = base + np.uint64(m) * _GAMMA
+
+
+@njit(inline="always", **_JIT)
+def uniform(rng):
+    """One double in [0, 1) from the splitmix64 state rng (1,) uint64, advanced in place."""
+    z = rng[0] + _GAMMA
+    rng[0] = z
+    return _mix(z)
+
+
 # ------------------------------------------------------------------------------- chain
 
+LANES = 64      # configurations per pass of the chain kernel in fk / fk_jacobian / frames
+
+
+@njit(inline="always", **_JIT)
+def sincos(x):
+    """(sin x, cos x) to 1 ulp for |x| < 2^20 (the joint limits keep it far inside): Cody-Waite
+    reduction by pi/2 and fdlibm's minimax polynomials on [-pi/4, pi/4], branch-free so that a
+    pass over many configurations vectorises (libm's sin and cos do not)."""
+    k = math.floor(x * 0.6366197723675814 + 0.5)
+    r = (x - k * 1.57079632673412561417) - k * 6.07710050650619224932e-11
+    z = r * r
+    s = r + r * z * (-1.66666666666666324348e-01 + z * (8.33333333332248946124e-03 + z * (
+        -1.98412698298579493134e-04 + z * (2.75573137070700676789e-06 + z * (
+            -2.50507602534068634195e-08 + z * 1.58969099521155010221e-10)))))
+    c = 1.0 - 0.5 * z + z * z * (4.16666666666666019037e-02 + z * (
+        -1.38888888888741095749e-03 + z * (2.48015872894767294178e-05 + z * (
+            -2.75573143513906633035e-07 + z * (2.08757232129817482790e-09
+                                               - z * 1.13596475577881948265e-11)))))
+    quadrant = k - 4.0 * math.floor(k * 0.25)
+    odd = quadrant == 1.0 or quadrant == 3.0
+    sine = c if odd else s
+    cosine = s if odd else c
+    return (-sine if quadrant >= 2.0 else sine,
+            -cosine if quadrant == 1.0 or quadrant == 2.0 else cosine)
+
 
 @njit(**_JIT)
-def _chain(links, prismatic, q, axes, origins, tip):
-    """Tip pose (3, 4) of joints q (n,) into ``tip``; each joint's axis and origin (n, 3) in
-    the base frame into ``axes`` and ``origins`` (skipped when they have no rows)."""
-    n = q.shape[0]
-    keep = axes.shape[0] > 0
-    for r in range(3):
-        for c in range(4):
-            tip[r, c] = links[0, r, c]
+def _chain(links, prismatic, q, t, cs, frames):
+    """Tool poses of configurations q (P, n) into t (12, P), lane p holding the top three rows
+    of pose p row by row; cs (2, P) scratch. Each joint is one pass over the lanes, so the
+    passes vectorise across configurations (the swarm, a batch of poses) and a single row
+    costs no more than scalar code. With frames (n, 12, P) (no rows: skipped), each joint's
+    frame before it moves, same layout: z axis = entries 2, 6, 10; origin = 3, 7, 11."""
+    count, n = q.shape
+    keep = frames.shape[0] > 0
+    for e in range(12):
+        v = links[0, e // 4, e % 4]
+        for p in range(count):
+            t[e, p] = v
     for i in range(n):
         if keep:
-            for r in range(3):
-                axes[i, r] = tip[r, 2]
-                origins[i, r] = tip[r, 3]
-        qi = q[i]
+            for e in range(12):
+                for p in range(count):
+                    frames[i, e, p] = t[e, p]
         if prismatic[i]:
-            for r in range(3):
-                tip[r, 3] += qi * tip[r, 2]
+            for p in range(count):
+                qi = q[p, i]
+                t[3, p] += qi * t[2, p]
+                t[7, p] += qi * t[6, p]
+                t[11, p] += qi * t[10, p]
         else:
-            c, s = math.cos(qi), math.sin(qi)
-            for r in range(3):
-                x, y = tip[r, 0], tip[r, 1]
-                tip[r, 0] = c * x + s * y
-                tip[r, 1] = c * y - s * x
+            for p in range(count):
+                cs[1, p], cs[0, p] = sincos(q[p, i])
+            for o in range(0, 12, 4):               # T <- T Rz(q): columns 0 and 1 turn
+                for p in range(count):
+                    c, s_ = cs[0, p], cs[1, p]
+                    x, y = t[o, p], t[o + 1, p]
+                    t[o, p] = c * x + s_ * y
+                    t[o + 1, p] = c * y - s_ * x
         a = links[i + 1]
-        for r in range(3):
-            f0, f1, f2 = tip[r, 0], tip[r, 1], tip[r, 2]
-            tip[r, 3] += f0 * a[0, 3] + f1 * a[1, 3] + f2 * a[2, 3]
-            tip[r, 0] = f0 * a[0, 0] + f1 * a[1, 0] + f2 * a[2, 0]
-            tip[r, 1] = f0 * a[0, 1] + f1 * a[1, 1] + f2 * a[2, 1]
-            tip[r, 2] = f0 * a[0, 2] + f1 * a[1, 2] + f2 * a[2, 2]
+        a00, a01, a02, a03 = a[0, 0], a[0, 1], a[0, 2], a[0, 3]
+        a10, a11, a12, a13 = a[1, 0], a[1, 1], a[1, 2], a[1, 3]
+        a20, a21, a22, a23 = a[2, 0], a[2, 1], a[2, 2], a[2, 3]
+        for o in range(0, 12, 4):                   # T <- T A
+            for p in range(count):
+                f0, f1, f2 = t[o, p], t[o + 1, p], t[o + 2, p]
+                t[o + 3, p] += f0 * a03 + f1 * a13 + f2 * a23
+                t[o, p] = f0 * a00 + f1 * a10 + f2 * a20
+                t[o + 1, p] = f0 * a01 + f1 * a11 + f2 * a21
+                t[o + 2, p] = f0 * a02 + f1 * a12 + f2 * a22
 
 
 @njit(**_JIT)
-def _jacobian(prismatic, axes, origins, tip, jac):
-    """Geometric Jacobian (6, n) of the tip from the joint axes and origins (n, 3)."""
-    for i in range(axes.shape[0]):
-        z0, z1, z2 = axes[i, 0], axes[i, 1], axes[i, 2]
+def _tip(t, p, tip):
+    """Lane p of t (12, P) into tip (3+, 4)."""
+    for e in range(12):
+        tip[e // 4, e % 4] = t[e, p]
+
+
+@njit(**_JIT)
+def _jacobian(prismatic, frames, t, p, jac):
+    """Geometric Jacobian (6, n) of lane p from the joint frames (n, 12, P) and tips t."""
+    for i in range(frames.shape[0]):
+        z0, z1, z2 = frames[i, 2, p], frames[i, 6, p], frames[i, 10, p]
         if prismatic[i]:
             jac[0, i], jac[1, i], jac[2, i] = z0, z1, z2
             jac[3, i] = jac[4, i] = jac[5, i] = 0.0
         else:
-            d0 = tip[0, 3] - origins[i, 0]
-            d1 = tip[1, 3] - origins[i, 1]
-            d2 = tip[2, 3] - origins[i, 2]
+            d0 = t[3, p] - frames[i, 3, p]
+            d1 = t[7, p] - frames[i, 7, p]
+            d2 = t[11, p] - frames[i, 11, p]
             jac[0, i] = z1 * d2 - z2 * d1
             jac[1, i] = z2 * d0 - z0 * d2
             jac[2, i] = z0 * d1 - z1 * d0
@@ -118,25 +183,35 @@ def _jacobian(prismatic, axes, origins, tip, jac):
 
 
 @njit(**_JIT)
+def _last_row(pose):
+    pose[3, 0] = pose[3, 1] = pose[3, 2] = 0.0
+    pose[3, 3] = 1.0
+
+
+@njit(**_JIT)
 def fk(links, prismatic, q, tips):
     """Tool poses of configurations q (P, n) into tips (P, 4, 4)."""
-    empty = np.empty((0, 3))
-    for p in range(q.shape[0]):
-        _chain(links, prismatic, q[p], empty, empty, tips[p])
-        tips[p, 3, 0] = tips[p, 3, 1] = tips[p, 3, 2] = 0.0
-        tips[p, 3, 3] = 1.0
+    t, cs, none = np.empty((12, LANES)), np.empty((2, LANES)), np.empty((0, 12, LANES))
+    for first in range(0, q.shape[0], LANES):
+        block = q[first:first + LANES]
+        _chain(links, prismatic, block, t, cs, none)
+        for p in range(block.shape[0]):
+            _tip(t, p, tips[first + p])
+            _last_row(tips[first + p])
 
 
 @njit(**_JIT)
 def fk_jacobian(links, prismatic, q, tips, jac):
     """Tool poses (P, 4, 4) and geometric Jacobians (P, 6, n) of q (P, n), in place."""
     n = q.shape[1]
-    axes, origins = np.empty((n, 3)), np.empty((n, 3))
-    for p in range(q.shape[0]):
-        _chain(links, prismatic, q[p], axes, origins, tips[p])
-        tips[p, 3, 0] = tips[p, 3, 1] = tips[p, 3, 2] = 0.0
-        tips[p, 3, 3] = 1.0
-        _jacobian(prismatic, axes, origins, tips[p], jac[p])
+    t, cs, fr = np.empty((12, LANES)), np.empty((2, LANES)), np.empty((n, 12, LANES))
+    for first in range(0, q.shape[0], LANES):
+        block = q[first:first + LANES]
+        _chain(links, prismatic, block, t, cs, fr)
+        for p in range(block.shape[0]):
+            _tip(t, p, tips[first + p])
+            _last_row(tips[first + p])
+            _jacobian(prismatic, fr, t, p, jac[first + p])
 
 
 @njit(**_JIT)
@@ -144,36 +219,17 @@ def frames(links, prismatic, q, out):
     """Every joint's frame before it moves (z along its axis), then the tool: q (P, n) ->
     out (P, n + 1, 4, 4)."""
     n = q.shape[1]
-    f = np.empty((3, 4))
-    for p in range(q.shape[0]):
-        for r in range(3):
-            for c in range(4):
-                f[r, c] = links[0, r, c]
-        for i in range(n + 1):
-            for r in range(3):
-                for c in range(4):
-                    out[p, i, r, c] = f[r, c]
-            out[p, i, 3, 0] = out[p, i, 3, 1] = out[p, i, 3, 2] = 0.0
-            out[p, i, 3, 3] = 1.0
-            if i == n:
-                break
-            qi = q[p, i]
-            if prismatic[i]:
-                for r in range(3):
-                    f[r, 3] += qi * f[r, 2]
-            else:
-                c_, s_ = math.cos(qi), math.sin(qi)
-                for r in range(3):
-                    x, y = f[r, 0], f[r, 1]
-                    f[r, 0] = c_ * x + s_ * y
-                    f[r, 1] = c_ * y - s_ * x
-            a = links[i + 1]
-            for r in range(3):
-                f0, f1, f2 = f[r, 0], f[r, 1], f[r, 2]
-                f[r, 3] += f0 * a[0, 3] + f1 * a[1, 3] + f2 * a[2, 3]
-                f[r, 0] = f0 * a[0, 0] + f1 * a[1, 0] + f2 * a[2, 0]
-                f[r, 1] = f0 * a[0, 1] + f1 * a[1, 1] + f2 * a[2, 1]
-                f[r, 2] = f0 * a[0, 2] + f1 * a[1, 2] + f2 * a[2, 2]
+    t, cs, fr = np.empty((12, LANES)), np.empty((2, LANES)), np.empty((n, 12, LANES))
+    for first in range(0, q.shape[0], LANES):
+        block = q[first:first + LANES]
+        _chain(links, prismatic, block, t, cs, fr)
+        for p in range(block.shape[0]):
+            for i in range(n):
+                for e in range(12):
+                    out[first + p, i, e // 4, e % 4] = fr[i, e, p]
+                _last_row(out[first + p, i])
+            _tip(t, p, out[first + p, n])
+            _last_row(out[first + p, n])
 
 
 # ------------------------------------------------------------------------------- residuals
@@ -221,26 +277,19 @@ def pose_errors(targets, poses, position, angle):
 # ------------------------------------------------------------------------------- quaternions
 
 
-@njit(**_JIT)
-def _quaternion(r, conversion, out):
-    """Unit quaternion (w, x, y, z) of rotation r (3+, 3+) into out (4,). CONV_SHEPPERD: exact for
-    every rotation, w >= 0. CONV_PAPER: the paper's eqs. (7)-(9) with eq. (8) corrected, sgn(0)
-    = +1; its signs are arbitrary at 180 degrees."""
-    m00, m01, m02 = r[0, 0], r[0, 1], r[0, 2]
-    m10, m11, m12 = r[1, 0], r[1, 1], r[1, 2]
-    m20, m21, m22 = r[2, 0], r[2, 1], r[2, 2]
+@njit(inline="always", **_JIT)
+def _quaternion(m00, m01, m02, m10, m11, m12, m20, m21, m22, conversion):
+    """Unit quaternion (w, x, y, z) of a rotation given by its entries. CONV_SHEPPERD: exact
+    for every rotation, w >= 0. CONV_PAPER: the paper's eqs. (7)-(9) with eq. (8) corrected,
+    sgn(0) = +1; its signs are arbitrary at 180 degrees."""
     if conversion == CONV_PAPER:
-        out[0] = 0.5 * math.sqrt(max(m00 + m11 + m22 + 1.0, 0.0))
-        out[1] = 0.5 * math.sqrt(max(m00 - m11 - m22 + 1.0, 0.0))
-        out[2] = 0.5 * math.sqrt(max(m11 - m00 - m22 + 1.0, 0.0))
-        out[3] = 0.5 * math.sqrt(max(m22 - m00 - m11 + 1.0, 0.0))
-        if m21 - m12 < 0.0:          # -0.0 counts as +0: sgn(0) = +1
-            out[1] = -out[1]
-        if m02 - m20 < 0.0:
-            out[2] = -out[2]
-        if m10 - m01 < 0.0:
-            out[3] = -out[3]
-        return
+        w = 0.5 * math.sqrt(max(m00 + m11 + m22 + 1.0, 0.0))
+        x = 0.5 * math.sqrt(max(m00 - m11 - m22 + 1.0, 0.0))
+        y = 0.5 * math.sqrt(max(m11 - m00 - m22 + 1.0, 0.0))
+        z = 0.5 * math.sqrt(max(m22 - m00 - m11 + 1.0, 0.0))
+        # -0.0 counts as +0: sgn(0) = +1
+        return (w, x if m21 - m12 >= 0.0 else -x, y if m02 - m20 >= 0.0 else -y,
+                z if m10 - m01 >= 0.0 else -z)
     t0 = 1.0 + m00 + m11 + m22
     t1 = 1.0 + m00 - m11 - m22
     t2 = 1.0 - m00 + m11 - m22
@@ -256,57 +305,68 @@ def _quaternion(r, conversion, out):
     norm = math.sqrt(w * w + x * x + y * y + z * z)
     if w < 0.0:
         norm = -norm
-    out[0], out[1], out[2], out[3] = w / norm, x / norm, y / norm, z / norm
+    return w / norm, x / norm, y / norm, z / norm
 
 
 @njit(**_JIT)
 def quaternions(matrices, conversion, out):
     """Quaternions (P, 4) of rotations (P, 3+, 3+) into out; see _quaternion."""
     for p in range(matrices.shape[0]):
-        _quaternion(matrices[p], conversion, out[p])
+        r = matrices[p]
+        out[p, 0], out[p, 1], out[p, 2], out[p, 3] = _quaternion(
+            r[0, 0], r[0, 1], r[0, 2], r[1, 0], r[1, 1], r[1, 2], r[2, 0], r[2, 1], r[2, 2],
+            conversion)
 
 
 # ------------------------------------------------------------------------------- costs
 
 
 @njit(**_JIT)
-def _cost(target, qd, tip, objective, conversion, weight, quat):
-    """The swarm's objective of one tip pose (3+, 4): position error [mm] plus ``weight`` times
-    the orientation term of ``objective`` (the paper's units, eqs. 10-14). qd (4,): the
-    target's quaternion in the same conversion; quat (4,): scratch."""
-    d0 = target[0, 3] - tip[0, 3]
-    d1 = target[1, 3] - tip[1, 3]
-    d2 = target[2, 3] - tip[2, 3]
-    cost = 1000.0 * math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+def _costs(target, t, count, objective, conversion, weight, out):
+    """The swarm's objective of lanes 0 .. count of t (12, P) into out: position error [mm]
+    plus ``weight`` times the orientation term of ``objective`` (the paper's units, eqs.
+    10-14). One pass over the lanes per objective, so it vectorises like the chain."""
+    qd = _quaternion(target[0, 0], target[0, 1], target[0, 2], target[1, 0], target[1, 1],
+                     target[1, 2], target[2, 0], target[2, 1], target[2, 2], conversion)
+    px, py, pz = target[0, 3], target[1, 3], target[2, 3]
+    for p in range(count):
+        d0, d1, d2 = px - t[3, p], py - t[7, p], pz - t[11, p]
+        out[p] = 1000.0 * math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
     if objective == OBJ_QUATERNION:
-        _quaternion(tip, conversion, quat)
-        e0, e1, e2, e3 = qd[0] - quat[0], qd[1] - quat[1], qd[2] - quat[2], qd[3] - quat[3]
-        cost += weight * (abs(e0) + math.sqrt(e1 * e1 + e2 * e2 + e3 * e3))
+        for p in range(count):
+            w, x, y, z = _quaternion(t[0, p], t[1, p], t[2, p], t[4, p], t[5, p], t[6, p],
+                                     t[8, p], t[9, p], t[10, p], conversion)
+            e1, e2, e3 = qd[1] - x, qd[2] - y, qd[3] - z
+            out[p] += weight * (abs(qd[0] - w) + math.sqrt(e1 * e1 + e2 * e2 + e3 * e3))
     elif objective == OBJ_MATRIX:
-        total = 0.0
-        for a in range(3):
-            for b in range(3):
-                total += abs(target[a, b] - tip[a, b])
-        cost += weight * total
+        for p in range(count):
+            total = 0.0
+            for e in range(12):
+                if e % 4 != 3:
+                    total += abs(target[e // 4, e % 4] - t[e, p])
+            out[p] += weight * total
     elif objective == OBJ_INVARIANT:
         # |R_d - R|_F = 2 sqrt(2) sin(theta / 2): arcsin of it is theta / 2, the distance of
         # q_d to the nearer of +-q on the unit sphere, full precision near 0
-        total = 0.0
-        for a in range(3):
-            for b in range(3):
-                diff = target[a, b] - tip[a, b]
-                total += diff * diff
-        cost += weight * math.asin(min(math.sqrt(total) / (2.0 * math.sqrt(2.0)), 1.0))
-    return cost
+        for p in range(count):
+            total = 0.0
+            for e in range(12):
+                if e % 4 != 3:
+                    diff = target[e // 4, e % 4] - t[e, p]
+                    total += diff * diff
+            out[p] += weight * math.asin(min(math.sqrt(total) / (2.0 * math.sqrt(2.0)), 1.0))
 
 
 @njit(**_JIT)
 def pose_costs(target, poses, objective, conversion, weight, out):
-    """The objective of poses (P, 4, 4) against target (4, 4) into out (P,) [paper units]."""
-    qd, quat = np.empty(4), np.empty(4)
-    _quaternion(target, conversion, qd)
-    for p in range(poses.shape[0]):
-        out[p] = _cost(target, qd, poses[p], objective, conversion, weight, quat)
+    """The objective of poses (P, 3+, 4) against target (4, 4) into out (P,) [paper units]."""
+    t = np.empty((12, LANES))
+    for first in range(0, poses.shape[0], LANES):
+        count = min(LANES, poses.shape[0] - first)
+        for p in range(count):
+            for e in range(12):
+                t[e, p] = poses[first + p, e // 4, e % 4]
+        _costs(target, t, count, objective, conversion, weight, out[first:first + count])
 
 
 # ------------------------------------------------------------------------------- LM
@@ -339,10 +399,18 @@ def _chol_solve(a, b, m):
 
 
 @njit(**_JIT)
-def _evaluate(links, prismatic, target, cfg, q, tips, jac, err, scal, r, axes, origins):
+def _row_scratch(n):
+    """Scratch of the chain for one row: t (12, 1), cs (2, 1), frames (n, 12, 1)."""
+    return np.empty((12, 1)), np.empty((2, 1)), np.empty((n, 12, 1))
+
+
+@njit(**_JIT)
+def _evaluate(links, prismatic, target, cfg, q, tips, jac, err, scal, r, scratch):
     """FK, Jacobian and residual of row r into its state (cost, errors, solved flag)."""
-    _chain(links, prismatic, q[r], axes, origins, tips[r])
-    _jacobian(prismatic, axes, origins, tips[r], jac[r])
+    t, cs, fr = scratch
+    _chain(links, prismatic, q[r:r + 1], t, cs, fr)
+    _tip(t, 0, tips[r])
+    _jacobian(prismatic, fr, t, 0, jac[r])
     _score(target, cfg, tips, err, scal, r)
 
 
@@ -361,13 +429,12 @@ def lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count
     """Start rows first .. first + count: clip q into the limits is the caller's; compute FK and
     Jacobian (unless ``known``: tips and jac hold them already), residuals, costs; damping
     cfg[C_DAMPING], priority = cost, no iterations yet."""
-    n = q.shape[1]
-    axes, origins = np.empty((n, 3)), np.empty((n, 3))
+    scratch = _row_scratch(q.shape[1])
     for r in range(first, first + count):
         if known:
             _score(target, cfg, tips, err, scal, r)
         else:
-            _evaluate(links, prismatic, target, cfg, q, tips, jac, err, scal, r, axes, origins)
+            _evaluate(links, prismatic, target, cfg, q, tips, jac, err, scal, r, scratch)
         scal[r, S_DAMPING] = cfg[C_DAMPING]
         scal[r, S_PRIORITY] = scal[r, S_COST]
         scal[r, S_ITERATIONS] = 0.0
@@ -380,8 +447,8 @@ def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, 
     J^T e keeps still (its column goes: an active set). The step is accepted if it lowers the
     cost (damping / 0.3), else the row stays and damps harder (x 10); with cfg[C_RESTART] a
     row whose damping passes 1e2 restarts from random joints (TRAC-IK's random restarts).
-    w: scratch (candidate q, tip, jac, err, scal rows at index 0; a, y, step, jw, axes, origins)."""
-    wq, wtip, wjac, werr, wscal, a, y, step, jw, axes, origins = w
+    w: scratch (candidate q, tip, jac, err, scal rows at index 0; a, y, step, jw; the chain's)."""
+    wq, wtip, wjac, werr, wscal, a, y, step, jw, scratch = w
     n = q.shape[1]
     m = 3 if cfg[C_POSITION_ONLY] > 0.0 else 6
     lower, upper = limits[0], limits[1]
@@ -420,7 +487,7 @@ def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, 
     shrink = cfg[C_MAX_STEP] / largest if largest > cfg[C_MAX_STEP] else 1.0
     for j in range(n):
         wq[0, j] = min(max(q[r, j] + step[j] * shrink, lower[j]), upper[j])
-    _evaluate(links, prismatic, target, cfg, wq, wtip, wjac, werr, wscal, 0, axes, origins)
+    _evaluate(links, prismatic, target, cfg, wq, wtip, wjac, werr, wscal, 0, scratch)
     old = scal[r, S_COST]
     better = wscal[0, S_COST] < old
     damping = scal[r, S_DAMPING]
@@ -431,8 +498,7 @@ def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, 
         if cfg[C_RESTART] > 0.0 and damping > 1e2:     # a fresh random start, whatever its cost
             for j in range(n):
                 wq[0, j] = lower[j] + uniform(rng) * (upper[j] - lower[j])
-            _evaluate(links, prismatic, target, cfg, wq, wtip, wjac, werr, wscal, 0, axes,
-                      origins)
+            _evaluate(links, prismatic, target, cfg, wq, wtip, wjac, werr, wscal, 0, scratch)
             better = True
             damping = cfg[C_DAMPING]
             scal[r, S_SLOW] = -1.0            # counted up to 0 below: a new row
@@ -455,7 +521,7 @@ def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, 
 def _workspace(n):
     return (np.empty((1, n)), np.empty((1, 3, 4)), np.empty((1, 6, n)), np.empty((1, 6)),
             np.empty((1, S_SIZE)), np.empty((6, 6)), np.empty(6), np.empty(n), np.empty((6, n)),
-            np.empty((n, 3)), np.empty((n, 3)))
+            _row_scratch(n))
 
 
 @njit(**_JIT)
@@ -521,7 +587,7 @@ def lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, 
     return BUDGET_USED
 
 
-@njit(fastmath=True, **_JIT)
+@njit(**_JIT)
 def nearest_rows(features, probe, count, out):
     """Indices (count,) of the ``count`` columns of features (F, N) with the smallest
     probe @ features, into out, nearest first: one pass per feature over contiguous rows
@@ -589,11 +655,9 @@ def first_batch(links, prismatic, limits, target, cfg, seeded, features, library
         if scal[r, S_COST] < scal[best, S_COST]:
             best = r
     i = answer if answer >= 0 else best
-    qd, quat = np.empty(4), np.empty(4)
-    code, conversion, weight = objective
-    _quaternion(target, conversion, qd)
-    cost = _cost(target, qd, tips[i], code, conversion, weight, quat)
-    return answer, started, iterations, i, cost
+    cost = np.empty(1)
+    pose_costs(target, tips[i:i + 1], objective[0], objective[1], objective[2], cost)
+    return answer, started, iterations, i, cost[0]
 
 
 @njit(**_JIT)
@@ -655,8 +719,8 @@ def self_motion(links, prismatic, limits, q, gain, position_only):
     n = q.shape[1]
     m = 3 if position_only else 6
     lower, upper = limits[0], limits[1]
-    tip, jac = np.empty((3, 4)), np.empty((6, n))
-    axes, origins = np.empty((n, 3)), np.empty((n, 3))
+    jac = np.empty((6, n))
+    t, cs, fr = _row_scratch(n)
     pull, a, y = np.empty(n), np.empty((6, 6)), np.empty(6)
     for b in range(q.shape[0]):
         any_near = False
@@ -668,8 +732,8 @@ def self_motion(links, prismatic, limits, q, gain, position_only):
             any_near = any_near or near > 0.0
         if not any_near:
             continue
-        _chain(links, prismatic, q[b], axes, origins, tip)
-        _jacobian(prismatic, axes, origins, tip, jac)
+        _chain(links, prismatic, q[b:b + 1], t, cs, fr)
+        _jacobian(prismatic, fr, t, 0, jac)
         for i in range(m):
             s = 0.0
             for j in range(n):
@@ -704,12 +768,10 @@ G_GENERATION, G_W, G_COST, G_SOLVED = range(4)
 @njit(**_JIT)
 def swarm_costs(links, prismatic, target, objective, conversion, weight, x, cost):
     """The objective (paper units) of every particle x (P, n) into cost (P,)."""
-    qd, quat, tip = np.empty(4), np.empty(4), np.empty((3, 4))
-    empty = np.empty((0, 3))
-    _quaternion(target, conversion, qd)
-    for p in range(x.shape[0]):
-        _chain(links, prismatic, x[p], empty, empty, tip)
-        cost[p] = _cost(target, qd, tip, objective, conversion, weight, quat)
+    count = x.shape[0]
+    t, cs = np.empty((12, count)), np.empty((2, count))
+    _chain(links, prismatic, x, t, cs, np.empty((0, 12, count)))
+    _costs(target, t, count, objective, conversion, weight, cost)
 
 
 @njit(**_JIT)
@@ -729,11 +791,10 @@ def swarm_run(links, prismatic, limits, target, objective, conversion, weight, p
     p_count, n = x.shape
     lower, upper = limits[0], limits[1]
     cost = np.empty(p_count)
-    qd, quat, tip = np.empty(4), np.empty(4), np.empty((3, 4))
-    empty = np.empty((0, 3))
-    _quaternion(target, conversion, qd)
+    t, cs, none = np.empty((12, p_count)), np.empty((2, p_count)), np.empty((0, 12, p_count))
     c1, c2 = pso[P_C1], pso[P_C2]
     scalar = pso[P_SCALAR_R] > 0.0
+    r = np.empty(2 * p_count * n)                # r1, r2 of each particle and joint
     every = int(pso[P_MEMETIC_EVERY])
     elite_count = min(int(pso[P_MEMETIC_ELITE]), p_count)
     elite = np.empty(elite_count, np.int64)
@@ -745,20 +806,20 @@ def swarm_run(links, prismatic, limits, target, objective, conversion, weight, p
         state[G_GENERATION] += 1.0
         ran += 1
         w = state[G_W]
-        r1s, r2s = uniform(rng), uniform(rng)
+        uniforms(rng, r[:2] if scalar else r)
         for p in range(p_count):
             for j in range(n):
-                r1 = r1s if scalar else uniform(rng)
-                r2 = r2s if scalar else uniform(rng)
-                vj = w * v[p, j] + c1 * r1 * (best_x[p, j] - x[p, j]) \
-                    + c2 * r2 * (global_x[j] - x[p, j])
+                k = 0 if scalar else 2 * (p * n + j)
+                vj = w * v[p, j] + c1 * r[k] * (best_x[p, j] - x[p, j]) \
+                    + c2 * r[k + 1] * (global_x[j] - x[p, j])
                 vj = min(max(vj, -vmax[j]), vmax[j])
                 v[p, j] = vj
                 x[p, j] = min(max(x[p, j] + vj, lower[j]), upper[j])
-            _chain(links, prismatic, x[p], empty, empty, tip)
-            c = _cost(target, qd, tip, objective, conversion, weight, quat)
-            if c < best_cost[p]:
-                best_cost[p] = c
+        _chain(links, prismatic, x, t, cs, none)
+        _costs(target, t, p_count, objective, conversion, weight, cost)
+        for p in range(p_count):
+            if cost[p] < best_cost[p]:
+                best_cost[p] = cost[p]
                 for j in range(n):
                     best_x[p, j] = x[p, j]
         solved = -1
@@ -770,9 +831,10 @@ def swarm_run(links, prismatic, limits, target, objective, conversion, weight, p
                     False)
             solved = lm_run(links, prismatic, limits, target, cfg, mq, mtips, mjac, merr, mscal,
                             rng, elite_count, elite_count * int(cfg[C_MAX_ITER]), FIRST)
+            _chain(links, prismatic, mq, t, cs, none)
+            _costs(target, t, elite_count, objective, conversion, weight, cost)
             for k in range(elite_count):
-                _chain(links, prismatic, mq[k], empty, empty, tip)
-                c = _cost(target, qd, tip, objective, conversion, weight, quat)
+                c = cost[k]
                 if k == solved:              # the goal is met whatever the cost says
                     c = -np.inf
                 if c < best_cost[elite[k]]:
