@@ -5,18 +5,19 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import queue
 import signal
 import sys
 import threading
 import time
 import traceback
+from typing import NamedTuple
 
 import numpy as np
 import rclpy
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.signals import SignalHandlerOptions
@@ -32,6 +33,7 @@ from .core import (ConfigError, IkSolver, robot_from_params, robot_from_urdf,
                    velocity_limited_times)
 from .core.planner import PlanAborted, PlannerParams, plan_path
 from .core.timing import TimedPath, time_from_stamps, time_parameterize
+from .core.warmup import warm_up
 from .markers import path_markers
 from .core.robot import flat_parameters
 from .params import (BY_NAME, SPECS, NodeConfig, ParameterError, build_config, declaration,
@@ -41,8 +43,23 @@ from .params import (BY_NAME, SPECS, NodeConfig, ParameterError, build_config, d
 # growing memory (all clients together should keep at most SERVICE_QUEUE_DEPTH requests waiting).
 QUEUE_DEPTH = 10
 SERVICE_QUEUE_DEPTH = 100          # requests waiting for the service; more are dropped by DDS
+# Paths received while one is being solved wait here (bounded); more are refused with a status.
+PATH_QUEUE_DEPTH = 10
 # builtin_interfaces/Duration holds int32 seconds: a longer time_from_start would wrap negative.
 MAX_TIME_FROM_START = 2.0 ** 31 - 1.0
+# How long a thread may hold the interpreter while another waits [s] (Python's default is
+# 5 ms): a Path being solved in its thread then delays a service request by a fraction of a
+# millisecond at each hand-over, not by 5 ms.
+SWITCH_INTERVAL = 2e-4
+
+
+class Serving(NamedTuple):
+    """The parameters in force and the solvers built from them, swapped as one value: a
+    request takes it once at its start, so a parameter change applies from the next request."""
+
+    config: NodeConfig
+    service_solver: IkSolver
+    path_solver: IkSolver
 
 
 class StartupError(RuntimeError):
@@ -108,26 +125,31 @@ def _parameters_error(node, exc, parameters):
 class PsoIkNode(Node):
     """Serves ``~/solve_ik`` (SolveIK), turns ``~/path`` (nav_msgs/Path) into
     ``~/joint_trajectory`` (trajectory_msgs/JointTrajectory) and ``~/path_status`` (PathStatus).
-    Parameters not marked read-only in :mod:`pso_ik_ros.params` can be set at run time."""
+    Parameters not marked read-only in :mod:`pso_ik_ros.params` can be set at run time.
+
+    Service requests and parameter changes run in the executor's thread; Paths are solved one
+    after another in a thread of their own, so a long Path never holds up a request (the
+    kernels release the interpreter while they compute)."""
 
     def __init__(self, **kwargs):
         super().__init__("pso_ik", **kwargs)
         self._in_flight = _InFlight()
         self._stopping = threading.Event()      # set on shutdown: a long Path ends early
-        self._lock = threading.Lock()           # guards _config and _last_solution
+        self._lock = threading.Lock()           # guards _serving and _last_solution
         values = {spec.name: self._declare(spec) for spec in SPECS}
         try:
-            self._config = build_config(values)
+            config = build_config(values)
         except ParameterError as exc:
             raise StartupError(str(exc)) from exc
         self.robot = self._load_robot(values)
         self._last_solution = None
-        seed = self._config["rng_seed"]
-        # One generator per callback group: a numpy Generator must not be shared by threads.
+        seed = config["rng_seed"]
+        # One generator per thread: a numpy Generator must not be shared by threads.
         self._service_rng, self._path_rng = np.random.default_rng(
             None if seed < 0 else seed).spawn(2)
-
-        self._solver(self._config, self._service_rng)      # builds the start library now
+        warm = warm_up(self.robot)                 # before anything is advertised
+        self.get_logger().info(f"kernels: {warm.summary()}")
+        self._serving = self._build(config)        # builds the start library now
         if self.robot.max_acceleration is not None:
             # import toppra (and scipy) now: an import inside the first Path would hold the
             # interpreter for seconds on a cold machine and stall the service meanwhile
@@ -136,16 +158,17 @@ class PsoIkNode(Node):
                               self.robot.max_acceleration)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
-        self.create_service(SolveIK, "~/solve_ik", self._on_solve_ik,
-                            qos_profile=QoSProfile(depth=SERVICE_QUEUE_DEPTH),
-                            callback_group=MutuallyExclusiveCallbackGroup())
-        self.create_subscription(Path, "~/path", self._on_path, QUEUE_DEPTH,
-                                 callback_group=MutuallyExclusiveCallbackGroup())
         self._trajectory_pub = self.create_publisher(JointTrajectory, "~/joint_trajectory",
                                                      QUEUE_DEPTH)
         self._status_pub = self.create_publisher(PathStatus, "~/path_status", QUEUE_DEPTH)
         self._markers_pub = self.create_publisher(MarkerArray, "~/path_markers", QUEUE_DEPTH)
-        config = self._config
+        self._paths: queue.Queue = queue.Queue(maxsize=PATH_QUEUE_DEPTH)
+        self._path_thread = threading.Thread(target=self._path_worker, name="pso_ik paths",
+                                             daemon=True)
+        self._path_thread.start()
+        self.create_service(SolveIK, "~/solve_ik", self._on_solve_ik,
+                            qos_profile=QoSProfile(depth=SERVICE_QUEUE_DEPTH))
+        self.create_subscription(Path, "~/path", self._on_path, QUEUE_DEPTH)
         self.get_logger().info(
             f"serving {self.robot.name} ({self.robot.dof} joints, base frame "
             f"'{self.robot.base_frame}'), PSO preset '{config['pso.preset']}', tolerances "
@@ -240,8 +263,21 @@ class PsoIkNode(Node):
 
     def config(self) -> NodeConfig:
         """The parameters in force: one immutable snapshot, taken once per request."""
+        return self.serving().config
+
+    def serving(self) -> Serving:
+        """The parameters and solvers in force, taken once per request."""
         with self._lock:
-            return self._config
+            return self._serving
+
+    def _build(self, config: NodeConfig) -> Serving:
+        """The solvers of a parameter snapshot (built once per change, not per request)."""
+        def solver(rng):
+            return IkSolver(self.robot, config.pso, rng,
+                            position_tolerance=config["position_tolerance"],
+                            orientation_tolerance=config["orientation_tolerance"],
+                            timeout=config["timeout"], position_only=config["position_only"])
+        return Serving(config, solver(self._service_rng), solver(self._path_rng))
 
     def _proposed(self, parameters) -> NodeConfig:
         values = dict(self.config().values)
@@ -267,17 +303,11 @@ class PsoIkNode(Node):
     @guarded("apply parameters", lambda node, exc, parameters: None)
     def _on_parameters_set(self, parameters):
         """Called once the new values are stored: swap the snapshot in one step."""
-        config = self._proposed(parameters)
+        serving = self._build(self._proposed(parameters))
         with self._lock:
-            self._config = config
+            self._serving = serving
         changes = ", ".join(f"{p.name} = {p.value!r}" for p in parameters)
         self.get_logger().info(f"parameters set: {changes}; applies from the next request")
-
-    def _solver(self, config: NodeConfig, rng) -> IkSolver:
-        return IkSolver(self.robot, config.pso, rng,
-                        position_tolerance=config["position_tolerance"],
-                        orientation_tolerance=config["orientation_tolerance"],
-                        timeout=config["timeout"], position_only=config["position_only"])
 
     # ---------------------------------------------------------------- service
 
@@ -292,8 +322,7 @@ class PsoIkNode(Node):
     @guarded("solve_ik", _service_error)
     def _on_solve_ik(self, request, response):
         log = self.get_logger()
-        config = self.config()
-        solver = self._solver(config, self._service_rng)
+        config, solver, _ = self.serving()
         try:
             target = pose_to_matrix(request.target, config["quaternion_norm_tolerance"],
                                     what="target")
@@ -315,30 +344,52 @@ class PsoIkNode(Node):
         response.orientation_error = result.orientation_error
         response.generations = result.generations
         response.solve_time = result.solve_time
-        report = (f"solve_ik: {response.message}; errors {result.position_error:.3g} m, "
+        # Debug, as MoveIt's kinematics plugins log each solve: a client calling hundreds of
+        # times a second must not flood /rosout; the response carries the same text.
+        log.debug(f"solve_ik: {response.message}; errors {result.position_error:.3g} m, "
                   f"{result.orientation_error:.3g} rad; {result.generations} generations, "
-                  f"{result.solve_time:.3f} s")
-        if result.success:     # one severity per call site: rclpy raises on a second one
-            log.info(report)
-        else:
-            log.warning(report)
+                  f"{result.solve_time * 1e3:.3f} ms")
         return response
 
     # ---------------------------------------------------------------- path
 
     @guarded("path", _path_error)
     def _on_path(self, msg: Path):
+        """Queue the Path for the path thread; refuse it when PATH_QUEUE_DEPTH are waiting."""
+        try:
+            self._paths.put_nowait(msg)
+        except queue.Full:
+            status = self._status(msg)
+            self._refuse(status, f"{PATH_QUEUE_DEPTH} Paths are already waiting to be solved")
+            self._status_pub.publish(status)
+
+    def _path_worker(self):
+        """The path thread: solves queued Paths one after another until shutdown."""
+        while not self._stopping.is_set():
+            try:
+                msg = self._paths.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            self._answer_path(msg)
+
+    def _status(self, msg: Path) -> PathStatus:
         status = PathStatus(poses=len(msg.poses), first_failed_index=-1)
         status.header.stamp = self.get_clock().now().to_msg()
         status.header.frame_id = msg.header.frame_id
-        self._solve_path(msg, status, self.config())
+        return status
+
+    @guarded("path", _path_error)
+    def _answer_path(self, msg: Path):
+        status = self._status(msg)
+        serving = self.serving()
+        self._solve_path(msg, status, serving.config, serving.path_solver)
         self._status_pub.publish(status)
 
     def _refuse(self, status, reason):
         status.message = f"refused: {reason}"
         self.get_logger().error(f"path {status.message}")
 
-    def _solve_path(self, msg: Path, status: PathStatus, config: NodeConfig):
+    def _solve_path(self, msg: Path, status: PathStatus, config: NodeConfig, solver: IkSolver):
         log = self.get_logger()
         frame = msg.header.frame_id
         if frame not in ("", self.robot.base_frame):
@@ -359,7 +410,6 @@ class PsoIkNode(Node):
                 return self._refuse(status, f"poses[{i}].header.frame_id '{p.header.frame_id}'"
                                             f" differs from the Path's '{frame}'")
 
-        solver = self._solver(config, self._path_rng)
         with self._lock:
             seed = self.robot.mid if self._last_solution is None else self._last_solution
         target_array = np.array(targets)
@@ -478,7 +528,9 @@ class PsoIkNode(Node):
     def stop(self, timeout: float = 1.5) -> bool:
         """Ask running callbacks to end (a Path stops at its next pose) and wait for them [s]."""
         self._stopping.set()
-        return self._in_flight.wait_idle(timeout)
+        idle = self._in_flight.wait_idle(timeout)
+        self._path_thread.join(timeout)
+        return idle and not self._path_thread.is_alive()
 
 
 def spin(node: Node, executor, stop: threading.Event, period: float = 0.1) -> None:
@@ -517,7 +569,8 @@ def main(args=None):
         rclpy.logging.get_logger("pso_ik").fatal(f"cannot start: {exc}")
         rclpy.try_shutdown()
         sys.exit(1)
-    executor = MultiThreadedExecutor(num_threads=3)
+    sys.setswitchinterval(SWITCH_INTERVAL)
+    executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
         spin(node, executor, stop)

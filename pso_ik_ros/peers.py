@@ -154,7 +154,7 @@ def trac_ik(robot, urdf, seed, workdir) -> Peer:
 
     return Peer("trac-ik", lambda q: np.asarray(pytracik.fk(solver, np.asarray(q, float))),
                 solve, _version("pytracik"),
-                f"Speed, timeout 5 ms, eps {eps:.2g} per twist component; cold seed random")
+                f"Speed, timeout 5 ms, eps {eps:.2g} per twist component")
 
 
 def rtb_lm(robot, urdf, seed, workdir) -> Peer:
@@ -175,8 +175,8 @@ def rtb_lm(robot, urdf, seed, workdir) -> Peer:
 
     return Peer("rtb-lm", lambda q: np.asarray(model.fkine(q, end=tool).A), solve,
                 _version("roboticstoolbox-python"),
-                f"ik_LM (chan), tol E < {tol:.1g}, 30 iterations x 100 searches; cold q0 None "
-                f"(random)")
+                f"ik_LM (chan), tol E < {tol:.1g}, 30 iterations x 100 searches (random "
+                f"restarts after the seed)")
 
 
 def ikpy_peer(robot, urdf, seed, workdir) -> Peer:
@@ -207,7 +207,7 @@ def ikpy_peer(robot, urdf, seed, workdir) -> Peer:
         return np.asarray(angles)[index]
 
     return Peer("ikpy", lambda q: np.asarray(chain.forward_kinematics(full(q))), solve,
-                _version("ikpy"), "least_squares, orientation_mode all; cold: zeros (its default)")
+                _version("ikpy"), "least_squares, orientation_mode all")
 
 
 class PaperInertia:
@@ -351,7 +351,8 @@ def run_benchmark(robots=ROBOTS, solvers=SOLVERS, sets=TARGET_SETS, targets: int
     """Every solver on every robot and target set, interleaved per target.
 
     Cold sets: ``targets`` poses (``slow_targets`` for the paper preset and pyswarms, the first
-    of the same set). The square: ``square_poses`` poses from the home pose, each solver seeded
+    of the same set), every solver seeded with the mid-range configuration, as the node seeds a
+    request that carries none when it has no solution yet. The square: ``square_poses`` poses from the home pose, each solver seeded
     with its own previous answer (home for the first). ``factories`` adds or replaces adaptors
     by name. Returns the result rows and how each solver was set up.
     """
@@ -397,7 +398,8 @@ def _run_set(robot, set_name, poses, peers, table, slow_targets, progress) -> No
         for name in order[i % len(order):] + order[:i % len(order)]:
             if not tracked and name in SLOW_SOLVERS and i >= slow_targets:
                 continue
-            seed = previous[name] if tracked else None
+            # the node's seeds: the previous solution when tracking, mid-range when cold
+            seed = previous[name] if tracked else robot.mid
             start = time.perf_counter()
             q = peers[name].solve(target, seed)
             elapsed = time.perf_counter() - start
@@ -486,7 +488,7 @@ def _sci(values) -> str:
 
 
 def results_table(rows: list[Row], slow_targets: int) -> str:
-    lines = ["| Solver | Robot | Targets | Poses | Solve rate | Median [ms] | p95 [ms] | "
+    lines = ["| Solver | Robot | Targets | Poses | Solve rate | Median [ms] | p90 [ms] | "
              "Median pos. error [m] | Median ori. error [rad] | Note |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -505,35 +507,44 @@ def results_table(rows: list[Row], slow_targets: int) -> str:
         rate = f"{r.solved}/{r.poses} ({100 * r.solved / r.poses:.0f} %)" if r.poses else "–"
         lines.append(
             f"| {r.solver} | {r.robot} | {r.targets} | {r.poses} | {rate} | "
-            f"{statistics.median(ms):.3g} | {np.percentile(ms, 95):.3g} | "
+            f"{statistics.median(ms):.3g} | {np.percentile(ms, 90):.3g} | "
             f"{_sci(r.position_errors)} | {_sci(r.orientation_errors)} | {'; '.join(notes)} |"
             if r.poses else f"| {r.solver} | {r.robot} | {r.targets} | 0 | – | – | – | – | – | |")
     return "\n".join(lines)
 
 
 def headline_table(rows: list[Row]) -> str:
-    """The figures the issue asks for, per robot: our default preset's cold median against
-    TRAC-IK's (ratio) with both solve rates, the tool-down counts, and the tracked square's
-    time per pose with its largest errors."""
+    """The figures the issue asks for, per robot: cold median and p90 of our default preset,
+    ik_LM and TRAC-IK with their solve rates (ratios to ik_LM), the tool-down counts, and the
+    tracked square's time per pose with its largest errors."""
     find = {(r.solver, r.robot, r.targets): r for r in rows if r.status == "ok" and r.poses}
-    lines = ["| Robot | Cold median: default / TRAC-IK [ms] (ratio) | Cold solved: default / "
-             "TRAC-IK | Tool-down solved: default / TRAC-IK | Square, default: ms per pose, "
-             "largest pos. [m] / ori. [rad] error |", "|---|---|---|---|---|"]
+    peers = ("default", "rtb-lm", "trac-ik")
+    lines = ["| Robot | Cold median [ms]: " + " / ".join(peers) + " | Cold p90 [ms] | "
+             "Cold solved | Tool-down solved | Square, default: ms per pose (mean, median), "
+             "largest pos. [m] / ori. [rad] error |", "|---|---|---|---|---|---|"]
+
+    def figure(statistic, set_name="random"):
+        values = []
+        for name in peers:
+            row = find.get((name, robot, set_name))
+            values.append(statistic(row) if row else None)
+        return " / ".join("–" if v is None else v for v in values)
+
     for robot in dict.fromkeys(r.robot for r in rows):
-        ours_r, trac_r = find.get(("default", robot, "random")), find.get(("trac-ik", robot, "random"))
-        ours_d, trac_d = find.get(("default", robot, "tool-down")), find.get(("trac-ik", robot, "tool-down"))
+        cells = [robot,
+                 figure(lambda r: f"{1000 * statistics.median(r.times):.3g}"),
+                 figure(lambda r: f"{1000 * np.percentile(r.times, 90):.3g}"),
+                 figure(lambda r: f"{r.solved}/{r.poses}"),
+                 figure(lambda r: f"{r.solved}/{r.poses}", "tool-down")]
+        ours, lm = find.get(("default", robot, "random")), find.get(("rtb-lm", robot, "random"))
+        if ours and lm:
+            cells[1] += (f" (ours / ik_LM "
+                         f"{statistics.median(ours.times) / statistics.median(lm.times):.2f})")
+            cells[2] += (f" (ours / ik_LM "
+                         f"{np.percentile(ours.times, 90) / np.percentile(lm.times, 90):.2f})")
         square = find.get(("default", robot, "square"))
-        cells = [robot]
-        if ours_r and trac_r:
-            a, b = (1000 * statistics.median(x.times) for x in (ours_r, trac_r))
-            cells += [f"{a:.3g} / {b:.3g} ({a / b:.2f}x)",
-                      f"{ours_r.solved}/{ours_r.poses} / {trac_r.solved}/{trac_r.poses}"]
-        else:
-            cells += ["–", "–"]
-        cells.append(f"{ours_d.solved}/{ours_d.poses} / {trac_d.solved}/{trac_d.poses}"
-                     if ours_d and trac_d else "–")
-        cells.append(f"{1000 * statistics.mean(square.times):.3g} ms mean, "
-                     f"{1000 * statistics.median(square.times):.3g} median; "
+        cells.append(f"{1000 * statistics.mean(square.times):.3g} / "
+                     f"{1000 * statistics.median(square.times):.3g}; "
                      f"{max(square.position_errors):.2g} / {max(square.orientation_errors):.2g}, "
                      f"{square.solved}/{square.poses} within tolerance" if square else "–")
         lines.append("| " + " | ".join(cells) + " |")
@@ -610,6 +621,11 @@ def plot(rows: list[Row], path: Path) -> None:
 
 CONVENTIONS = """Conventions and settings (by construction, not measured):
 
+- Seeds: every solver gets the same seed for a target: the mid-range configuration on the cold
+  sets (what the node passes when a request has no seed and it has no solution yet), its own
+  previous answer on the square (what the node passes on a path). Ours spends it as one row of
+  its first batch beside the library starts.
+
 - Tool-down targets put the tool straight down at positions the arm reaches with SOME
   orientation: many are not reachable pointing down, so no solver reaches 100 % there; the
   solve rates of the exact solvers (TRAC-IK, ik_LM) bound what is reachable.
@@ -664,8 +680,9 @@ def main(argv=None) -> int:
             f"{ORIENTATION_TOLERANCE:g} rad by our forward kinematics on the returned joints, "
             f"inside our joint limits. Times: wall clock (time.perf_counter) around each call, "
             f"solvers interleaved per pose. Cold sets: {args.targets} poses "
-            f"({args.slow_targets} for paper and pyswarms); square: {args.square_poses} poses "
-            f"tracked, each seeded with the solver's previous answer.", "",
+            f"({args.slow_targets} for paper and pyswarms), every solver seeded with the "
+            f"mid-range configuration; square: {args.square_poses} poses tracked, each seeded "
+            f"with the solver's previous answer.", "",
             "Headline:", "", headline_table(rows), "",
             results_table(rows, args.slow_targets), "", "Solvers:", "", setup_list(setups), "",
             CONVENTIONS]

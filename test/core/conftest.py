@@ -25,3 +25,13 @@ def hide_ros():
     sys.meta_path.insert(0, finder)
     yield
     sys.meta_path.remove(finder)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def warm_kernels():
+    """Load the compiled kernels once, as the node does before it serves: a test that times a
+    solve (the time budget) must not count numba loading them from its cache."""
+    from pso_ik_ros.core.robot import BUILTIN_ROBOTS, load_robot
+    from pso_ik_ros.core.warmup import warm_up
+    for name in BUILTIN_ROBOTS:
+        warm_up(load_robot(name))

@@ -175,13 +175,15 @@ def test_sda20d_config_serves_eight_joints(sda):
 
 
 def test_service_answers_while_a_long_path_is_solved(start_node):
-    # The paper preset takes ~35 ms a pose, so 200 poses keep the path callback busy for seconds;
-    # loose tolerances let it go on to the end instead of stopping at its first miss.
+    # The paper preset with no desired error runs all 300 generations a pose (a few ms), so
+    # 1500 poses keep the path thread busy for seconds; loose tolerances let it go on to the
+    # end instead of stopping at its first miss.
     _, client = start_node("pso_ik_busy", "-p", "pso.preset:=paper", "-p", "rng_seed:=1",
+                           "-p", "pso.desired_error:=0.0",
                            "-p", "position_tolerance:=0.5", "-p", "orientation_tolerance:=3.2",
                            "-p", "max_joint_step:=10.0")   # the paper swarm jumps
     start = SIA.fk(SIA.home)
-    long_path = circle_path(start, radius=0.1, points=200)
+    long_path = circle_path(start, radius=0.1, points=1500)
     n_status = len(client.statuses)
     client.publisher.publish(path_message(long_path, "base_link"))
     time.sleep(0.5)                                            # the node is now solving it
@@ -194,7 +196,7 @@ def test_service_answers_while_a_long_path_is_solved(start_node):
     while len(client.statuses) == n_status and time.monotonic() < deadline:
         client.spin()
     status = client.statuses[n_status]
-    assert status.poses == 200 and status.solve_time > 2.0, status.message
+    assert status.poses == 1500 and status.solve_time > 2.0, status.message
 
 
 def bad_params_file(tmp_path, edit):

@@ -11,7 +11,7 @@ from pathlib import Path as FilePath
 import numpy as np
 import pytest
 from geometry_msgs.msg import Pose
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from pso_ik_ros import node as node_module
@@ -79,7 +79,7 @@ def in_process_node(ros_node):
     test can force exceptions inside it; the client reaches it over DDS like any other."""
     node = node_module.PsoIkNode(namespace="/in_process",
                                  parameter_overrides=[Parameter("rng_seed", value=11)])
-    executor = MultiThreadedExecutor(num_threads=3)
+    executor = SingleThreadedExecutor()
     executor.add_node(node)
     stop = threading.Event()
     thread = threading.Thread(target=node_module.spin, args=(node, executor, stop), daemon=True)
@@ -199,12 +199,14 @@ def test_valid_runtime_parameters_apply_from_the_next_request(start_node):
 
 
 def test_a_parameter_change_during_a_path_never_applies_half_way(start_node):
-    # The paper preset keeps a 150-pose path busy for seconds; velocity_scaling changes while it
-    # is solved, and the whole trajectory is still timed with the value it started with.
+    # The paper preset with no desired error (all 300 generations a pose) keeps a 1500-pose
+    # path busy for seconds; velocity_scaling changes while it is solved, and the whole
+    # trajectory is still timed with the value it started with.
     _, client = start_node("pso_ik_torn", "-p", "pso.preset:=paper", "-p", "rng_seed:=1",
+                           "-p", "pso.desired_error:=0.0",
                            "-p", "position_tolerance:=0.5", "-p", "orientation_tolerance:=3.2",
                            "-p", "max_joint_step:=10.0")   # the paper swarm jumps
-    targets = circle_path(SIA.fk(SIA.home), radius=0.05, points=150)
+    targets = circle_path(SIA.fk(SIA.home), radius=0.05, points=1500)
     n_status = len(client.statuses)
     client.publisher.publish(path_message(targets, "base_link"))
     time.sleep(0.5)
@@ -214,7 +216,7 @@ def test_a_parameter_change_during_a_path_never_applies_half_way(start_node):
     assert wait_for(lambda: len(client.statuses) > n_status, 300, client.spin)
     wait_for(lambda: len(client.trajectories) > 0, 2, client.spin)
     status = client.statuses[n_status]
-    assert status.published and status.solved == 150, status.message
+    assert status.published and status.solved == 1500, status.message
     trajectory = client.trajectories[-1]
     q = np.array([p.positions for p in trajectory.points])
     times = np.array([seconds(p.time_from_start) for p in trajectory.points])
