@@ -37,6 +37,7 @@ setup(
             "pso_ik_node = pso_ik_ros.node:main",
             "pso_ik_demo = pso_ik_ros.demo:main",
             "pso-ik-stress = pso_ik_ros.stress:main",
+            "pso-ik-latency = pso_ik_ros.latency:main",
         ],
     },
 )

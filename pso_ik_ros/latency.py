@@ -1,9 +1,8 @@
 """Round trip of the node's SolveIK against an rclpy echo floor, measured side by side in one run.
 
     pso-ik-latency [--robot sia20d|sda20d|all] [--targets 200] [--hard 20] [--seed 0]
-                   [--timeout 0.1] [--echo-executor single|multi] [--domain-id N]
-                   [--output FILE.md]
-    (until the console script exists: python -m pso_ik_ros.latency ...)
+                   [--timeout 0.1] [--echo-executor single|multi] [--path-poses 2000]
+                   [--domain-id N] [--output FILE.md]
 
 For each robot two child processes serve ``pso_ik_interfaces/srv/SolveIK``: the real node
 (:class:`~pso_ik_ros.launching.NodeProcess`) and an echo server (``pso-ik-latency echo-server``,
@@ -19,7 +18,8 @@ with the robot's mid-range seed (cold IK, as a new user calls it). The core solv
 in-process on the same targets, with the node's tolerances and timeout (passed to the node
 explicitly too). Targets beyond reach and hard ones (:func:`beyond_reach_targets`,
 :func:`hard_targets`) show how far a failing solve's round trip overruns the ``timeout``
-parameter (requirement: by at most 5 ms).
+parameter (requirement: by at most 5 ms). Last, requests are timed one at a time while the
+node solves a ``--path-poses`` Path (its own thread: requirement p99 <= 20 ms).
 
 Exit status: 0; 1 when a child died or a response was lost (no answer within 10 s); 2 when a
 child did not come up. DDS stays on this machine: every process gets
@@ -250,6 +250,8 @@ class RobotRun:
     node_solved: int = 0
     core_solved: int = 0
     failing: list = field(default_factory=list)       # FailingSet per kind
+    during_path: list = field(default_factory=list)   # node round trips while a Path is solved
+    path_outcome: str = ""                            # that Path's status, as a table cell
     lost: int = 0
     died: list = field(default_factory=list)          # names of children that exited early
     not_ready: list = field(default_factory=list)     # names of children that never answered
@@ -295,6 +297,13 @@ def robot_rows(run: RobotRun, timeout: float) -> list[tuple[str, str]]:
             (f"{s.name}: solved, node / core", f"node {s.node_solved}/{n}, core "
                                               f"{s.core_solved}/{n}"),
         ]
+    if run.path_outcome:
+        during = percentiles_ms(run.during_path)
+        rows += [("during a long Path: node round trip p50 / p90 / p99 [ms] (n)",
+                  f"{_ms(during)} (n = {len(run.during_path)})"),
+                 ("during a long Path: max round trip [ms]",
+                  f"{max(run.during_path, default=math.nan) * 1e3:.2f}"),
+                 ("the long Path", run.path_outcome)]
     rows += [("lost responses / children died", f"{run.lost} / {len(run.died)}")]
     return rows
 
@@ -392,6 +401,7 @@ class Settings:
     seed: int = 0
     timeout: float = TIMEOUT
     echo_executor: str = "single"
+    path_poses: int = 2000               # poses of the Path solved while requests are timed
     position_tolerance: float = POSITION_TOLERANCE
     orientation_tolerance: float = ORIENTATION_TOLERANCE
 
@@ -492,6 +502,52 @@ def _time_failing(run, robot, node, solver, name, targets, alive) -> None:
         failing.core_solved += bool(result.success)
 
 
+def _time_during_path(run, robot, node, node_name: str, targets, poses: int, alive) -> None:
+    """Publish a ``poses``-pose Path (stress.long_path: a circle through home, repeated) to the
+    node and time requests, one at a time, until its PathStatus arrives."""
+    from nav_msgs.msg import Path
+
+    from pso_ik_interfaces.msg import PathStatus
+
+    from .conversions import path_message
+    from .launching import wait_for
+    from .stress import long_path
+    statuses = []
+    bench_node = node.node
+    publisher = bench_node.create_publisher(Path, f"/{node_name}/path", 10)
+    subscription = bench_node.create_subscription(PathStatus, f"/{node_name}/path_status",
+                                                  statuses.append, 10)
+    try:
+        if not wait_for(lambda: publisher.get_subscription_count() > 0, READY_TIMEOUT,
+                        node.spin):
+            run.path_outcome = "the node never subscribed to ~/path"
+            return
+        time.sleep(0.5)                          # let the status publisher match as well
+        requests = requests_for(robot, targets)
+        sent = time.perf_counter()
+        publisher.publish(path_message(long_path(robot, poses), robot.base_frame))
+        i = 0
+        while not statuses and alive() and time.perf_counter() - sent < 300.0:
+            response, elapsed = node.call(requests[i % len(requests)])
+            i += 1
+            if response is None:
+                run.lost += 1
+            elif not statuses:                   # only requests answered while it was solved
+                run.during_path.append(elapsed)
+        wait_for(lambda: bool(statuses), 5.0, node.spin)
+        if statuses:
+            status = statuses[0]
+            run.path_outcome = (f"{poses} poses: solved {status.solved}, published "
+                                f"{status.published}, {time.perf_counter() - sent:.2f} s from "
+                                f"publish to status (solve {status.solve_time:.2f} s)")
+        else:
+            run.path_outcome = f"{poses} poses: no PathStatus"
+            run.lost += 1
+    finally:
+        bench_node.destroy_publisher(publisher)
+        bench_node.destroy_subscription(subscription)
+
+
 def _warm_up(robot, echo, node, solver, count: int = WARMUP) -> None:
     """``count`` uncounted solves of the home pose by each service and the core."""
     target = robot.fk(robot.home)[None]
@@ -532,6 +588,10 @@ def bench_robot(robot_name: str, settings: Settings, bench_node, executor, env: 
             if alive() and settings.hard > 0:
                 progress(f"{robot_name}: {settings.hard} targets {name}")
                 _time_failing(run, robot, node, solver, name, failing, alive)
+        if alive() and settings.path_poses > 0:
+            progress(f"{robot_name}: requests during a {settings.path_poses}-pose Path")
+            _time_during_path(run, robot, node, children.node_name, targets,
+                              settings.path_poses, alive)
     finally:
         run.died = children.dead()
         for caller in callers:
@@ -607,13 +667,15 @@ def parse_args(argv):
     parser.add_argument("--timeout", type=float, default=TIMEOUT,
                         help="the node's (and the core's) solve budget [s]")
     parser.add_argument("--echo-executor", choices=("single", "multi"), default="single")
+    parser.add_argument("--path-poses", type=int, default=2000,
+                        help="poses of the Path solved while requests are timed (0: none)")
     parser.add_argument("--domain-id", type=int, default=None,
                         help=f"ROS_DOMAIN_ID (default: the environment's, else "
                              f"{DEFAULT_DOMAIN_ID})")
     parser.add_argument("--output", type=Path, help="also write the report as markdown")
     args = parser.parse_args(argv)
-    if args.targets < 1 or args.hard < 0 or not args.timeout > 0:
-        parser.error("--targets must be >= 1, --hard >= 0, --timeout > 0")
+    if args.targets < 1 or args.hard < 0 or not args.timeout > 0 or args.path_poses < 0:
+        parser.error("--targets must be >= 1, --hard >= 0, --path-poses >= 0, --timeout > 0")
     return args
 
 
@@ -629,7 +691,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from .launching import ros_environment
     env = ros_environment(domain)
     settings = Settings(targets=args.targets, hard=args.hard, seed=args.seed,
-                        timeout=args.timeout, echo_executor=args.echo_executor)
+                        timeout=args.timeout, echo_executor=args.echo_executor,
+                        path_poses=args.path_poses)
     robots = ROBOTS if args.robot == "all" else (args.robot,)
     log_dir = tempfile.mkdtemp(prefix="pso_ik_latency_")
 

@@ -33,7 +33,8 @@ def test_small_run_over_real_dds(tmp_path):
     domain = os.environ["ROS_DOMAIN_ID"]
     run = subprocess.run(
         [sys.executable, "-m", "pso_ik_ros.latency", "--robot", "sia20d", "--targets",
-         str(TARGETS), "--hard", str(HARD), "--domain-id", domain, "--output", str(output)],
+         str(TARGETS), "--hard", str(HARD), "--path-poses", "300", "--domain-id", domain,
+         "--output", str(output)],
         env=ros_environment(int(domain)), capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stdout + run.stderr
     text = output.read_text()
@@ -60,6 +61,10 @@ def test_small_run_over_real_dds(tmp_path):
         assert math.isfinite(numbers(cell)[1])
     (beyond,) = table_row(text, "beyond reach: solved")
     assert beyond.startswith(f"node 0/{HARD}")
+    (path,) = table_row(text, "the long Path")
+    assert path.startswith("300 poses: solved 300, published True"), path
+    (during,) = table_row(text, "during a long Path: node round trip")
+    assert int(re.search(r"n = (\d+)", during).group(1)) >= 1, during
     assert table_row(text, "lost responses") == ["0 / 0"]
 
 
