@@ -10,6 +10,10 @@ bash scripts/setup_ros.sh
 # Keep DDS on this machine, on a domain of this run's own.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$((1 + $$ % 100))}
+# Compile the numba kernels once (about 45 s after a fresh clone; a cache load, under 2 s, after
+# that): both venvs and every node the tests start then load them from pso_ik_ros/core/__pycache__.
+echo "== compiled kernels"
+.venv-core/bin/python -m pso_ik_ros.core.warmup
 echo "== core tests (.venv-core: no ROS in the import path)"
 .venv-core/bin/python -m pytest test/core "$@"
 echo "== node tests (.venv: real rclpy over Fast DDS on loopback, ROS_DOMAIN_ID=$ROS_DOMAIN_ID)"

@@ -638,6 +638,42 @@ def check_seed(seed, limits, slack, out):
     return -1
 
 
+# solve_first: what ``out`` holds, and its status codes
+O_STATUS, O_ANSWER, O_STARTED, O_ITERATIONS, O_ROW, O_COST, O_DISTANCE, O_JOINT = range(8)
+O_SIZE = 8
+RAN, TARGET_NOT_FINITE, OUT_OF_REACH, SEED_NOT_FINITE, SEED_OUTSIDE = range(5)
+
+
+@njit(**_JIT)
+def solve_first(links, prismatic, limits, target, seed, seeded, reach, cfg, features,
+                library_q, library_tips, library_jac, rotation_weight, q, tips, jac, err, scal,
+                rng, k, budget, objective, out):
+    """A solve's checks and its first LM batch in one call (every Python-level step costs
+    microseconds, tens when the caches are cold): the target must be finite and within
+    ``reach`` [m] of the base origin, the seed (n,) (if ``seeded``) finite and inside the limits
+    (1e-9 rad of slack; clipped into q[0]); then :func:`first_batch`. ``out`` (O_SIZE,) gets the
+    status (RAN, or the check that failed, with the distance or the seed's first bad joint)
+    and first_batch's answer, rows started, iterations, answer row and its cost."""
+    out[O_DISTANCE] = target_distance(target)
+    if math.isnan(out[O_DISTANCE]):
+        out[O_STATUS] = TARGET_NOT_FINITE
+        return
+    if seeded:
+        status = check_seed(seed, limits, 1e-9, q[0])
+        if status != -1:
+            out[O_STATUS] = SEED_NOT_FINITE if status == -2 else SEED_OUTSIDE
+            out[O_JOINT] = status
+            return
+    if out[O_DISTANCE] > reach:
+        out[O_STATUS] = OUT_OF_REACH
+        return
+    answer, started, iterations, row, cost = first_batch(
+        links, prismatic, limits, target, cfg, seeded, features, library_q, library_tips,
+        library_jac, rotation_weight, q, tips, jac, err, scal, rng, k, budget, objective)
+    out[O_STATUS], out[O_ANSWER], out[O_STARTED] = RAN, answer, started
+    out[O_ITERATIONS], out[O_ROW], out[O_COST] = iterations, row, cost
+
+
 @njit(**_JIT)
 def first_batch(links, prismatic, limits, target, cfg, seeded, features, library_q,
                 library_tips, library_jac, rotation_weight, q, tips, jac, err, scal, rng, k,

@@ -83,6 +83,9 @@ class IkSolver:
         self._memetic_cfg = lm_config(dataclasses.replace(self.local,
                                                           max_iterations=p.memetic_iterations),
                                       *tolerances)
+        # the first batch's state, reused by every solve (one solver per thread, as its rng)
+        self._rows = Rows(max(p.starts, 1), robot.dof)
+        self._out = np.empty(kernels.O_SIZE)
         objective = "position" if position_only else p.objective
         weight = p.matrix_weight if p.objective == "matrix" else p.quaternion_weight
         self._objective = (*kernel_objective(objective, p.quaternion_conversion), weight)
@@ -132,25 +135,25 @@ class IkSolver:
            steps alone first while each step cuts its error tenfold (tracking: 2-3 steps);
         2. up to 1 + ``restarts`` swarms, each best particle polished (``refine``)."""
         start = time.perf_counter()
-        target = np.ascontiguousarray(target, dtype=float)
-        distance = kernels.target_distance(target) if target.shape == (4, 4) else math.nan
-        if math.isnan(distance):
+        target = np.array(target, dtype=float, order="C")      # own, writable, contiguous
+        if target.shape != (4, 4):
             raise ValueError("target must be a finite (4, 4) homogeneous transform")
-        seed = self.check_seed(seed)
         budget = self.timeout if timeout is None else timeout
         deadline = None if budget is None else start + budget
         params, robot = self.params, self.robot
-        if distance > robot.max_reach + self.position_tolerance:
-            # No configuration gets there: answer at once instead of running every swarm.
-            q = robot.mid if seed is None else seed
-            return self._result(target, q, 0, start, f"out of reach: the target is "
-                                f"{distance:.6g} m from the base origin, the arm reaches at most "
-                                f"{robot.max_reach:.6g} m")
         best = None
         if params.starts > 0 or (params.refine and seed is not None):
-            best = self._solve_batch(target, seed, start, deadline)
-            if best.success:
+            best, answered = self._solve_batch(target, seed, start, deadline)
+            if answered:
                 return best
+            seed = self.check_seed(seed)
+        else:
+            distance = kernels.target_distance(target)
+            if math.isnan(distance):
+                raise ValueError("target must be a finite (4, 4) homogeneous transform")
+            seed = self.check_seed(seed)
+            if distance > robot.max_reach + self.position_tolerance:
+                return self._out_of_reach(target, seed, distance, start)
         generations = 0
 
         def keep(result):
@@ -193,24 +196,48 @@ class IkSolver:
         return dataclasses.replace(best, generations=generations, reason=reason,
                                    solve_time=time.perf_counter() - start)
 
-    def _solve_batch(self, target, seed, start, deadline) -> IkResult:
-        """Stage 1 of :meth:`solve`: the seed and the starts in one best-first LM batch
-        (:func:`.kernels.first_batch`), continued in chunks until the deadline if needed."""
+    def _out_of_reach(self, target, seed, distance, start) -> IkResult:
+        """No configuration gets there: answered at once instead of running every swarm."""
+        robot = self.robot
+        return self._result(target, robot.mid if seed is None else seed, 0, start,
+                            f"out of reach: the target is {distance:.6g} m from the base "
+                            f"origin, the arm reaches at most {robot.max_reach:.6g} m")
+
+    def _solve_batch(self, target, seed, start, deadline) -> tuple[IkResult, bool]:
+        """Stage 1 of :meth:`solve`: the checks, then the seed and the starts in one best-first
+        LM batch, all in one kernel call (:func:`.kernels.solve_first`), continued in chunks
+        until the deadline if needed. Returns (the best row's result, whether that is the
+        answer: solved, or out of reach); ValueError for a bad target or seed."""
         params, robot = self.params, self.robot
         seeded = seed is not None
-        k = max(params.starts, int(seeded))
-        rows = Rows(k, robot.dof)
-        cfg = self._batch_cfg if params.starts else self._local_cfg
         if seeded:
-            rows.q[0] = seed
+            seed = np.array(seed, dtype=float)
+            if seed.shape != (robot.dof,):
+                raise ValueError(f"seed has {seed.size} values, the robot has {robot.dof} "
+                                 f"joints")
+        k = max(params.starts, int(seeded))
+        rows, out = self._rows, self._out
+        cfg = self._batch_cfg if params.starts else self._local_cfg
         library = self._library or _NO_LIBRARY
         links, prismatic = robot.kernel_args
         cap = k * int(cfg[kernels.C_MAX_ITER]) + 1
-        answer, started, iterations, i, cost = kernels.first_batch(
-            links, prismatic, robot.limits, target, cfg, seeded, library.features_by_column,
+        kernels.solve_first(
+            links, prismatic, robot.limits, target, seed if seeded else robot.limits[0],
+            seeded, robot.max_reach + self.position_tolerance, cfg, library.features_by_column,
             library.q, library.tips, library.jacobians, START_ROTATION_WEIGHT, rows.q,
             rows.tips, rows.jac, rows.err, rows.scal, self._kernel_rng, k,
-            cap if deadline is None else LM_CHUNK, self._objective)
+            cap if deadline is None else LM_CHUNK, self._objective, out)
+        status = out[kernels.O_STATUS]
+        if status != kernels.RAN:
+            if status == kernels.TARGET_NOT_FINITE:
+                raise ValueError("target must be a finite (4, 4) homogeneous transform")
+            if status == kernels.OUT_OF_REACH:
+                return self._out_of_reach(target, self.check_seed(seed), out[kernels.O_DISTANCE],
+                                          start), True
+            self.check_seed(seed)                   # raises, naming what is wrong
+        answer, started = int(out[kernels.O_ANSWER]), int(out[kernels.O_STARTED])
+        i, cost = int(out[kernels.O_ROW]), float(out[kernels.O_COST])
+        iterations = int(out[kernels.O_ITERATIONS])
         if answer == kernels.BUDGET_USED and time.perf_counter() < deadline:
             answer = rows.run(robot, target, cfg, self._kernel_rng, k, kernels.FIRST, deadline,
                               time.perf_counter, LM_CHUNK)
@@ -225,10 +252,12 @@ class IkSolver:
                     else f"{count} library starts") if self._library else f"{k} starts"
             reason = f"Levenberg-Marquardt from {what}, {iterations} steps"
         scal = rows.scal[i]
-        return IkResult(q=rows.q[i].copy(), success=bool(scal[kernels.S_SOLVED] > 0.0),
+        success = bool(scal[kernels.S_SOLVED] > 0.0)
+        return IkResult(q=rows.q[i].copy(), success=success,
                         position_error=float(scal[kernels.S_POSITION]),
                         orientation_error=float(scal[kernels.S_ANGLE]), cost=cost,
-                        generations=0, solve_time=time.perf_counter() - start, reason=reason)
+                        generations=0, solve_time=time.perf_counter() - start,
+                        reason=reason), success
 
     def starts(self, target: np.ndarray, count: int) -> np.ndarray:
         """``count`` cold starts (count, n) [rad] for ``target`` (4, 4): the library's nearest

@@ -101,13 +101,14 @@ def test_the_memetic_swarm_solves_what_the_plain_swarm_does_not(robot):
 def test_a_time_budget_returns_the_best_in_time(robot):
     target = tool_down_targets(robot, 1, 0)[0]
     target[:3, 3] = (0.05, 0.0, 0.1)                     # inside the reach, not solvable
-    solver = IkSolver(robot, rng=0, timeout=0.02)
+    # every stage together takes about 20 ms here: 5 ms cuts them short
+    solver = IkSolver(robot, rng=0, timeout=0.005)
     started = time.perf_counter()
     result = solver.solve(target)
     elapsed = time.perf_counter() - started
-    assert not result.success and "timeout after 0.02 s" in result.reason
-    assert elapsed < 0.02 + 0.05 and robot.within_limits(result.q)   # one step past it, at most
-    assert solver.solve(target, timeout=0.005).solve_time < 0.005 + 0.05
+    assert not result.success and "timeout after 0.005 s" in result.reason
+    assert elapsed < 0.005 + 0.05 and robot.within_limits(result.q)   # one step past it, at most
+    assert solver.solve(target, timeout=0.002).solve_time < 0.002 + 0.05
     assert IkSolver(robot, rng=0, timeout=0.5).solve(robot.fk(robot.mid + 0.2)).success
     with pytest.raises(ValueError, match="timeout"):
         IkSolver(robot, timeout=0.0)
