@@ -81,7 +81,9 @@ def run_trajectory(robot, params: PsoParams, seed: int,
 def _row(label, time_s, ori, paper_ori, pos, gen, solved="", step=""):
     def fmt(x, spec):
         return "" if x is None or x == "" else format(x, spec)
-    return (f"| {label} | {fmt(time_s, '.3f')} | {fmt(ori, '.2E')} | {fmt(paper_ori, '.2E')} | "
+    # seconds as the paper prints them; three significant digits below 0.1 s (ours: ms a square)
+    time_spec = ".3f" if time_s in (None, "") or time_s >= 0.1 else ".3g"
+    return (f"| {label} | {fmt(time_s, time_spec)} | {fmt(ori, '.2E')} | {fmt(paper_ori, '.2E')} | "
             f"{fmt(pos, '.2E')} | {fmt(gen, '.1f')} | {solved} | {step} |")
 
 
@@ -214,10 +216,10 @@ def random_poses_report(robot_name, preset, count, seed, overrides,
     times = [r.solve_time for r in results]
     lines = [f"### {robot.name.upper()}, {count} random reachable poses, no seed, `{preset}` "
              f"preset ({params.objective} objective)", "",
-             "| Solved | Median time [s] | 90th pct time [s] | Median generations | "
+             "| Solved | Median time [ms] | 90th pct time [ms] | Median generations | "
              "Median pos. error [mm] | Median ori. error [rad] |", "|---|---|---|---|---|---|",
              f"| {len(solved)}/{count} ({100 * len(solved) / count:.0f} %) | "
-             f"{statistics.median(times):.4f} | {np.percentile(times, 90):.4f} | "
+             f"{1000 * statistics.median(times):.3g} | {1000 * np.percentile(times, 90):.3g} | "
              f"{statistics.median(r.generations for r in results):.0f} | "
              f"{1000 * statistics.median(r.position_error for r in results):.2E} | "
              f"{statistics.median(r.orientation_error for r in results):.2E} |"]

@@ -14,31 +14,57 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from .core import matrix_from_quaternion, quaternion_from_matrix
 
 
-def pose_to_matrix(pose: Pose, norm_tolerance: float = 0.05, what: str = "pose") -> np.ndarray:
-    """geometry_msgs/Pose [m] -> (4, 4) transform; ValueError naming the bad field.
+_POSE_FIELDS = ("position.x", "position.y", "position.z", "orientation.x", "orientation.y",
+                "orientation.z", "orientation.w")
+
+
+def _pose_values(pose: Pose) -> tuple[float, ...]:
+    p, o = pose.position, pose.orientation
+    return p.x, p.y, p.z, o.x, o.y, o.z, o.w
+
+
+def _pose_problem(values, norm_tolerance: float, what: str) -> str | None:
+    """What is wrong with one pose's (x, y, z, qx, qy, qz, qw), naming the field, or None."""
+    for name, value in zip(_POSE_FIELDS, values):
+        if not math.isfinite(value):
+            return f"{what}.{name} is {value}: every field must be finite"
+    norm = math.hypot(*values[3:])                # no overflow for huge components
+    if norm < 1e-9:
+        return (f"{what}.orientation is the zero quaternion: no rotation is given "
+                "(identity is x=y=z=0, w=1)")
+    if abs(norm - 1.0) > norm_tolerance:
+        return (f"{what}.orientation has norm {norm:.6g}: not a unit quaternion "
+                f"(accepted and normalised within {norm_tolerance:g} of 1)")
+    return None
+
+
+def poses_to_matrices(poses: Sequence[Pose], norm_tolerance: float = 0.05,
+                      what: str = "poses[{}].pose") -> np.ndarray:
+    """geometry_msgs/Pose list [m] -> (N, 4, 4) transforms, checked and converted in a few
+    batched numpy calls (a 2000-pose Path in milliseconds); ValueError naming the first bad
+    pose and field (``what`` formatted with its index).
 
     A quaternion whose norm is within ``norm_tolerance`` of 1 is normalised; a zero one, or one
     further from unit length, is refused (it is most likely a bug in the caller).
     """
-    p, o = pose.position, pose.orientation
-    fields = {"position.x": p.x, "position.y": p.y, "position.z": p.z,
-              "orientation.x": o.x, "orientation.y": o.y, "orientation.z": o.z,
-              "orientation.w": o.w}
-    for name, value in fields.items():
-        if not math.isfinite(value):
-            raise ValueError(f"{what}.{name} is {value}: every field must be finite")
-    quaternion = np.array([o.w, o.x, o.y, o.z])
-    norm = float(np.linalg.norm(quaternion))
-    if norm < 1e-9:
-        raise ValueError(f"{what}.orientation is the zero quaternion: no rotation is given "
-                         "(identity is x=y=z=0, w=1)")
-    if abs(norm - 1.0) > norm_tolerance:
-        raise ValueError(f"{what}.orientation has norm {norm:.6g}: not a unit quaternion "
-                         f"(accepted and normalised within {norm_tolerance:g} of 1)")
-    matrix = np.eye(4)
-    matrix[:3, :3] = matrix_from_quaternion(quaternion)
-    matrix[:3, 3] = (p.x, p.y, p.z)
-    return matrix
+    values = np.array([_pose_values(pose) for pose in poses], dtype=float).reshape(-1, 7)
+    with np.errstate(invalid="ignore", over="ignore"):
+        norm = np.sqrt(np.einsum("ij,ij->i", values[:, 3:], values[:, 3:]))
+        bad = ~np.isfinite(values).all(axis=1) | ~(np.abs(norm - 1.0) <= norm_tolerance)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ValueError(_pose_problem(values[i], norm_tolerance, what.format(i)))
+    matrices = np.zeros((len(values), 4, 4))
+    matrices[:, :3, :3] = matrix_from_quaternion(values[:, [6, 3, 4, 5]])
+    matrices[:, :3, 3] = values[:, :3]
+    matrices[:, 3, 3] = 1.0
+    return matrices
+
+
+def pose_to_matrix(pose: Pose, norm_tolerance: float = 0.05, what: str = "pose") -> np.ndarray:
+    """geometry_msgs/Pose [m] -> (4, 4) transform; ValueError naming the bad field (see
+    :func:`poses_to_matrices`)."""
+    return poses_to_matrices([pose], norm_tolerance, what)[0]
 
 
 def matrix_to_pose(matrix: np.ndarray) -> Pose:

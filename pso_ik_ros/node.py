@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import gc
 import queue
 import signal
 import sys
@@ -28,7 +29,8 @@ from visualization_msgs.msg import MarkerArray
 from pso_ik_interfaces.msg import PathStatus
 from pso_ik_interfaces.srv import SolveIK
 
-from .conversions import joint_state, joint_trajectory, pose_to_matrix, time_to_seconds
+from .conversions import (joint_state, joint_trajectory, pose_to_matrix, poses_to_matrices,
+                          time_to_seconds)
 from .core import (ConfigError, IkSolver, robot_from_params, robot_from_urdf,
                    velocity_limited_times)
 from .core.planner import PlanAborted, PlannerParams, plan_path
@@ -401,8 +403,8 @@ class PsoIkNode(Node):
             return self._refuse(status, f"the Path has {len(msg.poses)} poses, more than "
                                         f"max_path_poses = {config['max_path_poses']}")
         try:
-            targets = [pose_to_matrix(p.pose, config["quaternion_norm_tolerance"],
-                                      what=f"poses[{i}].pose") for i, p in enumerate(msg.poses)]
+            target_array = poses_to_matrices([p.pose for p in msg.poses],
+                                             config["quaternion_norm_tolerance"])
         except ValueError as exc:
             return self._refuse(status, str(exc))
         for i, p in enumerate(msg.poses):
@@ -412,7 +414,6 @@ class PsoIkNode(Node):
 
         with self._lock:
             seed = self.robot.mid if self._last_solution is None else self._last_solution
-        target_array = np.array(targets)
         try:
             if config.pso.refine:      # the planner: branches, self-motion, max_joint_step
                 plan = plan_path(solver, target_array, seed,
@@ -431,24 +432,25 @@ class PsoIkNode(Node):
         solved = [r.q for r in results]
         if failed >= 0:
             status.first_failed_index = failed
-            log.error(f"path pose {failed} of {len(targets)} not solved within tolerance or "
-                      f"max_joint_step: {how}")
+            log.error(f"path pose {failed} of {len(target_array)} not solved within tolerance "
+                      f"or max_joint_step: {how}")
         status.solve_time = elapsed
         status.solved = len(solved)
-        status.fraction = len(solved) / len(targets)
+        status.fraction = len(solved) / len(target_array)
         if solved:
             status.max_position_error = max(r.position_error for r in results)
             status.max_orientation_error = max(r.orientation_error for r in results)
             with self._lock:
                 self._last_solution = solved[-1]
         reached = self.robot.fk(np.array(solved)) if solved else np.zeros((0, 4, 4))
-        flags = np.arange(len(targets)) < len(solved)
+        flags = np.arange(len(target_array)) < len(solved)
         self._markers_pub.publish(path_markers(target_array, reached, flags,
                                                self.robot.base_frame))
-        complete = len(solved) == len(targets)
+        complete = len(solved) == len(target_array)
         if not solved or not (complete or config["allow_partial_path"]):
-            status.message = (f"solved {len(solved)} of {len(targets)} poses; no trajectory "
-                              "published (set allow_partial_path to publish the solved prefix)")
+            status.message = (f"solved {len(solved)} of {len(target_array)} poses; no "
+                              "trajectory published (set allow_partial_path to publish the "
+                              "solved prefix)")
             log.error(f"path: {status.message}")
             return
         q = np.array(solved)
@@ -460,7 +462,7 @@ class PsoIkNode(Node):
             self.robot.joint_names, q, timed.times, self.robot.base_frame,
             timed.velocities, timed.accelerations))
         status.published = True
-        status.message = (f"solved {len(solved)} of {len(targets)} poses in "
+        status.message = (f"solved {len(solved)} of {len(target_array)} poses in "
                           f"{status.solve_time:.3f} s ({how}); published {len(q)} points over "
                           f"{timed.times[-1]:.3f} s ({timing})")
         if complete:
@@ -570,6 +572,10 @@ def main(args=None):
         rclpy.try_shutdown()
         sys.exit(1)
     sys.setswitchinterval(SWITCH_INTERVAL)
+    # Everything loaded so far (numba, rclpy, the kernels) lives as long as the node: keep it out
+    # of the collector's full passes, which otherwise walk it all and stall a request for a
+    # hundred milliseconds or more when a long Path allocates its many message objects.
+    gc.freeze()
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:

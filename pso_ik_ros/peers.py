@@ -29,6 +29,8 @@ import numpy as np
 from .core import (IkSolver, PsoParams, load_robot, make_cost_fn, pose_errors,
                    quaternion_from_matrix, random_targets, square_path, tool_down_targets,
                    urdf_from_robot)
+from .core import kernels
+from .core.costs import kernel_objective
 from .core.pso import run_swarm
 from .core.targets import random_configurations
 
@@ -352,7 +354,7 @@ def run_benchmark(robots=ROBOTS, solvers=SOLVERS, sets=TARGET_SETS, targets: int
 
     Cold sets: ``targets`` poses (``slow_targets`` for the paper preset and pyswarms, the first
     of the same set), every solver seeded with the mid-range configuration, as the node seeds a
-    request that carries none when it has no solution yet. The square: ``square_poses`` poses from the home pose, each solver seeded
+    request that carries none when it has no solution yet. The square (SQUARE_ROUNDS times): ``square_poses`` poses from the home pose, each solver seeded
     with its own previous answer (home for the first). ``factories`` adds or replaces adaptors
     by name. Returns the result rows and how each solver was set up.
     """
@@ -382,38 +384,55 @@ def run_benchmark(robots=ROBOTS, solvers=SOLVERS, sets=TARGET_SETS, targets: int
     return rows, setups
 
 
+SQUARE_ROUNDS = 3      # the tracked square is run this many times per solver, in turns
+
+
 def _run_set(robot, set_name, poses, peers, table, slow_targets, progress) -> None:
-    tracked = set_name == "square"
-    previous = {name: robot.home for name in peers}
+    """Cold sets: every solver on each pose before the next pose, in a rotating order (machine
+    noise falls on all alike). The square is tracking, which a user does in a loop of calls to
+    one solver: each solver tracks the whole square, solvers in turns, SQUARE_ROUNDS times."""
     order = list(peers)
     if not order:
+        return
+    if set_name == "square":
+        for k in range(SQUARE_ROUNDS * len(order)):
+            name = order[k % len(order)] if (k // len(order)) % 2 == 0 else \
+                order[::-1][k % len(order)]
+            previous = robot.home
+            for target in poses:
+                q = _timed(robot, target, peers[name], previous, table[name])
+                if q is not None:
+                    previous = q
         return
     iterator = range(len(poses))
     if progress:
         from tqdm import tqdm
         iterator = tqdm(iterator, desc=f"{robot.name} {set_name}", unit="pose", file=sys.stderr)
     for i in iterator:
-        target = poses[i]
         # Interleave: every solver on this pose before the next pose, in a rotating order.
         for name in order[i % len(order):] + order[:i % len(order)]:
-            if not tracked and name in SLOW_SOLVERS and i >= slow_targets:
+            if name in SLOW_SOLVERS and i >= slow_targets:
                 continue
-            # the node's seeds: the previous solution when tracking, mid-range when cold
-            seed = previous[name] if tracked else robot.mid
-            start = time.perf_counter()
-            q = peers[name].solve(target, seed)
-            elapsed = time.perf_counter() - start
-            ok, position, angle, inside = judge(robot, target, q)
-            row = table[name]
-            row.times.append(elapsed)
-            row.solved += ok
-            row.no_answer += q is None
-            row.outside_limits += not inside
-            if not math.isnan(position):
-                row.position_errors.append(position)
-                row.orientation_errors.append(angle)
-            if tracked and q is not None and inside:
-                previous[name] = np.clip(np.asarray(q, float), robot.lower, robot.upper)
+            # the node's cold seed: mid-range
+            _timed(robot, poses[i], peers[name], robot.mid, table[name])
+
+
+def _timed(robot, target, peer, seed, row) -> np.ndarray | None:
+    """One timed solve judged by our FK into ``row``; the joints if usable as the next seed."""
+    start = time.perf_counter()
+    q = peer.solve(target, seed)
+    elapsed = time.perf_counter() - start
+    ok, position, angle, inside = judge(robot, target, q)
+    row.times.append(elapsed)
+    row.solved += ok
+    row.no_answer += q is None
+    row.outside_limits += not inside
+    if not math.isnan(position):
+        row.position_errors.append(position)
+        row.orientation_errors.append(angle)
+    if q is None or not inside:
+        return None
+    return np.clip(np.asarray(q, float), robot.lower, robot.upper)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -435,21 +454,27 @@ class LoopRow:
 def swarm_loop(robot_name: str, seed: int = 0, repeats: int = 5,
                with_pyswarms: bool = True) -> LoopRow:
     """Time run_swarm (paper preset, 50 particles, made to run all 300 generations) per
-    generation, against one batched FK of the swarm (the floor) and FK + cost."""
+    generation, against one compiled pass of the chain over the swarm (the floor) and that pass
+    with the paper's cost (each one kernel call, so it includes one call's overhead)."""
     robot = load_robot(robot_name)
     params = PsoParams.preset("paper", desired_error=0.0)
     target = random_targets(robot, 1, seed)[0]
-    cost = make_cost_fn(target, params.objective, quaternion_weight=params.quaternion_weight,
-                        quaternion_conversion=params.quaternion_conversion)
     rng = np.random.default_rng(seed)
     per_generation = []
     for _ in range(repeats):
         start = time.perf_counter()
         outcome = run_swarm(robot, target, params, rng, np.array([seed], dtype=np.uint64))
         per_generation.append((time.perf_counter() - start) / outcome.generations)
+    # the floor: one compiled pass of the chain over the swarm (position cost only), then the
+    # same with the paper's cost; a generation adds the velocity update and the bests
     x = random_configurations(robot, params.swarm_size, rng)
-    fk_only = _per_call(lambda: robot.fk(x))
-    fk_cost = _per_call(lambda: cost(robot.fk(x)))
+    links, prismatic = robot.kernel_args
+    out = np.empty(len(x))
+    code, conversion = kernel_objective(params.objective, params.quaternion_conversion)
+    fk_only = _per_call(lambda: kernels.swarm_costs(links, prismatic, target, kernels.OBJ_POSITION,
+                                                    conversion, 1.0, x, out))
+    fk_cost = _per_call(lambda: kernels.swarm_costs(links, prismatic, target, code, conversion,
+                                                    params.quaternion_weight, x, out))
     pyswarms_us = None
     if with_pyswarms:
         try:
@@ -552,8 +577,8 @@ def headline_table(rows: list[Row]) -> str:
 
 
 def loop_table(loops: list[LoopRow]) -> str:
-    lines = ["| Robot | ours: run_swarm [µs/gen] | floor: robot.fk on (50, n) [µs] | "
-             "fk + paper cost [µs] | pyswarms [µs/iter] | paper [µs/gen] | paper / ours |",
+    lines = ["| Robot | ours: run_swarm [µs/gen] | floor: compiled FK of the 50 particles [µs] | "
+             "FK + paper cost [µs] | pyswarms [µs/iter] | paper [µs/gen] | paper / ours |",
              "|---|---|---|---|---|---|---|"]
     for l in loops:
         ps = "not available" if l.pyswarms_us is None else f"{l.pyswarms_us:.0f}"
@@ -678,11 +703,12 @@ def main(argv=None) -> int:
     text = [f"`{command}`", "", versions_line(setups), "",
             f"Success: position error <= {POSITION_TOLERANCE:g} m and orientation error <= "
             f"{ORIENTATION_TOLERANCE:g} rad by our forward kinematics on the returned joints, "
-            f"inside our joint limits. Times: wall clock (time.perf_counter) around each call, "
-            f"solvers interleaved per pose. Cold sets: {args.targets} poses "
+            f"inside our joint limits. Times: wall clock (time.perf_counter) around each call. "
+            f"Cold sets, solvers interleaved per pose: {args.targets} poses "
             f"({args.slow_targets} for paper and pyswarms), every solver seeded with the "
             f"mid-range configuration; square: {args.square_poses} poses tracked, each seeded "
-            f"with the solver's previous answer.", "",
+            f"with the solver's previous answer, each solver tracking the whole square in turn, "
+            f"{SQUARE_ROUNDS} times (so {SQUARE_ROUNDS * args.square_poses} poses).", "",
             "Headline:", "", headline_table(rows), "",
             results_table(rows, args.slow_targets), "", "Solvers:", "", setup_list(setups), "",
             CONVENTIONS]

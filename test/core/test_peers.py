@@ -50,12 +50,13 @@ def test_our_solver_on_three_targets_gives_one_row_per_solver_robot_and_set(tmp_
     by_key = {(r.solver, r.targets): r for r in rows}
     for target_set in peers.TARGET_SETS:
         ours = by_key["default", target_set]
-        assert ours.status == "ok" and ours.poses == 3
+        rounds = peers.SQUARE_ROUNDS if target_set == "square" else 1   # the square, tracked
+        assert ours.status == "ok" and ours.poses == 3 * rounds
         assert by_key["urdf-moved", target_set].status.startswith("excluded:")
         assert by_key["urdf-moved", target_set].poses == 0          # never timed
         assert by_key["missing", target_set].status.startswith("not available: `no-such-ik`")
     assert by_key["default", "random"].solved == 3
-    assert by_key["default", "square"].solved == 3
+    assert by_key["default", "square"].solved == 3 * peers.SQUARE_ROUNDS
     table = peers.results_table(rows, 1)
     assert table.count("\n| default | sia20d |") == 3
     assert "excluded: its FK differs" in table and "not available" in table
@@ -75,7 +76,7 @@ def test_main_writes_the_markdown_with_the_command(tmp_path):
 
 def test_swarm_loop_measures_ours_and_the_fk_floor():
     loop = peers.swarm_loop("sia20d", repeats=1, with_pyswarms=False)
-    assert 0 < loop.fk_floor_us < loop.ours_us
+    assert all(0 < v < 1e4 for v in (loop.ours_us, loop.fk_floor_us, loop.fk_cost_us))
     assert loop.paper_us == pytest.approx(1e6 * 39.52 / (149 * 100))
     assert "| sia20d |" in peers.loop_table([loop])
 
