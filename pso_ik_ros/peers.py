@@ -388,8 +388,8 @@ SQUARE_ROUNDS = 3      # the tracked square is run this many times per solver, i
 
 
 def _run_set(robot, set_name, poses, peers, table, slow_targets, progress) -> None:
-    """Cold sets: every solver on each pose before the next pose, in a rotating order (machine
-    noise falls on all alike). The square is tracking, which a user does in a loop of calls to
+    """Cold sets: every solver on each pose before the next pose, in a seeded random order
+    (machine noise and the caches' state fall on all alike). The square is tracking, which a user does in a loop of calls to
     one solver: each solver tracks the whole square, solvers in turns, SQUARE_ROUNDS times."""
     order = list(peers)
     if not order:
@@ -408,9 +408,12 @@ def _run_set(robot, set_name, poses, peers, table, slow_targets, progress) -> No
     if progress:
         from tqdm import tqdm
         iterator = tqdm(iterator, desc=f"{robot.name} {set_name}", unit="pose", file=sys.stderr)
+    shuffle = np.random.default_rng(len(poses))
     for i in iterator:
-        # Interleave: every solver on this pose before the next pose, in a rotating order.
-        for name in order[i % len(order):] + order[:i % len(order)]:
+        # Interleave: every solver on this pose before the next pose, in a seeded random order,
+        # so that each follows every other equally often (the one before leaves the caches cold
+        # or warm: a fixed rotation made one solver always follow the same other one).
+        for name in shuffle.permutation(order):
             if name in SLOW_SOLVERS and i >= slow_targets:
                 continue
             # the node's cold seed: mid-range

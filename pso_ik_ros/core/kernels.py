@@ -429,7 +429,14 @@ def lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count
     """Start rows first .. first + count: clip q into the limits is the caller's; compute FK and
     Jacobian (unless ``known``: tips and jac hold them already), residuals, costs; damping
     cfg[C_DAMPING], priority = cost, no iterations yet."""
-    scratch = _row_scratch(q.shape[1])
+    _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, known,
+             _row_scratch(q.shape[1]))
+
+
+@njit(**_JIT)
+def _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, known,
+             scratch):
+    """:func:`lm_init` with the chain's scratch given (no allocation)."""
     for r in range(first, first + count):
         if known:
             _score(target, cfg, tips, err, scal, r)
@@ -519,6 +526,7 @@ def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, 
 
 @njit(**_JIT)
 def _workspace(n):
+    """Scratch of the LM step (see _lm_iterate), allocated once per kernel call."""
     return (np.empty((1, n)), np.empty((1, 3, 4)), np.empty((1, 6, n)), np.empty((1, 6)),
             np.empty((1, S_SIZE)), np.empty((6, 6)), np.empty(6), np.empty(n), np.empty((6, n)),
             _row_scratch(n))
@@ -536,7 +544,14 @@ def lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, 
     put); returns 0 when all are. FAST: row 0 alone while each step cuts its cost tenfold (a
     seed near its solution), FAST_SEED_ITERATIONS at most; returns 0 when it is solved.
     Otherwise BUDGET_USED (call again) or EXHAUSTED (every row at its cap, or FAST ended)."""
-    w = _workspace(q.shape[1])
+    return _lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, rows,
+                   budget, mode, _workspace(q.shape[1]))
+
+
+@njit(**_JIT)
+def _lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, rows, budget,
+            mode, w):
+    """:func:`lm_run` with its workspace given (no allocation)."""
     cap = cfg[C_MAX_ITER]
     for r in range(rows):
         if scal[r, S_SOLVED] > 0.0 and mode != EVERY:
@@ -691,8 +706,10 @@ def first_batch(links, prismatic, limits, target, cfg, seeded, features, library
         if scal[r, S_COST] < scal[best, S_COST]:
             best = r
     i = answer if answer >= 0 else best
-    cost = np.empty(1)
-    pose_costs(target, tips[i:i + 1], objective[0], objective[1], objective[2], cost)
+    t, cost = np.empty((12, 1)), np.empty(1)
+    for e in range(12):
+        t[e, 0] = tips[i, e // 4, e % 4]
+    _costs(target, t, 1, objective[0], objective[1], objective[2], cost)
     return answer, started, iterations, i, cost[0]
 
 
@@ -708,22 +725,25 @@ def _first_batch(links, prismatic, limits, target, cfg, seeded, features, librar
     row steps best-first (FIRST) for at most ``budget`` row iterations.
     Returns (lm_run's answer, rows started)."""
     first = 0
+    w = _workspace(q.shape[1])
+    scratch = w[9]
     if seeded:
-        lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, 0, 1, False)
-        if lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, 1,
-                  budget, FAST) == 0:
+        _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, 0, 1, False, scratch)
+        if _lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, 1,
+                   budget, FAST, w) == 0:
             return 0, 1
         first = 1
     count = k - first
     if count == 0:
-        return lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, k,
-                      budget, FIRST), k
+        return _lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, k,
+                       budget, FIRST, w), k
     n = q.shape[1]
     if features.shape[1] == 0:
         for r in range(first, k):
             for j in range(n):
                 q[r, j] = limits[0, j] + uniform(rng) * (limits[1, j] - limits[0, j])
-        lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, False)
+        _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, False,
+                 scratch)
     else:
         probe = np.zeros(13)       # |p - p_t|^2 + w (3 - R : R_t), less the constant terms
         for a in range(3):
@@ -739,9 +759,10 @@ def _first_batch(links, prismatic, limits, target, cfg, seeded, features, librar
             q[r] = library_q[i]
             tips[r] = library_tips[i]
             jac[r] = library_jac[i]
-        lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, True)
-    return lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, k,
-                  budget, FIRST), k
+        _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, True,
+                 scratch)
+    return _lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, k,
+                   budget, FIRST, w), k
 
 
 # ------------------------------------------------------------------------------- self-motion
@@ -834,6 +855,7 @@ def swarm_run(links, prismatic, limits, target, objective, conversion, weight, p
     every = int(pso[P_MEMETIC_EVERY])
     elite_count = min(int(pso[P_MEMETIC_ELITE]), p_count)
     elite = np.empty(elite_count, np.int64)
+    work = _workspace(n)
     ran = 0
     while ran < generations:
         if state[G_COST] < pso[P_DESIRED] or state[G_GENERATION] >= pso[P_MAX_GEN] \
@@ -863,10 +885,10 @@ def swarm_run(links, prismatic, limits, target, objective, conversion, weight, p
             nearest_rows(best_cost.reshape(1, p_count), np.ones(1), elite_count, elite)
             for k in range(elite_count):
                 mq[k] = best_x[elite[k]]
-            lm_init(links, prismatic, target, cfg, mq, mtips, mjac, merr, mscal, 0, elite_count,
-                    False)
-            solved = lm_run(links, prismatic, limits, target, cfg, mq, mtips, mjac, merr, mscal,
-                            rng, elite_count, elite_count * int(cfg[C_MAX_ITER]), FIRST)
+            _lm_init(links, prismatic, target, cfg, mq, mtips, mjac, merr, mscal, 0, elite_count,
+                     False, work[9])
+            solved = _lm_run(links, prismatic, limits, target, cfg, mq, mtips, mjac, merr, mscal,
+                             rng, elite_count, elite_count * int(cfg[C_MAX_ITER]), FIRST, work)
             _chain(links, prismatic, mq, t, cs, none)
             _costs(target, t, elite_count, objective, conversion, weight, cost)
             for k in range(elite_count):

@@ -83,9 +83,19 @@ class IkSolver:
         self._memetic_cfg = lm_config(dataclasses.replace(self.local,
                                                           max_iterations=p.memetic_iterations),
                                       *tolerances)
-        # the first batch's state, reused by every solve (one solver per thread, as its rng)
-        self._rows = Rows(max(p.starts, 1), robot.dof)
-        self._out = np.empty(kernels.O_SIZE)
+        # the first batch's kernel arguments and state, gathered once and reused by every solve
+        # (one solver per thread, as its rng): a solve from cold caches pays for every lookup
+        rows, k = Rows(max(p.starts, 1), robot.dof), max(p.starts, 1)
+        cfg = self._batch_cfg if p.starts else self._local_cfg
+        library = self._library or _NO_LIBRARY
+        self._batch = (k, cfg, rows, np.empty(kernels.O_SIZE))
+        self._batch_head = (*robot.kernel_args, robot.limits)
+        self._batch_middle = (robot.max_reach + position_tolerance, cfg,
+                              library.features_by_column, library.q, library.tips,
+                              library.jacobians, START_ROTATION_WEIGHT, rows.q, rows.tips,
+                              rows.jac, rows.err, rows.scal, self._kernel_rng)
+        self._batch_cap = k * int(cfg[kernels.C_MAX_ITER]) + 1
+        self._no_seed = np.zeros(robot.dof)
         objective = "position" if position_only else p.objective
         weight = p.matrix_weight if p.objective == "matrix" else p.quaternion_weight
         self._objective = (*kernel_objective(objective, p.quaternion_conversion), weight)
@@ -208,36 +218,26 @@ class IkSolver:
         LM batch, all in one kernel call (:func:`.kernels.solve_first`), continued in chunks
         until the deadline if needed. Returns (the best row's result, whether that is the
         answer: solved, or out of reach); ValueError for a bad target or seed."""
-        params, robot = self.params, self.robot
+        robot = self.robot
         seeded = seed is not None
         if seeded:
             seed = np.array(seed, dtype=float)
             if seed.shape != (robot.dof,):
                 raise ValueError(f"seed has {seed.size} values, the robot has {robot.dof} "
                                  f"joints")
-        k = max(params.starts, int(seeded))
-        rows, out = self._rows, self._out
-        cfg = self._batch_cfg if params.starts else self._local_cfg
-        library = self._library or _NO_LIBRARY
-        links, prismatic = robot.kernel_args
-        cap = k * int(cfg[kernels.C_MAX_ITER]) + 1
-        kernels.solve_first(
-            links, prismatic, robot.limits, target, seed if seeded else robot.limits[0],
-            seeded, robot.max_reach + self.position_tolerance, cfg, library.features_by_column,
-            library.q, library.tips, library.jacobians, START_ROTATION_WEIGHT, rows.q,
-            rows.tips, rows.jac, rows.err, rows.scal, self._kernel_rng, k,
-            cap if deadline is None else LM_CHUNK, self._objective, out)
-        status = out[kernels.O_STATUS]
+        k, cfg, rows, out = self._batch
+        kernels.solve_first(*self._batch_head, target, seed if seeded else self._no_seed, seeded,
+                            *self._batch_middle, k, self._batch_cap if deadline is None
+                            else LM_CHUNK, self._objective, out)
+        # one conversion of the kernel's answer to Python numbers (each numpy index costs)
+        status, answer, started, iterations, i, cost, distance, _ = out.tolist()
         if status != kernels.RAN:
             if status == kernels.TARGET_NOT_FINITE:
                 raise ValueError("target must be a finite (4, 4) homogeneous transform")
             if status == kernels.OUT_OF_REACH:
-                return self._out_of_reach(target, self.check_seed(seed), out[kernels.O_DISTANCE],
-                                          start), True
+                return self._out_of_reach(target, self.check_seed(seed), distance, start), True
             self.check_seed(seed)                   # raises, naming what is wrong
-        answer, started = int(out[kernels.O_ANSWER]), int(out[kernels.O_STARTED])
-        i, cost = int(out[kernels.O_ROW]), float(out[kernels.O_COST])
-        iterations = int(out[kernels.O_ITERATIONS])
+        answer, started, i, iterations = int(answer), int(started), int(i), int(iterations)
         if answer == kernels.BUDGET_USED and time.perf_counter() < deadline:
             answer = rows.run(robot, target, cfg, self._kernel_rng, k, kernels.FIRST, deadline,
                               time.perf_counter, LM_CHUNK)
@@ -251,13 +251,11 @@ class IkSolver:
             what = (f"the seed and {count} library starts" if seeded
                     else f"{count} library starts") if self._library else f"{k} starts"
             reason = f"Levenberg-Marquardt from {what}, {iterations} steps"
-        scal = rows.scal[i]
-        success = bool(scal[kernels.S_SOLVED] > 0.0)
-        return IkResult(q=rows.q[i].copy(), success=success,
-                        position_error=float(scal[kernels.S_POSITION]),
-                        orientation_error=float(scal[kernels.S_ANGLE]), cost=cost,
-                        generations=0, solve_time=time.perf_counter() - start,
-                        reason=reason), success
+        _, _, position, angle, _, _, _, solved = rows.scal[i].tolist()
+        success = solved > 0.0
+        return IkResult(q=rows.q[i].copy(), success=success, position_error=position,
+                        orientation_error=angle, cost=cost, generations=0,
+                        solve_time=time.perf_counter() - start, reason=reason), success
 
     def starts(self, target: np.ndarray, count: int) -> np.ndarray:
         """``count`` cold starts (count, n) [rad] for ``target`` (4, 4): the library's nearest
