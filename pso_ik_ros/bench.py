@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .core import IkSolver, PsoParams, load_robot, path_joint_steps, square_path
+from .core.warmup import warm_up
 from .core.costs import paper_orientation_error
 
 # The paper's Table 4, 6, 8, 10 "Average" rows: time per trajectory [s], orientation error
@@ -206,6 +207,7 @@ def random_poses_report(robot_name, preset, count, seed, overrides,
                         tolerances: tuple[float, float] = PAPER_TOLERANCES) -> str:
     """Single poses from no seed: FK of random configurations inside the limits."""
     robot = load_robot(robot_name)
+    warm_up(robot)                 # the kernels loaded before timing, as the node does
     params = PsoParams.preset(preset, **overrides)
     rng = np.random.default_rng(seed)
     configurations = rng.uniform(robot.lower, robot.upper, (count, robot.dof))
@@ -229,6 +231,7 @@ def random_poses_report(robot_name, preset, count, seed, overrides,
 def run_experiment(robot_name, objective, preset, runs, seed, plots, overrides, progress,
                    tolerances: tuple[float, float] = PAPER_TOLERANCES):
     robot = load_robot(robot_name)
+    warm_up(robot)                 # the kernels loaded before timing, as the node does
     if robot.home is None:       # e.g. a URDF robot: the square starts at the home pose
         raise SystemExit(f"pso-ik-bench: robot {robot.name!r} has no home configuration to start "
                          f"the square from; use --random-poses N")

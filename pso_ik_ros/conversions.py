@@ -40,23 +40,23 @@ def _pose_problem(values, norm_tolerance: float, what: str) -> str | None:
 
 def poses_to_matrices(poses: Sequence[Pose], norm_tolerance: float = 0.05,
                       what: str = "poses[{}].pose") -> np.ndarray:
-    """geometry_msgs/Pose list [m] -> (N, 4, 4) transforms, checked and converted in a few
-    batched numpy calls (a 2000-pose Path in milliseconds); ValueError naming the first bad
-    pose and field (``what`` formatted with its index).
+    """geometry_msgs/Pose list [m] -> (N, 4, 4) transforms; ValueError naming the first bad
+    pose and field (``what`` formatted with its index). Each pose is checked in plain Python
+    (microseconds), then all are converted by one compiled call.
 
     A quaternion whose norm is within ``norm_tolerance`` of 1 is normalised; a zero one, or one
     further from unit length, is refused (it is most likely a bug in the caller).
     """
-    values = np.array([_pose_values(pose) for pose in poses], dtype=float).reshape(-1, 7)
-    with np.errstate(invalid="ignore", over="ignore"):
-        norm = np.sqrt(np.einsum("ij,ij->i", values[:, 3:], values[:, 3:]))
-        bad = ~np.isfinite(values).all(axis=1) | ~(np.abs(norm - 1.0) <= norm_tolerance)
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise ValueError(_pose_problem(values[i], norm_tolerance, what.format(i)))
-    matrices = np.zeros((len(values), 4, 4))
-    matrices[:, :3, :3] = matrix_from_quaternion(values[:, [6, 3, 4, 5]])
-    matrices[:, :3, 3] = values[:, :3]
+    values = [_pose_values(pose) for pose in poses]
+    finite = math.isfinite
+    for i, (x, y, z, qx, qy, qz, qw) in enumerate(values):
+        if not (finite(x) and finite(y) and finite(z)
+                and abs(math.hypot(qx, qy, qz, qw) - 1.0) <= norm_tolerance):   # NaN: False
+            raise ValueError(_pose_problem(values[i], norm_tolerance, what.format(i)))
+    array = np.array(values, dtype=float).reshape(-1, 7)
+    matrices = np.zeros((len(array), 4, 4))
+    matrices[:, :3, :3] = matrix_from_quaternion(array[:, [6, 3, 4, 5]])
+    matrices[:, :3, 3] = array[:, :3]
     matrices[:, 3, 3] = 1.0
     return matrices
 

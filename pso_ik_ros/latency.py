@@ -18,7 +18,8 @@ with the robot's mid-range seed (cold IK, as a new user calls it). The core solv
 in-process on the same targets, with the node's tolerances and timeout (passed to the node
 explicitly too). Targets beyond reach and hard ones (:func:`beyond_reach_targets`,
 :func:`hard_targets`) show how far a failing solve's round trip overruns the ``timeout``
-parameter (requirement: by at most 5 ms). Last, requests are timed one at a time while the
+parameter (requirement: by at most 5 ms), beside a third child, an echo server that sleeps
+``timeout`` before it answers: the floor of any callback that takes that long. Last, requests are timed one at a time while the
 node solves a ``--path-poses`` Path (its own thread: requirement p99 <= 20 ms).
 
 Exit status: 0; 1 when a child died or a response was lost (no answer within 10 s); 2 when a
@@ -85,6 +86,9 @@ def run_echo_server(argv: Sequence[str]) -> int:
     parser.add_argument("--robot", default=ROBOTS[0], help="joint names of this robot")
     parser.add_argument("--executor", choices=("single", "multi"), default="single")
     parser.add_argument("--node-name", default="pso_ik_echo")
+    parser.add_argument("--delay", type=float, default=0.0,
+                        help="sleep this long [s] before answering: the floor of a callback "
+                             "that takes that long")
     args = parser.parse_args(argv)
 
     import rclpy
@@ -100,6 +104,8 @@ def run_echo_server(argv: Sequence[str]) -> int:
     node = rclpy.create_node(args.node_name)
 
     def on_request(request, _response):
+        if args.delay > 0:
+            time.sleep(args.delay)
         return echo_response(request, names, node.get_clock().now().to_msg())
 
     node.create_service(SolveIK, args.service, on_request,
@@ -125,12 +131,14 @@ def run_echo_server(argv: Sequence[str]) -> int:
 class EchoProcess:
     """``python -m pso_ik_ros.latency echo-server ...`` as a child; stop() ends it by SIGINT."""
 
-    def __init__(self, service: str, robot: str, executor: str, env: dict, log_path: str):
+    def __init__(self, service: str, robot: str, executor: str, env: dict, log_path: str,
+                 delay: float = 0.0):
         self.log_path = log_path
         self._log = open(log_path, "w")
         self.process = subprocess.Popen(
             [sys.executable, "-m", "pso_ik_ros.latency", "echo-server", "--service", service,
-             "--robot", robot, "--executor", executor], env=env, stdout=self._log,
+             "--robot", robot, "--executor", executor, "--delay", repr(delay),
+             "--node-name", service.strip("/").split("/")[0]], env=env, stdout=self._log,
             stderr=subprocess.STDOUT)
 
     def log(self) -> str:
@@ -250,6 +258,8 @@ class RobotRun:
     node_solved: int = 0
     core_solved: int = 0
     failing: list = field(default_factory=list)       # FailingSet per kind
+    delayed_echo: list = field(default_factory=list)  # round trips of the echo that sleeps
+                                                      # ``timeout`` first (beside "hard")
     during_path: list = field(default_factory=list)   # node round trips while a Path is solved
     path_outcome: str = ""                            # that Path's status, as a table cell
     lost: int = 0
@@ -304,6 +314,10 @@ def robot_rows(run: RobotRun, timeout: float) -> list[tuple[str, str]]:
                  ("during a long Path: max round trip [ms]",
                   f"{max(run.during_path, default=math.nan) * 1e3:.2f}"),
                  ("the long Path", run.path_outcome)]
+    if run.delayed_echo:
+        floor = [(t - timeout) * 1e3 for t in run.delayed_echo]
+        rows += [("floor: an echo that sleeps timeout, round trip - timeout p50 / max [ms]",
+                  f"{np.median(floor):.2f} / {max(floor):.2f} (n = {len(floor)})")]
     rows += [("lost responses / children died", f"{run.lost} / {len(run.died)}")]
     return rows
 
@@ -448,9 +462,14 @@ class Children:
                                 log_path=os.path.join(log_dir, f"{self.node_name}.log"))
         self.echo = EchoProcess(f"/{self.echo_name}/solve_ik", robot, settings.echo_executor,
                                 env, os.path.join(log_dir, f"{self.echo_name}.log"))
+        self.delayed_name = f"pso_ik_echo_delayed_{robot}"
+        self.delayed = EchoProcess(f"/{self.delayed_name}/solve_ik", robot,
+                                   settings.echo_executor, env,
+                                   os.path.join(log_dir, f"{self.delayed_name}.log"),
+                                   delay=settings.timeout)
 
     def by_name(self) -> dict:
-        return {"node": self.node, "echo server": self.echo}
+        return {"node": self.node, "echo server": self.echo, "delayed echo server": self.delayed}
 
     def dead(self) -> list[str]:
         return [name for name, p in self.by_name().items() if p.process.poll() is not None]
@@ -481,13 +500,20 @@ def _time_reachable(run, robot, echo, node, solver, targets, alive) -> None:
         run.core_solved += bool(result.success)
 
 
-def _time_failing(run, robot, node, solver, name, targets, alive) -> None:
-    """Node round trips and core solves of targets the node should miss (it runs to timeout)."""
+def _time_failing(run, robot, node, solver, name, targets, alive, delayed=None) -> None:
+    """Node round trips and core solves of targets the node should miss (it runs to timeout);
+    with ``delayed``, that echo server (it sleeps ``timeout`` first) is called after each."""
     failing = FailingSet(name)
     run.failing.append(failing)
     for request, target in zip(requests_for(robot, targets), targets):
         if not alive():
             return
+        if delayed is not None:
+            response, elapsed = delayed.call(request)
+            if response is None:
+                run.lost += 1
+            else:
+                run.delayed_echo.append(elapsed)
         response, elapsed = node.call(request)
         if response is None:
             run.lost += 1
@@ -572,9 +598,11 @@ def bench_robot(robot_name: str, settings: Settings, bench_node, executor, env: 
     try:
         alive = lambda: not children.dead()  # noqa: E731
         callers = [Caller(bench_node, executor, f"/{children.echo_name}/solve_ik"),
-                   Caller(bench_node, executor, f"/{children.node_name}/solve_ik")]
-        echo, node = callers
-        for name, caller in (("echo server", echo), ("node", node)):
+                   Caller(bench_node, executor, f"/{children.node_name}/solve_ik"),
+                   Caller(bench_node, executor, f"/{children.delayed_name}/solve_ik")]
+        echo, node, delayed = callers
+        for name, caller in (("echo server", echo), ("node", node),
+                             ("delayed echo server", delayed)):
             if not caller.ready(alive):
                 run.not_ready.append(name)
         if run.not_ready:
@@ -587,7 +615,8 @@ def bench_robot(robot_name: str, settings: Settings, bench_node, executor, env: 
         for name, failing in failing_sets:
             if alive() and settings.hard > 0:
                 progress(f"{robot_name}: {settings.hard} targets {name}")
-                _time_failing(run, robot, node, solver, name, failing, alive)
+                _time_failing(run, robot, node, solver, name, failing, alive,
+                              delayed if name == "hard" else None)
         if alive() and settings.path_poses > 0:
             progress(f"{robot_name}: requests during a {settings.path_poses}-pose Path")
             _time_during_path(run, robot, node, children.node_name, targets,

@@ -318,6 +318,20 @@ def quaternions(matrices, conversion, out):
             conversion)
 
 
+@njit(**_JIT)
+def rotation_matrices(q, out):
+    """Rotation matrices (P, 3, 3) of quaternions q (P, 4) (w, x, y, z; normalised here) into
+    out."""
+    for p in range(q.shape[0]):
+        w, x, y, z = q[p, 0], q[p, 1], q[p, 2], q[p, 3]
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
+        w, x, y, z = w / norm, x / norm, y / norm, z / norm
+        r = out[p]
+        r[0, 0], r[0, 1], r[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+        r[1, 0], r[1, 1], r[1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+        r[2, 0], r[2, 1], r[2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+
+
 # ------------------------------------------------------------------------------- costs
 
 

@@ -43,13 +43,10 @@ def quaternion_from_matrix_paper(matrix: np.ndarray) -> np.ndarray:
 def matrix_from_quaternion(q: np.ndarray) -> np.ndarray:
     """Rotation matrix of a quaternion (w, x, y, z): (..., 4) -> (..., 3, 3); q is normalised."""
     q = np.asarray(q, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
+    flat = np.ascontiguousarray(q.reshape(-1, 4))
+    out = np.empty((len(flat), 3, 3))
+    kernels.rotation_matrices(flat, out)
+    return out.reshape(q.shape[:-1] + (3, 3))
 
 
 def rotation_angle(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:

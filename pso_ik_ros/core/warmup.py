@@ -54,7 +54,8 @@ def warm_up(robot) -> WarmUp:
     a swarm with its memetic step and polish, the planner's tracking and self-motion."""
     from .planner import track_rows              # planner -> solver -> here: import late
     from .pso import PsoParams
-    from .rotations import quaternion_from_matrix, quaternion_from_matrix_paper
+    from .rotations import (matrix_from_quaternion, quaternion_from_matrix,
+                            quaternion_from_matrix_paper)
     from .solver import IkSolver
     from .costs import make_cost_fn, pose_errors
 
@@ -67,7 +68,7 @@ def warm_up(robot) -> WarmUp:
     robot.frames(batch)
     robot.fk_and_jacobian(batch)
     pose_errors(poses[0], poses)
-    quaternion_from_matrix(poses)
+    matrix_from_quaternion(quaternion_from_matrix(poses))
     quaternion_from_matrix_paper(poses)
     make_cost_fn(poses[0], "quaternion")(poses)
     target = poses[1]
