@@ -32,10 +32,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import platform
 import shlex
-import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -128,33 +125,14 @@ def run_echo_server(argv: Sequence[str]) -> int:
     return 0
 
 
-class EchoProcess:
-    """``python -m pso_ik_ros.latency echo-server ...`` as a child; stop() ends it by SIGINT."""
-
-    def __init__(self, service: str, robot: str, executor: str, env: dict, log_path: str,
+def echo_process(service: str, robot: str, executor: str, env: dict, log_path: str,
                  delay: float = 0.0):
-        self.log_path = log_path
-        self._log = open(log_path, "w")
-        self.process = subprocess.Popen(
-            [sys.executable, "-m", "pso_ik_ros.latency", "echo-server", "--service", service,
-             "--robot", robot, "--executor", executor, "--delay", repr(delay),
-             "--node-name", service.strip("/").split("/")[0]], env=env, stdout=self._log,
-            stderr=subprocess.STDOUT)
-
-    def log(self) -> str:
-        with open(self.log_path) as f:
-            return f.read()
-
-    def stop(self, timeout: float = 10.0) -> int:
-        if self.process.poll() is None:
-            self.process.send_signal(signal.SIGINT)
-            try:
-                self.process.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait()
-        self._log.close()
-        return self.process.returncode
+    """``python -m pso_ik_ros.latency echo-server ...`` as a child (stop() ends it by SIGINT)."""
+    from .launching import ChildProcess
+    return ChildProcess("pso_ik_ros.latency",
+                        ["echo-server", "--service", service, "--robot", robot, "--executor",
+                         executor, "--delay", repr(delay), "--node-name",
+                         service.strip("/").split("/")[0]], env, log_path)
 
 
 # =============================================================================== targets
@@ -342,17 +320,8 @@ def load_average() -> str:
 
 
 def machine_line() -> str:
-    """CPU model (/proc/cpuinfo), core count, Python and numpy versions."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return (f"Machine: {cpu}, {os.cpu_count()} cores; Python {platform.python_version()}, "
-            f"numpy {np.__version__}")
+    from .bench import machine_line as line        # CPU model, cores, Python and numpy
+    return line()
 
 
 # =============================================================================== client
@@ -460,10 +429,10 @@ class Children:
         self.node_name, self.echo_name = f"pso_ik_latency_{robot}", f"pso_ik_echo_{robot}"
         self.node = NodeProcess(node_ros_args(self.node_name, robot, settings), env=env,
                                 log_path=os.path.join(log_dir, f"{self.node_name}.log"))
-        self.echo = EchoProcess(f"/{self.echo_name}/solve_ik", robot, settings.echo_executor,
+        self.echo = echo_process(f"/{self.echo_name}/solve_ik", robot, settings.echo_executor,
                                 env, os.path.join(log_dir, f"{self.echo_name}.log"))
         self.delayed_name = f"pso_ik_echo_delayed_{robot}"
-        self.delayed = EchoProcess(f"/{self.delayed_name}/solve_ik", robot,
+        self.delayed = echo_process(f"/{self.delayed_name}/solve_ik", robot,
                                    settings.echo_executor, env,
                                    os.path.join(log_dir, f"{self.delayed_name}.log"),
                                    delay=settings.timeout)

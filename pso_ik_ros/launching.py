@@ -22,14 +22,15 @@ def ros_environment(domain_id: int | None = None) -> dict:
     return env
 
 
-class NodeProcess:
-    """``python -m pso_ik_ros.node --ros-args ...`` as a child process; stop() ends it cleanly."""
+class ChildProcess:
+    """``python -m MODULE ARGS...`` as a child process, its output in ``log_path`` (or
+    dropped); stop() ends it with SIGINT, as Ctrl-C would, and kills it if it hangs."""
 
-    def __init__(self, ros_args=(), env=None, log_path=None):
+    def __init__(self, module: str, args=(), env=None, log_path=None):
         self.log_path = log_path
         self._log = open(log_path, "w") if log_path else subprocess.DEVNULL
         self.process = subprocess.Popen(
-            [sys.executable, "-m", "pso_ik_ros.node", "--ros-args", *ros_args],
+            [sys.executable, "-m", module, *args],
             env=env if env is not None else ros_environment(), stdout=self._log,
             stderr=subprocess.STDOUT)
 
@@ -50,6 +51,13 @@ class NodeProcess:
         if self._log is not subprocess.DEVNULL:
             self._log.close()
         return self.process.returncode
+
+
+class NodeProcess(ChildProcess):
+    """``python -m pso_ik_ros.node --ros-args ...`` as a child process; stop() ends it cleanly."""
+
+    def __init__(self, ros_args=(), env=None, log_path=None):
+        super().__init__("pso_ik_ros.node", ["--ros-args", *ros_args], env, log_path)
 
 
 def answered_once(client, make_request, spin, timeout: float = 30.0, attempt: float = 2.0) -> bool:

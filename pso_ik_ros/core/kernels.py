@@ -191,27 +191,25 @@ def _last_row(pose):
 @njit(**_JIT)
 def fk(links, prismatic, q, tips):
     """Tool poses of configurations q (P, n) into tips (P, 4, 4)."""
-    t, cs, none = np.empty((12, LANES)), np.empty((2, LANES)), np.empty((0, 12, LANES))
-    for first in range(0, q.shape[0], LANES):
-        block = q[first:first + LANES]
-        _chain(links, prismatic, block, t, cs, none)
-        for p in range(block.shape[0]):
-            _tip(t, p, tips[first + p])
-            _last_row(tips[first + p])
+    fk_jacobian(links, prismatic, q, tips, np.empty((0, 6, q.shape[1])))
 
 
 @njit(**_JIT)
 def fk_jacobian(links, prismatic, q, tips, jac):
-    """Tool poses (P, 4, 4) and geometric Jacobians (P, 6, n) of q (P, n), in place."""
+    """Tool poses (P, 4, 4) and geometric Jacobians (P, 6, n) of q (P, n), in place; jac with
+    no rows: the poses alone."""
     n = q.shape[1]
-    t, cs, fr = np.empty((12, LANES)), np.empty((2, LANES)), np.empty((n, 12, LANES))
+    with_jacobian = jac.shape[0] > 0
+    t, cs = np.empty((12, LANES)), np.empty((2, LANES))
+    fr = np.empty((n if with_jacobian else 0, 12, LANES))
     for first in range(0, q.shape[0], LANES):
         block = q[first:first + LANES]
         _chain(links, prismatic, block, t, cs, fr)
         for p in range(block.shape[0]):
             _tip(t, p, tips[first + p])
             _last_row(tips[first + p])
-            _jacobian(prismatic, fr, t, p, jac[first + p])
+            if with_jacobian:
+                _jacobian(prismatic, fr, t, p, jac[first + p])
 
 
 @njit(**_JIT)

@@ -98,8 +98,8 @@ def test_echo_round_trip_does_not_grow_with_the_number_of_calls(tmp_path):
     from rclpy.executors import SingleThreadedExecutor
 
     robot = load_robot("sia20d")
-    echo = latency.EchoProcess("/pso_ik_echo_test/solve_ik", "sia20d", "single",
-                               ros_environment(), str(tmp_path / "echo.log"))
+    echo = latency.echo_process("/pso_ik_echo_test/solve_ik", "sia20d", "single",
+                                ros_environment(), str(tmp_path / "echo.log"))
     context = rclpy.Context()
     rclpy.init(args=["--ros-args"], context=context)
     try:
