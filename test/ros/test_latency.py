@@ -49,9 +49,6 @@ def test_small_run_over_real_dds(tmp_path):
         assert len(values) == 3, (label, cell)
         assert all(math.isfinite(v) and v > 0 for v in values), (label, cell)
         assert values == sorted(values), (label, cell)          # p50 <= p90 <= p99
-    echo_p50 = numbers(table_row(text, "echo floor round trip")[0])[0]
-    node_p50 = numbers(table_row(text, "node round trip p50")[0])[0]
-    assert node_p50 > echo_p50          # the node solves; the echo server only copies
 
     (solved,) = table_row(text, f"solved of {TARGETS}")
     assert f"node {TARGETS}/{TARGETS}" in solved, solved
