@@ -12,6 +12,8 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml") + glob("config/*.urdf")),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+        ("share/" + package_name + "/rviz", glob("rviz/*.rviz")),
     ],
     python_requires=">=3.10",
     # toppra (and its scipy): trajectory timing, imported only inside core/timing.py;
@@ -20,7 +22,8 @@ setup(
                       "numba>=0.60"],
     extras_require={
         "test": ["pytest"],
-        # pso-ik-bench peers (pso_ik_ros/peers.py): the solvers we compare with; versions measured
+        # pso-ik-bench peers (pso_ik_ros/bench/peers.py): the solvers we compare with; versions
+        # measured
         "peers": ["pytracik>=0.0.3", "roboticstoolbox-python>=1.5.0", "ikpy>=4.2.1",
                   "pyswarms>=1.3.0"],
     },
@@ -32,12 +35,12 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "pso-ik-bench = pso_ik_ros.bench:main",
+            "pso-ik-bench = pso_ik_ros.bench.cli:main",
             "pso-ik-urdf = pso_ik_ros.urdf_cli:main",
             "pso_ik_node = pso_ik_ros.node:main",
             "pso_ik_demo = pso_ik_ros.demo:main",
-            "pso-ik-stress = pso_ik_ros.stress:main",
-            "pso-ik-latency = pso_ik_ros.latency:main",
+            "pso-ik-stress = pso_ik_ros.bench.stress:main",
+            "pso-ik-latency = pso_ik_ros.bench.latency:main",
         ],
     },
 )

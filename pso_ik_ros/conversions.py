@@ -92,7 +92,7 @@ def path_message(targets: np.ndarray, frame_id: str,
 
 
 def _split_seconds(seconds: float) -> dict:
-    """seconds -> {sec, nanosec} as builtin_interfaces Time and Duration hold them."""
+    """Seconds -> {sec, nanosec} as builtin_interfaces Time and Duration hold them."""
     whole = int(math.floor(seconds))
     return dict(sec=whole, nanosec=min(int(round((seconds - whole) * 1e9)), 999_999_999))
 

@@ -18,7 +18,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="pso_ik_demo", description=__doc__.split("\n")[0])
     parser.add_argument("--robot", default="sia20d", help="built-in robot or params-file path")
     parser.add_argument("--preset", default="default", choices=["default", "paper"])
-    parser.add_argument("--timeout", type=float, default=600.0, help="seconds to wait for the path")
+    parser.add_argument("--timeout", type=float, default=600.0,
+                        help="seconds to wait for the path")
     args = parser.parse_args(argv)
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -32,7 +33,7 @@ def main(argv=None) -> int:
 
     from .conversions import matrix_to_pose, path_message
     from .core import load_robot, square_path
-    from .core.robot import BUILTIN_ROBOTS, builtin_config_path
+    from .core.loading import BUILTIN_ROBOTS, builtin_config_path
     from .launching import NodeProcess, ros_environment, wait_for
 
     robot = load_robot(args.robot)
@@ -40,7 +41,8 @@ def main(argv=None) -> int:
     log_file = os.path.join(tempfile.gettempdir(), f"pso_ik_demo_{os.getpid()}.log")
     print(f"starting node pso_ik: {robot.name}, {robot.dof} joints, preset {args.preset} "
           f"(ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}, discovery on localhost; log {log_file})")
-    node_process = NodeProcess(["--params-file", str(params_file), "-p", f"pso.preset:={args.preset}"],
+    node_process = NodeProcess(["--params-file", str(params_file),
+                                "-p", f"pso.preset:={args.preset}"],
                                env=ros_environment(), log_path=log_file)
     rclpy.init()
     client_node = rclpy.create_node("pso_ik_demo_client")

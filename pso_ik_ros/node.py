@@ -37,7 +37,7 @@ from .core.planner import PlanAborted, PlannerParams, plan_path
 from .core.timing import TimedPath, time_from_stamps, time_parameterize
 from .core.warmup import warm_up
 from .markers import path_markers
-from .core.robot import flat_parameters
+from .core.loading import flat_parameters
 from .params import (BY_NAME, SPECS, NodeConfig, ParameterError, build_config, declaration,
                      descriptor)
 
@@ -45,6 +45,8 @@ from .params import (BY_NAME, SPECS, NodeConfig, ParameterError, build_config, d
 # growing memory (all clients together should keep at most SERVICE_QUEUE_DEPTH requests waiting).
 QUEUE_DEPTH = 10
 SERVICE_QUEUE_DEPTH = 100          # requests waiting for the service; more are dropped by DDS
+# (a client's own response queue is its QoS depth, 10 by default: a client that keeps more
+# requests outstanding than that must create its client with a deeper QoS, or loses answers)
 # Paths received while one is being solved wait here (bounded); more are refused with a status.
 PATH_QUEUE_DEPTH = 10
 # builtin_interfaces/Duration holds int32 seconds: a longer time_from_start would wrap negative.
@@ -260,7 +262,8 @@ class PsoIkNode(Node):
         self.get_logger().info(
             f"robot from {where}: {robot.dof} joints {base} -> {tip} "
             f"({', '.join(robot.joint_names)}); robot_config and the DH robot.* parameters "
-            f"are not used (robot.max_velocity and robot.max_acceleration apply)" + (f" (ignored: {', '.join(ignored)})" if ignored else ""))
+            f"are not used (robot.max_velocity and robot.max_acceleration apply)"
+            + (f" (ignored: {', '.join(ignored)})" if ignored else ""))
         return robot
 
     def config(self) -> NodeConfig:

@@ -1,4 +1,4 @@
-"""pso-ik-urdf: print a URDF of a robot (built-in name or params file) for robot_state_publisher.
+r"""pso-ik-urdf: print a URDF of a robot (built-in name or params file) for robot_state_publisher.
 
     pso-ik-urdf sia20d > sia20d.urdf
     ros2 run robot_state_publisher robot_state_publisher --ros-args \\
@@ -19,7 +19,8 @@ from .core import BUILTIN_ROBOTS, ConfigError, load_robot, urdf_from_robot
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="pso-ik-urdf", description=__doc__.split("\n")[0])
-    parser.add_argument("robot", help=f"built-in name ({', '.join(BUILTIN_ROBOTS)}) or params-file "
+    parser.add_argument("robot", help=f"built-in name ({', '.join(BUILTIN_ROBOTS)}) or "
+                        "params-file "
                                       f"path")
     parser.add_argument("-o", "--output", metavar="FILE", help="write to FILE instead of stdout")
     parser.add_argument("--radius", type=float, default=0.04,

@@ -11,11 +11,11 @@ import time
 import numpy as np
 
 from pso_ik_ros.core import IkSolver, circle_path, line_path, load_robot, square_path
-from pso_ik_ros.core.timing import _peak_ratios, sample_quintic, time_parameterize
+from pso_ik_ros.core.timing import sample_quintic, time_parameterize
 
 
 def ruckig_chain(q, vmax, amax, waypoint_v, waypoint_a, jerk_factor=100.0):
-    """ruckig (community edition: no intermediate waypoints offline) state to state from each
+    """Ruckig (community edition: no intermediate waypoints offline) state to state from each
     point to the next, reaching each with the given velocity and acceleration."""
     import ruckig
     n = q.shape[1]
@@ -23,8 +23,10 @@ def ruckig_chain(q, vmax, amax, waypoint_v, waypoint_a, jerk_factor=100.0):
     for i in range(len(q) - 1):
         inp = ruckig.InputParameter(n)
         inp.current_position, inp.target_position = q[i].tolist(), q[i + 1].tolist()
-        inp.current_velocity, inp.target_velocity = waypoint_v[i].tolist(), waypoint_v[i + 1].tolist()
-        inp.current_acceleration, inp.target_acceleration = waypoint_a[i].tolist(), waypoint_a[i + 1].tolist()
+        inp.current_velocity = waypoint_v[i].tolist()
+        inp.target_velocity = waypoint_v[i + 1].tolist()
+        inp.current_acceleration = waypoint_a[i].tolist()
+        inp.target_acceleration = waypoint_a[i + 1].tolist()
         inp.max_velocity, inp.max_acceleration = vmax.tolist(), amax.tolist()
         inp.max_jerk = (jerk_factor * amax).tolist()
         traj = ruckig.Trajectory(n)
@@ -70,10 +72,12 @@ def main():
             stretch = max(1.0, vr, np.sqrt(ar))
             rows.append((name, len(q), label + " + quintic stretch", times[-1] * stretch, run,
                          vr / stretch, ar / stretch**2))
-    print("| path | points | method | duration [s] | run time [ms] | peak v / v_max | peak a / a_max |")
+    print("| path | points | method | duration [s] | run time [ms] | peak v / v_max | "
+          "peak a / a_max |")
     print("|---|---|---|---|---|---|---|")
     for name, n, method, duration, run, vr, ar in rows:
-        print(f"| {name} | {n} | {method} | {duration:.3f} | {run * 1e3:.1f} | {vr:.4f} | {ar:.4f} |")
+        print(f"| {name} | {n} | {method} | {duration:.3f} | {run * 1e3:.1f} | {vr:.4f} | "
+              f"{ar:.4f} |")
 
 
 if __name__ == "__main__":

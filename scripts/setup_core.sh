@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Creates .venv-core: the ROS-free environment (numpy, PyYAML, matplotlib, tqdm, toppra, pytest) with
-# this package installed in editable mode. The core tests run here, with no ROS importable.
+# this package installed in editable mode, and ruff. The core tests run here, with no ROS importable.
 # Idempotent: a re-run with nothing changed returns in well under a second.
 # The same script makes other ROS-free environments (scripts/setup_peers.sh): VENV_NAME names the
 # folder, EXTRA an extra of setup.py installed with its dependencies, CHECK the import that
@@ -13,7 +13,7 @@ CHECK=${CHECK:-import pso_ik_ros.core, matplotlib, tqdm, pytest}
 VENV="$ROOT/$VENV_NAME"
 TAG="setup_${VENV_NAME#.venv-}"
 PYTHON=${PYTHON:-python3}
-PACKAGES=(numpy pyyaml matplotlib tqdm toppra "numba>=0.60" pytest)
+PACKAGES=(numpy pyyaml matplotlib tqdm toppra "numba>=0.60" pytest ruff)
 unset _ROS_WHEELS_BOOTSTRAP_COMPLETE
 
 # What the install depends on: the package list, the extra, the setup files and the Python

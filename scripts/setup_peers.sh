@@ -4,5 +4,5 @@
 # Idempotent: a re-run with nothing changed returns at once.
 set -euo pipefail
 VENV_NAME=.venv-peers EXTRA=peers \
-  CHECK="import pso_ik_ros.peers, pytracik, roboticstoolbox, ikpy.chain, pyswarms" \
+  CHECK="import pso_ik_ros.bench.peers, pytracik, roboticstoolbox, ikpy.chain, pyswarms" \
   exec bash "$(dirname "${BASH_SOURCE[0]}")/setup_core.sh"

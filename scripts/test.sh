@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Sets up whatever is missing (.venv-core without ROS, .venv with ROS 2 Jazzy + the interface
-# package), then runs every test: the core's in .venv-core, the node's over real DDS in .venv.
+# package), then runs ruff and every test: the core's in .venv-core, the node's over real DDS in
+# .venv.
 # Usage: scripts/test.sh [pytest args]
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
@@ -12,6 +13,8 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$((1 + $$ % 100))}
 # Compile the numba kernels once (about 45 s after a fresh clone; a cache load, under 2 s, after
 # that): both venvs and every node the tests start then load them from pso_ik_ros/core/__pycache__.
+echo "== ruff (configuration: ruff.toml)"
+.venv-core/bin/ruff check "$ROOT"
 echo "== compiled kernels"
 .venv-core/bin/python -m pso_ik_ros.core.warmup
 echo "== core tests (.venv-core: no ROS in the import path)"

@@ -48,7 +48,8 @@ class Chain:
             raise ValueError("Chain: base (4, 4), and one axis, kind and after (4, 4) per joint")
         unknown = set(kinds) - {REVOLUTE, PRISMATIC}
         if unknown:
-            raise ValueError(f"Chain: joint kinds must be 'revolute' or 'prismatic', got {unknown}")
+            raise ValueError(f"Chain: joint kinds must be 'revolute' or 'prismatic', "
+                             f"got {unknown}")
         norms = np.linalg.norm(axes, axis=1)
         if np.any(norms < 1e-12):
             raise ValueError("Chain: a joint axis has zero length")
@@ -103,7 +104,8 @@ class Chain:
         return self.fk_and_jacobian(q)[1]
 
     def fk_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`fk` and :meth:`jacobian` from one pass over the links: ((..., 4, 4), (..., 6, n))."""
+        """:meth:`fk` and :meth:`jacobian` from one pass over the links:
+        ((..., 4, 4), (..., 6, n))."""
         flat, single = self._batch(q)
         tips, jac = np.empty((len(flat), 4, 4)), np.empty((len(flat), 6, self.dof))
         kernels.fk_jacobian(self._links, self._prismatic, flat, tips, jac)
@@ -116,7 +118,8 @@ class Chain:
         """Upper bound [m] on the tip's distance from the base origin, for joint limits (n,):
         joints only turn the fixed translations, so their lengths add up, plus each slide's
         longest travel max(|lower|, |upper|) [m]."""
-        fixed = np.linalg.norm(self.base[:3, 3]) + np.sum(np.linalg.norm(self.after[:, :3, 3], axis=1))
+        fixed = (np.linalg.norm(self.base[:3, 3])
+                 + np.sum(np.linalg.norm(self.after[:, :3, 3], axis=1)))
         travel = np.maximum(np.abs(lower), np.abs(upper))[self._prismatic.astype(bool)]
         return float(fixed + np.sum(travel))
 

@@ -1,7 +1,8 @@
 """Pose objectives, each a plain function of a batch of tool poses built by a small factory.
 
 Every cost function maps poses (P, 4, 4) [m] to costs (P,); the arithmetic is the compiled
-:func:`.kernels.pose_costs`, the very code the swarm evaluates its particles with. The paper's costs are in its own
+:func:`.kernels.pose_costs`, the very code the swarm evaluates its particles with. The paper's
+costs are in its own
 units: position error in millimetres plus a weighted orientation term (eqs. 10-14). The solution
 test (is the pose reached?) lives apart from the costs, in SI units: :func:`pose_errors`.
 """
@@ -68,7 +69,8 @@ def make_quaternion_cost(target: np.ndarray, weight: float = 200.0,
 
 
 def make_matrix_cost(target: np.ndarray, weight: float = 60.0) -> CostFn:
-    """The paper's rotation-matrix objective: mm + weight * sum of |R_d - R_c| over nine entries."""
+    """The paper's rotation-matrix objective: mm + weight * sum over the nine entries of
+    |R_d - R_c|."""
     return _kernel_cost(target, "matrix", weight)
 
 
@@ -113,7 +115,8 @@ def pose_errors(target: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.n
 
 def paper_orientation_error(target: np.ndarray, poses: np.ndarray) -> np.ndarray:
     """The paper's unweighted orientation error s + v (eqs. 11-12) on sign-consistent quaternions,
-    as quoted in its tables: (..., 4, 4) -> (...). About half the rotation angle for small errors."""
+    as quoted in its tables: (..., 4, 4) -> (...). About half the rotation angle for small
+    errors."""
     qd = quaternion_from_matrix(np.asarray(target, dtype=float))
     qc = quaternion_from_matrix(poses)
     qc = np.where(np.sum(qd * qc, axis=-1, keepdims=True) < 0, -qc, qc)

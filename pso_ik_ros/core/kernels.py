@@ -247,7 +247,8 @@ def _residual(target, tip, rot_scale, position_only, err):
     m = np.empty((3, 3))
     for a in range(3):
         for b in range(3):
-            m[a, b] = target[a, 0] * tip[b, 0] + target[a, 1] * tip[b, 1] + target[a, 2] * tip[b, 2]
+            m[a, b] = (target[a, 0] * tip[b, 0] + target[a, 1] * tip[b, 1]
+                       + target[a, 2] * tip[b, 2])
     v0 = 0.5 * (m[2, 1] - m[1, 2])
     v1 = 0.5 * (m[0, 2] - m[2, 0])
     v2 = 0.5 * (m[1, 0] - m[0, 1])
@@ -325,9 +326,11 @@ def rotation_matrices(q, out):
         norm = math.sqrt(w * w + x * x + y * y + z * z)
         w, x, y, z = w / norm, x / norm, y / norm, z / norm
         r = out[p]
-        r[0, 0], r[0, 1], r[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
-        r[1, 0], r[1, 1], r[1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
-        r[2, 0], r[2, 1], r[2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+        r[0, 0], r[0, 1] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z)
+        r[0, 2], r[1, 0] = 2 * (x * z + w * y), 2 * (x * y + w * z)
+        r[1, 1], r[1, 2] = 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+        r[2, 0], r[2, 1] = 2 * (x * z - w * y), 2 * (y * z + w * x)
+        r[2, 2] = 1 - 2 * (x * x + y * y)
 
 
 # ------------------------------------------------------------------------------- costs

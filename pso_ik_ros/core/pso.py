@@ -25,7 +25,8 @@ class PsoParams:
     max_generations: int = 300           # generations per pose before giving up (paper: 300)
     inertia_start: float = 1.0           # w in the first generation (paper: 1)
     inertia_step: float = 0.01           # w decrease per generation (paper: 0.01)
-    inertia_min: float = -math.inf       # floor on w; -inf reads the paper literally: w < 0 after 101
+    # floor on w; -inf reads the paper literally: w < 0 after 101
+    inertia_min: float = -math.inf
     c1: float = 2.0                      # acceleration towards each particle's own best (paper: 2)
     c2: float = 2.0                      # acceleration towards the swarm's best (paper: 2)
     random_coefficients: str = "per_joint"  # "per_joint": fresh r1, r2 ~ U[0,1] per particle and
@@ -35,7 +36,8 @@ class PsoParams:
     desired_error: float = 0.1           # stop once the best cost is below this [cost units, ~mm].
                                          # Not in the paper: cost < 0.1 means < 0.1 mm (the cited
                                          # repeatability) and < ~1 mrad, the default success test
-    objective: str = "quaternion"        # "quaternion" (eqs. 10-14), "matrix", "quaternion_invariant"
+    # "quaternion" (eqs. 10-14), "matrix", "quaternion_invariant"
+    objective: str = "quaternion"
     quaternion_conversion: str = "paper"  # "paper" (eqs. 7-9) or "shepperd" (exact at 180 deg)
     quaternion_weight: float = 200.0     # weight of |d eta| + |d eps| in the cost (paper: 200)
     matrix_weight: float = 60.0          # weight of sum |R_d - R_c| in the matrix cost (paper: 60)
@@ -43,7 +45,8 @@ class PsoParams:
     seed_spread: float = 0.0             # 0: other particles uniform in the limits (paper); > 0:
                                          # Gaussian around the seed, sigma = spread * joint range
     restarts: int = 0                    # new swarms drawn when a solve ends outside tolerance
-    refine: bool = False                 # local solver: from the seed first, then on the swarm's best
+    # local solver: from the seed first, then on the swarm's best
+    refine: bool = False
                                          # (not in the paper)
     starts: int = 0                      # Levenberg-Marquardt rows solved together before any
                                          # swarm, stalled rows restarting at random (0: none)
@@ -103,7 +106,8 @@ PRESETS: dict[str, PsoParams] = {
     # conversion, a uniform swarm in the limits plus the previous solution as elite particle.
     "paper": PsoParams(),
     # Ours: the local solver from the seed first (on a path it almost always succeeds, so no
-    # swarm is drawn); then the multi-start stage below; else shorter swarms with w floored at 0.4 (it never diverges) and the
+    # swarm is drawn); then the multi-start stage below; else shorter swarms with w floored at 0.4
+    # (it never diverges) and the
     # sign-invariant objective, each best particle polished by the local solver, and up to
     # nine new swarms while the result is outside tolerance (100 % of random reachable poses
     # solved, against 98 % with four).

@@ -1,27 +1,22 @@
 """Robot model: a serial arm (one :class:`~.chain.Chain`), its joint limits and names.
 
-The model is a value (:class:`Robot`). It is built from DH rows (:class:`DHRobot`, read from a
-ROS 2 params file, the same file the node loads with ``--ros-args --params-file``) or from a URDF
-(:func:`~.urdf.robot_from_urdf`); both share one forward kinematics and Jacobian. Everything is
-SI: metres and radians.
+The model is a value (:class:`Robot`). It is built from DH rows (:class:`DHRobot`,
+:func:`robot_from_params`) or from a URDF (:func:`~.urdf.robot_from_urdf`); both share one
+forward kinematics and Jacobian. Reading either from a ROS 2 params file (the same file the node
+loads with ``--ros-args --params-file``) is :mod:`.loading`'s. Everything is SI: metres and
+radians.
 """
 from __future__ import annotations
 
 import functools
 import math
-import os
-import sysconfig
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from .chain import Chain, dh_chain
 from .rotations import matrix_from_rpy
-
-BUILTIN_ROBOTS = ("sia20d", "sda20d")
-
 
 class ConfigError(ValueError):
     """A robot or solver configuration that cannot be used; the message names the field."""
@@ -52,7 +47,8 @@ class Robot:
     _kinematics: Chain = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        for name in ("lower", "upper", "max_velocity", "home", "tool", "max_acceleration"):   # lists work too
+        # lists work too
+        for name in ("lower", "upper", "max_velocity", "home", "tool", "max_acceleration"):
             value = getattr(self, name)
             if value is not None:
                 object.__setattr__(self, name, np.asarray(value, dtype=float))
@@ -144,68 +140,7 @@ class DHRobot(Robot):
 
 
 # ---------------------------------------------------------------------------------------------
-# Loading and validation
-
-
-def builtin_config_path(name: str) -> Path:
-    """Path of a built-in robot file (``config/<name>.yaml``), from the source tree or an install."""
-    here = Path(__file__).resolve()
-    candidates = [here.parents[2] / "config"]  # source tree / editable install
-    # pip or colcon install: <prefix>/share/pso_ik_ros/config next to lib/pythonX/site-packages
-    candidates += [p / "share" / "pso_ik_ros" / "config" for p in here.parents]
-    candidates.append(Path(sysconfig.get_path("data")) / "share" / "pso_ik_ros" / "config")
-    for folder in candidates:
-        path = folder / f"{name}.yaml"
-        if path.is_file():
-            return path
-    raise ConfigError(f"built-in robot {name!r}: config/{name}.yaml not found (looked in "
-                      f"{', '.join(str(c) for c in candidates[:3])}, ...)")
-
-
-def robot_file(name_or_path: str | os.PathLike) -> Path:
-    """The params file of a built-in robot name, or the given path; ConfigError if missing."""
-    text = str(name_or_path)
-    path = builtin_config_path(text) if text in BUILTIN_ROBOTS else Path(text)
-    if not path.is_file():
-        raise ConfigError(f"robot file {str(path)!r} does not exist (built-in robots: "
-                          f"{', '.join(BUILTIN_ROBOTS)})")
-    return path
-
-
-def load_robot(name_or_path: str | os.PathLike) -> Robot:
-    """Load a robot from a built-in name (``"sia20d"``, ``"sda20d"``) or a params-file path:
-    DH rows under ``robot`` (a :class:`DHRobot`), or a URDF in ``robot_description`` with
-    ``base_link`` and ``tip_link`` (see :func:`~.urdf.robot_from_description`).
-
-    Raises :class:`ConfigError` naming the field when the file is not a valid robot description.
-    """
-    path = robot_file(name_or_path)
-    params = read_ros_parameters(path)
-    if "robot_description" in params:           # a URDF robot: robot_description, base/tip_link
-        from .urdf import robot_from_description  # (urdf.py imports this module)
-        return robot_from_description(params, source=str(path))
-    return robot_from_params(params, source=str(path))
-
-
-def flat_parameters(name_or_path: str | os.PathLike) -> dict[str, Any]:
-    """A robot file's parameters as ROS names them (``robot.dh.d``: [...], ...)."""
-    return _flatten(read_ros_parameters(robot_file(name_or_path)))
-
-
-def read_ros_parameters(path: str | os.PathLike) -> dict[str, Any]:
-    """The ``ros__parameters`` mapping of a ROS 2 params file with one node entry (or ``/**``)."""
-    import yaml  # only needed to read files; the model itself is numpy only
-
-    try:
-        data = yaml.safe_load(Path(path).read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
-    if not isinstance(data, dict) or not data:
-        raise ConfigError(f"{path}: expected '<node name or /**>: ros__parameters: ...' at the top")
-    for entry in data.values():
-        if isinstance(entry, dict) and isinstance(entry.get("ros__parameters"), dict):
-            return entry["ros__parameters"]
-    raise ConfigError(f"{path}: no 'ros__parameters' mapping under any node name")
+# Building and validation (reading files: .loading)
 
 
 def robot_from_params(params: Mapping[str, Any], source: str = "parameters") -> DHRobot:
@@ -235,7 +170,8 @@ def robot_from_params(params: Mapping[str, Any], source: str = "parameters") -> 
         base_frame=get.string("robot.base_frame", default="base_link"),
         tool_frame=get.string("robot.tool_frame", default="tool0"),
         tool=_tool_transform(get.vector("robot.tool_xyz", 3, default=None, what="x, y, z"),
-                             get.vector("robot.tool_rpy", 3, default=None, what="roll, pitch, yaw")),
+                             get.vector("robot.tool_rpy", 3, default=None,
+                                        what="roll, pitch, yaw")),
     )
     bad = np.flatnonzero(robot.lower >= robot.upper)
     if bad.size:
@@ -300,7 +236,8 @@ class _FieldReader:
         value = self._raw(key, self._MISSING)
         if (not isinstance(value, Sequence) or isinstance(value, str) or not value
                 or not all(isinstance(v, str) and v for v in value)):
-            raise ConfigError(f"{self.source}: {key} must be a non-empty list of names, got {value!r}")
+            raise ConfigError(f"{self.source}: {key} must be a non-empty list of names, "
+                              f"got {value!r}")
         if len(set(value)) != len(value):
             raise ConfigError(f"{self.source}: {key} has duplicate names: {value!r}")
         return list(value)

@@ -305,7 +305,8 @@ _LIBRARY_LOCK = threading.Lock()
 @dataclass(frozen=True)
 class StartLibrary:
     """Configurations q (size, n) [rad] sampled once per robot, with their tool poses
-    (size, 3, 4) (the top rows), pose features (size, 13) and Jacobians (size, 6, n): a cold solve starts from
+    (size, 3, 4) (the top rows), pose features (size, 13) and Jacobians (size, 6, n): a cold solve
+    starts from
     the rows nearest its target without computing them."""
 
     q: np.ndarray

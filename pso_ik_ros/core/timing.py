@@ -157,8 +157,10 @@ def time_from_stamps(q: np.ndarray, times: np.ndarray, max_velocity: np.ndarray 
     vel, acc = _clamped_spline(q, times)
     acc[0] = acc[-1] = 0.0
     v_ratio, a_ratio = _peak_ratios(q, times, vel, acc,
-                                    None if max_velocity is None else np.asarray(max_velocity, float),
-                                    None if max_acceleration is None else np.asarray(max_acceleration, float))
+                                    None if max_velocity is None
+                                    else np.asarray(max_velocity, float),
+                                    None if max_acceleration is None
+                                    else np.asarray(max_acceleration, float))
     return TimedPath(times.copy(), vel, acc, "stamps", v_ratio, a_ratio)
 
 
@@ -250,7 +252,7 @@ def _clamped_spline(q: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def _toppra_run(q, vlim, alim, grid):
-    """toppra on one run of moving points q (M, n): (times from 0, velocities, accelerations)."""
+    """Toppra on one run of moving points q (M, n): (times from 0, velocities, accelerations)."""
     import logging
 
     import toppra                                     # only here: the rest of the core is numpy

@@ -57,7 +57,8 @@ def robot_from_urdf(urdf_xml: str | bytes, base_link: str, tip_link: str, *,
     path = _joints_down_to(root, base_link, tip_link, source)
 
     joint_names, kinds, axes, lower, upper, velocity, after = [], [], [], [], [], [], []
-    base, fixed = None, np.eye(4)      # fixed: the product of fixed joints since the last moving one
+    # fixed: the product of fixed joints since the last moving one
+    base, fixed = None, np.eye(4)
     for joint in path:
         jname, jtype = joint.get("name"), joint.get("type")
         origin = fixed @ _origin(joint, source)
@@ -154,7 +155,8 @@ def _origin(joint: ET.Element, source: str) -> np.ndarray:
     get = (lambda key: None) if element is None else element.get
     what = f"joint {joint.get('name')!r} <origin"
     transform = np.eye(4)
-    transform[:3, :3] = matrix_from_rpy(*_numbers(get("rpy"), 3, (0, 0, 0), what + " rpy>", source))
+    transform[:3, :3] = matrix_from_rpy(*_numbers(get("rpy"), 3, (0, 0, 0), what + " rpy>",
+                                                  source))
     transform[:3, 3] = _numbers(get("xyz"), 3, (0, 0, 0), what + " xyz>", source)
     return transform
 
@@ -189,7 +191,8 @@ def _limits(joint: ET.Element, jtype: str, source: str) -> tuple[float, float, f
     lower, upper = (float(_numbers(get(k), 1, (), f"joint {name!r} <limit {k}>", source)[0])
                     for k in ("lower", "upper"))
     if lower > upper:
-        raise ConfigError(f"{source}: joint {name!r} has lower limit {lower} > upper limit {upper}")
+        raise ConfigError(f"{source}: joint {name!r} has lower limit {lower} > upper limit "
+                          f"{upper}")
     return lower, upper, velocity
 
 

@@ -90,7 +90,7 @@ def warm_up(robot) -> WarmUp:
 
 
 def main(argv=None) -> int:
-    from .robot import BUILTIN_ROBOTS, load_robot
+    from .loading import BUILTIN_ROBOTS, load_robot
     names = (argv if argv is not None else sys.argv[1:]) or list(BUILTIN_ROBOTS)
     for name in names:
         print(f"[warmup] {name}: {warm_up(load_robot(name)).summary()}", flush=True)

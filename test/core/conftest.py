@@ -31,7 +31,7 @@ def hide_ros():
 def warm_kernels():
     """Load the compiled kernels once, as the node does before it serves: a test that times a
     solve (the time budget) must not count numba loading them from its cache."""
-    from pso_ik_ros.core.robot import BUILTIN_ROBOTS, load_robot
+    from pso_ik_ros.core.loading import BUILTIN_ROBOTS, load_robot
     from pso_ik_ros.core.warmup import warm_up
     for name in BUILTIN_ROBOTS:
         warm_up(load_robot(name))

@@ -37,4 +37,8 @@ def test_bench_random_poses_reports_a_solve_rate():
                           "--preset", "default", "--no-progress"],
                          capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert out.returncode == 0, out.stderr
-    assert "5 random reachable poses, no seed" in out.stdout and "/5 (" in out.stdout
+    assert "5 random reachable poses, no seed" in out.stdout
+    import re
+    row = re.search(r"^\| (\d+)/5 \((\d+) %\) \|", out.stdout, re.MULTILINE)
+    assert row, out.stdout
+    assert int(row.group(1)) == 5 and row.group(2) == "100", out.stdout   # seeded: all solved

@@ -126,19 +126,29 @@ def test_position_only_ignores_the_orientation(robot):
 
 
 def test_the_tool_down_family_is_solved(robot):
-    # Feasible by construction: configurations whose tool points (nearly) down, found by a
-    # position-only solve with the tool axis pulled down, then the exact 180-degree rotation
-    # Rz(yaw) diag(1, -1, -1) of each as the target.
+    # Feasible by selection: tool_down_targets gives positions the arm reaches with some
+    # orientation and the exact 180-degree rotation Rz(yaw) diag(1, -1, -1); of these, the
+    # first 12 that one full-pose solve (position and orientation) reaches are kept, from a
+    # bounded number of draws.
     rng = np.random.default_rng(4)
     targets, solver = [], IkSolver(robot, rng=1)
-    while len(targets) < 12:
+    for _ in range(200):
         down = tool_down_targets(robot, 1, rng)[0]
         result = solver.solve(down)
         if result.success:
+            position, angle = pose_errors(down, robot.fk(result.q))
+            assert position <= 1e-6 and angle <= 1e-5
             targets.append(down)
+        if len(targets) == 12:
+            break
+    else:
+        pytest.fail(f"only {len(targets)} of 200 tool-down targets solved: 12 needed")
     assert all(np.array_equal(t[:3, 2], [0.0, 0.0, -1.0]) for t in targets)
     fresh = IkSolver(robot, rng=9)
-    assert sum(fresh.solve(t).success for t in targets) == len(targets)
+    for target in targets:
+        result = fresh.solve(target)
+        position, angle = pose_errors(target, robot.fk(result.q))
+        assert result.success and position <= 1e-6 and angle <= 1e-5, result.reason
     # the paper's quaternion conversion is exactly where this family breaks (eta = 0)
     q = quaternion_from_matrix(targets[0][:3, :3])
     assert abs(q[0]) < 1e-12 and rotation_angle(q, -q) == pytest.approx(0.0, abs=1e-12)

@@ -86,7 +86,8 @@ def test_kernel_fk_matches_a_product_of_dh_matrices(name):
                                               robot.theta_offset):
             ct, st = math.cos(theta + offset), math.sin(theta + offset)
             ca, sa = math.cos(alpha), math.sin(alpha)
-            pose = pose @ np.array([[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st],
+            pose = pose @ np.array([[ct, -st * ca, st * sa, a * ct],
+                                    [st, ct * ca, -ct * sa, a * st],
                                     [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]])
         expected.append(pose @ (robot.tool if robot.tool is not None else np.eye(4)))
     assert np.allclose(robot.fk(q), np.array(expected), atol=1e-12)

@@ -28,7 +28,10 @@ def check_plan(plan, targets, tolerance=(1e-6, 1e-5)):
     for target, pose in zip(targets, SIA.fk(q)):
         position, angle = pose_errors(target, pose)
         assert position <= tolerance[0] and angle <= tolerance[1]
-    assert plan.joint_steps.max() <= PlannerParams().max_joint_step
+    steps = np.abs(np.diff(q, axis=0)).max(axis=1)          # from the answer, not the report
+    assert steps.max() <= PlannerParams().max_joint_step
+    np.testing.assert_allclose(plan.joint_steps, steps)
+    assert plan.joint_length == pytest.approx(np.linalg.norm(np.diff(q, axis=0), axis=1).sum())
 
 
 @pytest.mark.parametrize("trial, branch", [(0, 1), (6, 1)])
@@ -86,8 +89,8 @@ def test_no_self_motion_jitter_on_a_straight_line_and_the_square_as_before():
     greedy = np.array([r.q for r in solver.solve_path(targets, seed=SIA.home)])
     check_plan(plan, targets)
     greedy_length = np.linalg.norm(np.diff(greedy, axis=0), axis=1).sum()
-    assert plan.joint_length <= 1.02 * greedy_length
-    steps = plan.joint_steps
+    assert np.linalg.norm(np.diff(plan.q, axis=0), axis=1).sum() <= 1.02 * greedy_length
+    steps = np.abs(np.diff(plan.q, axis=0)).max(axis=1)
     assert steps.max() <= 1.5 * np.median(steps) + 1e-3   # even steps, no jitter
     square = square_path(SIA.fk(SIA.home))
     plan = plan_path(solver, square, seed=SIA.home)
@@ -104,7 +107,10 @@ def test_max_joint_step_fails_a_forced_flip():
     assert "max_joint_step" in plan.reason
     loose = plan_path(solver, np.stack([a, b]), seed=np.radians([0, 30, 0, 60, 0, 40, 0]),
                       params=PlannerParams(max_joint_step=4.0), rng=0)
-    assert loose.complete and loose.joint_steps.max() > 2.0
+    assert loose.complete and np.abs(np.diff(loose.q, axis=0)).max() > 2.0
+    for target, pose in zip((a, b), SIA.fk(loose.q)):
+        position, angle = pose_errors(target, pose)
+        assert position <= 1e-6 and angle <= 1e-5
 
 
 def test_planner_parameters_are_checked():

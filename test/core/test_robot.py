@@ -23,7 +23,8 @@ def dh_matrix(theta, d, a, alpha):
 def product_fk(robot, q):
     pose = np.eye(4)
     for i in range(robot.dof):
-        pose = pose @ dh_matrix(q[i] + robot.theta_offset[i], robot.d[i], robot.a[i], robot.alpha[i])
+        pose = pose @ dh_matrix(q[i] + robot.theta_offset[i], robot.d[i], robot.a[i],
+                                robot.alpha[i])
     return pose
 
 
@@ -101,7 +102,8 @@ def test_jacobian_matches_finite_differences(robot):
             dq = np.zeros(robot.dof)
             dq[j] = eps
             moved = robot.fk(q[k] + dq)
-            np.testing.assert_allclose((moved[:3, 3] - base[:3, 3]) / eps, jac[k, :3, j], atol=1e-5)
+            np.testing.assert_allclose((moved[:3, 3] - base[:3, 3]) / eps, jac[k, :3, j],
+                                       atol=1e-5)
             skew = (moved[:3, :3] - base[:3, :3]) / eps @ base[:3, :3].T   # [omega]_x
             omega = np.array([skew[2, 1], skew[0, 2], skew[1, 0]])
             np.testing.assert_allclose(omega, jac[k, 3:, j], atol=1e-5)

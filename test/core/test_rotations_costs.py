@@ -16,7 +16,7 @@ def random_quaternions(rng, n):
 
 
 def same_rotation(q1, q2, atol=1e-12):
-    """q and -q are the same rotation."""
+    """Q and -q are the same rotation."""
     sign = np.where(np.sum(q1 * q2, axis=-1, keepdims=True) < 0, -1.0, 1.0)
     np.testing.assert_allclose(q1, sign * q2, atol=atol)
 
@@ -42,7 +42,8 @@ def test_round_trip_on_the_180_degree_family():
     rng = np.random.default_rng(1)
     axes = rng.normal(size=(500, 3))
     axes /= np.linalg.norm(axes, axis=1, keepdims=True)
-    axes = np.vstack([axes, np.eye(3), [[1, -1, 0], [0, 1, -1], [1, 1, 1]] / np.sqrt([[2], [2], [3]])])
+    axes = np.vstack([axes, np.eye(3),
+                      [[1, -1, 0], [0, 1, -1], [1, 1, 1]] / np.sqrt([[2], [2], [3]])])
     q = np.hstack([np.zeros((len(axes), 1)), axes])          # 180 deg about each axis
     matrices = matrix_from_quaternion(q)
     np.testing.assert_allclose(np.trace(matrices, axis1=1, axis2=2), -1.0, atol=1e-12)

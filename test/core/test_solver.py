@@ -69,12 +69,16 @@ def test_swarm_follows_algorithm_1_on_a_bowl():
     global_x = best_x[np.argmin(best_cost)].copy()
     state = np.array([0.0, 1.0, best_cost.min(), 0.0])
     positions, rows, kernel_rng = [x.copy()], Rows(1, 3), np.array([3], np.uint64)
-    while kernels.swarm_run(links, prismatic, robot.limits, target, code, 0, 1.0,
-                            pso_settings(params), 0.009 * (robot.upper - robot.lower), x, v,
-                            best_x, best_cost, global_x, state, kernel_rng, 1,
-                            np.zeros(kernels.C_SIZE), rows.q, rows.tips, rows.jac, rows.err,
-                            rows.scal):
+    for _ in range(params.max_generations + 1):          # bounded: it stops by 300
+        if not kernels.swarm_run(links, prismatic, robot.limits, target, code, 0, 1.0,
+                                 pso_settings(params), 0.009 * (robot.upper - robot.lower), x,
+                                 v, best_x, best_cost, global_x, state, kernel_rng, 1,
+                                 np.zeros(kernels.C_SIZE), rows.q, rows.tips, rows.jac,
+                                 rows.err, rows.scal):
+            break
         positions.append(x.copy())
+    else:
+        pytest.fail(f"swarm_run still running after {params.max_generations + 1} generations")
     generations = int(state[kernels.G_GENERATION])
     assert state[kernels.G_COST] < 1e-3 and 0 < generations < 300
     assert len(positions) == generations + 1
@@ -110,7 +114,7 @@ def test_reachable_poses_are_solved_inside_the_limits(robot):
         check = robot.fk(result.q)
         assert np.linalg.norm(check[:3, 3] - robot.fk(q_true)[:3, 3]) == pytest.approx(
             result.position_error, abs=1e-12)
-        assert result.solve_time > 0 and result.generations >= 0
+        assert result.solve_time > 0
 
 
 def test_paper_preset_improves_on_its_seed_and_stays_in_the_limits():
@@ -135,14 +139,21 @@ def test_path_results_never_leave_the_limits(preset):
     assert np.all(robot.within_limits(q))
     assert results[0].generations == 0               # the home pose is its own seed
     # Continuity: 10 mm steps move no joint by more than a few degrees.
-    assert path_joint_steps(results).max() < 0.2
+    assert np.abs(np.diff(np.vstack([robot.home, q]), axis=0)).max() < 0.2
+    np.testing.assert_allclose(path_joint_steps(results),
+                               np.abs(np.diff(q, axis=0)).max(axis=1))   # what it reports
 
 
 def test_default_preset_solves_the_whole_square_continuously(robot):
     targets = square_path(robot.fk(robot.home))
     results = IkSolver(robot, rng=0).solve_path(targets, seed=robot.home)
+    from pso_ik_ros.core import pose_errors
     assert all(r.success for r in results)
-    assert path_joint_steps(results).max() < 0.1
+    q = np.array([r.q for r in results])
+    for target, pose in zip(targets, robot.fk(q)):            # by FK, not by the report
+        position, angle = pose_errors(target, pose)
+        assert position <= 1e-6 and angle <= 1e-5
+    assert np.abs(np.diff(np.vstack([robot.home, q]), axis=0)).max() < 0.1
 
 
 def test_bad_seeds_and_targets_are_refused():
@@ -171,7 +182,8 @@ def test_square_line_and_circle_paths():
     corners = square[[0, 25, 50, 75], :3, 3]
     np.testing.assert_allclose(corners, [[0.5, 0, 0.8], [0.5, 0.25, 0.8], [0.5, 0.25, 1.05],
                                          [0.5, 0, 1.05]], atol=1e-12)
-    steps = np.linalg.norm(np.diff(np.vstack([square[:, :3, 3], square[:1, :3, 3]]), axis=0), axis=1)
+    steps = np.linalg.norm(np.diff(np.vstack([square[:, :3, 3], square[:1, :3, 3]]), axis=0),
+                           axis=1)
     np.testing.assert_allclose(steps, 0.01, atol=1e-12)     # 250 mm / 25
     line = line_path(start, direction=(0, 0, 2.0), length=0.3, points=4)
     np.testing.assert_allclose(line[:, 2, 3], [0.8, 0.9, 1.0, 1.1])
@@ -212,9 +224,13 @@ def test_velocity_limited_times_keep_every_joint_within_its_limit():
     times = velocity_limited_times(q, vmax, start_time=0.5, min_step=0.01)
     np.testing.assert_allclose(times, [0.5, 0.7, 0.71, 1.01])
     assert np.all(np.diff(times) > 0)
-    assert peak_velocity_ratio(q, times, vmax) == pytest.approx(1.0)
+    def peak(times):                       # |dq| / dt of each segment over its limit
+        return np.max(np.abs(np.diff(q, axis=0)) / np.diff(times)[:, None] / vmax)
+    assert peak(times) == pytest.approx(1.0)
+    assert peak_velocity_ratio(q, times, vmax) == pytest.approx(peak(times))
     half = velocity_limited_times(q, vmax, scaling=0.5, min_step=0.01)
-    assert peak_velocity_ratio(q, half, vmax) == pytest.approx(0.5)
+    assert peak(half) == pytest.approx(0.5)
+    assert peak_velocity_ratio(q, half, vmax) == pytest.approx(peak(half))
     with pytest.raises(ValueError):
         velocity_limited_times(q, vmax, scaling=0.0)
 
@@ -227,5 +243,6 @@ def test_targets_beyond_the_reach_are_answered_at_once(robot):
     assert not result.success and result.generations == 0 and "out of reach" in result.reason
     assert result.position_error > 0.01 - 1e-9 and robot.within_limits(result.q)
     # the bound holds: no random configuration gets beyond it
-    q = robot.lower + np.random.default_rng(0).random((2000, robot.dof)) * (robot.upper - robot.lower)
+    span = robot.upper - robot.lower
+    q = robot.lower + np.random.default_rng(0).random((2000, robot.dof)) * span
     assert np.linalg.norm(robot.fk(q)[:, :3, 3], axis=1).max() <= robot.max_reach

@@ -1,4 +1,5 @@
-"""Trajectory timing (core/timing.py): limits on the controller's quintic, waypoints, rest, input."""
+"""Trajectory timing (core/timing.py): limits on the controller's quintic, waypoints, rest,
+input."""
 from pathlib import Path
 
 import numpy as np
@@ -6,7 +7,7 @@ import pytest
 
 from pso_ik_ros.core import (ConfigError, IkSolver, load_robot, robot_from_params, square_path,
                              TimedPath, sample_quintic, time_from_stamps, time_parameterize)
-from pso_ik_ros.core.robot import flat_parameters
+from pso_ik_ros.core.loading import flat_parameters
 
 from hidden import run_hiding
 
@@ -43,7 +44,9 @@ def test_limits_hold_on_the_quintic_between_points_and_every_waypoint_is_kept(si
     assert timed.times[0] == 0.5 and np.all(np.diff(timed.times) > 0)
     v_ratio, a_ratio, pos = dense_peaks(square_q, timed, vmax, amax)
     assert v_ratio <= 1.0 and a_ratio <= 1.0
-    assert timed.peak_velocity_ratio <= 1.0 and timed.peak_acceleration_ratio <= 1.0
+    # what it reports of itself agrees with the quintic sampled here
+    assert timed.peak_velocity_ratio == pytest.approx(v_ratio, rel=1e-2)
+    assert timed.peak_acceleration_ratio == pytest.approx(a_ratio, rel=1e-2)
     assert np.all(np.abs(timed.velocities) <= vmax) and np.all(np.abs(timed.accelerations) <= amax)
     # the spline passes through every IK point (a JointTrajectory point per pose)
     np.testing.assert_allclose(pos[::400], square_q[:-1], atol=1e-12)
@@ -56,7 +59,8 @@ def test_toppra_is_near_a_limit_somewhere_and_beats_our_spline(sia20d, square_q)
     vmax, amax = sia20d.max_velocity, sia20d.max_acceleration
     fast = time_parameterize(square_q, vmax, amax)
     slow = time_parameterize(square_q, vmax, amax, method="spline")
-    assert max(fast.peak_velocity_ratio, fast.peak_acceleration_ratio) > 0.99
+    v_ratio, a_ratio, _ = dense_peaks(square_q, fast, vmax, amax)     # sampled here
+    assert max(v_ratio, a_ratio) > 0.99
     assert fast.duration < slow.duration
 
 
@@ -129,14 +133,17 @@ def test_stamps_are_kept_and_their_demand_is_measured(sia20d, square_q):
     timed = time_from_stamps(square_q, stamps, vmax, amax)
     assert timed.method == "stamps"
     np.testing.assert_array_equal(timed.times, stamps)
-    assert timed.peak_velocity_ratio < 1 and timed.peak_acceleration_ratio < 1
     assert not timed.velocities[[0, -1]].any() and not timed.accelerations[[0, -1]].any()
     v_ratio, a_ratio, pos = dense_peaks(square_q, timed, vmax, amax)
+    assert v_ratio < 1 and a_ratio < 1                          # sampled here
     assert v_ratio == pytest.approx(timed.peak_velocity_ratio, rel=1e-3)
+    assert a_ratio == pytest.approx(timed.peak_acceleration_ratio, rel=1e-2)
     np.testing.assert_allclose(pos[::400], square_q[:-1], atol=1e-12)
     # stamps 5 times faster than toppra's fastest: they ask for too much, and it is measured
     rushed = time_from_stamps(square_q, 0.5 + (fast.times - fast.times[0]) / 5, vmax, amax)
-    assert rushed.peak_velocity_ratio > 1 or rushed.peak_acceleration_ratio > 1
+    v_rushed, a_rushed, _ = dense_peaks(square_q, rushed, vmax, amax)
+    assert v_rushed > 1 or a_rushed > 1                             # sampled here
+    assert rushed.peak_velocity_ratio == pytest.approx(v_rushed, rel=1e-2)
     assert np.isnan(time_from_stamps(square_q, stamps).peak_velocity_ratio)   # no limits given
     for times in (stamps[:-1], stamps[::-1], np.where(stamps > 3, np.nan, stamps)):
         with pytest.raises(ValueError, match="times"):

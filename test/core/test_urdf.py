@@ -55,7 +55,8 @@ def arm_urdf(joints=ARM, branches=BRANCHES, extra_joint_xml: dict | None = None)
     <visual><origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><mesh filename="package://test_arm_description/meshes/{link}.dae"/></geometry>
       <material name="blue"/></visual>
-    <collision><geometry><mesh filename="package://test_arm_description/meshes/{link}.stl" scale="0.001 0.001 0.001"/></geometry></collision>
+    <collision><geometry><mesh filename="package://test_arm_description/meshes/{link}.stl"
+    scale="0.001 0.001 0.001"/></geometry></collision>
   </link>''')
     for name, kind, parent, child, xyz, rpy, axis, limits in joints + branches:
         body = [f'    <parent link="{parent}"/>', f'    <child link="{child}"/>',

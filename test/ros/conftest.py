@@ -11,13 +11,17 @@ import rclpy  # noqa: E402
 from nav_msgs.msg import Path  # noqa: E402
 from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
 from rclpy.parameter import Parameter, parameter_value_to_python  # noqa: E402
+from rclpy.qos import QoSProfile  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from pso_ik_interfaces.msg import PathStatus  # noqa: E402
 from pso_ik_interfaces.srv import SolveIK  # noqa: E402
-from pso_ik_ros.core.robot import builtin_config_path  # noqa: E402
+from pso_ik_ros.core.loading import builtin_config_path  # noqa: E402
 from pso_ik_ros.launching import (NodeProcess, answered_once, refused_solve_request,  # noqa: E402
                                   ros_environment, wait_for)
+
+
+CLIENT_QUEUE_DEPTH = 100          # as the node's SERVICE_QUEUE_DEPTH
 
 
 class IkClient:
@@ -26,7 +30,10 @@ class IkClient:
     def __init__(self, node, namespace):
         self.node = node
         self.trajectories, self.statuses = [], []
-        self.client = node.create_client(SolveIK, f"{namespace}/solve_ik")
+        # The client's own queues (request writer, response reader) hold CLIENT_QUEUE_DEPTH:
+        # at the default depth of 10, a burst of 64 outstanding requests lost a few.
+        self.client = node.create_client(SolveIK, f"{namespace}/solve_ik",
+                                         qos_profile=QoSProfile(depth=CLIENT_QUEUE_DEPTH))
         self.set_client = node.create_client(SetParameters, f"{namespace}/set_parameters")
         self.get_client = node.create_client(GetParameters, f"{namespace}/get_parameters")
         self.publisher = node.create_publisher(Path, f"{namespace}/path", 10)
@@ -57,11 +64,13 @@ class IkClient:
             assert answered_once(client, make, self.spin, timeout), \
                 f"{client.srv_name} never answered"
         n_status = len(self.statuses)            # the same for topics: an empty Path is refused
-        while True:
+        for _ in range(int(timeout / 2.0) + 1):  # bounded: one try per 2 s of the timeout
             self.publisher.publish(Path())
             if wait_for(lambda: len(self.statuses) > n_status, 2.0, self.spin):
                 break
             assert time.monotonic() < deadline, "~/path_status never arrived"
+        else:
+            raise AssertionError("~/path_status never arrived")
 
     def solve(self, target, seed=(), timeout=60.0):
         future = self.client.call_async(SolveIK.Request(target=target, seed=list(seed)))
@@ -87,15 +96,23 @@ class IkClient:
         response = self._call(self.get_client, GetParameters.Request(names=list(names)))
         return [parameter_value_to_python(v) for v in response.values]
 
-    def send_path(self, msg, timeout=120.0):
-        """Publish a Path; return (status, trajectory or None) for it."""
+    def send_path(self, msg, timeout=120.0, stray=0.2):
+        """Publish a Path; return (status, trajectory or None) for it. A status that says
+        published is followed by waiting (up to 30 s) for its trajectory: a published
+        status with no trajectory fails here. An unpublished one gets `stray` [s] of spinning
+        so that a trajectory published against the status still shows up."""
         n_status, n_traj = len(self.statuses), len(self.trajectories)
         self.publisher.publish(msg)
         assert wait_for(lambda: len(self.statuses) > n_status, timeout, self.spin), \
             "no PathStatus for the Path"
-        wait_for(lambda: len(self.trajectories) > n_traj, 0.5, self.spin)
+        status = self.statuses[n_status]
+        if status.published:
+            assert wait_for(lambda: len(self.trajectories) > n_traj, 30.0, self.spin), \
+                f"the status says published, no trajectory arrived: {status.message}"
+        else:
+            wait_for(lambda: len(self.trajectories) > n_traj, stray, self.spin)
         trajectory = self.trajectories[n_traj] if len(self.trajectories) > n_traj else None
-        return self.statuses[n_status], trajectory
+        return status, trajectory
 
 
 @pytest.fixture(scope="session")
@@ -109,7 +126,7 @@ def ros_node():
 
 @pytest.fixture(scope="session")
 def start_node(ros_node, tmp_path_factory):
-    """start_node(name, *ros_args) -> (NodeProcess, IkClient) for a node named `name`."""
+    """A function start(name, *ros_args) -> (NodeProcess, IkClient) for a node named `name`."""
     started = []
 
     def start(name, *ros_args, wait=True):

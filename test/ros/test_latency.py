@@ -9,7 +9,7 @@ import sys
 import numpy as np
 from pso_ik_interfaces.srv import SolveIK
 
-from pso_ik_ros import latency
+from pso_ik_ros.bench import latency
 from pso_ik_ros.core import load_robot
 from pso_ik_ros.launching import ros_environment
 
@@ -32,7 +32,7 @@ def test_small_run_over_real_dds(tmp_path):
     output = tmp_path / "latency.md"
     domain = os.environ["ROS_DOMAIN_ID"]
     run = subprocess.run(
-        [sys.executable, "-m", "pso_ik_ros.latency", "--robot", "sia20d", "--targets",
+        [sys.executable, "-m", "pso_ik_ros.bench.latency", "--robot", "sia20d", "--targets",
          str(TARGETS), "--hard", str(HARD), "--path-poses", "300", "--domain-id", domain,
          "--output", str(output)],
         env=ros_environment(int(domain)), capture_output=True, text=True, timeout=600)

@@ -3,9 +3,7 @@ import time
 
 import numpy as np
 import pytest
-import rclpy
 from builtin_interfaces.msg import Time
-from rclpy.executors import SingleThreadedExecutor
 from visualization_msgs.msg import Marker, MarkerArray
 
 from pso_ik_ros import markers
@@ -158,35 +156,43 @@ def test_bad_input_is_refused(targets, reached, solved, message):
         path_markers(targets, reached, solved, FRAME)
 
 
-def test_the_array_arrives_unchanged_over_dds(ros_node):
-    """Published by the session's node, received by a second node of this process."""
-    listener = rclpy.create_node("pso_ik_markers_listener")
-    executor = SingleThreadedExecutor()
+def test_the_node_publishes_the_markers_of_a_paths_result(ros_node, sda):
+    """A Path with one pose out of reach, sent to a real node (the SDA20D one publishes the
+    solved prefix): its ~/path_markers show the requested axes of every pose, the reached
+    strip through our own FK of the published joints, and the unsolved poses."""
+    from checks import SDA, check_trajectory
+    from pso_ik_ros.conversions import path_message
+    _, client = sda
     received = []
+    subscription = ros_node.create_subscription(MarkerArray, "/pso_ik_sda/path_markers",
+                                                received.append, 10)
     try:
-        publisher = ros_node.create_publisher(MarkerArray, "/pso_ik_test/path_markers", 10)
-        listener.create_subscription(MarkerArray, "/pso_ik_test/path_markers",
-                                     received.append, 10)
-        executor.add_node(ros_node)
-        executor.add_node(listener)
-
-        def spin():
-            executor.spin_once(timeout_sec=0.02)
-
-        assert wait_for(lambda: publisher.get_subscription_count() > 0, 30.0, spin)
-        targets = square()
-        sent = [path_markers(targets, *partly_solved(targets, 60), FRAME, STAMP),
-                path_markers(square(500), *partly_solved(square(500), 2000), FRAME, STAMP),
-                path_markers([], [], [], FRAME, STAMP)]   # a shorter one: only the DELETEALL
-        for array in sent:
-            n = len(received)
-            publisher.publish(array)
-            assert wait_for(lambda: len(received) > n, 30.0, spin), "the MarkerArray never came"
-        assert received == sent
-        assert [len(a.markers) for a in received] == [4, 3, 1]
-        ros_node.destroy_publisher(publisher)
+        assert wait_for(lambda: ros_node.count_publishers("/pso_ik_sda/path_markers") > 0
+                        and subscription.get_publisher_count() > 0, 30.0, client.spin)
+        targets = square_path(SDA.fk(SDA.home))[:6]
+        targets[4, :3, 3] += (5.0, 0.0, 0.0)                   # 5 m away: out of reach
+        n_markers = len(received)
+        status, trajectory = client.send_path(path_message(targets, "base_link"))
+        assert status.solved == 4 and status.published, status.message
+        q, _ = check_trajectory(SDA, trajectory, targets[:4])
+        assert wait_for(lambda: len(received) > n_markers, 30.0, client.spin), \
+            "no MarkerArray from the node"
+        array = received[n_markers]
+        first, *rest = array.markers
+        assert first.action == Marker.DELETEALL
+        assert {m.header.frame_id for m in array.markers} == {SDA.base_frame}
+        kinds = by_id(array)
+        assert kinds.keys() == {markers.REQUESTED_AXES_ID, markers.REACHED_PATH_ID,
+                                markers.UNSOLVED_ID}
+        axes = xyz(kinds[markers.REQUESTED_AXES_ID].points).reshape(6, 3, 2, 3)
+        np.testing.assert_allclose(axes[:, :, 0], np.repeat(targets[:, None, :3, 3], 3, 1),
+                                   atol=1e-9)
+        ends = targets[:, None, :3, 3] + markers.AXIS_LENGTH * np.swapaxes(targets[:, :3, :3],
+                                                                          1, 2)
+        np.testing.assert_allclose(axes[:, :, 1], ends, atol=1e-9)
+        np.testing.assert_allclose(xyz(kinds[markers.REACHED_PATH_ID].points),
+                                   SDA.fk(q)[:, :3, 3], atol=1e-9)    # our FK of its answer
+        np.testing.assert_allclose(xyz(kinds[markers.UNSOLVED_ID].points), targets[4:, :3, 3],
+                                   atol=1e-9)
     finally:
-        executor.remove_node(ros_node)
-        executor.remove_node(listener)
-        executor.shutdown()
-        listener.destroy_node()
+        ros_node.destroy_subscription(subscription)

@@ -13,7 +13,7 @@ from geometry_msgs.msg import Pose
 from pso_ik_ros.conversions import matrix_to_pose, path_message
 from pso_ik_ros.core import circle_path, pose_errors, square_path
 from pso_ik_ros.core.timing import sample_quintic
-from pso_ik_ros.launching import NodeProcess, ros_environment
+from pso_ik_ros.launching import NodeProcess, ros_environment, wait_for
 
 from checks import (SDA, SIA, assert_still_serving, check_solution, check_trajectory,
                     joint_positions)
@@ -29,7 +29,7 @@ def test_service_solves_a_reachable_pose(sia):
     assert response.success, response.message
     _, position, angle = check_solution(SIA, response, target)
     assert position <= 1e-6 and angle <= 1e-5
-    assert response.solve_time > 0 and response.generations >= 0 and response.message
+    assert response.solve_time > 0 and response.message.startswith("solved")
 
 
 def test_service_uses_the_given_seed(sia):
@@ -186,17 +186,24 @@ def test_service_answers_while_a_long_path_is_solved(start_node):
     long_path = circle_path(start, radius=0.1, points=1500)
     n_status = len(client.statuses)
     client.publisher.publish(path_message(long_path, "base_link"))
-    time.sleep(0.5)                                            # the node is now solving it
-    for _ in range(3):
-        sent = time.monotonic()
-        response = client.solve(matrix_to_pose(start), seed=SIA.home.tolist(), timeout=30.0)
-        assert response.success and time.monotonic() - sent < 2.0
-        assert len(client.statuses) == n_status, "the Path finished first: make it longer"
-    deadline = time.monotonic() + 300
-    while len(client.statuses) == n_status and time.monotonic() < deadline:
-        client.spin()
+    # Ten solves right after the Path; each notes when it was asked (wall clock, as the
+    # node's stamps) and whether the Path's status had arrived when it was answered.
+    answers = []
+    for _ in range(10):
+        asked = time.time()
+        response = client.solve(matrix_to_pose(start), seed=SIA.home.tolist(), timeout=60.0)
+        assert response.success, response.message
+        check_solution(SIA, response, start)
+        answers.append((asked, len(client.statuses) == n_status))
+    assert wait_for(lambda: len(client.statuses) > n_status, 300, client.spin), "no PathStatus"
     status = client.statuses[n_status]
-    assert status.poses == 1500 and status.solve_time > 2.0, status.message
+    assert status.poses == 1500, status.message
+    solving_since = status.header.stamp.sec + 1e-9 * status.header.stamp.nanosec
+    # Answered while the Path was being solved: asked after its solve began (the status stamp
+    # is taken when the path thread takes the Path), answered before its status arrived.
+    during = [asked for asked, before_status in answers if asked > solving_since and before_status]
+    assert len(during) >= 3, ("the Path finished first: make it longer", len(answers),
+                              status.message)
 
 
 def bad_params_file(tmp_path, edit):

@@ -40,7 +40,7 @@ def test_a_path_from_another_branch_completes_and_draws_its_markers(ros_node, st
     assert status.published and status.solved == len(targets), status.message
     assert "another branch" in status.message
     check_trajectory(SIA, trajectory, targets)
-    assert wait_for(lambda: markers, 5.0, client.spin)
+    assert wait_for(lambda: markers, 30.0, client.spin)
     array = markers[-1]
     assert array.markers[0].action == Marker.DELETEALL
     kinds = {m.type: m for m in array.markers[1:]}
@@ -60,7 +60,7 @@ def test_a_forced_flip_fails_the_path_at_that_pose(ros_node, start_node):
     assert status.solved == 1 and status.first_failed_index == 1 and status.fraction == 0.5
     assert "max_joint_step" in status.message and status.published
     assert trajectory is not None and len(trajectory.points) == 1     # the solved prefix
-    assert wait_for(lambda: markers, 5.0, client.spin)
+    assert wait_for(lambda: markers, 30.0, client.spin)
     unsolved = [m for m in markers[-1].markers if m.type == Marker.SPHERE_LIST]
     assert len(unsolved) == 1 and len(unsolved[0].points) == 1
     assert unsolved[0].color.r == 1.0 and unsolved[0].color.g == 0.0

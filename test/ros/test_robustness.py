@@ -62,8 +62,21 @@ def test_unsolved_after_solved_then_path_then_parameter_keeps_serving(start_node
     status, trajectory = client.send_path(path_message(square_path(home)[:10], "base_link"))
     assert status.published, status.message
     check_trajectory(SIA, trajectory, square_path(home)[:10])
+    # 2 mm beyond the straight-up arm: the best answer misses by 2 mm, between the default
+    # 1e-6 and a loosened 1e-2, so the outcome shows which tolerance is in force.
+    near = SIA.fk(np.zeros(SIA.dof))
+    near[2, 3] += 2e-3
+    response = client.solve(matrix_to_pose(near))
+    assert not response.success, response.message
+    [result] = client.set_parameters(position_tolerance=1e-2)
+    assert result.successful, result.reason
+    response = client.solve(matrix_to_pose(near))
+    assert response.success, response.message
+    _, position, _ = check_solution(SIA, response, near)
+    assert 1e-6 < position <= 1e-2
     [result] = client.set_parameters(position_tolerance=5e-7)
     assert result.successful, result.reason
+    assert not client.solve(matrix_to_pose(near)).success              # tight again
     response = client.solve(matrix_to_pose(home))
     assert response.success and response.position_error <= 5e-7
     assert not client.solve(OUT_OF_REACH).success
@@ -130,15 +143,16 @@ def test_an_exception_outside_the_solver_is_answered_too(in_process_node, monkey
 
 def test_an_exception_escaping_a_callback_does_not_end_the_spin_loop(in_process_node):
     node, client = in_process_node
-    fired = threading.Event()
+    fired = []
 
     def unguarded_timer():
-        fired.set()
+        fired.append(time.monotonic())
         raise RuntimeError("injected fault in a timer")
 
     timer = node.create_timer(0.05, unguarded_timer)
-    assert fired.wait(5)
-    time.sleep(0.3)                                            # the executor re-raises it
+    # The executor re-raises each one into the spin loop; the loop goes on spinning, so the
+    # timer fires again after each exception.
+    assert wait_for(lambda: len(fired) >= 3, 30.0), f"the timer fired {len(fired)} times"
     timer.cancel()
     assert_still_serving(client)
 
@@ -158,15 +172,35 @@ def test_runtime_parameters_are_validated_like_start_up_and_change_nothing_when_
                                             math.nan), "must be a finite number > 0"),
         "pso__preset": ("fast", "pso.preset must be one of paper, default"),
         "velocity_scaling": (1.5, "velocity_scaling must be in (0, 1]"),
-        "pso__c1": (Parameter("pso.c1", Parameter.Type.DOUBLE, math.nan), "pso.c1 must not be NaN"),
+        "pso__c1": (Parameter("pso.c1", Parameter.Type.DOUBLE, math.nan),
+                    "pso.c1 must not be NaN"),
         "max_path_poses": (0, "max_path_poses must be >= 1"),
         "start_time": ("soon", "start_time: expected float, got str"),
-        "robot__lower": ([0.0] * 7, "read-only"),
-        "rng_seed": (3, "read-only"),
     }
     for name, (value, words) in refused.items():
         [result] = client.set_parameters(**{name: value})
         assert not result.successful and words in result.reason, (name, result.reason)
+    assert client.get_parameters(*settable) == before
+    # Every read-only parameter of pso_ik_ros.params is refused, even set to its own value
+    # or to another value of its type, and keeps its value.
+    from pso_ik_ros.params import SPECS
+    read_only = [spec for spec in SPECS if spec.read_only]
+    robot = ["name", "base_frame", "tool_frame", "joint_names", "dh.d", "dh.a", "dh.alpha",
+             "dh.theta_offset", "lower", "upper", "max_velocity", "max_acceleration", "home",
+             "tool_xyz", "tool_rpy"]
+    assert {spec.name for spec in read_only} == {
+        "robot_config", "robot_description", "base_link", "tip_link",
+        "robot_description_timeout", "rng_seed", *(f"robot.{name}" for name in robot)}
+    names = [spec.name for spec in read_only]
+    values = client.get_parameters(*names)
+    others = {str: "other", int: 3, float: 2.5, bool: True, list[str]: ["a"] * 7,
+              list[float]: [0.0] * 7}
+    for spec, value in zip(read_only, values):
+        for proposed in ([value] if value is not None else []) + [others[spec.kind]]:
+            [result] = client.set_parameters(**{spec.name.replace(".", "__"): proposed})
+            assert not result.successful and "read-only" in result.reason, \
+                (spec.name, proposed, result.reason)
+    assert client.get_parameters(*names) == values
     assert client.get_parameters(*settable) == before
     assert_still_serving(client)
 
@@ -207,17 +241,22 @@ def test_a_parameter_change_during_a_path_never_applies_half_way(start_node):
                            "-p", "position_tolerance:=0.5", "-p", "orientation_tolerance:=3.2",
                            "-p", "max_joint_step:=10.0")   # the paper swarm jumps
     targets = circle_path(SIA.fk(SIA.home), radius=0.05, points=1500)
-    n_status = len(client.statuses)
+    n_status, n_traj = len(client.statuses), len(client.trajectories)
     client.publisher.publish(path_message(targets, "base_link"))
-    time.sleep(0.5)
+    # One service round trip: the Path, published before it, has reached the node by now.
+    assert client.solve(matrix_to_pose(SIA.fk(SIA.home)), seed=SIA.home.tolist()).success
+    asked = time.time()
     assert all(r.successful for r in client.set_parameters(velocity_scaling=0.25,
                                                            position_tolerance=1e-9))
     assert len(client.statuses) == n_status, "the Path finished first: make it longer"
     assert wait_for(lambda: len(client.statuses) > n_status, 300, client.spin)
-    wait_for(lambda: len(client.trajectories) > 0, 2, client.spin)
     status = client.statuses[n_status]
+    # The status stamp is taken when the path thread takes the Path: before the change.
+    began = status.header.stamp.sec + 1e-9 * status.header.stamp.nanosec
+    assert began < asked, ("the Path was taken after the parameter change", began, asked)
     assert status.published and status.solved == 1500, status.message
-    trajectory = client.trajectories[-1]
+    assert wait_for(lambda: len(client.trajectories) > n_traj, 60, client.spin)
+    trajectory = client.trajectories[n_traj]
     q = np.array([p.positions for p in trajectory.points])
     times = np.array([seconds(p.time_from_start) for p in trajectory.points])
     np.testing.assert_allclose(times, time_parameterize(
@@ -236,6 +275,7 @@ class Model:
         self.tolerance = (1e-6, 1e-5)
         self.max_path_poses = 2000
         self.allow_partial = False
+        self.preset = "default"
 
 
 def _malformed_request(rng):
@@ -272,9 +312,16 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
             seed = rng.uniform(SIA.lower, SIA.upper).tolist() if pick.random() < 0.3 else []
             response = client.solve(matrix_to_pose(target), seed=seed)
             assert response.message
+            # FK of known joints: reachable, so the default preset (multi-start local solver)
+            # must solve it; the paper preset (a plain swarm) may miss at these tolerances.
+            if model.preset == "default":
+                assert response.success, (step, response.message)
+            _, position, angle = check_solution(SIA, response, target)
             if response.success:
-                _, position, angle = check_solution(SIA, response, target)
                 assert position <= model.tolerance[0] and angle <= model.tolerance[1]
+                counts["solved"] = counts.get("solved", 0) + 1
+            else:
+                assert position > model.tolerance[0] or angle > model.tolerance[1]
         elif kind in ("out_of_reach", "impossible"):
             target = impossible_orientation(rng) if kind == "impossible" else None
             pose = OUT_OF_REACH if target is None else matrix_to_pose(target)
@@ -333,7 +380,8 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
                 model.max_path_poses = pick.choice([6, 50, 2000])
                 values = dict(max_path_poses=model.max_path_poses)
             elif choice == "preset":
-                values = dict(pso__preset=pick.choice(["default", "default", "paper"]))
+                model.preset = pick.choice(["default", "default", "paper"])
+                values = dict(pso__preset=model.preset)
             else:
                 values = dict(pso__swarm_size=pick.choice([20, 50, 80]))
             assert all(r.successful for r in client.set_parameters(**values)), values
@@ -347,6 +395,30 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
     assert client.set_parameters(pso__preset="default")[0].successful
     assert_still_serving(client)
     assert set(counts) >= {"solvable", "malformed", "path", "parameter"}, counts
+    assert counts.get("solved", 0) >= counts["solvable"] // 2, counts
+
+
+def test_a_burst_of_64_outstanding_requests_from_one_client_is_answered_in_full(start_node):
+    # At a service queue depth of 10, 22 of 32 requests sent at once were lost (no answer
+    # ever came); every one of these must be answered, each success checked by FK.
+    from pso_ik_interfaces.srv import SolveIK
+    _, client = start_node("pso_ik_burst", "-p", "rng_seed:=8")
+    rng = np.random.default_rng(64)
+    targets = [random_reachable(rng)[1] for _ in range(64)]
+    futures = [client.client.call_async(SolveIK.Request(target=matrix_to_pose(t)))
+               for t in targets]
+    assert wait_for(lambda: all(f.done() for f in futures), 180, client.spin), \
+        f"{sum(not f.done() for f in futures)} of 64 requests never answered"
+    solved = 0
+    for target, future in zip(targets, futures):
+        response = future.result()
+        assert response is not None and response.message
+        assert response.success, response.message        # FK of known joints: reachable
+        _, position, angle = check_solution(SIA, response, target)
+        assert position <= 1e-6 and angle <= 1e-5
+        solved += 1
+    assert solved == 64
+    assert_still_serving(client)
 
 
 # ------------------------------------------------------------------ determinism, shutdown
@@ -383,7 +455,9 @@ def test_a_signal_ends_the_node_cleanly_while_a_long_path_is_solved(start_node, 
                                  "-p", "max_joint_step:=10.0")   # the paper swarm jumps
     n_status = len(client.statuses)
     client.publisher.publish(path_message(circle_path(SIA.fk(SIA.home), 0.05, 2000), ""))
-    time.sleep(1.0)
+    # One service round trip: the Path, published before it, has reached the node by now;
+    # the log's "path aborted (stopped at pose ...)" below shows it was being solved.
+    assert client.solve(matrix_to_pose(SIA.fk(SIA.home)), seed=SIA.home.tolist()).success
     assert len(client.statuses) == n_status            # still solving
     sent = time.monotonic()
     process.process.send_signal(sig)

@@ -1,12 +1,12 @@
-"""Small runs of the stress benches (pso_ik_ros.stress) over real DDS, and the checks they rely
-on: the same seeded generators as `pso-ik-stress fuzz / load / memory`, a few hundred inputs."""
+"""Small runs of the stress benches (pso_ik_ros.bench.stress) over real DDS, and the checks
+they rely on: the same seeded generators as `pso-ik-stress fuzz / load / memory`, a few
+hundred inputs."""
 import math
-import time
 
 import numpy as np
 from pso_ik_interfaces.srv import SolveIK
 
-from pso_ik_ros import stress
+from pso_ik_ros.bench import stress
 from pso_ik_ros.conversions import path_message
 from pso_ik_ros.core import load_robot
 
@@ -46,7 +46,8 @@ def test_generators_repeat_with_their_seed_and_cover_every_kind():
 
     pather = stress.PathFuzzer(SIA, stress.FUZZ_SETTINGS, np.random.default_rng(0))
     cases = [pather.path(malformed=i % 5 != 4) for i in range(200)]
-    assert {c.category for c in cases} == set(stress.PathFuzzer.MALFORMED + stress.PathFuzzer.VALID)
+    assert {c.category for c in cases} == set(stress.PathFuzzer.MALFORMED
+                                              + stress.PathFuzzer.VALID)
     assert {c.refusal for c in cases} == {None, "frame", "empty", "too long", "non-finite pose",
                                           "quaternion", "pose frame"}
 
@@ -164,27 +165,27 @@ def test_small_memory_run_reads_the_node_rss(ros_node, start_node):
 
 def test_pose_stamps_spanning_more_than_int32_seconds_never_publish_negative_times(ros_node,
                                                                                  start_node):
+    # The stamps span 2^32 - 1 s, more than a Duration's int32 seconds: the node warns and
+    # times the trajectory by the joint limits instead (node._times); it must publish it.
     from builtin_interfaces.msg import Time
     from pso_ik_ros.core import line_path
     name = "pso_ik_stress_stamps"
-    process, _ = start_node(name, *stress.FUZZ_SETTINGS.parameters())
-    link = stress.NodeLink(ros_node, f"/{name}")
-    try:
-        msg = path_message(line_path(SIA.fk(SIA.home), length=0.01, points=2), "base_link")
-        msg.poses[0].header.stamp = Time(sec=-2 ** 31, nanosec=0)
-        msg.poses[1].header.stamp = Time(sec=2 ** 31 - 1, nanosec=0)
-        link.path_pub.publish(msg)
-        deadline = time.monotonic() + 30
-        while not link.statuses and time.monotonic() < deadline:
-            link.spin(0.02)
-        assert link.statuses, "no PathStatus"
-        status = link.statuses[0][1]
-        while status.published and not link.trajectories and time.monotonic() < deadline:
-            link.spin(0.02)
-        times = [p.time_from_start for p in link.trajectories[0][1].points] \
-            if link.trajectories else []
-        # Either refused / timed otherwise, or published with times that are >= 0, increasing.
-        assert all(t.sec >= 0 for t in times), [(t.sec, t.nanosec) for t in times]
-        assert process.process.poll() is None
-    finally:
-        link.destroy()
+    process, client = start_node(name, *stress.FUZZ_SETTINGS.parameters())
+    targets = line_path(SIA.fk(SIA.home), length=0.01, points=2)
+    msg = path_message(targets, "base_link")
+    msg.poses[0].header.stamp = Time(sec=-2 ** 31, nanosec=0)
+    msg.poses[1].header.stamp = Time(sec=2 ** 31 - 1, nanosec=0)
+    status, trajectory = client.send_path(msg, timeout=60.0)
+    assert status.published, status.message
+    assert trajectory is not None and len(trajectory.points) == 2
+    times = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec
+                      for p in trajectory.points])
+    assert all(p.time_from_start.sec >= 0 for p in trajectory.points), times
+    assert np.all(times >= 0) and np.all(np.diff(times) > 0), times
+    assert times[-1] < 60.0, times          # timed by the limits, not by the 2^32 s stamps
+    assert "from the pose stamps" not in status.message and "limits" in status.message, \
+        status.message
+    expected = "beyond what a Duration holds; timed by the limits instead"
+    from pso_ik_ros.launching import wait_for
+    assert wait_for(lambda: expected in process.log(), 10.0), process.log()
+    assert process.process.poll() is None

@@ -10,7 +10,7 @@ from std_msgs.msg import String
 
 from pso_ik_ros.conversions import matrix_to_pose, path_message
 from pso_ik_ros.core import circle_path, load_robot, urdf_from_robot
-from pso_ik_ros.core.robot import builtin_config_path
+from pso_ik_ros.core.loading import builtin_config_path
 from pso_ik_ros.core.timing import sample_quintic
 from pso_ik_ros.launching import NodeProcess, ros_environment
 
@@ -52,7 +52,8 @@ def test_robot_description_on_the_command_line_with_a_velocity_override(start_no
     process, client = start_node("pso_ik_urdf_arg", "-p", f"robot_description:={urdf}",
                                  "-p", "base_link:=base_link", "-p", "tip_link:=tool0",
                                  "-p", "robot.max_velocity:=[1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]",
-                                 "-p", "robot.max_acceleration:=[2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0]",
+                                 "-p",
+                                 "robot.max_acceleration:=[2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0]",
                                  "-p", "rng_seed:=2")
     assert solve_random_targets(client, SIA, 4, seed=1) >= 3
     targets = circle_path(SIA.fk(SIA.home), radius=0.03, points=10)
@@ -96,10 +97,16 @@ def test_a_bad_urdf_or_link_stops_start_up_naming_it(tmp_path, args, words):
     assert code == 1 and "cannot start" in text and words in text, text
 
 
-def test_pso_ik_urdf_prints_a_urdf_the_node_serves():
+def test_pso_ik_urdf_prints_a_urdf_the_node_serves(start_node):
+    from checks import SDA
     out = subprocess.run([sys.executable, "-m", "pso_ik_ros.urdf_cli", "sda20d"],
                          capture_output=True, text=True, check=True)
     assert out.stdout.startswith("<?xml") and "<joint" in out.stdout
+    process, client = start_node("pso_ik_urdf_cli", "-p", f"robot_description:={out.stdout}",
+                                 "-p", f"base_link:={SDA.base_frame}",
+                                 "-p", f"tip_link:={SDA.tool_frame}", "-p", "rng_seed:=4")
+    assert "robot from parameter robot_description: 8 joints" in process.log(), process.log()
+    assert solve_random_targets(client, SDA, 4, seed=3) >= 3      # in SDA20D's joint names
 
 
 def test_unparsable_command_line_arguments_stop_start_up_without_a_traceback(tmp_path):

@@ -19,7 +19,8 @@ in-process on the same targets, with the node's tolerances and timeout (passed t
 explicitly too). Targets beyond reach and hard ones (:func:`beyond_reach_targets`,
 :func:`hard_targets`) show how far a failing solve's round trip overruns the ``timeout``
 parameter (requirement: by at most 5 ms), beside a third child, an echo server that sleeps
-``timeout`` before it answers: the floor of any callback that takes that long. Last, requests are timed one at a time while the
+``timeout`` before it answers: the floor of any callback that takes that long. Last, requests are
+timed one at a time while the
 node solves a ``--path-poses`` Path (its own thread: requirement p99 <= 20 ms).
 
 Exit status: 0; 1 when a child died or a response was lost (no answer within 10 s); 2 when a
@@ -41,6 +42,8 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
+
+from .common import machine_line
 
 ROBOTS = ("sia20d", "sda20d")
 DEFAULT_DOMAIN_ID = 78
@@ -95,7 +98,7 @@ def run_echo_server(argv: Sequence[str]) -> int:
 
     from pso_ik_interfaces.srv import SolveIK
 
-    from .core import load_robot
+    from ..core import load_robot
     names = load_robot(args.robot).joint_names
     rclpy.init(args=["--ros-args"])
     node = rclpy.create_node(args.node_name)
@@ -127,9 +130,10 @@ def run_echo_server(argv: Sequence[str]) -> int:
 
 def echo_process(service: str, robot: str, executor: str, env: dict, log_path: str,
                  delay: float = 0.0):
-    """``python -m pso_ik_ros.latency echo-server ...`` as a child (stop() ends it by SIGINT)."""
-    from .launching import ChildProcess
-    return ChildProcess("pso_ik_ros.latency",
+    """``python -m pso_ik_ros.bench.latency echo-server ...`` as a child (stop() ends it by
+    SIGINT)."""
+    from ..launching import ChildProcess
+    return ChildProcess("pso_ik_ros.bench.latency",
                         ["echo-server", "--service", service, "--robot", robot, "--executor",
                          executor, "--delay", repr(delay), "--node-name",
                          service.strip("/").split("/")[0]], env, log_path)
@@ -176,7 +180,7 @@ def hard_targets(robot, count: int, rng, samples: int = EDGE_SAMPLES,
     wrist would have to lie farther out than the arm reaches; not proven unreachable (hence
     "hard"), but in a check while this was written the core solver found none of 20 with a 1 s
     budget on either robot."""
-    from .core import random_targets
+    from ..core import random_targets
     positions = random_targets(robot, samples, rng)[:, :3, 3]
     origin = shoulder(robot)
     distance = np.linalg.norm(positions - origin, axis=1)
@@ -319,11 +323,6 @@ def load_average() -> str:
         return "unknown"
 
 
-def machine_line() -> str:
-    from .bench import machine_line as line        # CPU model, cores, Python and numpy
-    return line()
-
-
 # =============================================================================== client
 
 
@@ -341,7 +340,7 @@ class Caller:
     def ready(self, alive: Callable[[], bool], timeout: float = READY_TIMEOUT) -> bool:
         """The service is discovered and has answered a refused request (so that no timed
         request is lost to discovery: see launching.answered_once) while ``alive()``."""
-        from .launching import answered_once, refused_solve_request, wait_for
+        from ..launching import answered_once, refused_solve_request, wait_for
         deadline = time.monotonic() + timeout
         if not wait_for(lambda: self.client.service_is_ready() or not alive(), timeout,
                         self.spin) or not alive():
@@ -405,7 +404,7 @@ def node_ros_args(name: str, robot: str, settings: Settings) -> list[str]:
 
 def core_solver(robot, settings: Settings):
     """The in-process solver with the node's preset, tolerances and timeout."""
-    from .core import IkSolver, PsoParams
+    from ..core import IkSolver, PsoParams
     return IkSolver(robot, PsoParams.preset("default"), rng=0,
                     position_tolerance=settings.position_tolerance,
                     orientation_tolerance=settings.orientation_tolerance,
@@ -416,7 +415,7 @@ def requests_for(robot, targets: np.ndarray) -> list:
     """SolveIK requests of (N, 4, 4) targets, each with the robot's mid-range seed [rad]."""
     from pso_ik_interfaces.srv import SolveIK
 
-    from .conversions import matrix_to_pose
+    from ..conversions import matrix_to_pose
     seed = [float(v) for v in robot.mid]
     return [SolveIK.Request(target=matrix_to_pose(t), seed=seed) for t in targets]
 
@@ -425,7 +424,7 @@ class Children:
     """The node and the echo server of one robot, with their logs."""
 
     def __init__(self, robot: str, settings: Settings, env: dict, log_dir: str):
-        from .launching import NodeProcess
+        from ..launching import NodeProcess
         self.node_name, self.echo_name = f"pso_ik_latency_{robot}", f"pso_ik_echo_{robot}"
         self.node = NodeProcess(node_ros_args(self.node_name, robot, settings), env=env,
                                 log_path=os.path.join(log_dir, f"{self.node_name}.log"))
@@ -504,9 +503,9 @@ def _time_during_path(run, robot, node, node_name: str, targets, poses: int, ali
 
     from pso_ik_interfaces.msg import PathStatus
 
-    from .conversions import path_message
-    from .launching import wait_for
-    from .stress import long_path
+    from ..conversions import path_message
+    from ..launching import wait_for
+    from .stress.paths import long_path
     statuses = []
     bench_node = node.node
     publisher = bench_node.create_publisher(Path, f"/{node_name}/path", 10)
@@ -555,7 +554,7 @@ def _warm_up(robot, echo, node, solver, count: int = WARMUP) -> None:
 def bench_robot(robot_name: str, settings: Settings, bench_node, executor, env: dict,
                 log_dir: str, progress=print) -> RobotRun:
     """Start the node and the echo server for ``robot_name``, time them and the core, stop."""
-    from .core import load_robot, random_targets
+    from ..core import load_robot, random_targets
     robot = load_robot(robot_name)
     targets = random_targets(robot, settings.targets, np.random.default_rng(settings.seed))
     rng = np.random.default_rng([settings.seed, 1])
@@ -614,7 +613,7 @@ def command_line(argv: Sequence[str] | None) -> str:
     """The command as typed: the console script's name, else ``python -m``."""
     args = list(sys.argv[1:] if argv is None else argv)
     prog = os.path.basename(sys.argv[0]) if argv is None else ""
-    prog = prog if prog == "pso-ik-latency" else "python -m pso_ik_ros.latency"
+    prog = prog if prog == "pso-ik-latency" else "python -m pso_ik_ros.bench.latency"
     return " ".join([prog, *map(shlex.quote, args)])
 
 
@@ -686,7 +685,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         int(os.environ.get("ROS_DOMAIN_ID", DEFAULT_DOMAIN_ID))
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_DOMAIN_ID"] = str(domain)
-    from .launching import ros_environment
+    from ..launching import ros_environment
     env = ros_environment(domain)
     settings = Settings(targets=args.targets, hard=args.hard, seed=args.seed,
                         timeout=args.timeout, echo_executor=args.echo_executor,

@@ -26,13 +26,14 @@ from typing import Callable
 
 import numpy as np
 
-from .core import (IkSolver, PsoParams, load_robot, make_cost_fn, pose_errors,
+from ..core import (IkSolver, PsoParams, load_robot, make_cost_fn, pose_errors,
                    quaternion_from_matrix, random_targets, square_path, tool_down_targets,
                    urdf_from_robot)
-from .core import kernels
-from .core.costs import kernel_objective
-from .core.pso import run_swarm
-from .core.targets import random_configurations
+from ..core import kernels
+from ..core.costs import kernel_objective
+from ..core.pso import run_swarm
+from ..core.targets import random_configurations
+from .common import machine_line
 
 POSITION_TOLERANCE = 1e-6        # [m] success test for every solver
 ORIENTATION_TOLERANCE = 1e-5     # [rad] geodesic angle
@@ -45,7 +46,8 @@ SLOW_SOLVERS = ("paper", "pyswarms")   # 300 generations a pose: fewer cold targ
 TARGET_SETS = ("random", "tool-down", "square")
 ROBOTS = ("sia20d", "sda20d")
 # The square's plane (as pso-ik-bench): vertical, facing the robot, +y first, then up +z.
-SQUARE = dict(side=0.25, points_per_side=25, normal=(1.0, 0.0, 0.0), first_direction=(0.0, 1.0, 0.0))
+SQUARE = dict(side=0.25, points_per_side=25, normal=(1.0, 0.0, 0.0),
+              first_direction=(0.0, 1.0, 0.0))
 # The paper's time per 100-pose square [s] and mean generations per pose (Tables 4 and 6).
 PAPER_SQUARE = {"sia20d": (39.52, 149), "sda20d": (47.56, 133)}
 
@@ -299,7 +301,8 @@ def judge(robot, target, q) -> tuple[bool, float, float, bool]:
     q = np.asarray(q, dtype=float)
     if q.shape != (robot.dof,) or not np.all(np.isfinite(q)):
         return False, math.nan, math.nan, True
-    inside = bool(np.all(q >= robot.lower - LIMIT_SLACK) and np.all(q <= robot.upper + LIMIT_SLACK))
+    inside = bool(np.all(q >= robot.lower - LIMIT_SLACK)
+                  and np.all(q <= robot.upper + LIMIT_SLACK))
     position, angle = (float(e) for e in pose_errors(target, robot.fk(q)))
     ok = inside and position <= POSITION_TOLERANCE and angle <= ORIENTATION_TOLERANCE
     return ok, position, angle, inside
@@ -354,7 +357,8 @@ def run_benchmark(robots=ROBOTS, solvers=SOLVERS, sets=TARGET_SETS, targets: int
 
     Cold sets: ``targets`` poses (``slow_targets`` for the paper preset and pyswarms, the first
     of the same set), every solver seeded with the mid-range configuration, as the node seeds a
-    request that carries none when it has no solution yet. The square (SQUARE_ROUNDS times): ``square_poses`` poses from the home pose, each solver seeded
+    request that carries none when it has no solution yet. The square (SQUARE_ROUNDS times):
+    ``square_poses`` poses from the home pose, each solver seeded
     with its own previous answer (home for the first). ``factories`` adds or replaces adaptors
     by name. Returns the result rows and how each solver was set up.
     """
@@ -389,7 +393,8 @@ SQUARE_ROUNDS = 3      # the tracked square is run this many times per solver, i
 
 def _run_set(robot, set_name, poses, peers, table, slow_targets, progress) -> None:
     """Cold sets: every solver on each pose before the next pose, in a seeded random order
-    (machine noise and the caches' state fall on all alike). The square is tracking, which a user does in a loop of calls to
+    (machine noise and the caches' state fall on all alike). The square is tracking, which a user
+    does in a loop of calls to
     one solver: each solver tracks the whole square, solvers in turns, SQUARE_ROUNDS times."""
     order = list(peers)
     if not order:
@@ -583,15 +588,15 @@ def loop_table(loops: list[LoopRow]) -> str:
     lines = ["| Robot | ours: run_swarm [µs/gen] | floor: compiled FK of the 50 particles [µs] | "
              "FK + paper cost [µs] | pyswarms [µs/iter] | paper [µs/gen] | paper / ours |",
              "|---|---|---|---|---|---|---|"]
-    for l in loops:
-        ps = "not available" if l.pyswarms_us is None else f"{l.pyswarms_us:.0f}"
-        lines.append(f"| {l.robot} | {l.ours_us:.0f} | {l.fk_floor_us:.0f} | {l.fk_cost_us:.0f} | "
-                     f"{ps} | {l.paper_us:.0f} | {l.paper_us / l.ours_us:.0f}× |")
+    for row in loops:
+        ps = "not available" if row.pyswarms_us is None else f"{row.pyswarms_us:.0f}"
+        lines.append(f"| {row.robot} | {row.ours_us:.0f} | {row.fk_floor_us:.0f} | "
+                     f"{row.fk_cost_us:.0f} | "
+                     f"{ps} | {row.paper_us:.0f} | {row.paper_us / row.ours_us:.0f}× |")
     return "\n".join(lines)
 
 
 def versions_line(setups: list[Setup]) -> str:
-    from .bench import machine_line
     libs = list(dict.fromkeys(s.version for s in setups if s.version))
     if libs:
         libs.append(_version("scipy"))
@@ -641,7 +646,8 @@ def plot(rows: list[Row], path: Path) -> None:
            title="IK peers: 1e-6 m / 1e-5 rad by our FK (large, outlined: SDA20D)")
     ax.set_ylim(-5, 105)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))   # outside: no point hidden
+    # outside: no point hidden
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
-import platform
 import statistics
 import sys
 import time
@@ -19,9 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .core import IkSolver, PsoParams, load_robot, path_joint_steps, square_path
-from .core.warmup import warm_up
-from .core.costs import paper_orientation_error
+from ..core import IkSolver, PsoParams, load_robot, path_joint_steps, square_path
+from ..core.costs import paper_orientation_error
+from ..core.warmup import warm_up
+from .common import machine_line
 
 # The paper's Table 4, 6, 8, 10 "Average" rows: time per trajectory [s], orientation error
 # (the paper's unit, not stated), position error [mm], average generations per pose.
@@ -34,7 +33,8 @@ PAPER_AVERAGES = {
 PAPER_TABLES = {("sia20d", "quaternion"): (3, 4), ("sda20d", "quaternion"): (5, 6),
                 ("sia20d", "matrix"): (7, 8), ("sda20d", "matrix"): (9, 10)}
 # The square's plane: vertical, facing the robot (normal +x), first side along +y, then up +z.
-SQUARE = dict(side=0.25, points_per_side=25, normal=(1.0, 0.0, 0.0), first_direction=(0.0, 1.0, 0.0))
+SQUARE = dict(side=0.25, points_per_side=25, normal=(1.0, 0.0, 0.0),
+              first_direction=(0.0, 1.0, 0.0))
 
 
 @dataclass
@@ -84,7 +84,8 @@ def _row(label, time_s, ori, paper_ori, pos, gen, solved="", step=""):
         return "" if x is None or x == "" else format(x, spec)
     # seconds as the paper prints them; three significant digits below 0.1 s (ours: ms a square)
     time_spec = ".3f" if time_s in (None, "") or time_s >= 0.1 else ".3g"
-    return (f"| {label} | {fmt(time_s, time_spec)} | {fmt(ori, '.2E')} | {fmt(paper_ori, '.2E')} | "
+    return (f"| {label} | {fmt(time_s, time_spec)} | {fmt(ori, '.2E')} | "
+            f"{fmt(paper_ori, '.2E')} | "
             f"{fmt(pos, '.2E')} | {fmt(gen, '.1f')} | {solved} | {step} |")
 
 
@@ -175,19 +176,6 @@ def plot_runs(robot, runs: list[Run], objective: str, preset: str, folder: Path)
     return written
 
 
-def machine_line() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return (f"Machine: {cpu}, {os.cpu_count()} cores; Python {platform.python_version()}, "
-            f"numpy {np.__version__}")
-
-
 def parse_overrides(items: list[str]) -> dict:
     """``FIELD=VALUE`` strings -> PsoParams overrides, each VALUE converted to its field's type."""
     defaults = PsoParams()
@@ -255,26 +243,23 @@ def run_experiment(robot_name, objective, preset, runs, seed, plots, overrides, 
 
 
 def main(argv=None) -> int:
+    """The paper tables (``pso-ik-bench peers`` and ``paths``: see :func:`.cli.main`)."""
     argv = sys.argv[1:] if argv is None else argv
-    if argv and argv[0] == "peers":              # pso-ik-bench peers ...: pso_ik_ros/peers.py
-        from . import peers
-        return peers.main(argv[1:])
-    if argv and argv[0] == "paths":              # pso-ik-bench paths ...: pso_ik_ros/path_bench.py
-        from . import path_bench
-        return path_bench.main(argv[1:])
     parser = argparse.ArgumentParser(prog="pso-ik-bench", description=__doc__.split("\n")[0])
     parser.add_argument("--robot", default="sia20d", help="built-in name or robot YAML path")
     parser.add_argument("--objective", default=None, help="default: the preset's",
                         choices=["quaternion", "matrix", "quaternion_invariant"])
     parser.add_argument("--preset", default="paper", choices=["paper", "default"])
     parser.add_argument("--runs", type=int, default=30, help="trajectory runs (default 30)")
-    parser.add_argument("--seed", type=int, default=0, help="random seed of run 1 (run k: seed+k-1)")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="random seed of run 1 (run k: seed+k-1)")
     parser.add_argument("--desired-error", type=float, default=None,
                         help="override the preset's stop threshold [cost units]")
     parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                         help="override a PsoParams field, e.g. --set inertia_min=0 (repeatable)")
     parser.add_argument("--plots", metavar="DIR", help="write PNG figures to DIR")
-    parser.add_argument("--output", metavar="FILE", help="also write the tables to FILE (markdown)")
+    parser.add_argument("--output", metavar="FILE",
+                        help="also write the tables to FILE (markdown)")
     parser.add_argument("--all", action="store_true",
                         help="both robots (x quaternion and matrix objectives for --preset paper)")
     parser.add_argument("--random-poses", type=int, metavar="N",

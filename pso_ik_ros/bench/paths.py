@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .core import IkSolver, circle_path, line_path, load_robot, square_path
-from .core.planner import PlannerParams, plan_path
-from .core.targets import random_configurations
+from ..core import IkSolver, circle_path, line_path, load_robot, square_path
+from ..core.planner import PlannerParams, plan_path
+from ..core.targets import random_configurations
 
 FAMILIES = ("circle", "line", "square", "constructed")
 
@@ -45,7 +45,8 @@ def make_path(robot, family: str, rng: np.random.Generator):
     first = np.cross(normal, rng.normal(size=3))
     pose = robot.fk(start)
     if family == "circle":
-        return circle_path(pose, radius=0.08, points=60, normal=normal, first_direction=first), start
+        return (circle_path(pose, radius=0.08, points=60, normal=normal,
+                            first_direction=first), start)
     if family == "line":
         return line_path(pose, first, length=0.2, points=40), start
     if family == "square":

@@ -1,0 +1,110 @@
+"""The pso_ik node, with robot_state_publisher and RViz if asked.
+
+    ros2 launch pso_ik_ros pso_ik.launch.py                       # SIA20D, node + state publisher
+    ros2 launch pso_ik_ros pso_ik.launch.py robot:=sda20d namespace:=right rviz:=true
+    ros2 launch pso_ik_ros pso_ik.launch.py robot:=/path/to/my_robot.yaml state_publisher:=false
+
+Arguments:
+  robot            built-in robot (sia20d, sda20d) or the path of a params file (config/*.yaml
+                   form: a DH ``robot:`` block, or ``robot_description`` + base_link/tip_link)
+  namespace        namespace of every node started ('' = none): the service is then
+                   /<namespace>/pso_ik/solve_ik
+  state_publisher  start robot_state_publisher with the robot's URDF: for a DH robot the text
+                   ``pso-ik-urdf <robot>`` prints, for a URDF robot its robot_description
+  rviz             start rviz2 with rviz/pso_ik.rviz (RobotModel, TF, ~/path_markers), its
+                   topics and fixed frame adapted to the namespace and the robot's base frame
+
+The node gets the params file itself (``parameters=[file]``), as ``--params-file`` would give it.
+"""
+import os
+import tempfile
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, LogInfo, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+PACKAGE = "pso_ik_ros"
+BUILTIN_ROBOTS = ("sia20d", "sda20d")
+
+
+def _params_file(robot: str, share: str) -> str:
+    if robot in BUILTIN_ROBOTS:
+        return os.path.join(share, "config", f"{robot}.yaml")
+    path = os.path.abspath(os.path.expanduser(robot))
+    if not os.path.isfile(path):
+        raise RuntimeError(f"robot:={robot!r} is neither a built-in robot "
+                           f"({', '.join(BUILTIN_ROBOTS)}) nor an existing params file")
+    return path
+
+
+def _robot_description(params_file: str):
+    """(URDF text, base frame) of the robot in ``params_file``."""
+    from pso_ik_ros.core import flat_parameters, load_robot, urdf_from_robot
+
+    robot = load_robot(params_file)
+    urdf = flat_parameters(params_file).get("robot_description")
+    if not urdf:                                  # a DH robot: what `pso-ik-urdf FILE` prints
+        urdf = urdf_from_robot(robot)
+    return urdf, robot.base_frame
+
+
+def _rviz_config(share: str, namespace: str, base_frame: str) -> str:
+    """rviz/pso_ik.rviz, or a copy of it with the namespaced topics and the base frame."""
+    path = os.path.join(share, "rviz", "pso_ik.rviz")
+    prefix = f"/{namespace.strip('/')}" if namespace.strip("/") else ""
+    if not prefix and base_frame == "base_link":
+        return path
+    with open(path) as f:
+        text = f.read()
+    text = (text.replace("Value: /robot_description", f"Value: {prefix}/robot_description")
+            .replace("Value: /pso_ik/path_markers", f"Value: {prefix}/pso_ik/path_markers")
+            .replace("Fixed Frame: base_link", f"Fixed Frame: {base_frame}"))
+    handle, copy = tempfile.mkstemp(prefix="pso_ik_", suffix=".rviz")
+    with os.fdopen(handle, "w") as f:
+        f.write(text)
+    return copy
+
+
+def _launch_setup(context, *args, **kwargs):
+    share = get_package_share_directory(PACKAGE)
+    robot = LaunchConfiguration("robot").perform(context)
+    namespace = LaunchConfiguration("namespace").perform(context)
+    state_publisher = LaunchConfiguration("state_publisher").perform(context) == "true"
+    rviz = LaunchConfiguration("rviz").perform(context) == "true"
+    params_file = _params_file(robot, share)
+
+    actions = [
+        LogInfo(msg=f"pso_ik: robot {robot!r} from {params_file}"),
+        Node(package=PACKAGE, executable="pso_ik_node", name="pso_ik", namespace=namespace,
+             parameters=[params_file], output="screen", emulate_tty=True),
+    ]
+    if state_publisher or rviz:
+        urdf, base_frame = _robot_description(params_file)
+    if state_publisher:
+        # robot_state_publisher (C++) publishes <namespace>/robot_description and the TF of
+        # the joint states it receives on <namespace>/joint_states.
+        actions.append(Node(package="robot_state_publisher", executable="robot_state_publisher",
+                            namespace=namespace, output="screen",
+                            parameters=[{"robot_description": urdf}]))
+    if rviz:
+        actions.append(Node(package="rviz2", executable="rviz2", namespace=namespace,
+                            arguments=["-d", _rviz_config(share, namespace, base_frame)],
+                            output="screen"))
+    return actions
+
+
+def generate_launch_description():
+    return LaunchDescription([
+        DeclareLaunchArgument("robot", default_value="sia20d",
+                              description="built-in robot (sia20d, sda20d) or params-file path"),
+        DeclareLaunchArgument("namespace", default_value="",
+                              description="namespace of the nodes ('' = none)"),
+        DeclareLaunchArgument("rviz", default_value="false", choices=["true", "false"],
+                              description="start rviz2 with rviz/pso_ik.rviz"),
+        DeclareLaunchArgument("state_publisher", default_value="true",
+                              choices=["true", "false"],
+                              description="start robot_state_publisher with the robot's URDF"),
+        OpaqueFunction(function=_launch_setup),
+    ])

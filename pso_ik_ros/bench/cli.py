@@ -1,0 +1,22 @@
+"""pso-ik-bench: ``pso-ik-bench [ARGS]`` runs the paper tables (:mod:`.paper`),
+``pso-ik-bench peers ...`` the peer comparison (:mod:`.peers`), ``pso-ik-bench paths ...`` the
+Path bench (:mod:`.paths`)."""
+from __future__ import annotations
+
+import sys
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "peers":              # pso-ik-bench peers ...: bench/peers.py
+        from . import peers
+        return peers.main(argv[1:])
+    if argv and argv[0] == "paths":              # pso-ik-bench paths ...: bench/paths.py
+        from . import paths
+        return paths.main(argv[1:])
+    from . import paper
+    return paper.main(argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
