@@ -68,7 +68,8 @@ def main(argv=None) -> int:
         answer = future.result()
         print(f"\n~/solve_ik of the home pose: success={answer.success}, "
               f"{answer.position_error * 1e3:.2e} mm, {answer.orientation_error:.2e} rad, "
-              f"{answer.generations} generations, {answer.solve_time:.3f} s - {answer.message}")
+              f"{answer.generations} generations, {answer.solve_time * 1e3:.3f} ms - "
+              f"{answer.message}")
 
         targets = square_path(home)
         wait_for(lambda: publisher.get_subscription_count() > 0, 10.0, spin)
