@@ -420,6 +420,19 @@ def _row_scratch(n):
 
 
 @njit(**_JIT)
+def _damped_gram(j, m, n, damping2, a):
+    """a[:m, :m] = J J^T + damping2 I for the first m rows of j (m, n)."""
+    for i in range(m):
+        for k in range(i + 1):
+            s = 0.0
+            for c in range(n):
+                s += j[i, c] * j[k, c]
+            a[i, k] = s
+            a[k, i] = s
+        a[i, i] += damping2
+
+
+@njit(**_JIT)
 def _evaluate(links, prismatic, target, cfg, q, tips, jac, err, scal, r, scratch):
     """FK, Jacobian and residual of row r into its state (cost, errors, solved flag)."""
     t, cs, fr = scratch
@@ -488,15 +501,8 @@ def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, 
             if (qj <= lower[j] and descent < 0.0) or (qj >= upper[j] and descent > 0.0):
                 for i in range(m):
                     jw[i, j] = 0.0
-    lam2 = scal[r, S_DAMPING] * scal[r, S_DAMPING]
+    _damped_gram(jw, m, n, scal[r, S_DAMPING] * scal[r, S_DAMPING], a)
     for i in range(m):
-        for k in range(i + 1):
-            s = 0.0
-            for j in range(n):
-                s += jw[i, j] * jw[k, j]
-            a[i, k] = s
-            a[k, i] = s
-        a[i, i] += lam2
         y[i] = err[r, i]
     _chol_solve(a, y, m)
     largest = 0.0
@@ -806,18 +812,12 @@ def self_motion(links, prismatic, limits, q, gain, position_only):
             continue
         _chain(links, prismatic, q[b:b + 1], t, cs, fr)
         _jacobian(prismatic, fr, t, 0, jac)
+        _damped_gram(jac, m, n, 1e-6, a)
         for i in range(m):
             s = 0.0
             for j in range(n):
                 s += jac[i, j] * pull[j]
             y[i] = s
-            for k in range(i + 1):
-                s = 0.0
-                for j in range(n):
-                    s += jac[i, j] * jac[k, j]
-                a[i, k] = s
-                a[k, i] = s
-            a[i, i] += 1e-6
         _chol_solve(a, y, m)
         for j in range(n):
             s = pull[j]
