@@ -20,11 +20,6 @@ CostFn = Callable[[np.ndarray], np.ndarray]
 OBJECTIVES = ("quaternion", "matrix", "quaternion_invariant")
 
 
-def _row_norm(x: np.ndarray) -> np.ndarray:
-    """Euclidean norm of each row of (P, k): cheaper than np.linalg.norm for small arrays."""
-    return np.sqrt(np.einsum("...i,...i->...", x, x))
-
-
 def _flat_poses(poses: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(poses, dtype=float).reshape(-1, 4, 4))
 
@@ -38,18 +33,23 @@ def kernel_objective(objective: str, conversion: str = "paper") -> tuple[int, in
     return codes[objective], kernels.CONV_PAPER if conversion == "paper" else kernels.CONV_SHEPPERD
 
 
-def _kernel_cost(target: np.ndarray, objective: str, weight: float,
-                 conversion: str = "paper") -> CostFn:
-    code, conv = kernel_objective(objective, conversion)
+def kernel_cost_fn(target: np.ndarray, code: int, conversion: int, weight: float) -> CostFn:
+    """The objective given by its kernel codes (:func:`kernel_objective`) and weight for one
+    target (4, 4): poses (..., 4, 4) -> costs (...)."""
     target = np.ascontiguousarray(target, dtype=float)
 
     def cost(poses: np.ndarray) -> np.ndarray:
         flat = _flat_poses(poses)
         out = np.empty(len(flat))
-        kernels.pose_costs(target, flat, code, conv, weight, out)
+        kernels.pose_costs(target, flat, code, conversion, weight, out)
         return out.reshape(np.shape(poses)[:-2])
 
     return cost
+
+
+def _kernel_cost(target: np.ndarray, objective: str, weight: float,
+                 conversion: str = "paper") -> CostFn:
+    return kernel_cost_fn(target, *kernel_objective(objective, conversion), weight)
 
 
 def position_error_mm(target: np.ndarray, poses: np.ndarray) -> np.ndarray:

@@ -13,7 +13,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from . import kernels
-from .costs import kernel_objective, make_cost_fn, pose_errors, position_error_mm
+from .costs import kernel_cost_fn, kernel_objective, pose_errors
 from .local import LocalParams, Rows, lm_config, solve_batch
 from .pso import PsoParams, run_swarm
 from .robot import Robot
@@ -121,18 +121,11 @@ class IkSolver:
 
     def cost_fn(self, target: np.ndarray):
         """The configured objective for ``target`` (4, 4): poses (P, 4, 4) -> costs (P,)."""
-        p = self.params
-        if self.position_only:
-            return lambda poses: position_error_mm(target, poses)
-        return make_cost_fn(target, p.objective, quaternion_weight=p.quaternion_weight,
-                            matrix_weight=p.matrix_weight,
-                            quaternion_conversion=p.quaternion_conversion)
+        return kernel_cost_fn(target, *self._objective)
 
     def _cost(self, target: np.ndarray, tip: np.ndarray) -> float:
         """The objective (paper units) of one tool pose (4, 4)."""
-        out = np.empty(1)
-        kernels.pose_costs(target, tip[None], *self._objective, out)
-        return float(out[0])
+        return float(self.cost_fn(target)(tip[None])[0])
 
     def solve(self, target: np.ndarray, seed=None, timeout: float | None = None) -> IkResult:
         """Joints that put the tool at ``target`` (4, 4) [m]; ``seed`` (n,) [rad] or None;
