@@ -1,6 +1,6 @@
 """pso-ik-bench: ``pso-ik-bench [ARGS]`` runs the paper tables (:mod:`.paper`),
 ``pso-ik-bench peers ...`` the peer comparison (:mod:`.peers`), ``pso-ik-bench paths ...`` the
-Path bench (:mod:`.paths`)."""
+Path bench (:mod:`.paths`), ``pso-ik-bench modes ...`` the redundancy modes (:mod:`.modes`)."""
 from __future__ import annotations
 
 import sys
@@ -14,6 +14,9 @@ def main(argv=None) -> int:
     if argv and argv[0] == "paths":              # pso-ik-bench paths ...: bench/paths.py
         from . import paths
         return paths.main(argv[1:])
+    if argv and argv[0] == "modes":              # pso-ik-bench modes ...: bench/modes.py
+        from . import modes
+        return modes.main(argv[1:])
     from . import paper
     return paper.main(argv)
 

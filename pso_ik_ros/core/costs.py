@@ -97,6 +97,55 @@ def make_cost_fn(target: np.ndarray, objective: str, *, quaternion_weight: float
     raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
 
 
+# Joint-space terms of the redundancy-resolution modes (pick_ik's goals), by name: the column of
+# each one's weight in the kernels' weight vector. Every term is a cost, lower is better.
+JOINT_TERMS = {"distance": kernels.W_DISTANCE, "manipulability": kernels.W_MANIPULABILITY,
+               "limits": kernels.W_LIMITS}
+
+
+def make_joint_cost(robot, weights: np.ndarray, ref, position_only: bool = False) -> CostFn:
+    """The weighted sum of the joint terms (weights (kernels.W_SIZE,), see JOINT_TERMS):
+    joints (B, n) or (n,) [rad] -> costs (B,) or a float; ``ref`` (n,): the distance's
+    reference; ``position_only``: the manipulability of the 3 position rows of J. The
+    arithmetic is the search's own (:func:`.kernels.objective_values`)."""
+    links, prismatic = robot.kernel_args
+    weights = np.ascontiguousarray(weights, dtype=float)
+    ref = np.ascontiguousarray(robot.mid if ref is None else ref, dtype=float)
+
+    def cost(q: np.ndarray):
+        q = np.asarray(q, dtype=float)
+        rows = np.ascontiguousarray(q.reshape(-1, robot.dof))
+        out = np.empty(len(rows))
+        kernels.objective_values(links, prismatic, robot.limits, rows, ref, weights,
+                                 bool(position_only), out)
+        return float(out[0]) if q.ndim == 1 else out
+
+    return cost
+
+
+def _term(name: str, robot, ref=None, position_only: bool = False) -> CostFn:
+    weights = np.zeros(kernels.W_SIZE)
+    weights[JOINT_TERMS[name]] = 1.0
+    return make_joint_cost(robot, weights, ref, position_only)
+
+
+def make_distance_cost(robot, ref) -> CostFn:
+    """||q - ref||_2 [rad]: minimal displacement from ``ref`` (the seed)."""
+    return _term("distance", robot, ref)
+
+
+def make_manipulability_cost(robot, position_only: bool = False) -> CostFn:
+    """-sqrt(det(J J^T)) (Yoshikawa's manipulability, negated: lower is better); J is the
+    geometric Jacobian (m, rad), its 3 position rows if ``position_only``."""
+    return _term("manipulability", robot, position_only=position_only)
+
+
+def make_limits_cost(robot) -> CostFn:
+    """-(min over joints of the distance to the nearer limit / range): 0 at a limit, -0.5 with
+    every joint mid-range."""
+    return _term("limits", robot)
+
+
 def pose_errors(target: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Position error [m] and geodesic orientation error [rad] of poses (..., 4, 4) to target
     (4, 4), or pose by pose to targets (..., 4, 4). Scalars for one pose."""

@@ -15,6 +15,7 @@ import numpy as np
 from . import kernels
 from .costs import kernel_cost_fn, kernel_objective, pose_errors
 from .local import LocalParams, Rows, lm_config, solve_batch
+from .modes import Objectives, SearchParams, search
 from .pso import PsoParams, run_swarm
 from .robot import Robot
 from .targets import random_configurations
@@ -27,7 +28,10 @@ class IkResult:
     q: joints (n,) [rad], inside the limits; success: both errors within the solver's
     tolerances; position_error [m]; orientation_error [rad], geodesic angle; cost: the
     objective's value (paper units: mm + weighted orientation); generations: swarm generations
-    run (0 when the seed already met the goal); solve_time [s]; reason: what ended the search.
+    run (0 when the seed already met the goal); solve_time [s]; reason: what ended the search;
+    mode: the redundancy-resolution mode that chose q (:mod:`.modes`); objective: that mode's
+    weighted cost of q, lower is better (``distance``: ||q - seed|| [rad]; ``manipulability``:
+    -sqrt(det(J J^T)); ``limits``: -margin; ``speed``: 0).
     """
 
     q: np.ndarray
@@ -38,6 +42,8 @@ class IkResult:
     generations: int
     solve_time: float
     reason: str
+    mode: str = "speed"
+    objective: float = 0.0
 
 
 class IkSolver:
@@ -49,13 +55,13 @@ class IkSolver:
     ``numpy.random.Generator``. ``timeout`` [s]: the time budget of one solve (None: none);
     the best found so far is returned when it runs out, ``success`` saying whether it meets the
     tolerances. ``position_only``: ignore the orientation (a symmetric tool), in the search and
-    in the success test.
+    in the success test. ``search``: the settings of the modes' search over the solution set.
     """
 
     def __init__(self, robot: Robot, params: PsoParams | None = None, rng=None, *,
                  local: LocalParams | None = None, position_tolerance: float = 1e-6,
                  orientation_tolerance: float = 1e-5, timeout: float | None = None,
-                 position_only: bool = False):
+                 position_only: bool = False, search: SearchParams | None = None):
         if not (position_tolerance > 0 and orientation_tolerance > 0):
             raise ValueError("IkSolver: tolerances must be > 0 (metres, radians)")
         if timeout is not None and not timeout > 0:
@@ -63,6 +69,7 @@ class IkSolver:
         self.robot = robot
         self.params = params if params is not None else PsoParams.preset("default")
         self.local = local if local is not None else LocalParams()
+        self.search = search if search is not None else SearchParams()
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         # the kernels' own generator (restarts, r1 and r2), seeded from rng: solves repeat
         self._kernel_rng = np.array([self.rng.integers(2 ** 63)], dtype=np.uint64)
@@ -127,11 +134,59 @@ class IkSolver:
         """The objective (paper units) of one tool pose (4, 4)."""
         return float(self.cost_fn(target)(tip[None])[0])
 
-    def solve(self, target: np.ndarray, seed=None, timeout: float | None = None) -> IkResult:
+    def solve(self, target: np.ndarray, seed=None, timeout: float | None = None,
+              mode: str | Objectives = "speed") -> IkResult:
         """Joints that put the tool at ``target`` (4, 4) [m]; ``seed`` (n,) [rad] or None;
-        ``timeout`` [s] overrides the solver's budget for this call.
+        ``timeout`` [s] overrides the solver's budget for this call. ``mode``: a name of
+        :data:`.modes.MODES` or :class:`.modes.Objectives`; ``speed`` returns the first
+        solution within tolerance, the others search the solution set from it until the budget
+        ends (:meth:`solve_many`). ValueError naming a bad target, seed or mode."""
+        objectives = Objectives.of(mode)
+        if not objectives.searches:
+            return self._solve(target, seed, timeout)
+        return self.solve_many(target, 1, seed, timeout, distinct=0.0, mode=objectives)[0]
 
-        Stages, each only if the one before did not meet the tolerances:
+    def solve_many(self, target: np.ndarray, count: int, seed=None,
+                   timeout: float | None = None, distinct: float = 0.5,
+                   mode: str | Objectives = "speed") -> list[IkResult]:
+        """Up to ``count`` solutions of ``target`` (4, 4) [m], each within tolerance, each pair
+        at least ``distinct`` [rad] apart (max over joints), best first by the mode's objective
+        (``speed``: in the order found). The first solution comes as :meth:`solve` finds it;
+        the swarm over the solution set (:func:`.modes.search`) then runs until the budget
+        ends (``speed``: until ``count`` are found; no budget: ``search.max_generations``).
+        When no solution is found, the one best result (``success`` false) comes back."""
+        if not (isinstance(count, int) and count >= 1):
+            raise ValueError(f"count must be an integer >= 1, got {count!r}")
+        if not (math.isfinite(distinct) and distinct >= 0):
+            raise ValueError(f"distinct must be a finite number >= 0 [rad], got {distinct!r}")
+        objectives = Objectives.of(mode)
+        start = time.perf_counter()
+        budget = self.timeout if timeout is None else timeout
+        deadline = None if budget is None else start + budget
+        first = self._solve(target, seed, budget)
+        robot, name = self.robot, objectives.name
+        ref = robot.mid if seed is None else self.check_seed(seed)
+        cost = objectives.cost_fn(robot, ref, self.position_only)
+        if not first.success or (count == 1 and not objectives.searches):
+            return [dataclasses.replace(first, mode=name, objective=cost(first.q),
+                                        solve_time=time.perf_counter() - start)]
+        target = np.array(target, dtype=float, order="C")
+        found = search(self, target, first.q, objectives, ref, deadline, self.search, count,
+                       distinct)
+        chosen = found.distinct(count, distinct)
+        if not len(chosen):
+            return [dataclasses.replace(first, mode=name, objective=cost(first.q))]
+        reason = (f"{name} mode: best of {len(found.q)} solutions found in "
+                  f"{found.generations} generations of the search after {first.reason}")
+        results = [dataclasses.replace(self._result(target, found.q[i].copy(), first.generations,
+                                                    start, reason),
+                                       mode=name, objective=float(found.cost[i]))
+                   for i in chosen]
+        elapsed = time.perf_counter() - start
+        return [dataclasses.replace(r, solve_time=elapsed) for r in results]
+
+    def _solve(self, target: np.ndarray, seed=None, timeout: float | None = None) -> IkResult:
+        """The first solution (``speed`` mode). Stages, each only if the one before did not meet the tolerances:
         1. one batch of Levenberg-Marquardt rows (``starts`` > 0, or a seed with ``refine``):
            the seed, then the library configurations nearest the target (random ones without
            a library), stepped best-first with random restarts; a seed near its solution

@@ -1,0 +1,231 @@
+"""Redundancy resolution: which of a redundant arm's many solutions a solve returns.
+
+A 7- or 8-joint arm reaches most poses along a whole self-motion manifold (one or two
+dimensions), often in several families (elbow up or down, wrist flipped). ``speed`` returns the
+first solution within tolerance. The other modes search that solution set for the best one by
+a weighted cost of named terms (:class:`Objectives`, each term a factory in :mod:`.costs`, as
+pick_ik builds its goals), until the budget ends:
+
+- ``distance``: the smallest ||q - seed||_2 (TRAC-IK's Distance);
+- ``manipulability``: the largest sqrt(det(J J^T)) (Yoshikawa; TRAC-IK's Manip1);
+- ``limits``: the largest joint-limit margin, min over joints of the distance to the nearer
+  limit / range (bio_ik's and pick_ik's "avoid joint limits").
+
+The pose stays a constraint: every candidate is inside the solver's tolerances. The search is a
+swarm over the solution set (:func:`.kernels.modes_run`): particles move by PSO, are projected
+back onto the set by Levenberg-Marquardt (the memetic step), then take null-space steps down
+the cost's gradient (the planner's self-motion), each projected again.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import kernels
+from .costs import JOINT_TERMS, make_joint_cost
+from .local import Rows, lm_config
+
+TERMS = tuple(JOINT_TERMS)
+
+
+@dataclass(frozen=True)
+class Objectives:
+    """Weights of the named cost terms a mode minimises (all 0: ``speed``, no search).
+
+    distance: weight of ||q - ref||_2 [1/rad] (ref: the seed, else mid-range);
+    manipulability: weight of -sqrt(det(J J^T)) (J: the geometric Jacobian, m and rad);
+    limits: weight of -(min over joints of the distance to the nearer limit / range).
+    """
+
+    distance: float = 0.0
+    manipulability: float = 0.0
+    limits: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in TERMS:
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"Objectives: {name} weight must be a finite number >= 0, "
+                                 f"got {value!r}")
+
+    @classmethod
+    def of(cls, mode: "str | Objectives") -> "Objectives":
+        """The objectives of a mode name (one of :data:`MODES`) or the objectives given;
+        ValueError naming an unknown mode."""
+        if isinstance(mode, Objectives):
+            return mode
+        if mode not in MODES:
+            raise ValueError(f"unknown mode {mode!r}; modes: {', '.join(MODES)}")
+        return MODES[mode]
+
+    @property
+    def weights(self) -> np.ndarray:
+        """(kernels.W_SIZE,) float64, the kernels' order."""
+        out = np.zeros(kernels.W_SIZE)
+        for name, column in JOINT_TERMS.items():
+            out[column] = getattr(self, name)
+        return out
+
+    def cost_fn(self, robot, ref: np.ndarray, position_only: bool = False):
+        """The weighted cost: joints (B, n) [rad] -> (B,) (:func:`.costs.make_joint_cost`)."""
+        return make_joint_cost(robot, self.weights, ref, position_only)
+
+    @property
+    def searches(self) -> bool:
+        """Whether any term has weight (else the first solution is the answer)."""
+        return any(getattr(self, name) > 0 for name in TERMS)
+
+    @property
+    def name(self) -> str:
+        """The mode's name, or ``custom(distance=..., ...)`` for other weights."""
+        for name, objectives in MODES.items():
+            if objectives == self:
+                return name
+        terms = ", ".join(f"{t}={getattr(self, t):g}" for t in TERMS if getattr(self, t) > 0)
+        return f"custom({terms})"
+
+
+MODES: dict[str, Objectives] = {
+    "speed": Objectives(),
+    "distance": Objectives(distance=1.0),
+    "manipulability": Objectives(manipulability=1.0),
+    "limits": Objectives(limits=1.0),
+}
+
+
+@dataclass(frozen=True)
+class SearchParams:
+    """Parameters of the search over the solution set (:func:`search`)."""
+
+    particles: int = 10                  # particles of the swarm over the solution set
+    max_generations: int = 40            # generations when a solve has no timeout
+    inertia: float = 0.5                 # w of eq. (1), constant
+    c1: float = 1.5                      # acceleration towards each particle's own best
+    c2: float = 1.0                      # acceleration towards the swarm's best
+    velocity_limit: float = 0.15         # |V_j| <= velocity_limit * range_j [rad/generation]
+    swarm: bool = True                   # False: no PSO moves, each starting particle only
+                                         # descends (measures what the swarm adds)
+    projection_iterations: int = 10      # LM steps projecting a moved particle onto the set
+    first_iterations: int = 40           # LM steps projecting the starting particles
+    near_ref: float = 0.3                # particles drawn around ref, as a fraction of the swarm
+    ref_spread: float = 0.3              # their spread about ref [rad], Gaussian per joint
+    descent_steps: int = 3               # null-space steps per particle and generation
+    descent_iterations: int = 4          # LM steps projecting each null-space step
+    step_max: float = 0.4                # largest null-space step [rad] (max over joints)
+    step_min: float = 2e-3               # smallest one: below it a particle stops descending
+
+    def __post_init__(self) -> None:
+        if not (self.particles >= 1 and self.max_generations >= 1
+                and self.projection_iterations >= 1 and self.first_iterations >= 1
+                and 0 <= self.near_ref <= 1 and self.ref_spread >= 0 and self.descent_steps >= 0
+                and self.descent_iterations >= 1):
+            raise ValueError("SearchParams: particles, max_generations, projection_iterations, "
+                             "first_iterations, descent_iterations >= 1, descent_steps >= 0, "
+                             "0 <= near_ref <= 1, ref_spread >= 0")
+        if not (self.inertia >= 0 and self.c1 >= 0 and self.c2 >= 0
+                and self.velocity_limit > 0 and 0 < self.step_min <= self.step_max):
+            raise ValueError("SearchParams: inertia, c1, c2 >= 0, velocity_limit > 0, "
+                             "0 < step_min <= step_max")
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """What a search found: solutions q (k, n) [rad], all inside tolerance, with their costs
+    (k,), sorted best first (cost, then order found); generations run."""
+
+    q: np.ndarray
+    cost: np.ndarray
+    generations: int
+
+    def distinct(self, count: int, spacing: float) -> np.ndarray:
+        """Indices of up to ``count`` candidates, best first, each at least ``spacing`` [rad]
+        (max over joints) from every one taken before it."""
+        taken: list[int] = []
+        for i in range(len(self.q)):
+            if len(taken) == count:
+                break
+            if all(np.max(np.abs(self.q[i] - self.q[k])) >= spacing for k in taken):
+                taken.append(i)
+        return np.array(taken, dtype=int)
+
+
+def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives,
+           ref: np.ndarray, deadline: float | None, params: SearchParams,
+           count: int = 1, spacing: float = 0.0) -> Candidates:
+    """Search the solution set of ``target`` (4, 4) [m] from the first solution ``first`` (n,)
+    for the lowest weighted cost of ``objectives`` (``ref`` (n,): the distance's reference)
+    until ``deadline`` (perf_counter seconds; None: ``params.max_generations``). The swarm
+    starts at ``first``, ``ref`` and the solver's cold starts (:meth:`.IkSolver.starts`).
+    With no cost (``speed``) it ends once ``count`` solutions ``spacing`` apart are found."""
+    robot = solver.robot
+    p, n = params.particles, robot.dof
+    x = np.empty((p, n))
+    x[0] = first
+    near = min(p - 1, round(params.near_ref * p))
+    if near:
+        x[1] = ref
+        noise = solver.rng.normal(0.0, params.ref_spread, (near - 1, n))
+        x[2:near + 1] = np.clip(ref + noise, robot.lower, robot.upper)
+    if p > near + 1:
+        x[near + 1:] = solver.starts(target, p - near - 1)
+    target = np.ascontiguousarray(target, dtype=float)
+    tolerances = (solver.position_tolerance, solver.orientation_tolerance,
+                  solver.position_only)
+    local = solver.local
+    cfg = lm_config(dataclasses.replace(local, max_iterations=params.projection_iterations),
+                    *tolerances)
+    descent_cfg = lm_config(dataclasses.replace(local,
+                                                max_iterations=params.descent_iterations),
+                            *tolerances)
+    settings = np.empty(kernels.M_SIZE)
+    settings[kernels.M_INERTIA] = params.inertia
+    settings[kernels.M_C1], settings[kernels.M_C2] = params.c1, params.c2
+    settings[kernels.M_MOVE] = float(params.swarm)
+    settings[kernels.M_DESCENT_STEPS] = params.descent_steps
+    settings[kernels.M_STEP_MIN], settings[kernels.M_STEP_MAX] = params.step_min, params.step_max
+    settings[kernels.M_FIRST_ITER] = params.first_iterations
+    vmax = params.velocity_limit * (robot.upper - robot.lower)
+    v = np.zeros((p, n))
+    best_x, best_f = x.copy(), np.full(p, np.inf)
+    global_x = first.copy()
+    state = np.array([0.0, np.inf])
+    step = np.full(p, params.step_max)
+    f_now = np.empty(p)
+    rows, one = Rows(p, n), Rows(1, n)
+    links, prismatic = robot.kernel_args
+    weights = objectives.weights
+    ref = np.ascontiguousarray(ref, dtype=float)
+    found_q, found_f = [], []
+    generations = 0
+    while True:
+        kernels.modes_run(links, prismatic, robot.limits, target, cfg, descent_cfg, weights,
+                          ref, settings, vmax, x, v, best_x, best_f, global_x, state, step,
+                          f_now, solver._kernel_rng, 1, rows.q, rows.tips, rows.jac, rows.err,
+                          rows.scal, one.q, one.tips, one.jac, one.err, one.scal)
+        generations += 1
+        inside = f_now < np.inf
+        if inside.any():
+            found_q.append(x[inside].copy())
+            found_f.append(f_now[inside].copy())
+        if deadline is None:
+            if generations >= params.max_generations:
+                break
+        elif time.perf_counter() > deadline:
+            break
+        if not objectives.searches and found_q:
+            so_far = _sorted(found_q, found_f, generations)
+            if len(so_far.distinct(count, spacing)) >= count:
+                break
+    return _sorted(found_q, found_f, generations)
+
+
+def _sorted(found_q, found_f, generations) -> Candidates:
+    if not found_q:
+        return Candidates(np.zeros((0, 0)), np.zeros(0), generations)
+    q, f = np.concatenate(found_q), np.concatenate(found_f)
+    order = np.argsort(f, kind="stable")
+    return Candidates(q[order], f[order], generations)
