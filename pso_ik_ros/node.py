@@ -176,7 +176,8 @@ class PsoIkNode(Node):
         self.get_logger().info(
             f"serving {self.robot.name} ({self.robot.dof} joints, base frame "
             f"'{self.robot.base_frame}'), PSO preset '{config['pso.preset']}', tolerances "
-            f"{config['position_tolerance']:g} m / {config['orientation_tolerance']:g} rad")
+            f"{config['position_tolerance']:g} m / {config['orientation_tolerance']:g} rad, "
+            f"mode {config['mode']} (search {1e3 * config['search_timeout']:g} ms; Paths: speed)")
 
     # ---------------------------------------------------------------- parameters
 
@@ -332,27 +333,46 @@ class PsoIkNode(Node):
             target = pose_to_matrix(request.target, config["quaternion_norm_tolerance"],
                                     what="target")
             seed = self._seed(solver, request.seed)
+            objectives = config.objectives(request.mode)
+            count = max(1, request.max_solutions)
+            if count > config["max_solutions_limit"]:
+                raise ValueError(f"max_solutions = {request.max_solutions} is more than the "
+                                 f"node's max_solutions_limit {config['max_solutions_limit']}")
         except ValueError as exc:
             response.success, response.message = False, f"refused: {exc}"
             log.warning(f"solve_ik {response.message}")
             return response
-        result = solver.solve(target, seed=seed)
+        if count == 1 and not objectives.searches:
+            results = [solver.solve(target, seed=seed)]
+        else:
+            results = solver.solve_many(target, count, seed=seed,
+                                        timeout=config["search_timeout"],
+                                        distinct=config["solutions_distinct"], mode=objectives)
+        result = results[0]
         if result.success:
             with self._lock:
                 self._last_solution = result.q
+        stamp = self.get_clock().now().to_msg()
         response.success = result.success
         response.message = (("solved" if result.success else "not solved within tolerance")
                             + f": {result.reason}")
-        response.solution = joint_state(self.robot.joint_names, result.q,
-                                        self.get_clock().now().to_msg())
+        if count > 1:
+            response.message += f"; {len(results) if result.success else 0} of {count} " \
+                                f"solutions found"
+        response.solution = joint_state(self.robot.joint_names, result.q, stamp)
+        if result.success:
+            response.solutions = [joint_state(self.robot.joint_names, r.q, stamp)
+                                  for r in results]
+        response.objective = result.objective
         response.position_error = result.position_error
         response.orientation_error = result.orientation_error
         response.generations = result.generations
         response.solve_time = result.solve_time
         # Debug, as MoveIt's kinematics plugins log each solve: a client calling hundreds of
         # times a second must not flood /rosout; the response carries the same text.
-        log.debug(f"solve_ik: {response.message}; errors {result.position_error:.3g} m, "
-                  f"{result.orientation_error:.3g} rad; {result.generations} generations, "
+        log.debug(f"solve_ik ({result.mode}): {response.message}; errors "
+                  f"{result.position_error:.3g} m, {result.orientation_error:.3g} rad; "
+                  f"objective {result.objective:.6g}; {result.generations} generations, "
                   f"{result.solve_time * 1e3:.3f} ms")
         return response
 

@@ -16,6 +16,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.parameter import Parameter
 
 from .core import PRESETS, PsoParams
+from .core.modes import MODES, TERMS, Objectives
 
 
 class ParameterError(ValueError):
@@ -44,6 +45,10 @@ def _at_least(low):
 
 def _one_of(choices):
     return lambda value: None if value in choices else f"must be one of {', '.join(choices)}"
+
+
+# the service's modes: the core's, and custom (the objective_weights.* parameters)
+NODE_MODES = (*MODES, "custom")
 
 
 @dataclass(frozen=True)
@@ -105,6 +110,20 @@ SPECS: tuple[Spec, ...] = (
     Spec("timeout", float, 0.1, "time budget of one pose's solve [s] (MoveIt's "
          "kinematics_solver_timeout): the best found is returned when it runs out",
          check=_positive, range="> 0"),
+    Spec("mode", str, "speed", "redundancy resolution of the service when a request names none: "
+         "speed (the first solution within tolerance), distance (nearest the seed), "
+         "manipulability, limits (largest joint-limit margin), custom (objective_weights.*). "
+         "Paths always track in speed mode", check=_one_of(NODE_MODES),
+         range=" / ".join(NODE_MODES)),
+    *(Spec(f"objective_weights.{term}", float, 0.0, f"weight of the {term} term in mode "
+           f"custom", check=_non_negative, range=">= 0") for term in TERMS),
+    Spec("search_timeout", float, 0.005, "time budget of a solve in a mode other than speed, "
+         "or with max_solutions > 1 [s] (TRAC-IK's default 5 ms): the search uses all of it",
+         check=_positive, range="> 0"),
+    Spec("solutions_distinct", float, 0.5, "least distance between two returned solutions "
+         "[rad] (max over joints)", check=_non_negative, range=">= 0"),
+    Spec("max_solutions_limit", int, 32, "requests asking for more solutions are refused",
+         check=_at_least(1), range=">= 1"),
     Spec("position_only", bool, False, "ignore the tool orientation (a symmetric tool): "
          "solve and test the position only"),
     Spec("quaternion_norm_tolerance", float, 0.05, "quaternions within this of unit norm are "
@@ -184,9 +203,23 @@ class NodeConfig:
 
     values: Mapping[str, Any]            # every parameter, coerced (None where not set)
     pso: PsoParams
+    weights: Objectives = Objectives()   # objective_weights.*: mode custom
 
     def __getitem__(self, name: str) -> Any:
         return self.values[name]
+
+    def objectives(self, mode: str = "") -> Objectives:
+        """The objectives of a request's ``mode`` ('' : the mode parameter); ValueError
+        naming an unknown mode."""
+        mode = mode or self.values["mode"]
+        if mode == "custom":
+            if not self.weights.searches:
+                raise ValueError("mode custom needs an objective_weights.* parameter > 0 "
+                                 "(all are 0)")
+            return self.weights
+        if mode not in MODES:
+            raise ValueError(f"unknown mode {mode!r}; modes: {', '.join(NODE_MODES)}")
+        return MODES[mode]
 
 
 def build_config(values: Mapping[str, Any]) -> NodeConfig:
@@ -205,7 +238,11 @@ def build_config(values: Mapping[str, Any]) -> NodeConfig:
         set_names = ", ".join(f"pso.{k}" for k in overrides) or "none"
         raise ParameterError(f"parameters pso.* (preset {coerced['pso.preset']!r}, overrides: "
                              f"{set_names}): {exc}") from exc
-    return NodeConfig(values=MappingProxyType(coerced), pso=pso)
+    weights = Objectives(**{t: coerced[f"objective_weights.{t}"] for t in TERMS})
+    if coerced["mode"] == "custom" and not weights.searches:
+        raise ParameterError("parameter mode custom needs an objective_weights.* > 0 "
+                             f"({', '.join(f'objective_weights.{t}' for t in TERMS)} are all 0)")
+    return NodeConfig(values=MappingProxyType(coerced), pso=pso, weights=weights)
 
 
 def markdown_table() -> str:

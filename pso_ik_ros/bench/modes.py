@@ -87,8 +87,9 @@ def fd_manipulability(robot, q: np.ndarray) -> float:
 
 
 def margin(robot, q: np.ndarray) -> float:
-    """min over joints of the distance to the nearer limit / range."""
-    return float(np.min(np.minimum(q - robot.lower, robot.upper - q) / (robot.upper - robot.lower)))
+    """The limit margin: min over joints of the distance to the nearer limit / range."""
+    span = robot.upper - robot.lower
+    return float(np.min(np.minimum(q - robot.lower, robot.upper - q) / span))
 
 
 def judge(robot, target, q) -> bool:

@@ -791,7 +791,7 @@ def _first_batch(links, prismatic, limits, target, cfg, seeded, features, librar
 
 @njit(**_JIT)
 def _null_space(jac, m, n, g, a, y, out):
-    """out = (I - J^+ J) g for the first m rows of jac (6, n), J^+ = J^T (J J^T + 1e-6 I)^-1:
+    """Set out = (I - J^+ J) g for the first m rows of jac (6, n), J^+ = J^T (J J^T + 1e-6 I)^-1:
     the part of a joint motion g (n,) that leaves the tool where it is (to first order)."""
     _damped_gram(jac, m, n, 1e-6, a)
     for i in range(m):

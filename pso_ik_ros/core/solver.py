@@ -186,7 +186,8 @@ class IkSolver:
         return [dataclasses.replace(r, solve_time=elapsed) for r in results]
 
     def _solve(self, target: np.ndarray, seed=None, timeout: float | None = None) -> IkResult:
-        """The first solution (``speed`` mode). Stages, each only if the one before did not meet the tolerances:
+        """The first solution (``speed`` mode). Stages, each only if the one before did not
+        meet the tolerances:
         1. one batch of Levenberg-Marquardt rows (``starts`` > 0, or a seed with ``refine``):
            the seed, then the library configurations nearest the target (random ones without
            a library), stepped best-first with random restarts; a seed near its solution

@@ -51,7 +51,8 @@ def _counts() -> tuple[int, int]:
 def warm_up(robot) -> WarmUp:
     """Run every public path into the kernels once for ``robot``, with the argument types that
     serving uses: FK, frames, Jacobians, errors, quaternions, costs, a cold and a seeded solve,
-    a swarm with its memetic step and polish, the planner's tracking and self-motion."""
+    a swarm with its memetic step and polish, the planner's tracking and self-motion, the
+    redundancy modes' search."""
     from .planner import track_rows              # planner -> solver -> here: import late
     from .pso import PsoParams
     from .rotations import (matrix_from_quaternion, quaternion_from_matrix,
@@ -84,6 +85,12 @@ def warm_up(robot) -> WarmUp:
     far[:3, 3] *= 0.999 * robot.max_reach / max(np.linalg.norm(far[:3, 3]), 1e-9)
     swarm.solve(far, seed=mid)
     track_rows(robot, target, batch, swarm.local, 1e-6, 1e-5)
+    # the redundancy modes' search and its joint costs (every term in use once)
+    from .modes import MODES, Objectives, SearchParams
+    modes = IkSolver(robot, rng=0, search=SearchParams(max_generations=2))
+    for mode in MODES:
+        modes.solve(target, seed=mid, mode=mode)
+    modes.solve_many(target, 2, mode=Objectives(distance=1.0, manipulability=1.0, limits=1.0))
     compiled, loaded = (now - then for now, then in zip(_counts(), before))
     cache = _dispatchers()[0].stats.cache_path
     return WarmUp(time.perf_counter() - start, compiled, loaded, cache)

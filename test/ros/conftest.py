@@ -72,8 +72,9 @@ class IkClient:
         else:
             raise AssertionError("~/path_status never arrived")
 
-    def solve(self, target, seed=(), timeout=60.0):
-        future = self.client.call_async(SolveIK.Request(target=target, seed=list(seed)))
+    def solve(self, target, seed=(), timeout=60.0, mode="", max_solutions=0):
+        future = self.client.call_async(SolveIK.Request(target=target, seed=list(seed),
+                                                        mode=mode, max_solutions=max_solutions))
         assert wait_for(future.done, timeout, self.spin), "no answer from ~/solve_ik"
         return future.result()
 

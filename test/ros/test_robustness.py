@@ -16,7 +16,7 @@ from rclpy.parameter import Parameter
 
 from pso_ik_ros import node as node_module
 from pso_ik_ros.conversions import matrix_to_pose, path_message
-from pso_ik_ros.core import IkSolver, circle_path, line_path, square_path
+from pso_ik_ros.core import IkSolver, circle_path, line_path, pose_errors, square_path
 from pso_ik_ros.core.timing import time_parameterize
 from pso_ik_ros.launching import wait_for
 
@@ -310,8 +310,18 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
         if kind == "solvable":
             q, target = random_reachable(rng)
             seed = rng.uniform(SIA.lower, SIA.upper).tolist() if pick.random() < 0.3 else []
-            response = client.solve(matrix_to_pose(target), seed=seed)
+            # a third of the requests name a mode of their own and ask for several solutions
+            mode, wanted = (pick.choice(["speed", "distance", "manipulability", "limits"]),
+                            pick.choice([0, 1, 3])) if pick.random() < 0.33 else ("", 0)
+            response = client.solve(matrix_to_pose(target), seed=seed, mode=mode,
+                                    max_solutions=wanted)
             assert response.message
+            if response.success:
+                assert 1 <= len(response.solutions) <= max(wanted, 1)
+                assert list(response.solutions[0].position) == list(response.solution.position)
+                for solution in response.solutions:
+                    position, angle = pose_errors(target, SIA.fk(np.array(solution.position)))
+                    assert position <= model.tolerance[0] and angle <= model.tolerance[1]
             # FK of known joints: reachable, so the default preset (multi-start local solver)
             # must solve it; the paper preset (a plain swarm) may miss at these tolerances.
             if model.preset == "default":
@@ -367,7 +377,7 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
                 if trajectory is not None:
                     check_trajectory(SIA, trajectory, targets[:status.solved], model.tolerance)
         elif kind == "parameter":
-            choice = pick.choice(["tolerance", "partial", "poses", "preset", "swarm"])
+            choice = pick.choice(["tolerance", "partial", "poses", "preset", "swarm", "mode"])
             if choice == "tolerance":
                 model.tolerance = (float(10 ** rng.uniform(-6, -4)),
                                    float(10 ** rng.uniform(-5, -3)))
@@ -382,13 +392,16 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
             elif choice == "preset":
                 model.preset = pick.choice(["default", "default", "paper"])
                 values = dict(pso__preset=model.preset)
+            elif choice == "mode":
+                values = dict(mode=pick.choice(["speed", "distance", "limits"]))
             else:
                 values = dict(pso__swarm_size=pick.choice([20, 50, 80]))
             assert all(r.successful for r in client.set_parameters(**values)), values
         else:
             name, value = pick.choice([("pso__swarm_size", 0), ("velocity_scaling", 0.0),
                                        ("position_tolerance", -1.0), ("pso__preset", "x"),
-                                       ("robot__name", "other")])
+                                       ("robot__name", "other"), ("mode", "fastest"),
+                                       ("objective_weights__limits", -1.0)])
             [result] = client.set_parameters(**{name: value})
             assert not result.successful and result.reason
     assert process.process.poll() is None, "the node died"

@@ -1,0 +1,413 @@
+"""Redundancy-resolution modes: every mode's answer is a solution and reports its own cost, the
+search never returns worse than the first solution, custom weights, solve_many, the kernels'
+joint terms against numpy, the null-space step and the settings' checks."""
+import math
+
+import numpy as np
+import pytest
+
+from pso_ik_ros.core import IkSolver, kernels, load_robot, pose_errors
+from pso_ik_ros.core.costs import (JOINT_TERMS, make_distance_cost, make_joint_cost,
+                                   make_limits_cost, make_manipulability_cost)
+from pso_ik_ros.core.modes import MODES, Objectives, SearchParams
+from pso_ik_ros.core.targets import random_configurations
+
+SEARCHING = ("distance", "manipulability", "limits")
+SEED_OFFSET = 0.5                   # [rad] every joint of the seed this far from the solution
+
+
+@pytest.fixture(scope="module", params=["sia20d", "sda20d"])
+def robot(request):
+    return load_robot(request.param)
+
+
+@pytest.fixture(scope="module")
+def sia():
+    return load_robot("sia20d")
+
+
+def cases(robot, count=3, rng=11):
+    """(q_true (count, n), targets (count, 4, 4), seeds (count, n)): reachable targets, each
+    seed SEED_OFFSET [rad] from its solution on every joint (the sign random, towards the inside
+    where the limit is nearer than that)."""
+    rng = np.random.default_rng(rng)
+    q = random_configurations(robot, count, rng)
+    sign = np.where(rng.random(q.shape) < 0.5, -1.0, 1.0)
+    seeds = q + sign * SEED_OFFSET
+    seeds = np.where((seeds < robot.lower) | (seeds > robot.upper), q - sign * SEED_OFFSET,
+                     seeds)
+    assert np.all(robot.within_limits(seeds, tol=0.0))
+    return q, robot.fk(q), seeds
+
+
+# --------------------------------------------------------------- numpy references
+
+
+def np_manipulability(robot, q, position_only=False):
+    """sqrt(det(J J^T)) of the geometric Jacobian (its 3 position rows if position_only)."""
+    _, jac = robot.fk_and_jacobian(np.asarray(q, dtype=float))
+    jac = jac[..., :3, :] if position_only else jac
+    det = np.linalg.det(jac @ np.swapaxes(jac, -1, -2))
+    return np.sqrt(np.maximum(det, 0.0))
+
+
+def np_margin(robot, q):
+    """The smallest distance of a joint to its nearer limit, as a fraction of its range."""
+    q = np.asarray(q, dtype=float)
+    span = robot.upper - robot.lower
+    return np.min(np.minimum(q - robot.lower, robot.upper - q) / span, axis=-1)
+
+
+def np_cost(robot, mode, ref, q, position_only=False):
+    """The mode's cost of q (n,), lower is better, by numpy alone."""
+    if mode == "speed":
+        return 0.0
+    if mode == "distance":
+        return float(np.linalg.norm(np.asarray(q) - ref))
+    if mode == "manipulability":
+        return -float(np_manipulability(robot, q, position_only))
+    return -float(np_margin(robot, q))
+
+
+def factory_cost(robot, mode, ref, position_only=False):
+    """The mode's cost from the costs module's term factories."""
+    if mode == "speed":
+        return lambda q: 0.0
+    if mode == "distance":
+        return make_distance_cost(robot, ref)
+    if mode == "manipulability":
+        return make_manipulability_cost(robot, position_only)
+    return make_limits_cost(robot)
+
+
+def assert_solution(solver, target, result):
+    """An independent check of a successful result: its pose within the solver's tolerances,
+    its joints inside the limits, its reported errors those of its q."""
+    robot = solver.robot
+    assert result.success, result.reason
+    q = result.q
+    assert q.shape == (robot.dof,) and np.all(np.isfinite(q))
+    assert np.all(q >= robot.lower) and np.all(q <= robot.upper), q
+    pose = robot.fk(q)
+    position, angle = pose_errors(target, pose)
+    assert np.linalg.norm(pose[:3, 3] - target[:3, 3]) <= solver.position_tolerance
+    assert position <= solver.position_tolerance
+    if not solver.position_only:
+        assert angle <= solver.orientation_tolerance
+    assert result.position_error == pytest.approx(position, rel=1e-9, abs=1e-15)
+    assert result.orientation_error == pytest.approx(angle, rel=1e-9, abs=1e-15)
+
+
+# --------------------------------------------------------------- every mode
+
+
+@pytest.mark.parametrize("mode", list(MODES))
+def test_every_mode_returns_a_solution_and_its_own_objective(robot, mode):
+    _, targets, seeds = cases(robot)
+    solver = IkSolver(robot, rng=5)
+    for target, seed in zip(targets, seeds):
+        result = solver.solve(target, seed=seed, mode=mode)
+        assert_solution(solver, target, result)
+        assert result.mode == mode
+        expected = factory_cost(robot, mode, seed)(result.q)
+        assert result.objective == pytest.approx(expected, rel=1e-12, abs=1e-15)
+        assert result.objective == pytest.approx(np_cost(robot, mode, seed, result.q),
+                                                 rel=1e-9, abs=1e-12)
+        if mode != "speed":
+            assert result.reason.startswith(f"{mode} mode: best of "), result.reason
+
+
+@pytest.mark.parametrize("mode", SEARCHING)
+def test_the_search_never_returns_worse_than_the_first_solution(robot, mode):
+    # The swarm's particle 0 starts at the first solution (already inside tolerance, so its
+    # projection leaves it put) and a null-space step is kept only if it lowers the cost: the
+    # best found can never cost more than the speed answer of an identically seeded solver.
+    _, targets, seeds = cases(robot, rng=23)
+    gains = []
+    for k, (target, seed) in enumerate(zip(targets, seeds)):
+        first = IkSolver(robot, rng=k).solve(target, seed=seed, timeout=None, mode="speed")
+        assert first.success
+        best = IkSolver(robot, rng=k).solve(target, seed=seed, timeout=None, mode=mode)
+        assert_solution(IkSolver(robot), target, best)
+        first_cost = factory_cost(robot, mode, seed)(first.q)
+        assert best.objective <= first_cost + 1e-12, (k, best.objective, first_cost)
+        gains.append(first_cost - best.objective)
+    # ... and the search does search: it improves on the first solution somewhere
+    assert max(gains) > 1e-3, gains
+
+
+@pytest.mark.parametrize("search", [SearchParams(max_generations=1),
+                                    SearchParams(max_generations=3, particles=1),
+                                    SearchParams(max_generations=3, swarm=False),
+                                    SearchParams(max_generations=3, descent_steps=0),
+                                    SearchParams(max_generations=3, near_ref=1.0),
+                                    SearchParams(max_generations=3, near_ref=0.0)],
+                         ids=["one-generation", "one-particle", "no-swarm", "no-descent",
+                              "all-near-ref", "none-near-ref"])
+def test_no_search_setting_returns_worse_than_the_first_solution(sia, search):
+    _, targets, seeds = cases(sia, count=2, rng=31)
+    for k, (target, seed) in enumerate(zip(targets, seeds)):
+        first = IkSolver(sia, rng=k).solve(target, seed=seed, mode="speed")
+        solver = IkSolver(sia, rng=k, search=search)
+        for mode in SEARCHING:
+            best = solver.solve(target, seed=seed, timeout=None, mode=mode)
+            assert_solution(solver, target, best)
+            assert best.objective <= factory_cost(sia, mode, seed)(first.q) + 1e-12
+            assert f"in {search.max_generations} generations" in best.reason, best.reason
+
+
+def test_a_search_without_a_timeout_repeats(robot):
+    _, targets, seeds = cases(robot, count=1, rng=41)
+    for mode in SEARCHING:
+        a = IkSolver(robot, rng=9).solve(targets[0], seed=seeds[0], timeout=None, mode=mode)
+        b = IkSolver(robot, rng=9).solve(targets[0], seed=seeds[0], timeout=None, mode=mode)
+        np.testing.assert_array_equal(a.q, b.q)
+        assert a.objective == b.objective and a.reason == b.reason
+
+
+def test_without_a_seed_the_distance_is_measured_from_mid_range(sia):
+    _, targets, _ = cases(sia, count=1, rng=43)
+    result = IkSolver(sia, rng=0).solve(targets[0], mode="distance")
+    assert_solution(IkSolver(sia), targets[0], result)
+    assert result.objective == pytest.approx(np.linalg.norm(result.q - sia.mid), rel=1e-12)
+
+
+def test_position_only_manipulability_uses_the_position_rows(sia):
+    _, targets, seeds = cases(sia, count=2, rng=47)
+    solver = IkSolver(sia, rng=1, position_only=True,
+                      search=SearchParams(max_generations=5))
+    for target, seed in zip(targets, seeds):
+        result = solver.solve(target, seed=seed, mode="manipulability")
+        assert_solution(solver, target, result)
+        assert result.objective == pytest.approx(
+            -np_manipulability(sia, result.q, position_only=True), rel=1e-9)
+        assert result.objective == pytest.approx(
+            make_manipulability_cost(sia, position_only=True)(result.q), rel=1e-12)
+        assert not math.isclose(result.objective, -np_manipulability(sia, result.q), rel_tol=1e-3)
+
+
+# --------------------------------------------------------------- Objectives
+
+
+def test_custom_objectives_report_the_weighted_sum_of_the_terms(robot):
+    objectives = Objectives(distance=1, limits=0.5)
+    assert objectives.name.startswith("custom(")
+    assert objectives.name == "custom(distance=1, limits=0.5)"
+    assert objectives.searches
+    _, targets, seeds = cases(robot, count=2, rng=53)
+    solver = IkSolver(robot, rng=2, search=SearchParams(max_generations=10))
+    for target, seed in zip(targets, seeds):
+        result = solver.solve(target, seed=seed, mode=objectives)
+        assert_solution(solver, target, result)
+        assert result.mode == objectives.name
+        expected = make_distance_cost(robot, seed)(result.q) \
+            + 0.5 * make_limits_cost(robot)(result.q)
+        assert result.objective == pytest.approx(expected, rel=1e-12, abs=1e-15)
+        assert result.objective == pytest.approx(
+            np.linalg.norm(result.q - seed) - 0.5 * np_margin(robot, result.q), rel=1e-9)
+        assert result.objective == pytest.approx(objectives.cost_fn(robot, seed)(result.q),
+                                                 rel=1e-12, abs=1e-15)
+
+
+def test_objectives_weights_and_names():
+    weights = Objectives(distance=1.0, manipulability=2.0, limits=3.0).weights
+    assert weights.shape == (kernels.W_SIZE,)
+    for value, term in zip((1.0, 2.0, 3.0), ("distance", "manipulability", "limits")):
+        assert weights[JOINT_TERMS[term]] == value
+    for name, objectives in MODES.items():
+        assert objectives.name == name
+        assert Objectives.of(name) is objectives
+        assert objectives.searches == (name != "speed")
+    assert Objectives(distance=1).name == "distance"         # an int weight is the mode
+    custom = Objectives(manipulability=0.25)
+    assert Objectives.of(custom) is custom and custom.name == "custom(manipulability=0.25)"
+
+
+@pytest.mark.parametrize("term", ["distance", "manipulability", "limits"])
+@pytest.mark.parametrize("bad", [-1.0, -1e-12, math.nan, math.inf, "1"])
+def test_objectives_refuse_a_bad_weight_naming_the_term(term, bad):
+    with pytest.raises(ValueError, match=f"Objectives: {term} weight"):
+        Objectives(**{term: bad})
+
+
+def test_an_unknown_mode_is_refused_naming_it_and_the_modes(sia):
+    with pytest.raises(ValueError, match="'bogus'") as error:
+        Objectives.of("bogus")
+    for name in MODES:
+        assert name in str(error.value)
+    solver = IkSolver(sia, rng=0)
+    target = sia.fk(sia.mid + 0.1)
+    with pytest.raises(ValueError, match="bogus"):
+        solver.solve(target, mode="bogus")
+    with pytest.raises(ValueError, match="bogus"):
+        solver.solve_many(target, 2, mode="bogus")
+
+
+# --------------------------------------------------------------- solve_many
+
+
+@pytest.mark.parametrize("mode", ["distance", "limits"])
+def test_solve_many_returns_distinct_solutions_best_first(sia, mode):
+    _, targets, seeds = cases(sia, count=1, rng=59)
+    target, seed = targets[0], seeds[0]
+    solver = IkSolver(sia, rng=3)
+    results = solver.solve_many(target, 4, seed=seed, timeout=0.02, distinct=0.5, mode=mode)
+    assert len(results) == 4
+    cost = factory_cost(sia, mode, seed)
+    for result in results:
+        assert_solution(solver, target, result)
+        assert result.mode == mode
+        assert result.objective == pytest.approx(cost(result.q), rel=1e-12, abs=1e-15)
+    for i in range(4):
+        for k in range(i):
+            assert np.max(np.abs(results[i].q - results[k].q)) >= 0.5, (i, k)
+    objectives = [r.objective for r in results]
+    assert objectives == sorted(objectives), objectives
+
+
+def test_solve_many_in_speed_mode_starts_with_the_first_solution(sia):
+    _, targets, seeds = cases(sia, count=1, rng=61)
+    target, seed = targets[0], seeds[0]
+    first = IkSolver(sia, rng=4).solve(target, seed=seed)
+    solver = IkSolver(sia, rng=4)
+    results = solver.solve_many(target, 3, seed=seed, distinct=0.3)
+    assert len(results) == 3
+    np.testing.assert_array_equal(results[0].q, first.q)
+    for i, result in enumerate(results):
+        assert_solution(solver, target, result)
+        assert result.mode == "speed" and result.objective == 0.0
+        for k in range(i):
+            assert np.max(np.abs(result.q - results[k].q)) >= 0.3
+
+
+@pytest.mark.parametrize("count", [0, -1, 1.0, 2.5, "2", None])
+def test_solve_many_refuses_a_bad_count(sia, count):
+    with pytest.raises(ValueError, match="count"):
+        IkSolver(sia, rng=0).solve_many(sia.fk(sia.mid), count)
+
+
+@pytest.mark.parametrize("distinct", [-0.1, math.nan, math.inf])
+def test_solve_many_refuses_a_bad_spacing(sia, distinct):
+    with pytest.raises(ValueError, match="distinct"):
+        IkSolver(sia, rng=0).solve_many(sia.fk(sia.mid), 2, distinct=distinct)
+
+
+def test_an_unreachable_target_fails_in_distance_mode_without_an_exception(sia):
+    target = np.eye(4)
+    target[:3, 3] = [5.0, 0.0, 0.0]
+    assert np.linalg.norm(target[:3, 3]) > sia.max_reach
+    solver = IkSolver(sia, rng=0, timeout=0.05)
+    seed = sia.mid + 0.1
+    result = solver.solve(target, seed=seed, mode="distance")
+    assert not result.success and result.mode == "distance"
+    assert result.position_error > 1.0
+    assert result.objective == pytest.approx(np.linalg.norm(result.q - seed), abs=1e-12)
+    many = solver.solve_many(target, 3, seed=seed, mode="manipulability")
+    assert len(many) == 1 and not many[0].success and many[0].mode == "manipulability"
+
+
+# --------------------------------------------------------------- kernels
+
+
+def test_joint_terms_match_numpy(robot):
+    q = random_configurations(robot, 40, 67)
+    q[0] = robot.lower                          # at a limit: margin 0
+    q[1] = robot.mid                            # mid-range: margin 0.5
+    ref = robot.mid + 0.2
+    manipulability = np_manipulability(robot, q)
+    # mid-range (every joint at 0) is singular on both arms: compared alone, absolutely
+    regular = np.arange(len(q)) != 1
+    assert np.all(manipulability[regular] > 1e-4)
+    np.testing.assert_allclose(make_manipulability_cost(robot)(q[regular]),
+                               -manipulability[regular], rtol=1e-9)
+    np.testing.assert_allclose(make_manipulability_cost(robot, position_only=True)(q[regular]),
+                               -np_manipulability(robot, q[regular], position_only=True),
+                               rtol=1e-9)
+    assert make_manipulability_cost(robot)(q[1]) == pytest.approx(0.0, abs=1e-7)
+    margin = np_margin(robot, q)
+    assert margin[0] == 0.0 and margin[1] == pytest.approx(0.5)
+    np.testing.assert_allclose(make_limits_cost(robot)(q), -margin, rtol=1e-12, atol=1e-15)
+    distance = np.linalg.norm(q - ref, axis=1)
+    np.testing.assert_allclose(make_distance_cost(robot, ref)(q), distance, rtol=1e-12)
+    # the weighted sum, straight from the kernel, in the weights' own columns
+    weights = np.zeros(kernels.W_SIZE)
+    weights[kernels.W_DISTANCE], weights[kernels.W_MANIPULABILITY] = 0.7, 2.0
+    weights[kernels.W_LIMITS] = 3.0
+    out = np.empty(len(q))
+    links, prismatic = robot.kernel_args
+    kernels.objective_values(links, prismatic, robot.limits, q, ref, weights, False, out)
+    np.testing.assert_allclose(out, 0.7 * distance - 2.0 * manipulability - 3.0 * margin,
+                               rtol=1e-9, atol=1e-12)
+    # one row in, a float out; a batch in, an array out
+    cost = make_joint_cost(robot, weights, ref)
+    assert isinstance(cost(q[3]), float) and cost(q[3]) == pytest.approx(out[3], rel=1e-12)
+    assert cost(q[:5]).shape == (5,)
+
+
+def test_the_manipulability_of_a_singular_jacobian_is_zero(robot):
+    # every joint at 0: the arm stands straight up, J has rank 3
+    _, jac = robot.fk_and_jacobian(robot.mid)
+    assert np.linalg.matrix_rank(jac, tol=1e-9) < 6
+    for position_only in (False, True):
+        assert make_manipulability_cost(robot, position_only)(robot.mid) == pytest.approx(
+            0.0, abs=1e-7)
+    # and regular a little away from it
+    assert make_manipulability_cost(robot)(robot.mid + 0.3) < -1e-3
+
+
+def test_the_null_space_step_is_numpy_s_damped_projection(robot):
+    rng = np.random.default_rng(71)
+    n = robot.dof
+    for q in random_configurations(robot, 5, rng):
+        _, jac = robot.fk_and_jacobian(q)
+        g = rng.normal(size=n)
+        for m in (6, 3):
+            out, a, y = np.empty(n), np.empty((6, 6)), np.empty(6)
+            kernels._null_space(np.ascontiguousarray(jac), m, n, g, a, y, out)
+            j = jac[:m]
+            expected = g - j.T @ np.linalg.solve(j @ j.T + 1e-6 * np.eye(m), j @ g)
+            np.testing.assert_allclose(out, expected, rtol=1e-7, atol=1e-10)
+            # the tool keeps still to first order: J out is the damping's residue only
+            assert np.linalg.norm(j @ out) <= 1e-3 * np.linalg.norm(j @ g)
+            assert np.linalg.norm(out) > 1e-3            # a redundant arm has room to move
+
+
+def test_the_search_gradient_matches_finite_differences(robot):
+    rng = np.random.default_rng(73)
+    n = robot.dof
+    links, prismatic = robot.kernel_args
+    ref = robot.mid + 0.1
+    scratch = (np.empty((n + 1, n)), np.empty((12, n + 1)), np.empty((2, n + 1)),
+               np.empty((n, 12, n + 1)), np.empty((6, n)), np.empty((6, 6)))
+    span = robot.upper - robot.lower
+    q_all = robot.lower + (0.15 + 0.7 * rng.random((4, n))) * span
+    for term in ("distance", "manipulability", "limits"):
+        weights = np.zeros(kernels.W_SIZE)
+        weights[JOINT_TERMS[term]] = 1.0
+        cost = make_joint_cost(robot, weights, ref)
+        for q in q_all:
+            if term == "limits":        # one joint clearly nearest a limit: softmin ~ min
+                q = q.copy()
+                q[2] = robot.lower[2] + 0.05 * span[2]
+            g = np.empty(n)
+            kernels._gradient(links, prismatic, robot.limits, q, ref, weights, 6, g, scratch)
+            h = 1e-6
+            numeric = np.array([(cost(q + h * e) - cost(q - h * e)) / (2 * h)
+                                for e in np.eye(n)])
+            np.testing.assert_allclose(g, numeric, rtol=1e-4, atol=1e-5 * np.abs(numeric).max(),
+                                       err_msg=term)
+
+
+# --------------------------------------------------------------- SearchParams
+
+
+@pytest.mark.parametrize("bad", [dict(particles=0), dict(max_generations=0),
+                                 dict(projection_iterations=0), dict(first_iterations=0),
+                                 dict(descent_iterations=0), dict(descent_steps=-1),
+                                 dict(near_ref=1.5), dict(near_ref=-0.1), dict(ref_spread=-1.0),
+                                 dict(inertia=-0.1), dict(c1=-1.0), dict(c2=math.nan),
+                                 dict(velocity_limit=0.0), dict(step_min=0.0),
+                                 dict(step_min=0.5, step_max=0.4)])
+def test_bad_search_parameters_are_refused(bad):
+    with pytest.raises(ValueError, match="SearchParams"):
+        SearchParams(**bad)
