@@ -141,10 +141,9 @@ class IkSolver:
         :data:`.modes.MODES` or :class:`.modes.Objectives`; ``speed`` returns the first
         solution within tolerance, the others search the solution set from it until the budget
         ends (:meth:`solve_many`). ValueError naming a bad target, seed or mode."""
-        objectives = Objectives.of(mode)
-        if not objectives.searches:
+        if mode == "speed" or not Objectives.of(mode).searches:    # the common case, at once
             return self._solve(target, seed, timeout)
-        return self.solve_many(target, 1, seed, timeout, distinct=0.0, mode=objectives)[0]
+        return self.solve_many(target, 1, seed, timeout, distinct=0.0, mode=mode)[0]
 
     def solve_many(self, target: np.ndarray, count: int, seed=None,
                    timeout: float | None = None, distinct: float = 0.5,
