@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import time
 from dataclasses import dataclass
 
@@ -48,7 +49,8 @@ class Objectives:
     def __post_init__(self) -> None:
         for name in TERMS:
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+            if isinstance(value, bool) or not (isinstance(value, numbers.Real)
+                                               and math.isfinite(value) and value >= 0):
                 raise ValueError(f"Objectives: {name} weight must be a finite number >= 0, "
                                  f"got {value!r}")
 
@@ -58,7 +60,7 @@ class Objectives:
         ValueError naming an unknown mode."""
         if isinstance(mode, Objectives):
             return mode
-        if mode not in MODES:
+        if not isinstance(mode, str) or mode not in MODES:
             raise ValueError(f"unknown mode {mode!r}; modes: {', '.join(MODES)}")
         return MODES[mode]
 
@@ -201,7 +203,7 @@ def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives
     ref = np.ascontiguousarray(ref, dtype=float)
     found_q, found_f = [], []
     generations = 0
-    while True:
+    while deadline is None or time.perf_counter() < deadline:
         kernels.modes_run(links, prismatic, robot.limits, target, cfg, descent_cfg, weights,
                           ref, settings, vmax, x, v, best_x, best_f, global_x, state, step,
                           f_now, solver._kernel_rng, 1, rows.q, rows.tips, rows.jac, rows.err,
@@ -211,10 +213,7 @@ def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives
         if inside.any():
             found_q.append(x[inside].copy())
             found_f.append(f_now[inside].copy())
-        if deadline is None:
-            if generations >= params.max_generations:
-                break
-        elif time.perf_counter() > deadline:
+        if deadline is None and generations >= params.max_generations:
             break
         if not objectives.searches and found_q:
             so_far = _sorted(found_q, found_f, generations)

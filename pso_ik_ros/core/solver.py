@@ -154,7 +154,7 @@ class IkSolver:
         the swarm over the solution set (:func:`.modes.search`) then runs until the budget
         ends (``speed``: until ``count`` are found; no budget: ``search.max_generations``).
         When no solution is found, the one best result (``success`` false) comes back."""
-        if not (isinstance(count, int) and count >= 1):
+        if isinstance(count, bool) or not (isinstance(count, int) and count >= 1):
             raise ValueError(f"count must be an integer >= 1, got {count!r}")
         if not (math.isfinite(distinct) and distinct >= 0):
             raise ValueError(f"distinct must be a finite number >= 0 [rad], got {distinct!r}")
@@ -173,10 +173,13 @@ class IkSolver:
         found = search(self, target, first.q, objectives, ref, deadline, self.search, count,
                        distinct)
         chosen = found.distinct(count, distinct)
-        if not len(chosen):
-            return [dataclasses.replace(first, mode=name, objective=cost(first.q))]
-        reason = (f"{name} mode: best of {len(found.q)} solutions found in "
-                  f"{found.generations} generations of the search after {first.reason}")
+        if not len(chosen):                  # no time left to search: the first solution
+            return [dataclasses.replace(first, mode=name, objective=cost(first.q),
+                                        solve_time=time.perf_counter() - start)]
+        what = (f"{len(chosen)} distinct of {len(found.q)} solutions" if not objectives.searches
+                else f"best of {len(found.q)} solutions")
+        reason = (f"{name} mode: {what} found in {found.generations} generations of the "
+                  f"search after {first.reason}")
         results = [dataclasses.replace(self._result(target, found.q[i].copy(), first.generations,
                                                     start, reason),
                                        mode=name, objective=float(found.cost[i]))

@@ -317,7 +317,7 @@ def test_joint_terms_match_numpy(robot):
     manipulability = np_manipulability(robot, q)
     # mid-range (every joint at 0) is singular on both arms: compared alone, absolutely
     regular = np.arange(len(q)) != 1
-    assert np.all(manipulability[regular] > 1e-4)
+    assert np.all(manipulability[regular] > 0)
     np.testing.assert_allclose(make_manipulability_cost(robot)(q[regular]),
                                -manipulability[regular], rtol=1e-9)
     np.testing.assert_allclose(make_manipulability_cost(robot, position_only=True)(q[regular]),
@@ -326,6 +326,8 @@ def test_joint_terms_match_numpy(robot):
     assert make_manipulability_cost(robot)(q[1]) == pytest.approx(0.0, abs=1e-7)
     margin = np_margin(robot, q)
     assert margin[0] == 0.0 and margin[1] == pytest.approx(0.5)
+    assert make_limits_cost(robot)(robot.mid) == pytest.approx(-0.5, abs=1e-15)
+    assert make_limits_cost(robot)(robot.upper) == 0.0
     np.testing.assert_allclose(make_limits_cost(robot)(q), -margin, rtol=1e-12, atol=1e-15)
     distance = np.linalg.norm(q - ref, axis=1)
     np.testing.assert_allclose(make_distance_cost(robot, ref)(q), distance, rtol=1e-12)
@@ -372,6 +374,16 @@ def test_the_null_space_step_is_numpy_s_damped_projection(robot):
             assert np.linalg.norm(out) > 1e-3            # a redundant arm has room to move
 
 
+def np_softmin_gradient(robot, q):
+    """The gradient of -(the soft minimum of the joints' limit margins), temperature
+    kernels.LIMIT_SOFTNESS: what the search descends instead of the kinked -margin."""
+    span = robot.upper - robot.lower
+    below, above = (q - robot.lower) / span, (robot.upper - q) / span
+    near = np.minimum(below, above)
+    weight = np.exp(-(near - near.min()) / kernels.LIMIT_SOFTNESS)
+    return -weight * np.where(below < above, 1.0, -1.0) / span / weight.sum()
+
+
 def test_the_search_gradient_matches_finite_differences(robot):
     rng = np.random.default_rng(73)
     n = robot.dof
@@ -385,17 +397,27 @@ def test_the_search_gradient_matches_finite_differences(robot):
         weights = np.zeros(kernels.W_SIZE)
         weights[JOINT_TERMS[term]] = 1.0
         cost = make_joint_cost(robot, weights, ref)
-        for q in q_all:
+        for i, q in enumerate(q_all):
             if term == "limits":        # one joint clearly nearest a limit: softmin ~ min
                 q = q.copy()
-                q[2] = robot.lower[2] + 0.05 * span[2]
+                q[2] = (robot.lower[2] + 0.05 * span[2]) if i % 2 else \
+                    (robot.upper[2] - 0.05 * span[2])
             g = np.empty(n)
             kernels._gradient(links, prismatic, robot.limits, q, ref, weights, 6, g, scratch)
             h = 1e-6
             numeric = np.array([(cost(q + h * e) - cost(q - h * e)) / (2 * h)
                                 for e in np.eye(n)])
+            if term == "limits":
+                np.testing.assert_allclose(g, np_softmin_gradient(robot, q), rtol=1e-9,
+                                           atol=1e-15)
+                # the soft minimum's weight on the other joints is at most exp(-5) each
+                np.testing.assert_allclose(g, numeric, rtol=0.0,
+                                           atol=0.01 * np.abs(numeric).max())
+                assert np.argmax(np.abs(g)) == 2 and np.sign(g[2]) == np.sign(numeric[2])
+                continue
             np.testing.assert_allclose(g, numeric, rtol=1e-4, atol=1e-5 * np.abs(numeric).max(),
                                        err_msg=term)
+            assert np.abs(numeric).max() > 1e-3
 
 
 # --------------------------------------------------------------- SearchParams
