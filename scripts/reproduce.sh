@@ -26,5 +26,7 @@ $B --robot sia20d --preset paper --runs 5 --seed 100 --set random_coefficients=s
 # Against the peers (TRAC-IK, Robotics Toolbox ik_LM, ikpy, pyswarms) on the same targets, in one run.
 bash scripts/setup_peers.sh
 .venv-peers/bin/pso-ik-bench peers --no-progress --output docs/peers.md --plot docs/figures/peers.png
+# Redundancy modes against TRAC-IK's solve types, same targets, seeds and budgets (about 2 min).
+.venv-peers/bin/pso-ik-bench modes --no-progress --output docs/modes.md --plot docs/figures/modes.png
 # Cartesian paths: the planner against greedy tracking.
 $B paths --paths 12 --output docs/paths.md

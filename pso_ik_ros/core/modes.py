@@ -160,7 +160,8 @@ def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives
            count: int = 1, spacing: float = 0.0) -> Candidates:
     """Search the solution set of ``target`` (4, 4) [m] from the first solution ``first`` (n,)
     for the lowest weighted cost of ``objectives`` (``ref`` (n,): the distance's reference)
-    until ``deadline`` (perf_counter seconds; None: ``params.max_generations``). The swarm
+    until ``deadline`` (perf_counter seconds; None: ``params.max_generations``): a generation
+    starts only if one as long as the last still ends before it. The swarm
     starts at ``first``, ``ref`` and the solver's cold starts (:meth:`.IkSolver.starts`).
     With no cost (``speed``) it ends once ``count`` solutions ``spacing`` apart are found."""
     robot = solver.robot
@@ -203,11 +204,14 @@ def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives
     ref = np.ascontiguousarray(ref, dtype=float)
     found_q, found_f = [], []
     generations = 0
-    while deadline is None or time.perf_counter() < deadline:
+    last = 0.0                      # the last generation's duration [s]
+    while deadline is None or time.perf_counter() + last < deadline:   # no overrun by one more
+        began = time.perf_counter()
         kernels.modes_run(links, prismatic, robot.limits, target, cfg, descent_cfg, weights,
                           ref, settings, vmax, x, v, best_x, best_f, global_x, state, step,
                           f_now, solver._kernel_rng, 1, rows.q, rows.tips, rows.jac, rows.err,
                           rows.scal, one.q, one.tips, one.jac, one.err, one.scal)
+        last = time.perf_counter() - began
         generations += 1
         inside = f_now < np.inf
         if inside.any():
