@@ -64,7 +64,12 @@ def run_trajectory(robot, params: PsoParams, seed: int,
     solver = IkSolver(robot, params, rng=seed, position_tolerance=tolerances[0],
                       orientation_tolerance=tolerances[1])
     start = time.perf_counter()
-    results = solver.solve_path(targets, seed=robot.home)
+    # the paper's experiment: every pose solved by the swarm, seeded with the previous answer
+    # (its elitism), on through poses it misses
+    results, previous = [], robot.home
+    for target in targets:
+        results.append(solver.solve(target, seed=previous))
+        previous = results[-1].q
     elapsed = time.perf_counter() - start
     q = np.array([r.q for r in results])
     reached = robot.fk(q)

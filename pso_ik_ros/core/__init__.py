@@ -18,6 +18,7 @@ from .robot import ConfigError, DHRobot, Robot, robot_from_params
 from .rotations import matrix_from_quaternion, quaternion_from_matrix, rotation_angle
 from .modes import MODES, Objectives, SearchParams
 from .solver import IkResult, IkSolver, path_joint_steps
+from .planner import PathPlan, PlanAborted, PlannerParams, plan_path
 from .targets import random_targets, tool_down_targets
 from .timing import (TimedPath, peak_velocity_ratio, sample_quintic, time_from_stamps,
                      time_parameterize, velocity_limited_times)
@@ -32,5 +33,6 @@ __all__ = [
     "tool_down_targets", "urdf_from_robot", "velocity_limited_times", "TimedPath",
     "time_parameterize", "time_from_stamps", "sample_quintic", "builtin_config_path",
     "flat_parameters", "read_ros_parameters", "robot_file", "MODES", "Objectives",
-    "SearchParams", "make_distance_cost", "make_limits_cost", "make_manipulability_cost",
+    "SearchParams", "PathPlan", "PlanAborted", "PlannerParams", "plan_path",
+    "make_distance_cost", "make_limits_cost", "make_manipulability_cost",
 ]

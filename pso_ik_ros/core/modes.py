@@ -147,11 +147,13 @@ class Candidates:
         """Indices of up to ``count`` candidates, best first, each at least ``spacing`` [rad]
         (max over joints) from every one taken before it."""
         taken: list[int] = []
+        nearest = np.full(len(self.q), np.inf)   # each candidate's distance to those taken
         for i in range(len(self.q)):
             if len(taken) == count:
                 break
-            if all(np.max(np.abs(self.q[i] - self.q[k])) >= spacing for k in taken):
+            if nearest[i] >= spacing:
                 taken.append(i)
+                nearest = np.minimum(nearest, np.max(np.abs(self.q - self.q[i]), axis=1))
         return np.array(taken, dtype=int)
 
 

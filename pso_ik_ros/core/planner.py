@@ -1,21 +1,28 @@
-"""Cartesian paths over the arm's branches: many solutions tracked together, self-motion used to
-stay away from the joint limits, no step larger than ``max_joint_step``.
+"""Cartesian paths as a search over the arm's whole solution set: a ladder graph.
 
-A 7- or 8-joint arm has a whole family of solutions for each pose. The greedy tracker (each pose
-seeded with the previous answer) follows one of them; when that one runs into a joint limit the
-path fails although another branch would go through. The planner, after ROS-Industrial
-Descartes' ladder graph and MoveIt's ``compute_cartesian_path``:
+A 7- or 8-joint arm has a whole family of solutions for each pose. :func:`plan_path` builds
+ROS-Industrial Descartes' ladder graph over fast, diverse IK:
 
-1. tracks greedily from the seed (the robot's current configuration); a complete path ends it;
-2. else collects diverse solutions of the first pose and of the pose where tracking failed, and
-   tracks all of them at once (one batched Levenberg-Marquardt per pose over every branch) —
-   the first-pose set forward, the failure-pose set backward to the start and forward to the end;
-3. keeps the complete branch with the least joint motion plus distance from the seed, else the
-   branch that got furthest (``fraction``, ``first_failed_index``, as today).
+1. a rung of distinct solutions of the first pose (:meth:`.IkSolver.solve_many`, the one
+   nearest the seed first), tracked all at once pose by pose (one batched Levenberg-Marquardt
+   per pose): every tracked solution is a node of its pose's rung;
+2. edges join consecutive rungs wherever every joint step is within ``max_joint_step``;
+   dynamic programming finds the path of least cost, the sum of squared joint steps weighted
+   by joint plus the distance of the first point from the seed (the robot's current
+   configuration);
+3. where no path goes on, a new rung of distinct solutions of that pose is tracked backward
+   to the start and forward to the end, and the search runs again (``anchors`` times at most);
+4. a smoothing pass moves each point of the chosen path in its pose's null space towards its
+   neighbours (:func:`.kernels.smooth_path`), keeping every pose;
+5. each edge is checked where a controller goes, at joint-space interpolation points: the
+   tool must stay within ``max_cartesian_deviation`` of the requested segment. An edge that
+   strays is dropped and the search runs again; if nothing else gets through, the path ends
+   before it.
 
-Every tracking step adds a null-space motion that pulls the joints towards mid-range (it does
-not move the tool), so paths that pass near a limit keep room to complete. Units: metres,
-radians.
+When no complete path exists, the plan is the path to the furthest pose reached
+(``fraction``, ``first_failed_index``). A preset without the local solver (the paper's) tracks
+greedily instead: each pose solved by the full solver seeded with the previous answer (the
+paper's elitism). Units: metres, radians.
 """
 from __future__ import annotations
 
@@ -26,9 +33,8 @@ import numpy as np
 
 from . import kernels
 from .costs import pose_errors
-from .local import LocalParams, solve_batch
+from .local import LocalParams, Rows, lm_config, solve_batch
 from .solver import IkResult, IkSolver
-from .targets import random_configurations
 
 
 @dataclass(frozen=True)
@@ -37,18 +43,39 @@ class PlannerParams:
 
     max_joint_step: float = 0.5          # largest joint change between consecutive poses [rad]
                                          # (MoveIt's jump threshold); a larger one fails the pose
-    branches: int = 8                    # diverse solutions tracked together when greedy fails
+    branches: int = 8                    # distinct solutions of a rung's pose, tracked together
     distinct: float = 0.3                # two solutions closer than this (max |dq|) are one [rad]
-    limit_gain: float = 0.02             # null-space pull per pose on a joint at its limit,
-                                         # as a fraction of its range (0 in the middle 60 %)
-    seed_weight: float = 1.0             # cost of distance from the seed vs joint motion
+    limit_gain: float = 0.0              # null-space pull per tracked pose on a joint near its
+                                         # limit, as a fraction of its range (0: none; the graph
+                                         # and the smoothing keep the path smooth without it)
+    seed_weight: float = 0.05            # cost of the first point's distance from the seed
+                                         # [1/rad] beside the squared steps [rad^2]: 1 rad
+                                         # nearer the seed is worth one 0.22 rad step, so a
+                                         # smooth branch wins over a near but jerky one
+    joint_weights: tuple | None = None   # weight of each joint's squared step (None: all 1)
     iterations: int = 25                 # Levenberg-Marquardt iterations per pose and branch
+    anchors: int = 4                     # rungs of new solutions added where the graph breaks
+    anchor_timeout: float = 0.002        # budget of one rung's solve_many [s]
+    smoothing_sweeps: int = 20           # null-space smoothing sweeps over the chosen path
+    max_cartesian_deviation: float = 1e-3   # tool distance from the requested segment at the
+                                         # joint-space interpolation points of each edge [m]
+    deviation_step: float = 0.02         # interpolation points every this much joint motion
+                                         # (max over joints) [rad], at least 3 per edge
 
     def __post_init__(self) -> None:
         if not (self.max_joint_step > 0 and self.branches >= 1 and self.distinct >= 0
-                and self.limit_gain >= 0 and self.seed_weight >= 0 and self.iterations >= 1):
-            raise ValueError("PlannerParams: max_joint_step > 0, branches >= 1, iterations >= 1, "
-                             "distinct, limit_gain, seed_weight >= 0")
+                and self.limit_gain >= 0 and self.seed_weight >= 0 and self.iterations >= 1
+                and self.anchors >= 0 and self.anchor_timeout > 0 and self.smoothing_sweeps >= 0
+                and self.max_cartesian_deviation > 0 and self.deviation_step > 0):
+            raise ValueError("PlannerParams: max_joint_step, anchor_timeout, "
+                             "max_cartesian_deviation, deviation_step > 0; branches, iterations "
+                             ">= 1; distinct, limit_gain, seed_weight, anchors, smoothing_sweeps "
+                             ">= 0")
+        if self.joint_weights is not None and (
+                len(self.joint_weights) == 0
+                or not all(np.isfinite(w) and w >= 0 for w in self.joint_weights)):
+            raise ValueError("PlannerParams: joint_weights must be finite numbers >= 0, one "
+                             "per joint")
 
 
 @dataclass(frozen=True)
@@ -57,10 +84,11 @@ class PathPlan:
 
     q (solved, n) [rad]; fraction: solved / poses; first_failed_index: -1 when complete;
     joint_steps (solved - 1,): largest joint change between consecutive poses [rad];
-    joint_length: sum over steps of the Euclidean joint change [rad]; branches_tried: 1 when
-    greedy tracking completed; solve_time [s]; reason: how it ended. The results' ``cost`` is
-    NaN (the planner tracks by local steps, not by the swarm's objective) and their
-    ``solve_time`` the whole plan's.
+    joint_length: sum over steps of the Euclidean joint change [rad]; branches_tried:
+    solutions the rungs started from; max_deviation: the largest tool distance from the
+    requested segments at the interpolation points checked [m]; solve_time [s]; reason: how it
+    ended. The results' ``cost`` is NaN (the planner tracks by local steps, not by the swarm's
+    objective) and their ``solve_time`` the whole plan's.
     """
 
     results: tuple[IkResult, ...]
@@ -72,6 +100,7 @@ class PathPlan:
     branches_tried: int
     solve_time: float
     reason: str
+    max_deviation: float = 0.0
 
     @property
     def q(self) -> np.ndarray:
@@ -108,141 +137,273 @@ def self_motion(robot, q: np.ndarray, gain: float, position_only: bool = False) 
     return out
 
 
-def _distinct(candidates: np.ndarray, count: int, spacing: float) -> np.ndarray:
-    """Up to ``count`` rows of candidates (K, n), each at least ``spacing`` (max |dq|) from the
-    ones kept before it."""
-    kept = []
-    for row in candidates:
-        if all(np.max(np.abs(row - other)) >= spacing for other in kept):
-            kept.append(row)
-        if len(kept) == count:
-            break
-    return np.array(kept).reshape(len(kept), candidates.shape[1])
 
 
-def diverse_solutions(solver: IkSolver, target: np.ndarray, count: int, spacing: float,
-                      rng: np.random.Generator) -> np.ndarray:
-    """Up to ``count`` distinct solutions (K, n) of one pose: the library's nearest starts and
-    random ones, all tracked to the pose at once; those inside tolerance, most distinct kept."""
-    robot = solver.robot
-    starts = random_configurations(robot, 4 * count, rng)
-    if solver.params.starts:
-        starts = np.concatenate([solver.starts(target, solver.params.starts), starts])
-    local = LocalParams(max_iterations=30, max_step=0.5)
-    q, ok = track_rows(robot, target, starts, local, solver.position_tolerance,
-                       solver.orientation_tolerance, limit_gain=0.0,
-                       position_only=solver.position_only)
-    return _distinct(q[ok], count, spacing)
+# a step over BURST_RATIO x the path's median step + BURST_MARGIN [rad] is a burst
+BURST_RATIO, BURST_MARGIN = 3.0, 0.02
 
 
-def _track(solver, targets, start_q, start_index, direction, params, local, stop=None):
+class PlanAborted(RuntimeError):
+    """``stop()`` asked the planner to end (a cancelled goal, or the node shutting down)."""
+
+
+def _track(solver, targets, start_q, start_index, direction, params, local, stop=None,
+           progress=None):
     """Track branches (B, n), solved at pose ``start_index``, pose by pose in ``direction``
-    (+1 / -1). Returns q (B, poses, n) with NaN where a branch had failed, the index each
-    branch failed at (poses or -1 when it reached the end), and whether it failed by a step
-    over ``max_joint_step`` (B,)."""
+    (+1 / -1), all in one batched LM per pose. Returns q (B, poses, n), NaN where a branch had
+    failed (a pose missed, or a step over ``max_joint_step``), and the index each branch
+    failed at (poses, or -1, when it reached the end)."""
     robot, count = solver.robot, len(start_q)
     poses = len(targets)
     q_all = np.full((count, poses, robot.dof), np.nan)
     q_all[:, start_index] = start_q
     alive = np.ones(count, bool)
     failed_at = np.full(count, poses if direction > 0 else -1)
-    jumped = np.zeros(count, bool)          # failed by a step over max_joint_step
-    current = start_q.copy()
+    current = np.array(start_q, dtype=float)
+    # one LM state for the whole track, the kernels called directly: a pose costs little more
+    # than its LM steps (solve_batch per pose spent most of its time setting up)
+    rows = Rows(count, robot.dof)
+    cfg = lm_config(local, solver.position_tolerance, solver.orientation_tolerance,
+                    solver.position_only)
+    links, prismatic = robot.kernel_args
+    budget = count * local.max_iterations + 1
+    no_restarts = np.zeros(1, np.uint64)
     i = start_index + direction
     while 0 <= i < poses and alive.any():
         if stop is not None and stop():
             raise PlanAborted(f"stopped at pose {i} of {poses}")
-        q, ok = track_rows(robot, targets[i], current[alive], local,
-                           solver.position_tolerance, solver.orientation_tolerance,
-                           limit_gain=params.limit_gain, position_only=solver.position_only)
-        jump = np.max(np.abs(q - current[alive]), axis=1) > params.max_joint_step
         index = np.flatnonzero(alive)
-        jumped[index[ok & jump]] = True
-        ok &= ~jump
+        k = len(index)
+        rows.q[:k] = current[index]
+        if params.limit_gain > 0:
+            rows.q[:k] = self_motion(robot, rows.q[:k], params.limit_gain, solver.position_only)
+        target = targets[i]
+        kernels.lm_init(links, prismatic, target, cfg, rows.q, rows.tips, rows.jac, rows.err,
+                        rows.scal, 0, k, False)
+        kernels.lm_run(links, prismatic, robot.limits, target, cfg, rows.q, rows.tips,
+                       rows.jac, rows.err, rows.scal, no_restarts, k, budget, kernels.EVERY)
+        q = rows.q[:k]
+        ok = (rows.scal[:k, kernels.S_SOLVED] > 0.0) & (
+            np.max(np.abs(q - current[index]), axis=1) <= params.max_joint_step)
         current[index[ok]] = q[ok]
         q_all[index[ok], i] = q[ok]
         failed_at[index[~ok]] = i
         alive[index[~ok]] = False
+        if progress is not None and direction > 0:
+            progress(i + 1)
         i += direction
-    return q_all, failed_at, jumped
+    return q_all, failed_at
 
 
-class PlanAborted(RuntimeError):
-    """``stop()`` asked the planner to end (the node is shutting down)."""
+def _ladder(layers, seed, params, weights, forbidden):
+    """Dynamic programming over the rungs: layers[i] (M_i, n) the nodes of pose i. Returns
+    the node index of the least-cost path at every pose it reaches (from pose 0 on) and its
+    cost; the path stops where no edge (every joint step within max_joint_step, not in
+    ``forbidden``: pose -> set of (node before, node)) goes on."""
+    if not len(layers[0]):
+        return [], np.inf
+    cost = params.seed_weight * np.linalg.norm(layers[0] - seed, axis=1)
+    back = []
+    for i in range(1, len(layers)):
+        before, here = layers[i - 1], layers[i]
+        if not len(here):
+            break
+        d = here[None, :, :] - before[:, None, :]
+        ok = np.max(np.abs(d), axis=2) <= params.max_joint_step
+        for a, b in forbidden.get(i, ()):
+            ok[a, b] = False
+        total = np.where(ok, cost[:, None] + (d * d) @ weights, np.inf)
+        arg = np.argmin(total, axis=0)
+        new = total[arg, np.arange(len(here))]
+        if not np.isfinite(new).any():
+            break
+        back.append(arg)
+        cost = new
+    node = int(np.argmin(cost))
+    path = [node]
+    for arg in reversed(back):
+        node = int(arg[node])
+        path.append(node)
+    return path[::-1], float(np.min(cost))
+
+
+def segment_deviation(robot, q: np.ndarray, targets: np.ndarray, step: float) -> np.ndarray:
+    """For each edge of the joint path q (N, n): the largest distance [m] of the tool, at
+    joint-space interpolation points (every ``step`` rad of the largest joint change, at
+    least 3 inside each edge), from the straight segment between the requested positions of
+    targets (N, 4, 4). Returns (N - 1,)."""
+    if len(q) < 2:
+        return np.zeros(0)
+    dq = np.diff(q, axis=0)
+    samples = int(max(3, np.ceil(np.max(np.abs(dq)) / step)))
+    t = np.arange(1, samples + 1) / (samples + 1)                 # (S,)
+    points = q[:-1, None, :] + t[None, :, None] * dq[:, None, :]  # (N - 1, S, n)
+    tool = robot.fk(points.reshape(-1, robot.dof))[:, :3, 3].reshape(len(dq), samples, 3)
+    a, b = targets[:-1, :3, 3], targets[1:, :3, 3]
+    ab = b - a
+    length2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+    s = np.clip(np.einsum("isj,ij->is", tool - a[:, None], ab) / length2[:, None], 0.0, 1.0)
+    nearest = a[:, None] + s[..., None] * ab[:, None]
+    return np.max(np.linalg.norm(tool - nearest, axis=2), axis=1)
+
+
+def _anchor(solver, target, seed, params) -> np.ndarray:
+    """A rung: up to ``branches`` solutions of one pose, ``distinct`` apart, the nearest to
+    ``seed`` first (:meth:`.IkSolver.solve_many` in distance mode)."""
+    results = solver.solve_many(target, params.branches, seed=seed,
+                                timeout=params.anchor_timeout, distinct=params.distinct,
+                                mode="distance")
+    return np.array([r.q for r in results if r.success]).reshape(-1, solver.robot.dof)
 
 
 def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None = None,
-              rng=None, stop=None) -> PathPlan:
+              rng=None, stop=None, progress=None) -> PathPlan:
     """Joints for every pose of ``targets`` (N, 4, 4) [m], starting near ``seed`` (n,) [rad]
     (the robot's current configuration; None: mid-range), in the solver's tolerances; see the
-    module docstring. ``rng``: seed or Generator for the diverse solutions; ``stop()``: checked
-    before every pose, raises :class:`PlanAborted` when true."""
+    module docstring. ``stop()``: checked before every pose, raises :class:`PlanAborted` when
+    true. ``progress(poses)``: called as poses are planned. ``rng`` is accepted for older
+    callers and not used: the solver's own generator draws everything."""
     started = time.perf_counter()
     params = params or PlannerParams()
-    rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
     targets = np.asarray(targets, dtype=float)
     if targets.ndim != 3 or targets.shape[1:] != (4, 4) or not np.all(np.isfinite(targets)):
         raise ValueError("targets must be a finite (N, 4, 4) array of poses")
     robot = solver.robot
     poses = len(targets)
+    if not poses:
+        raise ValueError("targets must hold at least one pose")
     seed = solver.check_seed(seed)
     seed = robot.mid if seed is None else seed
+    weights = np.ones(robot.dof) if params.joint_weights is None else np.asarray(
+        params.joint_weights, dtype=float)
+    if weights.shape != (robot.dof,):
+        raise ValueError(f"joint_weights has {weights.size} values, the robot has {robot.dof} "
+                         f"joints")
+    if not solver.params.refine:
+        return _greedy(solver, targets, seed, params, started, stop, progress)
     local = LocalParams(max_iterations=params.iterations, max_step=min(0.2, params.max_joint_step))
+    layers = [[] for _ in range(poses)]
+    reported = [0]
 
-    # 1. greedy from the seed: the first pose by the full solver, then tracking
-    first = solver.solve(targets[0], seed=seed)
-    best_q, best_failed, tried = None, 0, 1
-    if first.success:
-        q_all, failed_at, jumped = _track(solver, targets, first.q[None], 0, +1, params, local,
-                                          stop)
-        best_q, best_failed, best_jumped = q_all[0], int(failed_at[0]), bool(jumped[0])
-    if best_failed == poses:
-        return _plan(solver, targets, best_q, poses, tried, started, "tracked from the seed")
+    def report(done):
+        if progress is not None and done > reported[0]:
+            reported[0] = done
+            progress(done)
 
-    # 2. branches: diverse solutions of the first pose, and of the pose where tracking failed
-    failure = best_failed if first.success else 0
-    complete, partial = [], []
-    if best_q is not None:
-        partial.append((best_failed, best_q, best_jumped))
-    for anchor in dict.fromkeys([0, failure]):
-        starts = diverse_solutions(solver, targets[anchor], params.branches, params.distinct, rng)
-        tried += len(starts)
-        if not len(starts):
+    def add(q_all):
+        for branch in q_all:
+            for i in np.flatnonzero(np.isfinite(branch[:, 0])):
+                layers[i].append(branch[i])
+
+    # 1. the first rung, tracked forward
+    rung = _anchor(solver, targets[0], seed, params)
+    tried = len(rung)
+    if len(rung):
+        add(_track(solver, targets, rung, 0, +1, params, local, stop, report)[0])
+    anchors, forbidden, rounds = 0, {}, 0
+    while True:
+        stacked = [np.array(layer).reshape(-1, robot.dof) for layer in layers]
+        path, _ = _ladder(stacked, seed, params, weights, forbidden)
+        reached = len(path)
+        if reached < poses and anchors < params.anchors and reached > 0:
+            # 3. a new rung where the graph breaks, tracked both ways
+            anchors += 1
+            new = _anchor(solver, targets[reached], stacked[reached - 1][path[-1]], params)
+            tried += len(new)
+            if len(new):
+                add(_track(solver, targets, new, reached, -1, params, local, stop)[0])
+                add(_track(solver, targets, new, reached, +1, params, local, stop, report)[0])
+                continue
+        if not reached:
+            return _plan(solver, targets, np.zeros((0, robot.dof)), poses, tried, started,
+                         "no solution of the first pose", 0.0)
+        # 4. smoothing along the chosen branch, every pose kept
+        q = np.array([stacked[i][k] for i, k in enumerate(path)])
+        _smooth(solver, targets[:reached], q, weights, seed, params)
+        # a burst (a step far above the path's typical one) gets a rung of its own: another
+        # branch through that pose may be smooth where this one is not
+        steps = np.max(np.abs(np.diff(q, axis=0)), axis=1) if reached > 1 else np.zeros(1)
+        burst = int(np.argmax(steps))
+        if steps[burst] > BURST_RATIO * np.median(steps) + BURST_MARGIN \
+                and anchors < params.anchors:
+            anchors += 1
+            at = burst + 1 if burst + 1 < reached else burst
+            new = _anchor(solver, targets[at], q[at], params)
+            tried += len(new)
+            if len(new):
+                add(_track(solver, targets, new, at, -1, params, local, stop)[0])
+                add(_track(solver, targets, new, at, +1, params, local, stop)[0])
+                continue
+        # 5. where the controller goes: edges whose tool strays are dropped
+        deviation = segment_deviation(robot, q, targets[:reached], params.deviation_step)
+        bad = np.flatnonzero(deviation > params.max_cartesian_deviation)
+        if len(bad) and rounds < 3:
+            rounds += 1
+            for e in bad:
+                forbidden.setdefault(int(e) + 1, set()).add((path[e], path[e + 1]))
             continue
-        forward, fail_f, jump_f = _track(solver, targets, starts, anchor, +1, params, local,
-                                         stop)
-        if anchor > 0:
-            backward, fail_b, jump_b = _track(solver, targets, starts, anchor, -1, params, local,
-                                              stop)
-            both = np.where(np.isnan(forward), backward, forward)
-            whole = (fail_f == poses) & (fail_b == -1)
-            reach = np.where(fail_b == -1, fail_f, 0)     # a branch broken before 0 has no prefix
-        else:
-            both, whole, reach = forward, fail_f == poses, fail_f
-        for k in range(len(starts)):
-            if whole[k]:
-                complete.append(both[k])
-            else:
-                partial.append((int(reach[k]), both[k], bool(jump_f[k])))
-    if complete:
-        def cost(q):
-            steps = np.linalg.norm(np.diff(q, axis=0), axis=1).sum()
-            return steps + params.seed_weight * np.linalg.norm(q[0] - seed)
-        choice = min(complete, key=cost)
-        return _plan(solver, targets, choice, poses, tried, started,
-                     f"greedy tracking failed at pose {failure}; completed on another branch "
-                     f"({len(complete)} of {tried} complete)")
-    if not partial:
-        return _plan(solver, targets, np.zeros((0, robot.dof)), poses, tried, started,
-                     "no solution of the first pose")
-    reach, q, jumped = max(partial, key=lambda item: item[0])
-    why = (f"; it stops at a joint step over max_joint_step = {params.max_joint_step:g} rad"
-           if jumped else "")
-    return _plan(solver, targets, q[:reach], poses, tried, started,
-                 f"no branch completes; the furthest reaches pose {reach} of {poses}{why}")
+        break
+    report(poses)
+    how = (f"ladder graph over {sum(len(layer) for layer in stacked)} solutions "
+           f"({tried} rung starts, {anchors} rungs added)")
+    if len(bad):
+        cut = int(bad[0]) + 1
+        return _plan(solver, targets, q[:cut], poses, tried, started,
+                     f"{how}; the tool strays {1e3 * deviation[cut - 1]:.3g} mm from the segment "
+                     f"between poses {cut - 1} and {cut} (max_cartesian_deviation "
+                     f"{1e3 * params.max_cartesian_deviation:g} mm)",
+                     float(np.max(deviation[:cut - 1], initial=0.0)))
+    if reached < poses:
+        how += (f"; no path goes on past pose {reached - 1}: pose {reached} is not solved "
+                f"within tolerance and max_joint_step = {params.max_joint_step:g} rad of it")
+    return _plan(solver, targets, q, poses, tried, started, how,
+                 float(np.max(deviation, initial=0.0)))
 
 
-def _plan(solver, targets, q, poses, tried, started, reason) -> PathPlan:
+def _smooth(solver, targets, q, weights, seed, params) -> int:
+    """The null-space smoothing pass (:func:`.kernels.smooth_path`) on q (N, n), in place."""
+    if not params.smoothing_sweeps or len(q) < 2:
+        return 0
+    robot = solver.robot
+    cfg = lm_config(LocalParams(max_iterations=6, max_step=0.2), solver.position_tolerance,
+                    solver.orientation_tolerance, solver.position_only)
+    links, prismatic = robot.kernel_args
+    return kernels.smooth_path(links, prismatic, robot.limits, np.ascontiguousarray(targets), cfg,
+                               q, weights, np.ascontiguousarray(seed, dtype=float),
+                               float(params.seed_weight), float(params.max_joint_step),
+                               int(params.smoothing_sweeps))
+
+
+def _greedy(solver, targets, seed, params, started, stop, progress) -> PathPlan:
+    """Each pose solved by the full solver seeded with the previous answer (the paper's
+    elitism), for presets without the local solver; ends at the first pose missed or reached
+    by a step over max_joint_step."""
+    q, why = [], ""
+    previous = seed
+    for i, target in enumerate(targets):
+        if stop is not None and stop():
+            raise PlanAborted(f"stopped at pose {i} of {len(targets)}")
+        result = solver.solve(target, seed=previous)
+        if not result.success:
+            why = f"; pose {i} not solved: {result.reason}"
+            break
+        step = float(np.max(np.abs(result.q - previous))) if q else 0.0
+        if step > params.max_joint_step:
+            why = (f"; pose {i}: a joint step of {step:.3g} rad, more than max_joint_step = "
+                   f"{params.max_joint_step:g} rad")
+            break
+        q.append(result.q)
+        previous = result.q
+        if progress is not None:
+            progress(i + 1)
+    q = np.array(q).reshape(-1, solver.robot.dof)
+    deviation = segment_deviation(solver.robot, q, targets[:len(q)], params.deviation_step)
+    return _plan(solver, targets, q, len(targets), 1, started,
+                 "greedy, each pose from the previous one" + why,
+                 float(np.max(deviation, initial=0.0)))
+
+
+def _plan(solver, targets, q, poses, tried, started, reason, deviation) -> PathPlan:
     """The PathPlan of the solved prefix q (M, n)."""
     q = np.asarray(q, dtype=float).reshape(-1, solver.robot.dof)
     solved = len(q)
@@ -259,4 +420,5 @@ def _plan(solver, targets, q, poses, tried, started, reason) -> PathPlan:
     return PathPlan(results=results, poses=poses, fraction=solved / poses if poses else 0.0,
                     first_failed_index=-1 if solved == poses else solved, joint_steps=steps,
                     joint_length=length, branches_tried=tried,
-                    solve_time=time.perf_counter() - started, reason=reason)
+                    solve_time=time.perf_counter() - started, reason=reason,
+                    max_deviation=deviation)

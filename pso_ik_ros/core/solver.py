@@ -8,7 +8,7 @@ import threading
 import time
 import weakref
 from dataclasses import dataclass
-from typing import Iterable, Sequence
+from typing import Sequence
 
 import numpy as np
 
@@ -323,17 +323,6 @@ class IkSolver:
                             rows.jac, rows.err, rows.scal, self._kernel_rng, count, 0,
                             self._objective)
         return rows.q
-
-    def solve_path(self, targets: Iterable[np.ndarray], seed=None) -> list[IkResult]:
-        """Solve poses in order, each seeded with the previous solution (the paper's elitism),
-        so that the joints move continuously along the path. ``seed`` seeds the first pose."""
-        results: list[IkResult] = []
-        previous = self.check_seed(seed)
-        for target in targets:
-            result = self.solve(target, seed=previous)
-            results.append(result)
-            previous = result.q
-        return results
 
     def _result(self, target, q, generations, start, reason) -> IkResult:
         """The IkResult of joints q."""

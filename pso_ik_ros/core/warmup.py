@@ -85,6 +85,9 @@ def warm_up(robot) -> WarmUp:
     far[:3, 3] *= 0.999 * robot.max_reach / max(np.linalg.norm(far[:3, 3]), 1e-9)
     swarm.solve(far, seed=mid)
     track_rows(robot, target, batch, swarm.local, 1e-6, 1e-5)
+    # the ladder-graph planner: rungs, tracking, smoothing, the deviation check
+    from .planner import plan_path
+    plan_path(IkSolver(robot, rng=0), np.stack([poses[0], poses[0]]), seed=mid)
     # the redundancy modes' search and its joint costs (every term in use once)
     from .modes import MODES, Objectives, SearchParams
     modes = IkSolver(robot, rng=0, search=SearchParams(max_generations=2))

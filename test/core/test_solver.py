@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pso_ik_ros.core import (IkResult, IkSolver, PsoParams, circle_path, line_path, load_robot,
-                             path_joint_steps, square_path)
+                             path_joint_steps, plan_path, square_path)
 from pso_ik_ros.core import kernels
 from pso_ik_ros.core.chain import Chain
 from pso_ik_ros.core.local import Rows
@@ -133,7 +133,10 @@ def test_paper_preset_improves_on_its_seed_and_stays_in_the_limits():
 def test_path_results_never_leave_the_limits(preset):
     robot = load_robot("sda20d")
     targets = square_path(robot.fk(robot.home))[:12]
-    results = IkSolver(robot, PsoParams.preset(preset), rng=1).solve_path(targets, seed=robot.home)
+    solver, results, previous = IkSolver(robot, PsoParams.preset(preset), rng=1), [], robot.home
+    for target in targets:                       # each pose seeded with the previous answer
+        results.append(solver.solve(target, seed=previous))
+        previous = results[-1].q
     assert len(results) == 12
     q = np.array([r.q for r in results])
     assert np.all(robot.within_limits(q))
@@ -146,7 +149,7 @@ def test_path_results_never_leave_the_limits(preset):
 
 def test_default_preset_solves_the_whole_square_continuously(robot):
     targets = square_path(robot.fk(robot.home))
-    results = IkSolver(robot, rng=0).solve_path(targets, seed=robot.home)
+    results = list(plan_path(IkSolver(robot, rng=0), targets, seed=robot.home).results)
     from pso_ik_ros.core import pose_errors
     assert all(r.success for r in results)
     q = np.array([r.q for r in results])

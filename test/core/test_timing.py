@@ -5,7 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pso_ik_ros.core import (ConfigError, IkSolver, load_robot, robot_from_params, square_path,
+from pso_ik_ros.core import (ConfigError, IkSolver, load_robot, plan_path, robot_from_params,
+                             square_path,
                              TimedPath, sample_quintic, time_from_stamps, time_parameterize)
 from pso_ik_ros.core.loading import flat_parameters
 
@@ -21,10 +22,10 @@ def sia20d():
 
 @pytest.fixture(scope="module")
 def square_q(sia20d):
-    results = IkSolver(sia20d, rng=0).solve_path(square_path(sia20d.fk(sia20d.home)),
-                                                 seed=sia20d.home)
-    assert all(r.success for r in results)
-    return np.array([r.q for r in results])
+    plan = plan_path(IkSolver(sia20d, rng=0), square_path(sia20d.fk(sia20d.home)),
+                     seed=sia20d.home)
+    assert plan.complete and all(r.success for r in plan.results)
+    return plan.q
 
 
 def dense_peaks(q, timed, vmax, amax, samples=400):
