@@ -3,8 +3,9 @@
 <package format="3">
   <name>pso_ik_interfaces</name>
   <version>0.1.0</version>
-  <description>Service and message types of the pso_ik_ros inverse-kinematics node: SolveIK (one
-    pose to joints) and PathStatus (how much of a nav_msgs/Path was solved).</description>
+  <description>Service, action and message types of the pso_ik_ros inverse-kinematics node:
+    SolveIK (one pose to joints), PlanPath and PlanCartesianPath (a nav_msgs/Path to a joint
+    trajectory) and PathStatus (how much of a Path was solved).</description>
   <maintainer email="pso-ik-ros@example.com">pso_ik_ros developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -13,8 +14,11 @@
 
   <depend>builtin_interfaces</depend>
   <depend>geometry_msgs</depend>
+  <depend>nav_msgs</depend>
   <depend>sensor_msgs</depend>
   <depend>std_msgs</depend>
+  <depend>trajectory_msgs</depend>
+  <depend>action_msgs</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
   <member_of_group>rosidl_interface_packages</member_of_group>

@@ -37,6 +37,7 @@ from .core.planner import PlanAborted, PlannerParams, plan_path
 from .core.timing import TimedPath, time_from_stamps, time_parameterize
 from .core.warmup import warm_up
 from .markers import path_markers
+from .planning import PlanningServer
 from .core.loading import flat_parameters
 from .params import (BY_NAME, SPECS, NodeConfig, ParameterError, build_config, declaration,
                      descriptor)
@@ -64,6 +65,13 @@ class Serving(NamedTuple):
     config: NodeConfig
     service_solver: IkSolver
     path_solver: IkSolver
+
+
+class Planned(NamedTuple):
+    """A planned Path: its timed JointTrajectory and the joints of its last point [rad]."""
+
+    trajectory: JointTrajectory
+    last: np.ndarray
 
 
 class StartupError(RuntimeError):
@@ -149,8 +157,8 @@ class PsoIkNode(Node):
         self._last_solution = None
         seed = config["rng_seed"]
         # One generator per thread: a numpy Generator must not be shared by threads.
-        self._service_rng, self._path_rng = np.random.default_rng(
-            None if seed < 0 else seed).spawn(2)
+        self._service_rng, self._path_rng, self.planning_rng = np.random.default_rng(
+            None if seed < 0 else seed).spawn(3)
         warm = warm_up(self.robot)                 # before anything is advertised
         self.get_logger().info(f"kernels: {warm.summary()}")
         self._serving = self._build(config)        # builds the start library now
@@ -173,6 +181,7 @@ class PsoIkNode(Node):
         self.create_service(SolveIK, "~/solve_ik", self._on_solve_ik,
                             qos_profile=QoSProfile(depth=SERVICE_QUEUE_DEPTH))
         self.create_subscription(Path, "~/path", self._on_path, QUEUE_DEPTH)
+        self._planning = PlanningServer(self)          # ~/plan_path, ~/plan_cartesian_path
         self.get_logger().info(
             f"serving {self.robot.name} ({self.robot.dof} joints, base frame "
             f"'{self.robot.base_frame}'), PSO preset '{config['pso.preset']}', tolerances "
@@ -397,6 +406,29 @@ class PsoIkNode(Node):
                 continue
             self._answer_path(msg)
 
+    @property
+    def stopping(self) -> threading.Event:
+        """Set at shutdown: planning ends at its next pose."""
+        return self._stopping
+
+    @property
+    def in_flight(self) -> "_InFlight":
+        """Counts running work, so that shutdown can wait for it."""
+        return self._in_flight
+
+    def path_seed(self, requested) -> np.ndarray:
+        """Where a Path starts [rad]: the requested configuration (ValueError naming what is
+        wrong with it), else the node's last solution, else mid-range."""
+        if len(requested):
+            seed = self.serving().service_solver.check_seed(np.asarray(requested, dtype=float))
+            return seed
+        with self._lock:
+            return self.robot.mid if self._last_solution is None else self._last_solution
+
+    def path_status(self, msg: Path) -> PathStatus:
+        """A fresh PathStatus for a Path: its pose count, stamped now, in its frame."""
+        return self._status(msg)
+
     def _status(self, msg: Path) -> PathStatus:
         status = PathStatus(poses=len(msg.poses), first_failed_index=-1)
         status.header.stamp = self.get_clock().now().to_msg()
@@ -405,16 +437,33 @@ class PsoIkNode(Node):
 
     @guarded("path", _path_error)
     def _answer_path(self, msg: Path):
+        """A Path from the topic: planned from the last solution; the trajectory published
+        when complete (or, with allow_partial_path, its solved prefix); the robot is then
+        taken to be at its last point."""
         status = self._status(msg)
         serving = self.serving()
-        self._solve_path(msg, status, serving.config, serving.path_solver)
+        with self._lock:
+            seed = self.robot.mid if self._last_solution is None else self._last_solution
+        planned = self.plan_message(msg, status, serving.config, serving.path_solver, seed,
+                                    serving.config["allow_partial_path"], self._stopping.is_set)
+        if planned is not None:
+            self._trajectory_pub.publish(planned.trajectory)
+            with self._lock:
+                self._last_solution = planned.last
         self._status_pub.publish(status)
 
     def _refuse(self, status, reason):
         status.message = f"refused: {reason}"
         self.get_logger().error(f"path {status.message}")
 
-    def _solve_path(self, msg: Path, status: PathStatus, config: NodeConfig, solver: IkSolver):
+    def plan_message(self, msg: Path, status: PathStatus, config: NodeConfig, solver: IkSolver,
+                     seed, partial: bool, stop, progress=None) -> "Planned | None":
+        """The one planning function of the ~/path topic, the ~/plan_path service and the
+        ~/plan_cartesian_path action: checks the Path, plans it from ``seed`` (n,) [rad]
+        (:func:`.core.plan_path`), fills ``status``, publishes the markers, and returns the
+        timed trajectory of the solved points (all of them, or with ``partial`` the solved
+        prefix of an incomplete plan), or None. ``stop()`` ends planning within one pose
+        (PlanAborted); ``progress(poses)`` reports poses planned."""
         log = self.get_logger()
         frame = msg.header.frame_id
         if frame not in ("", self.robot.base_frame):
@@ -434,82 +483,56 @@ class PsoIkNode(Node):
             if p.header.frame_id not in ("", frame, self.robot.base_frame):
                 return self._refuse(status, f"poses[{i}].header.frame_id '{p.header.frame_id}'"
                                             f" differs from the Path's '{frame}'")
-
-        with self._lock:
-            seed = self.robot.mid if self._last_solution is None else self._last_solution
+        params = PlannerParams(max_joint_step=config["max_joint_step"],
+                               max_cartesian_deviation=config["max_cartesian_deviation"])
         try:
-            if config.pso.refine:      # the planner: branches, self-motion, max_joint_step
-                plan = plan_path(solver, target_array, seed,
-                                 PlannerParams(max_joint_step=config["max_joint_step"]),
-                                 rng=self._path_rng, stop=self._stopping.is_set)
-                results, failed, how = list(plan.results), plan.first_failed_index, plan.reason
-                elapsed = plan.solve_time
-            else:                      # a preset without the local solver: the paper's greedy
-                results, failed, how = self._greedy(solver, target_array, seed, config)
-                elapsed = sum(r.solve_time for r in results)
+            plan = plan_path(solver, target_array, seed, params, stop=stop, progress=progress)
         except PlanAborted as exc:
             status.first_failed_index = 0
-            status.message = f"aborted ({exc}): the node is shutting down"
+            status.message = f"aborted ({exc})"
             log.warning(f"path {status.message}")
-            return
+            return None
+        results, failed, how = list(plan.results), plan.first_failed_index, plan.reason
         solved = [r.q for r in results]
         if failed >= 0:
             status.first_failed_index = failed
-            log.error(f"path pose {failed} of {len(target_array)} not solved within tolerance "
-                      f"or max_joint_step: {how}")
-        status.solve_time = elapsed
+            log.error(f"path pose {failed} of {len(target_array)} not reached within tolerance, "
+                      f"max_joint_step or max_cartesian_deviation: {how}")
+        status.solve_time = plan.solve_time
         status.solved = len(solved)
         status.fraction = len(solved) / len(target_array)
         if solved:
             status.max_position_error = max(r.position_error for r in results)
             status.max_orientation_error = max(r.orientation_error for r in results)
-            with self._lock:
-                self._last_solution = solved[-1]
         reached = self.robot.fk(np.array(solved)) if solved else np.zeros((0, 4, 4))
         flags = np.arange(len(target_array)) < len(solved)
         self._markers_pub.publish(path_markers(target_array, reached, flags,
                                                self.robot.base_frame))
         complete = len(solved) == len(target_array)
-        if not solved or not (complete or config["allow_partial_path"]):
-            status.message = (f"solved {len(solved)} of {len(target_array)} poses; no "
+        if not solved or not (complete or partial):
+            status.message = (f"solved {len(solved)} of {len(target_array)} poses ({how}); no "
                               "trajectory published (set allow_partial_path to publish the "
                               "solved prefix)")
             log.error(f"path: {status.message}")
-            return
+            return None
         q = np.array(solved)
         try:
             timed, timing = self._times(msg, q, config)
         except ValueError as exc:
             return self._refuse(status, str(exc))
-        self._trajectory_pub.publish(joint_trajectory(
-            self.robot.joint_names, q, timed.times, self.robot.base_frame,
-            timed.velocities, timed.accelerations))
+        trajectory = joint_trajectory(self.robot.joint_names, q, timed.times,
+                                      self.robot.base_frame, timed.velocities,
+                                      timed.accelerations)
         status.published = True
         status.message = (f"solved {len(solved)} of {len(target_array)} poses in "
-                          f"{status.solve_time:.3f} s ({how}); published {len(q)} points over "
-                          f"{timed.times[-1]:.3f} s ({timing})")
+                          f"{status.solve_time:.3f} s ({how}); {len(q)} points over "
+                          f"{timed.times[-1]:.3f} s ({timing}); largest tool deviation "
+                          f"{1e3 * plan.max_deviation:.3g} mm")
         if complete:
             log.info(f"path: {status.message}")
         else:
             log.warning(f"path: {status.message}")
-
-    def _greedy(self, solver, targets, seed, config):
-        """Each pose solved by the full solver seeded with the previous answer (the paper's
-        elitism); stops at the first pose missed or reached by a step over max_joint_step."""
-        results = []
-        for i, target in enumerate(targets):
-            if self._stopping.is_set():
-                raise PlanAborted(f"stopped at pose {i} of {len(targets)}")
-            result = solver.solve(target, seed=seed)
-            if not result.success:
-                return results, i, f"not solved: {result.reason}"
-            step = float(np.max(np.abs(result.q - seed))) if results else 0.0
-            if step > config["max_joint_step"]:
-                return results, i, (f"a joint step of {step:.3g} rad, more than max_joint_step "
-                                    f"= {config['max_joint_step']:g} rad")
-            results.append(result)
-            seed = result.q
-        return results, -1, "greedy, each pose from the previous one"
+        return Planned(trajectory, q[-1])
 
     def _times(self, msg: Path, q: np.ndarray, config: NodeConfig):
         """TimedPath of the points (times [s], velocities, accelerations), and how it was chosen:
@@ -555,7 +578,8 @@ class PsoIkNode(Node):
         self._stopping.set()
         idle = self._in_flight.wait_idle(timeout)
         self._path_thread.join(timeout)
-        return idle and not self._path_thread.is_alive()
+        planning = self._planning.stop(timeout)
+        return idle and planning and not self._path_thread.is_alive()
 
 
 def spin(node: Node, executor, stop: threading.Event, period: float = 0.1) -> None:

@@ -139,6 +139,10 @@ SPECS: tuple[Spec, ...] = (
     Spec("max_joint_step", float, 0.5, "largest joint change between consecutive Path poses "
          "[rad] (MoveIt's jump threshold): a larger one fails the Path at that pose",
          check=_positive, range="> 0"),
+    Spec("max_cartesian_deviation", float, 1e-3, "largest distance of the tool from the "
+         "requested segment between consecutive Path poses, checked at joint-space "
+         "interpolation points (where the controller goes) [m]; an edge that strays more is "
+         "dropped from the planner's graph", check=_positive, range="> 0"),
     Spec("start_time", float, 0.5, "time_from_start of the first trajectory point [s]",
          check=_non_negative, range=">= 0"),
     Spec("pso.preset", str, "default", "PSO preset; pso.<field> values override it",

@@ -22,6 +22,7 @@ quiet_pip() { "$VENV/bin/python" -m pip install -q "$@" 2>&1 | { grep -v "^WARNI
 PIP_PACKAGES=(
   # runtime
   "ros-jazzy-rclpy[fastrtps]" ros-jazzy-geometry-msgs ros-jazzy-nav-msgs ros-jazzy-trajectory-msgs
+  ros-jazzy-action-msgs
   ros-jazzy-sensor-msgs ros-jazzy-std-msgs ros-jazzy-visualization-msgs numpy pyyaml matplotlib tqdm
   toppra "numba>=0.60" pytest
   # building an ament_cmake interface package against the wheels
@@ -44,7 +45,7 @@ PIP_PACKAGES=(
 VENDORED_PYTHON=(
   rosidl_runtime_py
   ros2cli/ros2cli ros2cli/ros2pkg ros2cli/ros2run ros2cli/ros2service ros2cli/ros2topic
-  ros2cli/ros2param ros2cli/ros2node ros2cli/ros2interface
+  ros2cli/ros2param ros2cli/ros2node ros2cli/ros2interface ros2cli/ros2action
   launch/launch launch/launch_xml launch/launch_yaml
   launch_ros/launch_ros launch_ros/ros2launch
 )

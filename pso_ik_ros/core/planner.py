@@ -35,6 +35,7 @@ from . import kernels
 from .costs import pose_errors
 from .local import LocalParams, Rows, lm_config, solve_batch
 from .solver import IkResult, IkSolver
+from .targets import random_configurations
 
 
 @dataclass(frozen=True)
@@ -53,7 +54,8 @@ class PlannerParams:
                                          # nearer the seed is worth one 0.22 rad step, so a
                                          # smooth branch wins over a near but jerky one
     joint_weights: tuple | None = None   # weight of each joint's squared step (None: all 1)
-    iterations: int = 25                 # Levenberg-Marquardt iterations per pose and branch
+    iterations: int = 40                 # Levenberg-Marquardt iterations per pose and branch
+                                         # (near a singularity a pose may need many)
     anchors: int = 4                     # rungs of new solutions added where the graph breaks
     anchor_timeout: float = 0.002        # budget of one rung's solve_many [s]
     smoothing_sweeps: int = 20           # null-space smoothing sweeps over the chosen path
@@ -139,6 +141,8 @@ def self_motion(robot, q: np.ndarray, gain: float, position_only: bool = False) 
 
 
 
+# the LM settings that bring a rung's far starts to its pose
+FAR_START_STEPS = LocalParams(max_iterations=30, max_step=0.5)
 # a step over BURST_RATIO x the path's median step + BURST_MARGIN [rad] is a burst
 BURST_RATIO, BURST_MARGIN = 3.0, 0.02
 
@@ -248,12 +252,29 @@ def segment_deviation(robot, q: np.ndarray, targets: np.ndarray, step: float) ->
 
 
 def _anchor(solver, target, seed, params) -> np.ndarray:
-    """A rung: up to ``branches`` solutions of one pose, ``distinct`` apart, the nearest to
-    ``seed`` first (:meth:`.IkSolver.solve_many` in distance mode)."""
-    results = solver.solve_many(target, params.branches, seed=seed,
-                                timeout=params.anchor_timeout, distinct=params.distinct,
-                                mode="distance")
-    return np.array([r.q for r in results if r.success]).reshape(-1, solver.robot.dof)
+    """A rung: up to ``branches`` solutions of one pose, ``distinct`` apart. Half are the
+    nearest to ``seed`` (:meth:`.IkSolver.solve_many` in distance mode, the nearest first);
+    the rest come from far: the library's starts and random ones, all tracked to the pose at
+    once, so that the rung also holds branches of other families."""
+    robot = solver.robot
+    near = solver.solve_many(target, max(1, params.branches // 2), seed=seed,
+                             timeout=params.anchor_timeout, distinct=params.distinct,
+                             mode="distance")
+    kept = [r.q for r in near if r.success]
+    count = params.branches - len(kept)
+    if count > 0:
+        starts = random_configurations(robot, 2 * count, solver.rng)
+        if solver.params.starts:
+            starts = np.concatenate([solver.starts(target, solver.params.starts), starts])
+        q, ok = track_rows(robot, target, starts, FAR_START_STEPS, solver.position_tolerance,
+                           solver.orientation_tolerance, limit_gain=0.0,
+                           position_only=solver.position_only)
+        for row in q[ok]:
+            if len(kept) == params.branches:
+                break
+            if all(np.max(np.abs(row - other)) >= params.distinct for other in kept):
+                kept.append(row)
+    return np.array(kept).reshape(-1, robot.dof)
 
 
 def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None = None,

@@ -8,7 +8,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from pso_ik_ros.conversions import matrix_to_pose, path_message
 from pso_ik_ros.core import IkSolver
-from pso_ik_ros.core.planner import PlannerParams, _track, diverse_solutions
+from pso_ik_ros.core.planner import PlannerParams, _track
 from pso_ik_ros.core.local import LocalParams
 from pso_ik_ros.launching import wait_for
 
@@ -28,17 +28,21 @@ def test_a_path_from_another_branch_completes_and_draws_its_markers(ros_node, st
     name = "pso_ik_planner"
     _, client = start_node(name, "-p", "rng_seed:=3")
     markers = markers_of(ros_node, client, name)
-    _, targets = constructed_path(0)
+    _, targets = constructed_path(SIA, 0, points=40, step=0.05)
     solver = IkSolver(SIA, rng=0)
-    seed = diverse_solutions(solver, targets[0], 8, 0.3, np.random.default_rng(1))[1]
-    _, failed, _ = _track(solver, targets, seed[None], 0, +1, PlannerParams(), LocalParams())
-    assert failed[0] < len(targets)                        # greedy tracking from it fails
+    starts = [r.q for r in solver.solve_many(targets[0], 8, distinct=0.3, timeout=None)]
+    fails = []
+    for seed in starts:
+        _, failed = _track(solver, targets, seed[None], 0, +1, PlannerParams(), LocalParams())
+        fails.append(failed[0] < len(targets))
+    assert any(fails), "no start whose own branch fails"
+    seed = starts[fails.index(True)]                       # greedy tracking from it fails
     # put the node's last solution on that branch, as three unrelated calls might
     response = client.solve(matrix_to_pose(targets[0]), seed=seed.tolist())
     assert response.success and np.allclose(response.solution.position, seed, atol=1e-3)
     status, trajectory = client.send_path(path_message(targets, "base_link"))
     assert status.published and status.solved == len(targets), status.message
-    assert "another branch" in status.message
+    assert "ladder graph" in status.message
     check_trajectory(SIA, trajectory, targets)
     assert wait_for(lambda: markers, 30.0, client.spin)
     array = markers[-1]
@@ -64,8 +68,14 @@ def test_a_forced_flip_fails_the_path_at_that_pose(ros_node, start_node):
     unsolved = [m for m in markers[-1].markers if m.type == Marker.SPHERE_LIST]
     assert len(unsolved) == 1 and len(unsolved[0].points) == 1
     assert unsolved[0].color.r == 1.0 and unsolved[0].color.g == 0.0
-    # with a loose threshold the same Path goes through, flip and all
+    # with a loose jump threshold the flip's edge is still dropped: joint interpolation swings
+    # the tool far off the straight segment between the two poses
     assert client.set_parameters(max_joint_step=4.0)[0].successful
+    assert client.solve(matrix_to_pose(a), seed=q_a.tolist()).success
+    status, trajectory = client.send_path(path_message(np.stack([a, b]), "base_link"))
+    assert status.solved == 1 and "strays" in status.message, status.message
+    # with a loose deviation too, the same Path goes through, flip and all
+    assert client.set_parameters(max_cartesian_deviation=2.0)[0].successful
     assert client.solve(matrix_to_pose(a), seed=q_a.tolist()).success
     status, trajectory = client.send_path(path_message(np.stack([a, b]), "base_link"))
     assert status.published and status.solved == 2, status.message

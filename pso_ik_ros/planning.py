@@ -1,0 +1,152 @@
+"""Paths planned with an answer: the ``~/plan_path`` service (pso_ik_interfaces/srv/PlanPath,
+MoveIt's GetCartesianPath) and the ``~/plan_cartesian_path`` action
+(pso_ik_interfaces/action/PlanCartesianPath: feedback as poses are planned, cancel honoured
+within one pose).
+
+Both run on a helper node of the same process, ``<node>_planning``, spun by a multi-threaded
+executor in a thread of its own, so that the main node's single-threaded executor keeps
+answering ``~/solve_ik`` while a long Path is planned (the kernels release the interpreter
+lock). Both call the node's one planning function, :meth:`.node.PsoIkNode.plan_message`, as
+the ``~/path`` topic does; the service and the action plan, they do not move the robot: the
+node's last solution stays as it was.
+"""
+from __future__ import annotations
+
+import threading
+import time
+
+import rclpy
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import MultiThreadedExecutor
+
+from pso_ik_interfaces.action import PlanCartesianPath
+from pso_ik_interfaces.msg import PathStatus
+from pso_ik_interfaces.srv import PlanPath
+
+from .core import IkSolver
+
+FEEDBACK_PERIOD = 0.05          # [s] between feedback messages of a goal (and at its end)
+PLANNING_THREADS = 4            # concurrent service calls and goals, cancel requests included
+
+
+class PlanningServer:
+    """The planning service and action of one :class:`.node.PsoIkNode`."""
+
+    def __init__(self, owner):
+        self.owner = owner
+        name = owner.get_fully_qualified_name()
+        # not the process's remappings (-r __node:=...), which would give it the owner's name:
+        # its name and namespace follow the owner's
+        self.node = rclpy.create_node(f"{owner.get_name()}_planning",
+                                      namespace=owner.get_namespace(), context=owner.context,
+                                      use_global_arguments=False,
+                                      start_parameter_services=False)
+        group = ReentrantCallbackGroup()
+        self.node.create_service(PlanPath, f"{name}/plan_path", self._on_plan_path,
+                                 callback_group=group)
+        self._action = ActionServer(self.node, PlanCartesianPath, f"{name}/plan_cartesian_path",
+                                    execute_callback=self._execute, goal_callback=self._on_goal,
+                                    cancel_callback=lambda goal: CancelResponse.ACCEPT,
+                                    callback_group=group)
+        self._rng_lock = threading.Lock()
+        self._executor = MultiThreadedExecutor(num_threads=PLANNING_THREADS,
+                                               context=owner.context)
+        self._executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, name="pso_ik planning", daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        while self.owner.context.ok() and not self.owner.stopping.is_set():
+            try:
+                self._executor.spin_once(timeout_sec=0.1)
+            except Exception as exc:  # noqa: BLE001 - never end the planning thread
+                self.node.get_logger().error(f"planning executor: {exc!r}")
+
+    def stop(self, timeout: float = 1.5) -> bool:
+        """End the planning thread (a goal or call in progress stops at its next pose)."""
+        self._thread.join(timeout)
+        alive = self._thread.is_alive()
+        self._action.destroy()
+        self._executor.shutdown(timeout_sec=0)
+        self.node.destroy_node()
+        return not alive
+
+    def _solver(self, serving) -> IkSolver:
+        """A solver of its own for one call or goal (a solver belongs to one thread)."""
+        config = serving.config
+        with self._rng_lock:
+            rng = self.owner.planning_rng.integers(2 ** 63)
+        return IkSolver(self.owner.robot, config.pso, rng,
+                        position_tolerance=config["position_tolerance"],
+                        orientation_tolerance=config["orientation_tolerance"],
+                        timeout=config["timeout"], position_only=config["position_only"])
+
+    def _plan(self, path, seed, stop, progress=None):
+        """(trajectory or None, status) of one Path, by the node's planning function."""
+        owner = self.owner
+        status = owner.path_status(path)
+        serving = owner.serving()
+        try:
+            seed = owner.path_seed(seed)
+        except ValueError as exc:
+            owner._refuse(status, str(exc))
+            return None, status
+        with owner.in_flight:
+            planned = owner.plan_message(path, status, serving.config, self._solver(serving),
+                                         seed, True, stop, progress)
+        return (None if planned is None else planned.trajectory), status
+
+    def _on_plan_path(self, request, response):
+        try:
+            trajectory, status = self._plan(request.path, request.seed,
+                                            self.owner.stopping.is_set)
+        except Exception as exc:  # noqa: BLE001 - answered, never raised into the executor
+            self.node.get_logger().error(f"plan_path failed: {exc!r}")
+            status = PathStatus(poses=len(request.path.poses), first_failed_index=-1,
+                                message=f"internal error: {exc!r}")
+            trajectory = None
+        response.status = status
+        if trajectory is not None:
+            response.trajectory = trajectory
+        return response
+
+    def _on_goal(self, goal):
+        return GoalResponse.ACCEPT
+
+    def _execute(self, goal_handle):
+        request = goal_handle.request
+        poses = len(request.path.poses)
+        last = [0.0]
+
+        def progress(done):
+            now = time.monotonic()
+            if now - last[0] >= FEEDBACK_PERIOD or done == poses:
+                last[0] = now
+                goal_handle.publish_feedback(PlanCartesianPath.Feedback(
+                    poses_planned=int(done), poses=poses,
+                    fraction=float(done) / poses if poses else 0.0))
+
+        def stop():
+            return goal_handle.is_cancel_requested or self.owner.stopping.is_set()
+
+        result = PlanCartesianPath.Result()
+        try:
+            trajectory, status = self._plan(request.path, request.seed, stop, progress)
+        except Exception as exc:  # noqa: BLE001
+            self.node.get_logger().error(f"plan_cartesian_path failed: {exc!r}")
+            status = PathStatus(poses=poses, first_failed_index=-1,
+                                message=f"internal error: {exc!r}")
+            trajectory = None
+        result.status = status
+        if trajectory is not None:
+            result.trajectory = trajectory
+        if goal_handle.is_cancel_requested:
+            status.message = f"canceled: {status.message}"
+            goal_handle.canceled()
+        elif status.message.startswith(("refused", "internal error")):
+            goal_handle.abort()
+        else:
+            goal_handle.succeed()
+        return result
+
