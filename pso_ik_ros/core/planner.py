@@ -65,6 +65,10 @@ class PlannerParams:
                                          # (max over joints) [rad], at least 3 per edge
 
     def __post_init__(self) -> None:
+        for name in ("branches", "iterations", "anchors", "smoothing_sweeps"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ValueError(f"PlannerParams: {name} must be an integer, got {value!r}")
         if not (self.max_joint_step > 0 and self.branches >= 1 and self.distinct >= 0
                 and self.limit_gain >= 0 and self.seed_weight >= 0 and self.iterations >= 1
                 and self.anchors >= 0 and self.anchor_timeout > 0 and self.smoothing_sweeps >= 0
@@ -75,7 +79,8 @@ class PlannerParams:
                              ">= 0")
         if self.joint_weights is not None and (
                 len(self.joint_weights) == 0
-                or not all(np.isfinite(w) and w >= 0 for w in self.joint_weights)):
+                or not all(isinstance(w, (int, float, np.floating, np.integer))
+                           and np.isfinite(w) and w >= 0 for w in self.joint_weights)):
             raise ValueError("PlannerParams: joint_weights must be finite numbers >= 0, one "
                              "per joint")
 
@@ -103,10 +108,12 @@ class PathPlan:
     solve_time: float
     reason: str
     max_deviation: float = 0.0
+    dof: int = 0                         # joints of the robot (the width of q)
 
     @property
     def q(self) -> np.ndarray:
-        return np.array([r.q for r in self.results]).reshape(len(self.results), -1)
+        """The joints (solved, n) [rad]; (0, n) when nothing was solved."""
+        return np.array([r.q for r in self.results]).reshape(len(self.results), self.dof)
 
     @property
     def complete(self) -> bool:
@@ -193,7 +200,7 @@ def _track(solver, targets, start_q, start_index, direction, params, local, stop
         q_all[index[ok], i] = q[ok]
         failed_at[index[~ok]] = i
         alive[index[~ok]] = False
-        if progress is not None and direction > 0:
+        if progress is not None and direction > 0 and ok.any():
             progress(i + 1)
         i += direction
     return q_all, failed_at
@@ -364,7 +371,6 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
                 forbidden.setdefault(int(e) + 1, set()).add((path[e], path[e + 1]))
             continue
         break
-    report(poses)
     how = (f"ladder graph over {sum(len(layer) for layer in stacked)} solutions "
            f"({tried} rung starts, {anchors} rungs added)")
     if len(bad):
@@ -374,6 +380,7 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
                      f"between poses {cut - 1} and {cut} (max_cartesian_deviation "
                      f"{1e3 * params.max_cartesian_deviation:g} mm)",
                      float(np.max(deviation[:cut - 1], initial=0.0)))
+    report(reached)
     if reached < poses:
         how += (f"; no path goes on past pose {reached - 1}: pose {reached} is not solved "
                 f"within tolerance and max_joint_step = {params.max_joint_step:g} rad of it")
@@ -442,4 +449,4 @@ def _plan(solver, targets, q, poses, tried, started, reason, deviation) -> PathP
                     first_failed_index=-1 if solved == poses else solved, joint_steps=steps,
                     joint_length=length, branches_tried=tried,
                     solve_time=time.perf_counter() - started, reason=reason,
-                    max_deviation=deviation)
+                    max_deviation=deviation, dof=solver.robot.dof)
