@@ -29,4 +29,4 @@ bash scripts/setup_peers.sh
 # Redundancy modes against TRAC-IK's solve types, same targets, seeds and budgets (about 2 min).
 .venv-peers/bin/pso-ik-bench modes --no-progress --output docs/modes.md --plot docs/figures/modes.png
 # Cartesian paths: the planner against greedy tracking.
-$B paths --paths 12 --output docs/paths.md
+$B paths --no-progress --output docs/paths.md
