@@ -489,7 +489,8 @@ class PsoIkNode(Node):
             plan = plan_path(solver, target_array, seed, params, stop=stop, progress=progress)
         except PlanAborted as exc:
             status.first_failed_index = 0
-            status.message = f"aborted ({exc})"
+            why = "the node is shutting down" if self._stopping.is_set() else "canceled"
+            status.message = f"aborted ({exc}): {why}"
             log.warning(f"path {status.message}")
             return None
         results, failed, how = list(plan.results), plan.first_failed_index, plan.reason

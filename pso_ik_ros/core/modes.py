@@ -159,13 +159,14 @@ class Candidates:
 
 def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives,
            ref: np.ndarray, deadline: float | None, params: SearchParams,
-           count: int = 1, spacing: float = 0.0) -> Candidates:
+           count: int = 1, spacing: float = 0.0, generations: int | None = None) -> Candidates:
     """Search the solution set of ``target`` (4, 4) [m] from the first solution ``first`` (n,)
     for the lowest weighted cost of ``objectives`` (``ref`` (n,): the distance's reference)
     until ``deadline`` (perf_counter seconds; None: ``params.max_generations``): a generation
     starts only if one as long as the last still ends before it. The swarm
     starts at ``first``, ``ref`` and the solver's cold starts (:meth:`.IkSolver.starts`).
-    With no cost (``speed``) it ends once ``count`` solutions ``spacing`` apart are found."""
+    With no cost (``speed``) it ends once ``count`` solutions ``spacing`` apart are found.
+    ``generations``: exactly that many (the deadline still ends it first, if it comes first)."""
     robot = solver.robot
     p, n = params.particles, robot.dof
     x = np.empty((p, n))
@@ -205,7 +206,7 @@ def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives
     weights = objectives.weights
     ref = np.ascontiguousarray(ref, dtype=float)
     found_q, found_f = [], []
-    generations = 0
+    generations, cap = 0, generations
     last = 0.0                      # the last generation's duration [s]
     while deadline is None or time.perf_counter() + last < deadline:   # no overrun by one more
         began = time.perf_counter()
@@ -219,7 +220,8 @@ def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives
         if inside.any():
             found_q.append(x[inside].copy())
             found_f.append(f_now[inside].copy())
-        if deadline is None and generations >= params.max_generations:
+        if generations >= (params.max_generations if cap is None else cap) and (
+                deadline is None or cap is not None):
             break
         if not objectives.searches and found_q:
             so_far = _sorted(found_q, found_f, generations)

@@ -57,21 +57,25 @@ class PlannerParams:
     iterations: int = 40                 # Levenberg-Marquardt iterations per pose and branch
                                          # (near a singularity a pose may need many)
     anchors: int = 4                     # rungs of new solutions added where the graph breaks
-    anchor_timeout: float = 0.002        # budget of one rung's solve_many [s]
-    smoothing_sweeps: int = 20           # null-space smoothing sweeps over the chosen path
+    anchor_generations: int = 3          # search generations of one rung's solve_many (a count,
+                                         # not a time: plans repeat for a given rng)
+    anchor_timeout: float = 0.05         # a cap on one rung's solve_many [s]
+    smoothing_sweeps: int = 8            # null-space smoothing sweeps over the chosen path
     max_cartesian_deviation: float = 1e-3   # tool distance from the requested segment at the
                                          # joint-space interpolation points of each edge [m]
     deviation_step: float = 0.02         # interpolation points every this much joint motion
                                          # (max over joints) [rad], at least 3 per edge
 
     def __post_init__(self) -> None:
-        for name in ("branches", "iterations", "anchors", "smoothing_sweeps"):
+        for name in ("branches", "iterations", "anchors", "smoothing_sweeps",
+                     "anchor_generations"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int):
                 raise ValueError(f"PlannerParams: {name} must be an integer, got {value!r}")
         if not (self.max_joint_step > 0 and self.branches >= 1 and self.distinct >= 0
                 and self.limit_gain >= 0 and self.seed_weight >= 0 and self.iterations >= 1
-                and self.anchors >= 0 and self.anchor_timeout > 0 and self.smoothing_sweeps >= 0
+                and self.anchors >= 0 and self.anchor_timeout > 0
+                and self.anchor_generations >= 1 and self.smoothing_sweeps >= 0
                 and self.max_cartesian_deviation > 0 and self.deviation_step > 0):
             raise ValueError("PlannerParams: max_joint_step, anchor_timeout, "
                              "max_cartesian_deviation, deviation_step > 0; branches, iterations "
@@ -266,7 +270,7 @@ def _anchor(solver, target, seed, params) -> np.ndarray:
     robot = solver.robot
     near = solver.solve_many(target, max(1, params.branches // 2), seed=seed,
                              timeout=params.anchor_timeout, distinct=params.distinct,
-                             mode="distance")
+                             mode="distance", generations=params.anchor_generations)
     kept = [r.q for r in near if r.success]
     count = params.branches - len(kept)
     if count > 0:

@@ -147,12 +147,15 @@ class IkSolver:
 
     def solve_many(self, target: np.ndarray, count: int, seed=None,
                    timeout: float | None = None, distinct: float = 0.5,
-                   mode: str | Objectives = "speed") -> list[IkResult]:
+                   mode: str | Objectives = "speed",
+                   generations: int | None = None) -> list[IkResult]:
         """Up to ``count`` solutions of ``target`` (4, 4) [m], each within tolerance, each pair
         at least ``distinct`` [rad] apart (max over joints), best first by the mode's objective
         (``speed``: in the order found). The first solution comes as :meth:`solve` finds it;
         the swarm over the solution set (:func:`.modes.search`) then runs until the budget
         ends (``speed``: until ``count`` are found; no budget: ``search.max_generations``).
+        ``generations``: run exactly this many generations of the search instead (the budget
+        still ends it if it comes first): the answers then repeat for a given rng.
         When no solution is found, the one best result (``success`` false) comes back."""
         if isinstance(count, bool) or not (isinstance(count, int) and count >= 1):
             raise ValueError(f"count must be an integer >= 1, got {count!r}")
@@ -171,7 +174,7 @@ class IkSolver:
                                         solve_time=time.perf_counter() - start)]
         target = np.array(target, dtype=float, order="C")
         found = search(self, target, first.q, objectives, ref, deadline, self.search, count,
-                       distinct)
+                       distinct, generations)
         chosen = found.distinct(count, distinct)
         if not len(chosen):                  # no time left to search: the first solution
             return [dataclasses.replace(first, mode=name, objective=cost(first.q),

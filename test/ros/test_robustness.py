@@ -117,6 +117,7 @@ def test_an_exception_in_the_solver_is_answered_and_the_next_request_served(
     home = matrix_to_pose(SIA.fk(SIA.home))
     with monkeypatch.context() as patch:
         patch.setattr(IkSolver, "solve", _boom)
+        patch.setattr(IkSolver, "solve_many", _boom)        # what the planner's rungs call
         response = client.solve(home)
         assert not response.success
         assert response.message == "internal error: RuntimeError('injected fault')"
