@@ -26,6 +26,7 @@ paper's elitism). Units: metres, radians.
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -152,6 +153,8 @@ def self_motion(robot, q: np.ndarray, gain: float, position_only: bool = False) 
 
 
 
+# the pull away from the limits of the extra pulled branches (the previous planner's)
+GREEDY_PULL = 0.02
 # the LM settings that bring a rung's far starts to its pose
 FAR_START_STEPS = LocalParams(max_iterations=30, max_step=0.5)
 # a step over BURST_RATIO x the path's median step + BURST_MARGIN [rad] is a burst
@@ -332,6 +335,15 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
     tried = len(rung)
     if len(rung):
         add(_track(solver, targets, rung, 0, +1, params, local, stop, report)[0])
+        # the greedy tracker's own branch (the solver's first answer from the seed), and it
+        # and the nearest solution pulled away from the limits as they go: in the graph, the
+        # plan is never worse than either by its cost
+        first = solver.solve(targets[0], seed=seed)
+        own = [first.q] if first.success else []
+        if own:
+            add(_track(solver, targets, np.array(own), 0, +1, params, local, stop)[0])
+        pulled = dataclasses.replace(params, limit_gain=GREEDY_PULL)
+        add(_track(solver, targets, np.array(own + [rung[0]]), 0, +1, pulled, local, stop)[0])
     anchors, forbidden, rounds = 0, {}, 0
     while True:
         stacked = [np.array(layer).reshape(-1, robot.dof) for layer in layers]
