@@ -1,4 +1,5 @@
-"""What several benchmarks share: the line that names the machine a table was measured on."""
+"""What several benchmarks share: the line that names the machine a table was measured on, and
+how a report is printed and written."""
 from __future__ import annotations
 
 import os
@@ -20,3 +21,11 @@ def machine_line() -> str:
         pass
     return (f"Machine: {cpu}, {os.cpu_count()} cores; Python {platform.python_version()}, "
             f"numpy {np.__version__}")
+
+
+def emit(report: str, output: str) -> None:
+    """Print a benchmark's markdown report and, unless ``output`` is '', write it there."""
+    print(report, flush=True)
+    if output:
+        Path(output).parent.mkdir(parents=True, exist_ok=True)
+        Path(output).write_text(report)

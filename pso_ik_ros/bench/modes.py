@@ -25,7 +25,7 @@ import numpy as np
 from ..core import IkSolver, load_robot, pose_errors, quaternion_from_matrix, urdf_from_robot
 from ..core.modes import SearchParams
 from ..core.targets import random_configurations
-from .common import machine_line
+from .common import emit, machine_line
 
 POSITION_TOLERANCE = 1e-6
 ORIENTATION_TOLERANCE = 1e-5
@@ -342,11 +342,7 @@ def main(argv=None) -> int:
                  f" returned {many['count']} solutions within tolerance and 0.5 rad apart; "
                  f"median found {many['median_found']:g}, median time {many['median_ms']:.1f} ms."]
     text += ["", f"Run time: {time.perf_counter() - started:.0f} s."]
-    report = "\n".join(text) + "\n"
-    print(report, flush=True)
-    if args.output:
-        Path(args.output).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.output).write_text(report)
+    emit("\n".join(text) + "\n", args.output)
     if args.plot:
         plot(rows, Path(args.plot))
     return 0

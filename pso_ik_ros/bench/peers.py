@@ -33,7 +33,7 @@ from ..core import kernels
 from ..core.costs import kernel_objective
 from ..core.pso import run_swarm
 from ..core.targets import random_configurations
-from .common import machine_line
+from .common import emit, machine_line
 
 POSITION_TOLERANCE = 1e-6        # [m] success test for every solver
 ORIENTATION_TOLERANCE = 1e-5     # [rad] geodesic angle
@@ -728,11 +728,7 @@ def main(argv=None) -> int:
                  "", loop_table(loops)]
     elapsed = time.perf_counter() - started
     text += ["", f"Run time: {elapsed:.0f} s."]
-    report = "\n".join(text) + "\n"
-    print(report, flush=True)
-    if args.output:
-        Path(args.output).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.output).write_text(report)
+    emit("\n".join(text) + "\n", args.output)
     if args.plot:
         plot(rows, Path(args.plot))
     return 0

@@ -388,19 +388,34 @@ def pose_costs(target, poses, objective, conversion, weight, out):
 
 
 @njit(**_JIT)
-def _chol_solve(a, b, m):
-    """Solve a y = b in place (b becomes y) for the SPD leading (m, m) block of a (destroyed)."""
+def _cholesky(a, m):
+    """The lower Cholesky factor of the SPD leading (m, m) block of a, in place (a pivot that is
+    not positive becomes 1e-300). Returns the product of the pivots, sqrt(det), 0 when one
+    was not positive."""
+    product = 1.0
     for j in range(m):
         s = a[j, j]
         for k in range(j):
             s -= a[j, k] * a[j, k]
-        d = math.sqrt(s) if s > 0.0 else 1e-300
+        if s > 0.0:
+            d = math.sqrt(s)
+            product *= d
+        else:
+            d = 1e-300
+            product = 0.0
         a[j, j] = d
         for i in range(j + 1, m):
             s = a[i, j]
             for k in range(j):
                 s -= a[i, k] * a[j, k]
             a[i, j] = s / d
+    return product
+
+
+@njit(**_JIT)
+def _chol_solve(a, b, m):
+    """Solve a y = b in place (b becomes y) for the SPD leading (m, m) block of a (destroyed)."""
+    _cholesky(a, m)
     for i in range(m):
         s = b[i]
         for k in range(i):
@@ -933,22 +948,7 @@ def _manipulability(jac, m, n, a):
     """sqrt(det(J J^T)) of the first m rows of jac (6, n) (Yoshikawa's measure): the product of
     the Cholesky diagonal of J J^T; 0 at a singularity."""
     _damped_gram(jac, m, n, 0.0, a)
-    product = 1.0
-    for j in range(m):
-        s = a[j, j]
-        for k in range(j):
-            s -= a[j, k] * a[j, k]
-        if s <= 0.0:
-            return 0.0
-        d = math.sqrt(s)
-        product *= d
-        a[j, j] = d
-        for i in range(j + 1, m):
-            s = a[i, j]
-            for k in range(j):
-                s -= a[i, k] * a[j, k]
-            a[i, j] = s / d
-    return product
+    return _cholesky(a, m)
 
 
 @njit(**_JIT)
