@@ -14,6 +14,9 @@ def main(argv=None) -> int:
     if argv and argv[0] == "paths":              # pso-ik-bench paths ...: bench/paths.py
         from . import paths
         return paths.main(argv[1:])
+    if argv and argv[0] == "collision":          # pso-ik-bench collision: bench/collision.py
+        from . import collision
+        return collision.main(argv[1:])
     if argv and argv[0] == "modes":              # pso-ik-bench modes ...: bench/modes.py
         from . import modes
         return modes.main(argv[1:])

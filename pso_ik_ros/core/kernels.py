@@ -1147,6 +1147,55 @@ def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, 
                 global_x[:] = x[p]
 
 
+# ------------------------------------------------------------------------------- collision
+
+
+@njit(inline="always", **_JIT)
+def _segment_distance(p1, q1, p2, q2):
+    """The distance [m] between segments p1 -> q1 and p2 -> q2 ((3,) each; a point is a
+    segment of zero length): Ericson's closest points (Real-Time Collision Detection 5.1.9)."""
+    d1x, d1y, d1z = q1[0] - p1[0], q1[1] - p1[1], q1[2] - p1[2]
+    d2x, d2y, d2z = q2[0] - p2[0], q2[1] - p2[1], q2[2] - p2[2]
+    rx, ry, rz = p1[0] - p2[0], p1[1] - p2[1], p1[2] - p2[2]
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    s = 0.0
+    t = 0.0
+    if a <= 1e-18 and e <= 1e-18:
+        pass
+    elif a <= 1e-18:
+        t = min(max(f / e, 0.0), 1.0)
+    else:
+        c = d1x * rx + d1y * ry + d1z * rz
+        if e <= 1e-18:
+            s = min(max(-c / a, 0.0), 1.0)
+        else:
+            b = d1x * d2x + d1y * d2y + d1z * d2z
+            denom = a * e - b * b
+            s = min(max((b * f - c * e) / denom, 0.0), 1.0) if denom > 1e-18 * a * e else 0.0
+            t = (b * s + f) / e
+            if t < 0.0:
+                t = 0.0
+                s = min(max(-c / a, 0.0), 1.0)
+            elif t > 1.0:
+                t = 1.0
+                s = min(max((b - c) / a, 0.0), 1.0)
+    x = rx + d1x * s - d2x * t
+    y = ry + d1y * s - d2y * t
+    z = rz + d1z * s - d2z * t
+    return math.sqrt(x * x + y * y + z * z)
+
+
+@njit(**_JIT)
+def capsule_distances(a0, a1, ra, b0, b1, rb, out):
+    """Signed distances [m] of capsule pairs into out (N,): capsule k of a runs a0[k] -> a1[k]
+    ((N, 3) each) with radius ra[k], of b likewise; negative: the depth of the overlap along
+    the closest points' line. Spheres are capsules with a0 == a1."""
+    for k in range(out.shape[0]):
+        out[k] = _segment_distance(a0[k], a1[k], b0[k], b1[k]) - ra[k] - rb[k]
+
+
 # ------------------------------------------------------------------------------- swarm
 
 # pso settings (float64), see PsoParams

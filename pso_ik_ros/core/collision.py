@@ -1,0 +1,110 @@
+"""Collision geometry of a robot, ROS-free: each link a set of capsules (a segment with a
+radius; a sphere is a capsule whose segment has zero length) in its own frame.
+
+Work in progress (issue 16): the geometry, its sources (URDF ``<collision>``, STL meshes) and
+the compiled distances (:func:`.kernels.capsule_distances`) are here and tested; the solver and
+the node do not use them yet.
+
+- From URDF ``<collision>``: ``sphere``; ``cylinder`` (a capsule along its axis, as long as the
+  cylinder, which it contains); ``box`` (capsules along its longest axis, side by side, that
+  cover it); ``mesh`` (STL, ASCII or binary, read with numpy: the bounding capsule along the
+  principal axis of its vertices).
+- Units: metres.
+"""
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Capsule:
+    """A segment a -> b (3,) [m] in its link's frame, swept by a sphere of ``radius`` [m]."""
+
+    a: np.ndarray
+    b: np.ndarray
+    radius: float
+
+    @classmethod
+    def sphere(cls, center, radius: float) -> "Capsule":
+        c = np.asarray(center, dtype=float)
+        return cls(c, c.copy(), float(radius))
+
+
+def transformed(capsules: list[Capsule], pose: np.ndarray) -> list[Capsule]:
+    """The capsules moved by a (4, 4) pose (a collision element's ``<origin>``)."""
+    r, t = pose[:3, :3], pose[:3, 3]
+    return [Capsule(r @ c.a + t, r @ c.b + t, c.radius) for c in capsules]
+
+
+def cylinder_capsule(radius: float, length: float) -> Capsule:
+    """A cylinder along z, centred at the origin, as the capsule of the same axis and radius: it
+    contains the cylinder (and reaches ``radius`` beyond each end)."""
+    half = 0.5 * float(length)
+    return Capsule(np.array([0.0, 0.0, -half]), np.array([0.0, 0.0, half]), float(radius))
+
+
+def box_capsules(size) -> list[Capsule]:
+    """Capsules along the box's longest axis, side by side, whose union covers the box (size
+    (3,) [m], centred at the origin): the two shorter sides are split into squares of side s,
+    each covered by a capsule of radius s / sqrt(2)."""
+    size = np.asarray(size, dtype=float)
+    order = np.argsort(size)[::-1]                  # longest first
+    long_axis, u, w = order
+    side = min(size[u], size[w])
+    nu = max(1, int(np.ceil(size[u] / side - 1e-9)))
+    nw = max(1, int(np.ceil(size[w] / side - 1e-9)))
+    su, sw = size[u] / nu, size[w] / nw
+    radius = 0.5 * float(np.hypot(su, sw))
+    half = 0.5 * size[long_axis]             # to the end faces: the caps then hold the corners
+    capsules = []
+    for i in range(nu):
+        for j in range(nw):
+            centre = np.zeros(3)
+            centre[u] = -0.5 * size[u] + (i + 0.5) * su
+            centre[w] = -0.5 * size[w] + (j + 0.5) * sw
+            a, b = centre.copy(), centre.copy()
+            a[long_axis], b[long_axis] = -half, half
+            capsules.append(Capsule(a, b, radius))
+    return capsules
+
+
+def read_stl(data: bytes) -> np.ndarray:
+    """The triangles' vertices (3 T, 3) [file units] of an STL file, ASCII or binary; ValueError
+    when it is neither."""
+    if data[:5].lower() == b"solid" and b"facet" in data[:1024]:
+        words = data.split()
+        vertices = [words[i + 1:i + 4] for i, w in enumerate(words) if w == b"vertex"]
+        if not vertices:
+            raise ValueError("ASCII STL without vertices")
+        return np.array(vertices, dtype=float)
+    if len(data) < 84:
+        raise ValueError(f"not an STL file ({len(data)} bytes)")
+    (count,) = struct.unpack_from("<I", data, 80)
+    if len(data) < 84 + 50 * count:
+        raise ValueError(f"binary STL: {count} triangles announced, {len(data)} bytes")
+    records = np.frombuffer(data, dtype=np.dtype([("normal", "<f4", 3), ("v", "<f4", (3, 3)),
+                                                  ("attr", "<u2")]), count=count, offset=84)
+    return records["v"].reshape(-1, 3).astype(float)
+
+
+def bounding_capsule(points: np.ndarray) -> Capsule:
+    """A capsule containing every point (P, 3), along their principal axis: the segment spans
+    the points' extent along it, the radius is the largest distance from the axis line (so it
+    contains them all)."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    centre = points.mean(axis=0)
+    _, _, vt = np.linalg.svd(points - centre, full_matrices=False)
+    axis = vt[0]
+    along = (points - centre) @ axis
+    off = points - centre - along[:, None] * axis
+    radius = float(np.max(np.linalg.norm(off, axis=1)))
+    # the shortest segment whose capsule still holds every point: a point at axial t and
+    # distance d from the axis is inside when the segment reaches within sqrt(r^2 - d^2) of t
+    slack = np.sqrt(np.maximum(radius ** 2 - np.sum(off ** 2, axis=1), 0.0))
+    a_t, b_t = float(np.min(along + slack)), float(np.max(along - slack))
+    if a_t > b_t:                    # one sphere on the axis holds them all
+        a_t = b_t = 0.5 * (a_t + b_t)
+    return Capsule(centre + a_t * axis, centre + b_t * axis, radius)

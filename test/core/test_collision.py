@@ -1,0 +1,139 @@
+"""Collision geometry (issue 16, in progress): the compiled capsule distances against brute
+force, the shapes' capsules cover their shapes, STL meshes become bounding capsules."""
+import struct
+
+import numpy as np
+import pytest
+
+from pso_ik_ros.core import kernels
+from pso_ik_ros.core.collision import (Capsule, bounding_capsule, box_capsules,
+                                       cylinder_capsule, read_stl, transformed)
+
+
+def _brute(a0, a1, b0, b1, samples=801):
+    """Distance between segments by dense sampling (an upper bound within the step)."""
+    t = np.linspace(0.0, 1.0, samples)[:, None]
+    pa, pb = a0 + t * (a1 - a0), b0 + t * (b1 - b0)
+    d = np.linalg.norm(pa[:, None, :] - pb[None, :, :], axis=2)
+    return d.min()
+
+
+def _distances(a0, a1, ra, b0, b1, rb):
+    out = np.empty(len(a0))
+    kernels.capsule_distances(*(np.ascontiguousarray(x, dtype=float)
+                                for x in (a0, a1, ra, b0, b1, rb)), out)
+    return out
+
+
+def test_capsule_distances_match_brute_force_for_capsules_spheres_and_mixed_pairs():
+    rng = np.random.default_rng(0)
+    n = 300
+    a0, a1, b0, b1 = (rng.normal(size=(n, 3)) * 0.3 for _ in range(4))
+    a1[:50] = a0[:50]                    # spheres against capsules
+    b1[25:75] = b0[25:75]                # and spheres against spheres (25..49)
+    b0[100:120] = a0[100:120] + 0.5 * (a1[100:120] - a0[100:120])    # touching segments
+    b1[120:140] = b0[120:140] + (a1[120:140] - a0[120:140])           # parallel segments
+    ra, rb = rng.uniform(0.0, 0.1, n), rng.uniform(0.0, 0.1, n)
+    got = _distances(a0, a1, ra, b0, b1, rb)
+    for k in range(n):
+        segment = _brute(a0[k], a1[k], b0[k], b1[k])
+        assert got[k] <= segment - ra[k] - rb[k] + 1e-12             # never above a sample
+        assert got[k] >= segment - ra[k] - rb[k] - 2e-3              # within the sampling step
+    spheres = slice(25, 50)
+    np.testing.assert_allclose(got[spheres], np.linalg.norm(a0[spheres] - b0[spheres], axis=1)
+                               - ra[spheres] - rb[spheres], atol=1e-12)
+
+
+def test_overlapping_capsules_have_negative_distance():
+    a0, a1 = np.array([[0.0, 0.0, 0.0]]), np.array([[1.0, 0.0, 0.0]])
+    b0, b1 = np.array([[0.5, -1.0, 0.05]]), np.array([[0.5, 1.0, 0.05]])
+    d = _distances(a0, a1, [0.1], b0, b1, [0.1])
+    assert d[0] == pytest.approx(0.05 - 0.2)
+
+
+def test_a_cylinders_capsule_contains_the_cylinder():
+    capsule = cylinder_capsule(0.05, 0.4)
+    rng = np.random.default_rng(1)
+    angle, z, r = rng.uniform(0, 2 * np.pi, 500), rng.uniform(-0.2, 0.2, 500), 0.05
+    points = np.stack([r * np.cos(angle), r * np.sin(angle), z], axis=1)
+    assert np.all(_inside(capsule, points))
+
+
+def _inside(capsule, points, slack=1e-9):
+    n = len(points)
+    zero = np.zeros(n)
+    d = _distances(np.tile(capsule.a, (n, 1)), np.tile(capsule.b, (n, 1)),
+                   np.full(n, capsule.radius), points, points, zero)
+    return d <= slack
+
+
+@pytest.mark.parametrize("size", [(0.4, 0.1, 0.1), (0.3, 0.2, 0.05), (0.1, 0.1, 0.1)])
+def test_a_boxs_capsules_cover_the_box(size):
+    capsules = box_capsules(size)
+    rng = np.random.default_rng(2)
+    corners = np.array(np.meshgrid(*[[-s / 2, s / 2] for s in size])).reshape(3, -1).T
+    points = np.concatenate([rng.uniform(-0.5, 0.5, (2000, 3)) * size, corners])
+    covered = np.zeros(len(points), bool)
+    for capsule in capsules:
+        covered |= _inside(capsule, points)
+    assert covered.all()
+
+
+def _binary_stl(triangles):
+    data = bytearray(80) + struct.pack("<I", len(triangles))
+    for tri in triangles:
+        data += struct.pack("<3f", 0, 0, 0) + struct.pack("<9f", *np.ravel(tri)) + b"\0\0"
+    return bytes(data)
+
+
+def _ascii_stl(triangles):
+    lines = ["solid test"]
+    for tri in triangles:
+        lines += ["facet normal 0 0 0", " outer loop"]
+        lines += [f"  vertex {x} {y} {z}" for x, y, z in tri]
+        lines += [" endloop", "endfacet"]
+    return ("\n".join(lines + ["endsolid test"]) + "\n").encode()
+
+
+def _rod(length=0.5, radius=0.04, segments=16):
+    """Triangles of a closed cylinder along a tilted axis."""
+    angle = np.linspace(0, 2 * np.pi, segments, endpoint=False)
+    ring = np.stack([radius * np.cos(angle), radius * np.sin(angle)], 1)
+    bottom = np.c_[ring, np.full(segments, -length / 2)]
+    top = np.c_[ring, np.full(segments, length / 2)]
+    tris = []
+    for i in range(segments):
+        j = (i + 1) % segments
+        tris += [(bottom[i], bottom[j], top[i]), (top[i], bottom[j], top[j])]
+    c, s = np.cos(0.7), np.sin(0.7)
+    tilt = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+    return np.array(tris) @ tilt.T + np.array([0.1, 0.2, 0.3])
+
+
+@pytest.mark.parametrize("encode", [_binary_stl, _ascii_stl])
+def test_an_stl_mesh_becomes_a_capsule_along_its_axis_that_holds_every_vertex(encode):
+    triangles = _rod()
+    vertices = read_stl(encode(triangles))
+    np.testing.assert_allclose(vertices, triangles.reshape(-1, 3), atol=1e-6)   # float32
+    capsule = bounding_capsule(vertices)
+    assert np.all(_inside(capsule, vertices, slack=1e-7))
+    assert capsule.radius == pytest.approx(0.04, rel=1e-3)
+    axis = (capsule.b - capsule.a) / np.linalg.norm(capsule.b - capsule.a)
+    expected = np.array([0.0, -np.sin(0.7), np.cos(0.7)])
+    assert abs(abs(axis @ expected) - 1.0) < 1e-6
+    assert np.linalg.norm(capsule.b - capsule.a) < 0.5       # the end caps hold the rims
+
+
+def test_bad_stl_data_is_refused():
+    with pytest.raises(ValueError, match="not an STL"):
+        read_stl(b"short")
+    with pytest.raises(ValueError, match="announced"):
+        read_stl(bytes(80) + struct.pack("<I", 10))
+
+
+def test_capsules_move_with_their_origin():
+    pose = np.eye(4)
+    pose[:3, 3] = (1.0, 2.0, 3.0)
+    [moved] = transformed([Capsule.sphere((0.0, 0.0, 0.1), 0.2)], pose)
+    np.testing.assert_allclose(moved.a, (1.0, 2.0, 3.1))
+    assert moved.radius == 0.2
