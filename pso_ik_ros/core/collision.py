@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kernels
+
 
 @dataclass(frozen=True)
 class Capsule:
@@ -108,3 +110,97 @@ def bounding_capsule(points: np.ndarray) -> Capsule:
     if a_t > b_t:                    # one sphere on the axis holds them all
         a_t = b_t = 0.5 * (a_t + b_t)
     return Capsule(centre + a_t * axis, centre + b_t * axis, radius)
+
+
+@dataclass(frozen=True)
+class Element:
+    """Named collision geometry on one body of the chain: ``body`` 0 is the base (fixed; world
+    obstacles and a dual-arm robot's torso live here), j >= 1 the body moved by joints
+    0 .. j - 1 (j = n: the last, in the tool frame)."""
+
+    name: str
+    body: int
+    capsules: tuple
+
+
+class CollisionModel:
+    """The capsules of a robot's elements and the pairs that are checked.
+
+    Pairs of elements on the same body or on consecutive bodies (adjacent links) are never
+    checked; ``disabled`` names more (MoveIt's ``<disable_collisions>``). ``clearance(q)`` is
+    the compiled :func:`.kernels.clearances`.
+    """
+
+    def __init__(self, robot, elements, disabled=()):
+        self.robot = robot
+        self.elements = tuple(elements)
+        names = [e.name for e in self.elements]
+        if len(set(names)) != len(names):
+            raise ValueError("collision elements must have distinct names")
+        for e in self.elements:
+            if not 0 <= e.body <= robot.dof:
+                raise ValueError(f"collision element {e.name!r}: body {e.body} is not 0 .. "
+                                 f"{robot.dof}")
+        off = {frozenset(pair) for pair in disabled}
+        unknown = sorted({n for pair in off for n in pair} - set(names))
+        if unknown:
+            raise ValueError(f"disabled pair names unknown element {unknown[0]!r}")
+        owner, body, a, b, radius = [], [], [], [], []
+        for index, e in enumerate(self.elements):
+            for c in e.capsules:
+                owner.append(index)
+                body.append(e.body)
+                a.append(c.a)
+                b.append(c.b)
+                radius.append(c.radius)
+        self._owner = np.array(owner, dtype=np.int64)
+        self._body = np.array(body, dtype=np.int64)
+        self._a = np.array(a, dtype=float).reshape(-1, 3)
+        self._b = np.array(b, dtype=float).reshape(-1, 3)
+        self._radius = np.array(radius, dtype=float)
+        first, second = [], []
+        for i in range(len(owner)):
+            for j in range(i + 1, len(owner)):
+                ei, ej = self.elements[owner[i]], self.elements[owner[j]]
+                if abs(ei.body - ej.body) <= 1 or frozenset((ei.name, ej.name)) in off:
+                    continue
+                first.append(i)
+                second.append(j)
+        self._first = np.array(first, dtype=np.int64)
+        self._second = np.array(second, dtype=np.int64)
+
+    @property
+    def pairs(self) -> list[tuple[str, str]]:
+        """The element pairs checked, by name."""
+        seen = []
+        for i, j in zip(self._first, self._second):
+            pair = (self.elements[self._owner[i]].name, self.elements[self._owner[j]].name)
+            if pair not in seen:
+                seen.append(pair)
+        return seen
+
+    def clearance(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Clearance [m] of configurations q (P, n) (negative: overlap depth) and the index of
+        the closest capsule pair (-1: none checked). (P,), (P,)."""
+        q = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
+        out, closest = np.empty(len(q)), np.empty(len(q), dtype=np.int64)
+        links, prismatic = self.robot.kernel_args
+        kernels.clearances(links, prismatic, q, self._body, self._a, self._b, self._radius,
+                           self._first, self._second, out, closest)
+        return out, closest
+
+    def closest_pair(self, k: int) -> tuple[str, str]:
+        """The element names of capsule pair k (as :meth:`clearance` returns it)."""
+        return (self.elements[self._owner[self._first[k]]].name,
+                self.elements[self._owner[self._second[k]]].name)
+
+    def describe(self, q: np.ndarray, margin: float = 0.0) -> str:
+        """What a refusal says of one configuration: the closest pair and its distance."""
+        distance, closest = self.clearance(q)
+        if closest[0] < 0:
+            return "no collision pairs are checked"
+        first, second = self.closest_pair(int(closest[0]))
+        d = float(distance[0])
+        where = (f"{1e3 * -d:.3g} mm inside" if d < 0 else f"{1e3 * d:.3g} mm from")
+        return (f"{first} is {where} {second}" + (f" (margin {1e3 * margin:g} mm)"
+                                                  if margin else ""))

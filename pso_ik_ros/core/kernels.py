@@ -1196,6 +1196,44 @@ def capsule_distances(a0, a1, ra, b0, b1, rb, out):
         out[k] = _segment_distance(a0[k], a1[k], b0[k], b1[k]) - ra[k] - rb[k]
 
 
+@njit(**_JIT)
+def clearances(links, prismatic, q, body, a, b, radius, first, second, out, closest):
+    """The clearance of every configuration q (P, n) [rad] into out (P,) [m]: the smallest
+    signed distance over the capsule pairs (first[k], second[k]) (K,), and that pair's index
+    k into closest (P,) (-1 with no pairs: out is inf). Capsule c runs a[c] -> b[c] ((C, 3),
+    in its body's frame) with radius[c]; body[c] is 0 for the base (fixed), j in 1 .. n - 1
+    for the body moved by joints 0 .. j - 1 (the frame of joint j before it moves), n for the
+    last one (the tool frame)."""
+    count, n = q.shape
+    t, cs, fr = _row_scratch(n)
+    wa, wb = np.empty((a.shape[0], 3)), np.empty((a.shape[0], 3))
+    pose = np.empty(12)
+    for p in range(count):
+        _chain(links, prismatic, q[p:p + 1], t, cs, fr)
+        for c in range(a.shape[0]):
+            j = body[c]
+            for e in range(12):
+                if j == 0:
+                    pose[e] = 1.0 if e in (0, 5, 10) else 0.0
+                elif j < n:
+                    pose[e] = fr[j, e, 0]
+                else:
+                    pose[e] = t[e, 0]
+            for r in range(3):
+                wa[c, r] = pose[4 * r] * a[c, 0] + pose[4 * r + 1] * a[c, 1] \
+                    + pose[4 * r + 2] * a[c, 2] + pose[4 * r + 3]
+                wb[c, r] = pose[4 * r] * b[c, 0] + pose[4 * r + 1] * b[c, 1] \
+                    + pose[4 * r + 2] * b[c, 2] + pose[4 * r + 3]
+        lowest, which = np.inf, -1
+        for k in range(first.shape[0]):
+            i, j = first[k], second[k]
+            d = _segment_distance(wa[i], wb[i], wa[j], wb[j]) - radius[i] - radius[j]
+            if d < lowest:
+                lowest, which = d, k
+        out[p] = lowest
+        closest[p] = which
+
+
 # ------------------------------------------------------------------------------- swarm
 
 # pso settings (float64), see PsoParams

@@ -137,3 +137,75 @@ def test_capsules_move_with_their_origin():
     [moved] = transformed([Capsule.sphere((0.0, 0.0, 0.1), 0.2)], pose)
     np.testing.assert_allclose(moved.a, (1.0, 2.0, 3.1))
     assert moved.radius == 0.2
+
+
+# ------------------------------------------------------------------------------- a robot's model
+
+from pso_ik_ros.core import load_robot  # noqa: E402
+from pso_ik_ros.core.collision import CollisionModel, Element  # noqa: E402
+from pso_ik_ros.core.targets import random_configurations  # noqa: E402
+
+SIA = load_robot("sia20d")
+
+
+def _link_model(disabled=()):
+    """A capsule along each link of the SIA20D (from its frame's origin to the next joint's),
+    and a sphere obstacle on the base."""
+    frames = SIA.frames(SIA.mid[None])[0]                   # (n + 1, 4, 4)
+    elements = [Element("obstacle", 0, (Capsule.sphere((0.5, 0.3, 0.6), 0.1),))]
+    for j in range(1, SIA.dof + 1):
+        inverse = np.linalg.inv(frames[j])
+        end = frames[j + 1][:3, 3] if j < SIA.dof else frames[j][:3, 3] + 0.05 * frames[j][:3, 2]
+        local = inverse[:3, :3] @ end + inverse[:3, 3]
+        elements.append(Element(f"link{j}", j, (Capsule(np.zeros(3), local, 0.05),)))
+    return CollisionModel(SIA, elements, disabled)
+
+
+def _poses(q):
+    """Each body's pose (n + 1, 4, 4) of one configuration, from the robot's own frames."""
+    frames = SIA.frames(q[None])[0]
+    poses = [np.eye(4)] + [frames[j] for j in range(1, SIA.dof)] + [frames[SIA.dof]]
+    return poses
+
+
+def test_clearance_matches_a_numpy_check_of_every_pair():
+    model = _link_model()
+    q = random_configurations(SIA, 40, np.random.default_rng(3))
+    got, closest = model.clearance(q)
+    for p in range(len(q)):
+        poses = _poses(q[p])
+        world = [transformed(list(e.capsules), poses[e.body]) for e in model.elements]
+        best = np.inf
+        for name_a, name_b in model.pairs:
+            ca = world[[e.name for e in model.elements].index(name_a)][0]
+            cb = world[[e.name for e in model.elements].index(name_b)][0]
+            best = min(best, _brute(ca.a, ca.b, cb.a, cb.b) - ca.radius - cb.radius)
+        assert got[p] <= best + 1e-12 and got[p] >= best - 2e-3
+        assert closest[p] >= 0
+
+
+def test_adjacent_bodies_are_never_paired_and_disabled_pairs_are_skipped():
+    model = _link_model()
+    bodies = {e.name: e.body for e in model.elements}
+    assert all(abs(bodies[a] - bodies[b]) > 1 for a, b in model.pairs)
+    assert ("obstacle", "link2") in model.pairs and ("link1", "link3") in model.pairs
+    fewer = _link_model(disabled=[("link1", "link3"), ("obstacle", "link2")])
+    assert ("link1", "link3") not in fewer.pairs and ("obstacle", "link2") not in fewer.pairs
+    assert len(fewer.pairs) == len(model.pairs) - 2
+    with pytest.raises(ValueError, match="unknown element 'nope'"):
+        _link_model(disabled=[("link1", "nope")])
+
+
+def test_a_configuration_through_the_obstacle_is_named_with_its_depth():
+    model = _link_model()
+    q = SIA.mid.copy()
+    tool = SIA.fk(q)[:3, 3]
+    elements = list(model.elements)
+    elements[0] = Element("table", 0, (Capsule.sphere(tool, 0.1),))    # on the last link
+    hit = CollisionModel(SIA, elements)
+    distance, closest = hit.clearance(q)
+    assert distance[0] < 0
+    first, second = hit.closest_pair(int(closest[0]))
+    assert "table" in (first, second)
+    text = hit.describe(q)
+    assert "mm inside" in text and "table" in text
