@@ -204,3 +204,115 @@ class CollisionModel:
         where = (f"{1e3 * -d:.3g} mm inside" if d < 0 else f"{1e3 * d:.3g} mm from")
         return (f"{first} is {where} {second}" + (f" (margin {1e3 * margin:g} mm)"
                                                   if margin else ""))
+
+    def body_poses(self, q: np.ndarray) -> np.ndarray:
+        """Each body's pose (n + 1, 4, 4) in the base frame for one configuration q (n,)."""
+        frames = self.robot.frames(np.asarray(q, dtype=float)[None])[0]
+        return np.concatenate([np.eye(4)[None], frames[1:]])
+
+    def world_capsules(self, q: np.ndarray) -> list[tuple[str, Capsule]]:
+        """Every capsule in the base frame for one configuration q (n,) [rad], with the name
+        of its element (for markers)."""
+        poses = self.body_poses(q)
+        return [(e.name, c) for e in self.elements
+                for c in transformed(list(e.capsules), poses[e.body])]
+
+
+def _urdf_shape(geometry, resolve, where: str, warnings: list) -> list[Capsule]:
+    """The capsules of one URDF <geometry>, in its element's frame (before its <origin>)."""
+    from .urdf import _numbers
+    shape = next(iter(geometry), None)
+    if shape is None:
+        return []
+    if shape.tag == "sphere":
+        return [Capsule.sphere(np.zeros(3), float(shape.get("radius", "0")))]
+    if shape.tag == "cylinder":
+        return [cylinder_capsule(float(shape.get("radius", "0")),
+                                 float(shape.get("length", "0")))]
+    if shape.tag == "box":
+        return box_capsules(_numbers(shape.get("size"), 3, (0, 0, 0), f"{where} box size",
+                                     "URDF"))
+    if shape.tag == "mesh":
+        filename = shape.get("filename", "")
+        scale = _numbers(shape.get("scale"), 3, (1, 1, 1), f"{where} mesh scale", "URDF")
+        data = resolve(filename) if resolve is not None else None
+        if data is None:
+            warnings.append(f"{where}: mesh {filename!r} cannot be resolved; the link goes "
+                            f"without this geometry")
+            return []
+        try:
+            vertices = read_stl(data) * scale
+        except ValueError as exc:
+            warnings.append(f"{where}: mesh {filename!r} is not a readable STL ({exc}); the "
+                            f"link goes without this geometry")
+            return []
+        return [bounding_capsule(vertices)]
+    warnings.append(f"{where}: <{shape.tag}> is not a URDF geometry; skipped")
+    return []
+
+
+def collision_from_urdf(urdf_xml, robot, base_link: str, tip_link: str, resolve=None,
+                        disabled=()) -> tuple[CollisionModel, list[str]]:
+    """The collision model of the chain base_link -> tip_link of a URDF, for ``robot`` (the
+    same chain, :func:`.urdf.robot_from_urdf`), and the warnings met (meshes that cannot be
+    resolved or read: those links go without that geometry). ``resolve(filename)`` returns a
+    mesh file's bytes, or None (``package://`` paths need the caller's package lookup).
+    Links fixed to a chain link (a gripper on the flange) join that link's body."""
+    import xml.etree.ElementTree as ET
+
+    from .urdf import _joints_down_to, _origin
+    root = ET.fromstring(urdf_xml)
+    path = _joints_down_to(root, base_link, tip_link, "URDF")
+    # each chain link's body, and its frame at q = 0 (the URDF's own convention)
+    body, frame, moving = {base_link: 0}, {base_link: np.eye(4)}, 0
+    for joint in path:
+        parent, child = joint.find("parent").get("link"), joint.find("child").get("link")
+        if joint.get("type") != "fixed":
+            moving += 1
+        body[child] = moving
+        frame[child] = frame[parent] @ _origin(joint, "URDF")
+    # links hanging off the chain by fixed joints ride on their parent's body
+    children = {}
+    for joint in root.findall("joint"):
+        children.setdefault(joint.find("parent").get("link"), []).append(joint)
+    stack = list(body)
+    while stack:
+        link = stack.pop()
+        for joint in children.get(link, []):
+            child = joint.find("child").get("link")
+            if child in body or joint.get("type") != "fixed":
+                continue
+            body[child] = body[link]
+            frame[child] = frame[link] @ _origin(joint, "URDF")
+            stack.append(child)
+    model = CollisionModel(robot, [])
+    poses = model.body_poses(np.zeros(robot.dof))
+    warnings, elements = [], []
+    for element in root.findall("link"):
+        name = element.get("name")
+        if name not in body:
+            continue
+        # URDF link frame -> its body's frame, constant: compare them at q = 0
+        to_body = np.linalg.inv(poses[body[name]]) @ frame[name]
+        capsules = []
+        for k, collision in enumerate(element.findall("collision")):
+            geometry = collision.find("geometry")
+            if geometry is None:
+                continue
+            where = f"link {name!r} <collision> {k}"
+            shapes = _urdf_shape(geometry, resolve, where, warnings)
+            capsules += transformed(shapes, to_body @ _origin(collision, "URDF"))
+        if capsules:
+            elements.append(Element(name, body[name], tuple(capsules)))
+    names = {e.name for e in elements}
+    kept = [pair for pair in disabled if set(pair) <= names]
+    return CollisionModel(robot, elements, kept), warnings
+
+
+def srdf_disabled_pairs(srdf_xml: str) -> list[tuple[str, str]]:
+    """The link pairs of an SRDF's ``<disable_collisions link1= link2=/>`` (MoveIt's
+    ``robot_description_semantic``)."""
+    import xml.etree.ElementTree as ET
+    root = ET.fromstring(srdf_xml)
+    return [(e.get("link1"), e.get("link2")) for e in root.iter("disable_collisions")
+            if e.get("link1") and e.get("link2")]

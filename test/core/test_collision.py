@@ -209,3 +209,101 @@ def test_a_configuration_through_the_obstacle_is_named_with_its_depth():
     assert "table" in (first, second)
     text = hit.describe(q)
     assert "mm inside" in text and "table" in text
+
+
+# ------------------------------------------------------------------------------- from URDF, SRDF
+
+import xml.etree.ElementTree as ET  # noqa: E402
+
+from pso_ik_ros.core.collision import collision_from_urdf, srdf_disabled_pairs  # noqa: E402
+from pso_ik_ros.core.rotations import axis_angle_matrix, matrix_from_rpy  # noqa: E402
+from pso_ik_ros.core.urdf import robot_from_urdf, urdf_from_robot  # noqa: E402
+
+# pso-ik-urdf's cylinders, read as collision geometry
+SIA_URDF = urdf_from_robot(SIA).replace("<visual>", "<collision>").replace("</visual>",
+                                                                          "</collision>")
+SIA_TIP = SIA.tool_frame
+
+
+def _independent_ends(urdf, q):
+    """Each link's cylinder ends (world) by walking the URDF with numpy, joint by joint."""
+    root = ET.fromstring(urdf)
+    frame, k = {root.find("link").get("name"): np.eye(4)}, 0
+    for joint in root.findall("joint"):
+        o = joint.find("origin")
+        t = np.eye(4)
+        t[:3, :3] = matrix_from_rpy(*map(float, o.get("rpy").split()))
+        t[:3, 3] = list(map(float, o.get("xyz").split()))
+        if joint.get("type") != "fixed":
+            axis = np.array(list(map(float, joint.find("axis").get("xyz").split())))
+            t[:3, :3] = t[:3, :3] @ axis_angle_matrix(axis, q[k])
+            k += 1
+        frame[joint.find("child").get("link")] = frame[joint.find("parent").get("link")] @ t
+    ends = {}
+    for link in root.findall("link"):
+        for c in link.findall("collision"):
+            o, cyl = c.find("origin"), c.find("geometry/cylinder")
+            local = np.eye(4)
+            local[:3, :3] = matrix_from_rpy(*map(float, o.get("rpy").split()))
+            local[:3, 3] = list(map(float, o.get("xyz").split()))
+            half = 0.5 * float(cyl.get("length"))
+            pose = frame[link.get("name")] @ local
+            ends.setdefault(link.get("name"), []).append(
+                (pose[:3, :3] @ (0, 0, -half) + pose[:3, 3], pose[:3, :3] @ (0, 0, half)
+                 + pose[:3, 3], float(cyl.get("radius"))))
+    return ends
+
+
+def test_urdf_cylinders_become_capsules_that_move_with_their_links():
+    robot = robot_from_urdf(SIA_URDF, SIA.base_frame, SIA_TIP)
+    model, warnings = collision_from_urdf(SIA_URDF, robot, SIA.base_frame, SIA_TIP)
+    assert not warnings and len(model.elements) >= robot.dof
+    for q in random_configurations(robot, 5, np.random.default_rng(4)):
+        expected = _independent_ends(SIA_URDF, q)
+        got = {}
+        for name, capsule in model.world_capsules(q):
+            got.setdefault(name, []).append(capsule)
+        assert set(got) == set(expected)
+        for name, ends in expected.items():
+            for (a, b, r), capsule in zip(ends, got[name]):
+                np.testing.assert_allclose(capsule.a, a, atol=1e-9)
+                np.testing.assert_allclose(capsule.b, b, atol=1e-9)
+                assert capsule.radius == r
+        # the compiled clearance sees the same capsules
+        distance, _ = model.clearance(q)
+        assert np.isfinite(distance[0])
+
+
+def test_a_mesh_is_read_through_the_resolver_and_an_unresolved_one_is_named():
+    mesh = _binary_stl(_rod(length=0.3, radius=0.03))
+    link = SIA.tool_frame
+    urdf = SIA_URDF.replace(f'<link name="{link}" />', f'''<link name="{link}">
+    <collision><origin xyz="0 0 0.1" rpy="0 0 0"/>
+      <geometry><mesh filename="package://gripper/meshes/finger.stl"/></geometry></collision>
+    <collision><geometry><mesh filename="package://missing/thing.stl"/></geometry></collision>
+    </link>''')
+    assert urdf != SIA_URDF
+    robot = robot_from_urdf(urdf, SIA.base_frame, link)
+    files = {"package://gripper/meshes/finger.stl": mesh}
+    model, warnings = collision_from_urdf(urdf, robot, SIA.base_frame, link, resolve=files.get)
+    assert len(warnings) == 1 and "package://missing/thing.stl" in warnings[0]
+    assert link in warnings[0]
+    [tool] = [e for e in model.elements if e.name == link]
+    assert len(tool.capsules) >= 1
+    assert any(c.radius == pytest.approx(0.03, rel=1e-3) for c in tool.capsules)
+
+
+def test_srdf_disabled_pairs_are_honoured():
+    srdf = f"""<robot name="sia20d">
+      <disable_collisions link1="{SIA.base_frame}" link2="sia20d_link_2" reason="Adjacent"/>
+      <disable_collisions link1="sia20d_link_1" link2="sia20d_link_4" reason="Never"/>
+      <disable_collisions link1="sia20d_link_1" link2="not_a_link" reason="Never"/>
+    </robot>"""
+    pairs = srdf_disabled_pairs(srdf)
+    assert ("sia20d_link_1", "sia20d_link_4") in pairs and len(pairs) == 3
+    robot = robot_from_urdf(SIA_URDF, SIA.base_frame, SIA_TIP)
+    full, _ = collision_from_urdf(SIA_URDF, robot, SIA.base_frame, SIA_TIP)
+    fewer, _ = collision_from_urdf(SIA_URDF, robot, SIA.base_frame, SIA_TIP, disabled=pairs)
+    assert ("sia20d_link_1", "sia20d_link_4") in full.pairs
+    assert ("sia20d_link_1", "sia20d_link_4") not in fewer.pairs
+    assert (SIA.base_frame, "sia20d_link_2") not in fewer.pairs
