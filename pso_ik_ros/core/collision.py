@@ -316,3 +316,45 @@ def srdf_disabled_pairs(srdf_xml: str) -> list[tuple[str, str]]:
     root = ET.fromstring(srdf_xml)
     return [(e.get("link1"), e.get("link2")) for e in root.iter("disable_collisions")
             if e.get("link1") and e.get("link2")]
+
+
+def collision_matrix(model: CollisionModel, samples: int = 1000, seed: int = 0,
+                     home=None) -> dict[str, list[tuple[str, str]]]:
+    """Which checked element pairs are in contact at ``home`` (default mid-range), in every
+    one of ``samples`` random configurations, or in none of them, as MoveIt Setup Assistant
+    builds its collision matrix: candidates for ``disabled_pairs`` (a pair always in contact
+    is part of the arm's build; one never in contact costs checks for nothing)."""
+    from .targets import random_configurations
+    robot = model.robot
+    q = random_configurations(robot, samples, np.random.default_rng(seed))
+    home = robot.mid if home is None else np.asarray(home, dtype=float)
+    names = model.pairs
+    contact = np.array([_pair_contacts(model, row, names) for row in q]).reshape(-1, len(names))
+    at_home = _pair_contacts(model, home, names)
+    return {"at home": [names[k] for k in np.flatnonzero(at_home)],
+            "always": [names[k] for k in np.flatnonzero(contact.all(axis=0))],
+            "never": [names[k] for k in np.flatnonzero(~contact.any(axis=0))]}
+
+
+def _pair_contacts(model: CollisionModel, q: np.ndarray, names) -> np.ndarray:
+    """Whether each element pair of ``names`` overlaps at q (n,): one batched distance call
+    over every capsule pair of those elements."""
+    world = {}
+    for name, capsule in model.world_capsules(q):
+        world.setdefault(name, []).append(capsule)
+    rows, owner = [], []
+    for k, (first, second) in enumerate(names):
+        for a in world[first]:
+            for b in world[second]:
+                rows.append((a, b))
+                owner.append(k)
+    out = np.empty(len(rows))
+    kernels.capsule_distances(np.array([a.a for a, _ in rows]).reshape(-1, 3),
+                              np.array([a.b for a, _ in rows]).reshape(-1, 3),
+                              np.array([a.radius for a, _ in rows]),
+                              np.array([b.a for _, b in rows]).reshape(-1, 3),
+                              np.array([b.b for _, b in rows]).reshape(-1, 3),
+                              np.array([b.radius for _, b in rows]), out)
+    hit = np.zeros(len(names), bool)
+    np.logical_or.at(hit, np.array(owner, dtype=int), out < 0.0)
+    return hit

@@ -307,3 +307,20 @@ def test_srdf_disabled_pairs_are_honoured():
     assert ("sia20d_link_1", "sia20d_link_4") in full.pairs
     assert ("sia20d_link_1", "sia20d_link_4") not in fewer.pairs
     assert (SIA.base_frame, "sia20d_link_2") not in fewer.pairs
+
+
+def test_the_collision_matrix_lists_pairs_in_contact_always_never_and_at_home():
+    from pso_ik_ros.core.collision import collision_matrix
+    model = _link_model()
+    tool = SIA.fk(SIA.mid)[:3, 3]
+    elements = list(model.elements)
+    # a sphere on the base around the home tool point, and one far away: at home the first
+    # touches the last link; the second never touches anything
+    elements[0] = Element("fixture", 0, (Capsule.sphere(tool, 0.05),))
+    elements.append(Element("far", 0, (Capsule.sphere((5.0, 5.0, 5.0), 0.1),)))
+    matrix = collision_matrix(CollisionModel(SIA, elements), samples=200, seed=1)
+    assert ("fixture", f"link{SIA.dof}") in matrix["at home"]
+    assert all("far" in pair for pair in matrix["never"] if "far" in pair)
+    assert sum("far" in pair for pair in matrix["never"]) == SIA.dof - 1   # all but link1
+    assert not matrix["always"] or all(pair in CollisionModel(SIA, elements).pairs
+                                       for pair in matrix["always"])
