@@ -358,3 +358,47 @@ def _pair_contacts(model: CollisionModel, q: np.ndarray, names) -> np.ndarray:
     hit = np.zeros(len(names), bool)
     np.logical_or.at(hit, np.array(owner, dtype=int), out < 0.0)
     return hit
+
+
+def collision_from_params(robot, params, source: str = "parameters") -> CollisionModel | None:
+    """The collision model of a DH robot from its ``robot.collision`` parameters (nested or
+    flat, as a params file or the node has them), or None when there are none:
+
+    - ``robot.collision.elements``: element names;
+    - ``robot.collision.<name>.body``: 0 for the base (fixed), j for the body moved by joints
+      0 .. j - 1 (the frame of joint j before it moves; n: the tool frame);
+    - ``robot.collision.<name>.capsules``: 7 numbers a capsule, ax ay az bx by bz radius [m],
+      in that body's frame (a == b: a sphere);
+    - ``robot.collision.disabled_pairs``: element names, two by two.
+
+    :class:`.robot.ConfigError` names the field that is wrong."""
+    from .robot import ConfigError, _flatten, _FieldReader
+    flat = _flatten(params)
+    prefix = "robot.collision."
+    if not any(key.startswith(prefix) for key in flat):
+        return None
+    get = _FieldReader(flat, source)
+    elements = []
+    for name in get.names(prefix + "elements"):
+        body = flat.get(f"{prefix}{name}.body")
+        if isinstance(body, bool) or not isinstance(body, int) or not 0 <= body <= robot.dof:
+            raise ConfigError(f"{source}: {prefix}{name}.body must be an integer 0 .. "
+                              f"{robot.dof}, got {body!r}")
+        values = flat.get(f"{prefix}{name}.capsules")
+        if not isinstance(values, (list, tuple)) or not values or len(values) % 7:
+            raise ConfigError(f"{source}: {prefix}{name}.capsules must hold 7 numbers a capsule "
+                              f"(ax ay az bx by bz radius [m]), got {values!r}")
+        numbers = get.vector(f"{prefix}{name}.capsules", len(values),
+                             what="7 a capsule").reshape(-1, 7)
+        if np.any(numbers[:, 6] < 0):
+            raise ConfigError(f"{source}: {prefix}{name}.capsules has a negative radius")
+        elements.append(Element(name, body, tuple(Capsule(row[:3], row[3:6], float(row[6]))
+                                                  for row in numbers)))
+    pairs = flat.get(prefix + "disabled_pairs", [])
+    if not isinstance(pairs, (list, tuple)) or len(pairs) % 2:
+        raise ConfigError(f"{source}: {prefix}disabled_pairs must hold element names two by "
+                          f"two, got {pairs!r}")
+    try:
+        return CollisionModel(robot, elements, list(zip(pairs[::2], pairs[1::2])))
+    except ValueError as exc:
+        raise ConfigError(f"{source}: robot.collision: {exc}") from exc

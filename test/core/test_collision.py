@@ -324,3 +324,30 @@ def test_the_collision_matrix_lists_pairs_in_contact_always_never_and_at_home():
     assert sum("far" in pair for pair in matrix["never"]) == SIA.dof - 1   # all but link1
     assert not matrix["always"] or all(pair in CollisionModel(SIA, elements).pairs
                                        for pair in matrix["always"])
+
+
+def test_a_dh_robots_collision_section_is_read_and_bad_fields_are_named():
+    from pso_ik_ros.core import ConfigError
+    from pso_ik_ros.core.collision import collision_from_params
+    params = {"robot": {"collision": {
+        "elements": ["table", "forearm", "wrist"],
+        "table": {"body": 0, "capsules": [0.0, 0.0, -0.05, 0.0, 0.0, -0.05, 0.3]},
+        "forearm": {"body": 3, "capsules": [0.0, 0.0, 0.0, 0.0, 0.0, 0.4, 0.06]},
+        "wrist": {"body": 6, "capsules": [0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.05,
+                                          0.0, 0.0, 0.1, 0.0, 0.0, 0.1, 0.05]},
+        "disabled_pairs": ["table", "forearm"]}}}
+    model = collision_from_params(SIA, params)
+    assert [e.name for e in model.elements] == ["table", "forearm", "wrist"]
+    assert len(model.elements[2].capsules) == 2
+    assert ("table", "forearm") not in model.pairs and ("table", "wrist") in model.pairs
+    assert collision_from_params(SIA, {"robot": {"name": "x"}}) is None
+    bad = {"robot": {"collision": {"elements": ["a"], "a": {"body": 9, "capsules": [0] * 7}}}}
+    with pytest.raises(ConfigError, match="robot.collision.a.body"):
+        collision_from_params(SIA, bad)
+    bad["robot"]["collision"]["a"] = {"body": 1, "capsules": [0.0] * 6}
+    with pytest.raises(ConfigError, match="7 numbers a capsule"):
+        collision_from_params(SIA, bad)
+    bad["robot"]["collision"]["a"] = {"body": 1, "capsules": [0.0] * 7}
+    bad["robot"]["collision"]["disabled_pairs"] = ["a", "ghost"]
+    with pytest.raises(ConfigError, match="unknown element 'ghost'"):
+        collision_from_params(SIA, bad)
