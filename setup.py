@@ -25,7 +25,9 @@ setup(
         # pso-ik-bench peers (pso_ik_ros/bench/peers.py): the solvers we compare with; versions
         # measured
         "peers": ["pytracik>=0.0.3", "roboticstoolbox-python>=1.5.0", "ikpy>=4.2.1",
-                  "pyswarms>=1.3.0"],
+                  "pyswarms>=1.3.0",
+                  # pso-ik-bench collision: coal, FCL's successor, beside our distance kernel
+                  "coal>=3.0.3"],
     },
     zip_safe=True,
     maintainer="pso_ik_ros developers",
