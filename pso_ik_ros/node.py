@@ -393,7 +393,7 @@ class PsoIkNode(Node):
         try:
             self._paths.put_nowait(msg)
         except queue.Full:
-            status = self._status(msg)
+            status = self.path_status(msg)
             self._refuse(status, f"{PATH_QUEUE_DEPTH} Paths are already waiting to be solved")
             self._status_pub.publish(status)
 
@@ -427,9 +427,6 @@ class PsoIkNode(Node):
 
     def path_status(self, msg: Path) -> PathStatus:
         """A fresh PathStatus for a Path: its pose count, stamped now, in its frame."""
-        return self._status(msg)
-
-    def _status(self, msg: Path) -> PathStatus:
         status = PathStatus(poses=len(msg.poses), first_failed_index=-1)
         status.header.stamp = self.get_clock().now().to_msg()
         status.header.frame_id = msg.header.frame_id
@@ -440,7 +437,7 @@ class PsoIkNode(Node):
         """A Path from the topic: planned from the last solution; the trajectory published
         when complete (or, with allow_partial_path, its solved prefix); the robot is then
         taken to be at its last point."""
-        status = self._status(msg)
+        status = self.path_status(msg)
         serving = self.serving()
         with self._lock:
             seed = self.robot.mid if self._last_solution is None else self._last_solution

@@ -22,14 +22,14 @@ from typing import Callable
 
 import numpy as np
 
-from ..core import IkSolver, load_robot, pose_errors, quaternion_from_matrix, urdf_from_robot
+from ..core import IkSolver, load_robot, urdf_from_robot
 from ..core.modes import SearchParams
 from ..core.targets import random_configurations
 from .common import emit, machine_line
+from .peers import (ORIENTATION_TOLERANCE, POSITION_TOLERANCE, TRAC_IK_EPS, Unavailable,
+                    trac_ik_with)
+from .peers import judge as peers_judge
 
-POSITION_TOLERANCE = 1e-6
-ORIENTATION_TOLERANCE = 1e-5
-LIMIT_SLACK = 1e-9
 SEED_OFFSET = 0.5                   # [rad] in every joint, from the known solution
 BUDGETS = (0.005, 0.02)             # [s]
 ROBOTS = ("sia20d", "sda20d")
@@ -93,13 +93,9 @@ def margin(robot, q: np.ndarray) -> float:
 
 
 def judge(robot, target, q) -> bool:
-    """Success by our FK: both tolerances, inside our limits."""
-    if q is None or np.shape(q) != (robot.dof,) or not np.all(np.isfinite(q)):
-        return False
-    if np.any(q < robot.lower - LIMIT_SLACK) or np.any(q > robot.upper + LIMIT_SLACK):
-        return False
-    position, angle = pose_errors(target, robot.fk(np.asarray(q, float)))
-    return bool(position <= POSITION_TOLERANCE and angle <= ORIENTATION_TOLERANCE)
+    """Success by our FK, as ``pso-ik-bench peers`` judges: both tolerances, inside our
+    limits."""
+    return peers_judge(robot, target, q)[0]
 
 
 def our_solvers(robot, budget: float, seed: int) -> dict[str, Callable]:
@@ -124,27 +120,25 @@ def our_solvers(robot, budget: float, seed: int) -> dict[str, Callable]:
     return solvers
 
 
-def trac_solvers(robot, urdf: str, budget: float) -> tuple[dict[str, Callable], str]:
-    """TRAC-IK in each solve type, or none and the reason it is unavailable."""
-    try:
-        import pytracik
-    except Exception as exc:                       # not installed: say so in the report
-        return {}, f"TRAC-IK not available ({type(exc).__name__}: {exc})"
-    eps = POSITION_TOLERANCE / math.sqrt(3.0)      # per twist component, as pso-ik-bench peers
-    solvers = {}
-    for kind in TRAC_TYPES:
-        handle = pytracik.TRAC_IK(robot.base_frame, robot.tool_frame, urdf, budget, eps,
-                                  getattr(pytracik.SolveType, kind))
-        pytracik.set_joint_limits(handle, [float(x) for x in robot.lower],
-                                  [float(x) for x in robot.upper])
+def _joints_of(solve: Callable) -> Callable:
+    """A peer's solve returning joints as a float array (or None)."""
+    def joints(target, q0):
+        q = solve(target, q0)
+        return None if q is None else np.asarray(q, dtype=float)
+    return joints
 
-        def solve(target, q0, handle=handle):
-            w, x, y, z = quaternion_from_matrix(target)
-            out = pytracik.ik(handle, np.asarray(q0, dtype=float), *target[:3, 3], x, y, z, w)
-            return np.asarray(out[1:], dtype=float) if out[0] >= 0 else None
-        solvers[f"TRAC-IK {kind}"] = solve
-    from importlib.metadata import version
-    return solvers, f"pytracik {version('pytracik')}, eps {eps:.2g} per twist component"
+
+def trac_solvers(robot, urdf: str, budget: float) -> tuple[dict[str, Callable], str]:
+    """TRAC-IK in each solve type (the adaptor of ``pso-ik-bench peers``), or none and the
+    reason it is unavailable."""
+    solvers = {}
+    try:
+        for kind in TRAC_TYPES:
+            peer = trac_ik_with(budget, kind)(robot, urdf, 0, "")
+            solvers[f"TRAC-IK {kind}"] = _joints_of(peer.solve)
+    except Unavailable as exc:                     # not installed: say so in the report
+        return {}, f"TRAC-IK not available ({exc})"
+    return solvers, f"{peer.version}, eps {TRAC_IK_EPS:.2g} per twist component"
 
 
 def run(robots=ROBOTS, targets: int = 200, budgets=BUDGETS, seed: int = 0,

@@ -41,7 +41,6 @@ import statistics
 import sys
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -50,7 +49,7 @@ from ..core.local import LocalParams
 from ..core.planner import PlannerParams, plan_path, segment_deviation, track_rows
 from ..core.targets import random_configurations
 from ..core.warmup import warm_up
-from .common import machine_line
+from .common import emit, machine_line
 
 ROBOTS = ("sia20d", "sda20d")
 TRACKERS = ("graph", "previous", "greedy")
@@ -559,10 +558,7 @@ def main(argv=None) -> int:
                   progress=not args.no_progress)
     load = f"; load average {before:.2f} before the run, {os.getloadavg()[0]:.2f} after"
     text = report(results, command.strip(), time.perf_counter() - started, load)
-    print(text, flush=True)
-    if args.output:
-        Path(args.output).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.output).write_text(text)
+    emit(text, args.output)
     return 0
 
 

@@ -134,14 +134,29 @@ def ours(preset: str) -> Callable:
     return make
 
 
+def trac_ik_with(timeout: float = 0.005, solve_type: str = "Speed") -> Callable:
+    """The TRAC-IK adaptor for a budget [s] and a solve type (Speed, Distance, Manip1,
+    Manip2), as ``pso-ik-bench modes`` compares them; :func:`trac_ik` is Speed at 5 ms."""
+    def make(robot, urdf, seed, workdir) -> Peer:
+        return _trac_ik(robot, urdf, seed, timeout, solve_type)
+    return make
+
+
 def trac_ik(robot, urdf, seed, workdir) -> Peer:
+    return _trac_ik(robot, urdf, seed, TRAC_IK_TIMEOUT, "Speed")
+
+
+# eps bounds each of the six twist components (m, rad): 1e-6/sqrt(3) keeps the position norm
+# within 1e-6 m; the angle then is within 1e-6 rad, stricter than our 1e-5.
+TRAC_IK_EPS = POSITION_TOLERANCE / math.sqrt(3.0)
+
+
+def _trac_ik(robot, urdf, seed, timeout: float, solve_type: str) -> Peer:
     pytracik = _import("pytracik", "pytracik")
     rng = np.random.default_rng(seed)
-    # eps bounds each of the six twist components (m, rad): 1e-6/sqrt(3) keeps the position
-    # norm within 1e-6 m; the angle then is within 1e-6 rad, stricter than our 1e-5.
-    eps = POSITION_TOLERANCE / math.sqrt(3.0)
-    solver = pytracik.TRAC_IK(robot.base_frame, robot.tool_frame, urdf, TRAC_IK_TIMEOUT, eps,
-                              pytracik.SolveType.Speed)
+    eps = TRAC_IK_EPS
+    solver = pytracik.TRAC_IK(robot.base_frame, robot.tool_frame, urdf, timeout, eps,
+                              getattr(pytracik.SolveType, solve_type))
     if pytracik.get_num_joints(solver) != robot.dof:
         raise Unavailable(f"TRAC-IK reads {pytracik.get_num_joints(solver)} joints, we have "
                           f"{robot.dof}")
@@ -158,7 +173,8 @@ def trac_ik(robot, urdf, seed, workdir) -> Peer:
 
     return Peer("trac-ik", lambda q: np.asarray(pytracik.fk(solver, np.asarray(q, float))),
                 solve, _version("pytracik"),
-                f"Speed, timeout 5 ms, eps {eps:.2g} per twist component")
+                f"{solve_type}, timeout {1000 * timeout:g} ms, eps {eps:.2g} per twist "
+                f"component")
 
 
 def rtb_lm(robot, urdf, seed, workdir) -> Peer:

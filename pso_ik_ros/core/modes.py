@@ -146,15 +146,21 @@ class Candidates:
     def distinct(self, count: int, spacing: float) -> np.ndarray:
         """Indices of up to ``count`` candidates, best first, each at least ``spacing`` [rad]
         (max over joints) from every one taken before it."""
-        taken: list[int] = []
-        nearest = np.full(len(self.q), np.inf)   # each candidate's distance to those taken
-        for i in range(len(self.q)):
-            if len(taken) == count:
-                break
-            if nearest[i] >= spacing:
-                taken.append(i)
-                nearest = np.minimum(nearest, np.max(np.abs(self.q - self.q[i]), axis=1))
-        return np.array(taken, dtype=int)
+        return distinct_rows(self.q, count, spacing)
+
+
+def distinct_rows(q: np.ndarray, count: int, spacing: float) -> np.ndarray:
+    """Indices of up to ``count`` rows of q (K, n), in order, each at least ``spacing`` [rad]
+    (max over joints) from every row taken before it."""
+    taken: list[int] = []
+    nearest = np.full(len(q), np.inf)            # each row's distance to those taken
+    for i in range(len(q)):
+        if len(taken) == count:
+            break
+        if nearest[i] >= spacing:
+            taken.append(i)
+            nearest = np.minimum(nearest, np.max(np.abs(q - q[i]), axis=1))
+    return np.array(taken, dtype=int)
 
 
 def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives,

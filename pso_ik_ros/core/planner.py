@@ -35,6 +35,7 @@ import numpy as np
 from . import kernels
 from .costs import pose_errors
 from .local import LocalParams, Rows, lm_config, solve_batch
+from .modes import distinct_rows
 from .solver import IkResult, IkSolver
 from .targets import random_configurations
 
@@ -283,11 +284,8 @@ def _anchor(solver, target, seed, params) -> np.ndarray:
         q, ok = track_rows(robot, target, starts, FAR_START_STEPS, solver.position_tolerance,
                            solver.orientation_tolerance, limit_gain=0.0,
                            position_only=solver.position_only)
-        for row in q[ok]:
-            if len(kept) == params.branches:
-                break
-            if all(np.max(np.abs(row - other)) >= params.distinct for other in kept):
-                kept.append(row)
+        rows = np.concatenate([np.array(kept).reshape(-1, robot.dof), q[ok]])
+        return rows[distinct_rows(rows, params.branches, params.distinct)]
     return np.array(kept).reshape(-1, robot.dof)
 
 
