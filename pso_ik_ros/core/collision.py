@@ -1,9 +1,9 @@
 """Collision geometry of a robot, ROS-free: each link a set of capsules (a segment with a
 radius; a sphere is a capsule whose segment has zero length) in its own frame.
 
-Work in progress (issue 16): the geometry, its sources (URDF ``<collision>``, STL meshes) and
-the compiled distances (:func:`.kernels.capsule_distances`) are here and tested; the solver and
-the node do not use them yet.
+The solver (:class:`.solver.IkSolver`) and the planner keep their answers at least a margin
+clear of every checked pair; world obstacles (``body`` WORLD) join a model through
+:meth:`CollisionModel.with_obstacles`.
 
 - From URDF ``<collision>``: ``sphere``; ``cylinder`` (a capsule along its axis, as long as the
   cylinder, which it contains); ``box`` (capsules along its longest axis, side by side, that
@@ -112,11 +112,15 @@ def bounding_capsule(points: np.ndarray) -> Capsule:
     return Capsule(centre + a_t * axis, centre + b_t * axis, radius)
 
 
+WORLD = -1          # the body of world obstacles: fixed, in the base frame, checked against
+                    # every moving body (the base's own body 0 is fixed too, but adjacent to 1)
+
+
 @dataclass(frozen=True)
 class Element:
-    """Named collision geometry on one body of the chain: ``body`` 0 is the base (fixed; world
-    obstacles and a dual-arm robot's torso live here), j >= 1 the body moved by joints
-    0 .. j - 1 (j = n: the last, in the tool frame)."""
+    """Named collision geometry on one body of the chain: ``body`` 0 is the base (fixed; a
+    dual-arm robot's pedestal lives here), j >= 1 the body moved by joints 0 .. j - 1 (j = n:
+    the last, in the tool frame), WORLD (-1) a world obstacle in the base frame."""
 
     name: str
     body: int
@@ -127,20 +131,21 @@ class CollisionModel:
     """The capsules of a robot's elements and the pairs that are checked.
 
     Pairs of elements on the same body or on consecutive bodies (adjacent links) are never
-    checked; ``disabled`` names more (MoveIt's ``<disable_collisions>``). ``clearance(q)`` is
-    the compiled :func:`.kernels.clearances`.
+    checked, nor two fixed ones (base, world); ``disabled`` names more (MoveIt's
+    ``<disable_collisions>``). ``clearance(q)`` is the compiled :func:`.kernels.clearances`.
     """
 
     def __init__(self, robot, elements, disabled=()):
         self.robot = robot
         self.elements = tuple(elements)
+        self.disabled = tuple(tuple(pair) for pair in disabled)
         names = [e.name for e in self.elements]
         if len(set(names)) != len(names):
             raise ValueError("collision elements must have distinct names")
         for e in self.elements:
-            if not 0 <= e.body <= robot.dof:
+            if not WORLD <= e.body <= robot.dof:
                 raise ValueError(f"collision element {e.name!r}: body {e.body} is not 0 .. "
-                                 f"{robot.dof}")
+                                 f"{robot.dof} (or WORLD, -1)")
         off = {frozenset(pair) for pair in disabled}
         unknown = sorted({n for pair in off for n in pair} - set(names))
         if unknown:
@@ -162,12 +167,23 @@ class CollisionModel:
         for i in range(len(owner)):
             for j in range(i + 1, len(owner)):
                 ei, ej = self.elements[owner[i]], self.elements[owner[j]]
-                if abs(ei.body - ej.body) <= 1 or frozenset((ei.name, ej.name)) in off:
+                if _skipped(ei.body, ej.body) or frozenset((ei.name, ej.name)) in off:
                     continue
                 first.append(i)
                 second.append(j)
         self._first = np.array(first, dtype=np.int64)
         self._second = np.array(second, dtype=np.int64)
+        self.kernel_args = (self._body, self._a, self._b, self._radius, self._first,
+                            self._second)
+
+    def with_obstacles(self, obstacles) -> "CollisionModel":
+        """This model plus world obstacles (Elements on body WORLD; their names must be new)."""
+        return CollisionModel(self.robot, self.elements + tuple(obstacles), self.disabled)
+
+    @property
+    def obstacles(self) -> tuple:
+        """The world obstacles (elements on body WORLD)."""
+        return tuple(e for e in self.elements if e.body == WORLD)
 
     @property
     def pairs(self) -> list[tuple[str, str]]:
@@ -185,8 +201,7 @@ class CollisionModel:
         q = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
         out, closest = np.empty(len(q)), np.empty(len(q), dtype=np.int64)
         links, prismatic = self.robot.kernel_args
-        kernels.clearances(links, prismatic, q, self._body, self._a, self._b, self._radius,
-                           self._first, self._second, out, closest)
+        kernels.clearances(links, prismatic, q, self.kernel_args, out, closest)
         return out, closest
 
     def closest_pair(self, k: int) -> tuple[str, str]:
@@ -215,7 +230,21 @@ class CollisionModel:
         of its element (for markers)."""
         poses = self.body_poses(q)
         return [(e.name, c) for e in self.elements
-                for c in transformed(list(e.capsules), poses[e.body])]
+                for c in transformed(list(e.capsules), poses[max(e.body, 0)])]
+
+
+def _skipped(first: int, second: int) -> bool:
+    """Whether a pair of bodies is never checked: the same or consecutive moving bodies (or
+    base), or two fixed ones (base and world)."""
+    if first <= 0 and second <= 0:
+        return True
+    if first == WORLD or second == WORLD:
+        return False
+    return abs(first - second) <= 1
+
+
+NO_COLLISION = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0),
+                np.zeros(0, np.int64), np.zeros(0, np.int64))
 
 
 def _urdf_shape(geometry, resolve, where: str, warnings: list) -> list[Capsule]:

@@ -1046,7 +1046,8 @@ def _gradient(links, prismatic, limits, q, ref, weights, m, g, scratch):
 @njit(**_JIT)
 def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, settings, vmax,
               x, v, best_x, best_f, global_x, state, step, f_now, rng, generations,
-              mq, mtips, mjac, merr, mscal, dq, dtips, djac, derr, dscal):
+              mq, mtips, mjac, merr, mscal, dq, dtips, djac, derr, dscal, collision, cset,
+              clear_now):
     """Up to ``generations`` generations of the swarm over a redundant arm's solution set, for
     the weighted cost (weights, W_*; ``ref``: the distance's reference). Particles x (P, n)
     [rad], velocities v, personal bests best_x, best_f (P,) (inf: none yet), global best
@@ -1064,6 +1065,11 @@ def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, 
        (descent_cfg, row dq ...) and kept only if it stays inside tolerance and lowers the
        cost (the step then grows x 1.5, else halves, within [M_STEP_MIN, M_STEP_MAX]);
     4. f_now (P,): the cost of each particle, inf when outside tolerance; bests updated.
+
+    With collision pairs (collision: see clearances; cset: K_*), a particle closer than the
+    margin costs COLLISION_OFFSET + slope x depth more, and its null-space steps follow that
+    term's gradient too (finite differences); clear_now (P,) gets each particle's clearance
+    [m] (inf: no pairs, or outside tolerance).
     """
     p_count, n = x.shape
     lower, upper = limits[0], limits[1]
@@ -1076,8 +1082,11 @@ def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, 
     inertia, c1, c2 = settings[M_INERTIA], settings[M_C1], settings[M_C2]
     descent = int(settings[M_DESCENT_STEPS])
     small, large = settings[M_STEP_MIN], settings[M_STEP_MAX]
+    colliding = collision[4].shape[0] > 0
     any_cost = weights[W_DISTANCE] != 0.0 or weights[W_MANIPULABILITY] != 0.0 \
-        or weights[W_LIMITS] != 0.0
+        or weights[W_LIMITS] != 0.0 or colliding
+    cscratch = _clearance_scratch(n, collision[1].shape[0])
+    probe = np.empty((1, n))
     for _ in range(generations):
         if state[0] > 0.0 and settings[M_MOVE] > 0.0:
             for p in range(p_count):
@@ -1106,13 +1115,21 @@ def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, 
                 p_count, p_count * int(project[C_MAX_ITER]), EVERY, work)
         for p in range(p_count):
             x[p] = mq[p]
+            clear_now[p] = np.inf
             if mscal[p, S_SOLVED] == 0.0:
                 f_now[p] = np.inf
                 continue
             f = _objective(mq[p], mjac[p], limits, ref, weights, m, a)
+            pen, c = 0.0, np.inf
+            if colliding:
+                pen, c = _penalty(links, prismatic, mq[p:p + 1], collision, cset, cscratch)
+                f += pen
             step[p] = max(step[p], 0.25 * large)         # a moved particle may go far again
             for _s in range(descent if any_cost else 0):
                 _gradient(links, prismatic, limits, mq[p], ref, weights, m, g, scratch)
+                if pen > 0.0:
+                    _add_clearance_gradient(links, prismatic, mq[p:p + 1], collision, cset,
+                                            cscratch, c, g, probe)
                 _null_space(mjac[p], m, n, g, a, y, pg)
                 largest = 0.0
                 for j in range(n):
@@ -1126,10 +1143,15 @@ def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, 
                          1, False, work[9])
                 _lm_run(links, prismatic, limits, target, descent_cfg, dq, dtips, djac, derr,
                         dscal, rng, 1, int(descent_cfg[C_MAX_ITER]), EVERY, work)
-                fd = _objective(dq[0], djac[0], limits, ref, weights, m, a) \
-                    if dscal[0, S_SOLVED] > 0.0 else np.inf
+                fd, cd, pend = np.inf, np.inf, 0.0
+                if dscal[0, S_SOLVED] > 0.0:
+                    fd = _objective(dq[0], djac[0], limits, ref, weights, m, a)
+                    if colliding:
+                        pend, cd = _penalty(links, prismatic, dq[0:1], collision, cset,
+                                            cscratch)
+                        fd += pend
                 if fd < f:
-                    f = fd
+                    f, pen, c = fd, pend, cd
                     mq[p] = dq[0]
                     mjac[p] = djac[0]
                     step[p] = min(step[p] * 1.5, large)
@@ -1139,6 +1161,7 @@ def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, 
                         break
             x[p] = mq[p]
             f_now[p] = f
+            clear_now[p] = c
             if f < best_f[p]:
                 best_f[p] = f
                 best_x[p] = x[p]
@@ -1197,41 +1220,90 @@ def capsule_distances(a0, a1, ra, b0, b1, rb, out):
 
 
 @njit(**_JIT)
-def clearances(links, prismatic, q, body, a, b, radius, first, second, out, closest):
+def _clearance(links, prismatic, q, collision, t, cs, fr, wa, wb, pose):
+    """(clearance [m], closest pair k or -1) of one configuration q (1, n); see clearances.
+    Scratch: t, cs, fr (_row_scratch), wa, wb (C, 3), pose (12,)."""
+    body, a, b, radius, first, second = collision
+    n = q.shape[1]
+    if first.shape[0] == 0:
+        return np.inf, -1
+    _chain(links, prismatic, q, t, cs, fr)
+    for c in range(a.shape[0]):
+        j = body[c]
+        for e in range(12):
+            if j <= 0:
+                pose[e] = 1.0 if e in (0, 5, 10) else 0.0
+            elif j < n:
+                pose[e] = fr[j, e, 0]
+            else:
+                pose[e] = t[e, 0]
+        for r in range(3):
+            wa[c, r] = pose[4 * r] * a[c, 0] + pose[4 * r + 1] * a[c, 1] \
+                + pose[4 * r + 2] * a[c, 2] + pose[4 * r + 3]
+            wb[c, r] = pose[4 * r] * b[c, 0] + pose[4 * r + 1] * b[c, 1] \
+                + pose[4 * r + 2] * b[c, 2] + pose[4 * r + 3]
+    lowest, which = np.inf, -1
+    for k in range(first.shape[0]):
+        i, j = first[k], second[k]
+        d = _segment_distance(wa[i], wb[i], wa[j], wb[j]) - radius[i] - radius[j]
+        if d < lowest:
+            lowest, which = d, k
+    return lowest, which
+
+
+@njit(**_JIT)
+def _clearance_scratch(n, capsules):
+    t, cs, fr = _row_scratch(n)
+    return t, cs, fr, np.empty((capsules, 3)), np.empty((capsules, 3)), np.empty(12)
+
+
+@njit(**_JIT)
+def clearances(links, prismatic, q, collision, out, closest):
     """The clearance of every configuration q (P, n) [rad] into out (P,) [m]: the smallest
     signed distance over the capsule pairs (first[k], second[k]) (K,), and that pair's index
-    k into closest (P,) (-1 with no pairs: out is inf). Capsule c runs a[c] -> b[c] ((C, 3),
-    in its body's frame) with radius[c]; body[c] is 0 for the base (fixed), j in 1 .. n - 1
-    for the body moved by joints 0 .. j - 1 (the frame of joint j before it moves), n for the
-    last one (the tool frame)."""
-    count, n = q.shape
-    t, cs, fr = _row_scratch(n)
-    wa, wb = np.empty((a.shape[0], 3)), np.empty((a.shape[0], 3))
-    pose = np.empty(12)
-    for p in range(count):
-        _chain(links, prismatic, q[p:p + 1], t, cs, fr)
-        for c in range(a.shape[0]):
-            j = body[c]
-            for e in range(12):
-                if j == 0:
-                    pose[e] = 1.0 if e in (0, 5, 10) else 0.0
-                elif j < n:
-                    pose[e] = fr[j, e, 0]
-                else:
-                    pose[e] = t[e, 0]
-            for r in range(3):
-                wa[c, r] = pose[4 * r] * a[c, 0] + pose[4 * r + 1] * a[c, 1] \
-                    + pose[4 * r + 2] * a[c, 2] + pose[4 * r + 3]
-                wb[c, r] = pose[4 * r] * b[c, 0] + pose[4 * r + 1] * b[c, 1] \
-                    + pose[4 * r + 2] * b[c, 2] + pose[4 * r + 3]
-        lowest, which = np.inf, -1
-        for k in range(first.shape[0]):
-            i, j = first[k], second[k]
-            d = _segment_distance(wa[i], wb[i], wa[j], wb[j]) - radius[i] - radius[j]
-            if d < lowest:
-                lowest, which = d, k
-        out[p] = lowest
-        closest[p] = which
+    k into closest (P,) (-1 with no pairs: out is inf). collision = (body, a, b, radius,
+    first, second): capsule c runs a[c] -> b[c] ((C, 3), in its body's frame) with radius[c];
+    body[c] is 0 for the base and -1 for the world (both fixed), j in 1 .. n - 1 for the body
+    moved by joints 0 .. j - 1 (the frame of joint j before it moves), n for the last one (the
+    tool frame)."""
+    t, cs, fr, wa, wb, pose = _clearance_scratch(q.shape[1], collision[1].shape[0])
+    for p in range(q.shape[0]):
+        out[p], closest[p] = _clearance(links, prismatic, q[p:p + 1], collision, t, cs, fr, wa,
+                                        wb, pose)
+
+
+# collision settings of modes_run (float64): the margin [m] and the penalty's slope [1/m]
+K_MARGIN, K_WEIGHT = range(2)
+K_SIZE = 2
+# cost added to any configuration closer than the margin: a clear one always ranks first
+COLLISION_OFFSET = 1e3
+# joint change of the clearance's finite differences [rad]
+CLEARANCE_STEP = 1e-4
+
+
+@njit(**_JIT)
+def _penalty(links, prismatic, q, collision, cset, cscratch):
+    """(penalty, clearance [m]) of one configuration q (1, n): 0 when clear of the margin,
+    else COLLISION_OFFSET + cset[K_WEIGHT] * (margin - clearance)."""
+    t, cs, fr, wa, wb, pose = cscratch
+    c, _ = _clearance(links, prismatic, q, collision, t, cs, fr, wa, wb, pose)
+    if c >= cset[K_MARGIN]:
+        return 0.0, c
+    return COLLISION_OFFSET + cset[K_WEIGHT] * (cset[K_MARGIN] - c), c
+
+
+@njit(**_JIT)
+def _add_clearance_gradient(links, prismatic, q, collision, cset, cscratch, c, g, probe):
+    """g (n,) += the gradient of the penalty's slope term at q (1, n), clearance c, by forward
+    differences (probe: (1, n) scratch)."""
+    t, cs, fr, wa, wb, pose = cscratch
+    n = q.shape[1]
+    for k in range(n):
+        for j in range(n):
+            probe[0, j] = q[0, j]
+        probe[0, k] += CLEARANCE_STEP
+        ck, _ = _clearance(links, prismatic, probe, collision, t, cs, fr, wa, wb, pose)
+        g[k] -= cset[K_WEIGHT] * (ck - c) / CLEARANCE_STEP
 
 
 # ------------------------------------------------------------------------------- swarm

@@ -28,9 +28,12 @@ import numpy as np
 
 from . import kernels
 from .costs import JOINT_TERMS, make_joint_cost
+from .collision import NO_COLLISION
 from .local import Rows, lm_config
 
 TERMS = tuple(JOINT_TERMS)
+# the penalty's slope below the collision margin [cost / m], on top of kernels.COLLISION_OFFSET
+COLLISION_SLOPE = 100.0
 
 
 @dataclass(frozen=True)
@@ -165,14 +168,17 @@ def distinct_rows(q: np.ndarray, count: int, spacing: float) -> np.ndarray:
 
 def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives,
            ref: np.ndarray, deadline: float | None, params: SearchParams,
-           count: int = 1, spacing: float = 0.0, generations: int | None = None) -> Candidates:
+           count: int = 1, spacing: float = 0.0, generations: int | None = None,
+           collision=None, margin: float = 0.0) -> Candidates:
     """Search the solution set of ``target`` (4, 4) [m] from the first solution ``first`` (n,)
     for the lowest weighted cost of ``objectives`` (``ref`` (n,): the distance's reference)
     until ``deadline`` (perf_counter seconds; None: ``params.max_generations``): a generation
     starts only if one as long as the last still ends before it. The swarm
     starts at ``first``, ``ref`` and the solver's cold starts (:meth:`.IkSolver.starts`).
     With no cost (``speed``) it ends once ``count`` solutions ``spacing`` apart are found.
-    ``generations``: exactly that many (the deadline still ends it first, if it comes first)."""
+    ``generations``: exactly that many (the deadline still ends it first, if it comes first).
+    ``collision``: a :class:`.collision.CollisionModel`; then a candidate must be ``margin``
+    [m] clear, and the swarm's cost carries a penalty below it (:func:`.kernels.modes_run`)."""
     robot = solver.robot
     p, n = params.particles, robot.dof
     x = np.empty((p, n))
@@ -211,6 +217,9 @@ def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives
     links, prismatic = robot.kernel_args
     weights = objectives.weights
     ref = np.ascontiguousarray(ref, dtype=float)
+    pack = collision.kernel_args if collision is not None else NO_COLLISION
+    cset = np.array([margin, COLLISION_SLOPE])
+    clear_now = np.empty(p)
     found_q, found_f = [], []
     generations, cap = 0, generations
     last = 0.0                      # the last generation's duration [s]
@@ -219,10 +228,11 @@ def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives
         kernels.modes_run(links, prismatic, robot.limits, target, cfg, descent_cfg, weights,
                           ref, settings, vmax, x, v, best_x, best_f, global_x, state, step,
                           f_now, solver._kernel_rng, 1, rows.q, rows.tips, rows.jac, rows.err,
-                          rows.scal, one.q, one.tips, one.jac, one.err, one.scal)
+                          rows.scal, one.q, one.tips, one.jac, one.err, one.scal, pack, cset,
+                          clear_now)
         last = time.perf_counter() - began
         generations += 1
-        inside = f_now < np.inf
+        inside = (f_now < np.inf) & (clear_now >= margin)
         if inside.any():
             found_q.append(x[inside].copy())
             found_f.append(f_now[inside].copy())

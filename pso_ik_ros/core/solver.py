@@ -31,7 +31,10 @@ class IkResult:
     run (0 when the seed already met the goal); solve_time [s]; reason: what ended the search;
     mode: the redundancy-resolution mode that chose q (:mod:`.modes`); objective: that mode's
     weighted cost of q, lower is better (``distance``: ||q - seed|| [rad]; ``manipulability``:
-    -sqrt(det(J J^T)); ``limits``: -margin; ``speed``: 0).
+    -sqrt(det(J J^T)); ``limits``: -margin; ``speed``: 0). clearance [m]: the smallest distance
+    between the checked collision pairs at q (negative: overlap depth; inf when the solve
+    checks no collisions); with collision avoidance, ``success`` also needs clearance >= the
+    solver's ``collision_margin``.
     """
 
     q: np.ndarray
@@ -44,6 +47,7 @@ class IkResult:
     reason: str
     mode: str = "speed"
     objective: float = 0.0
+    clearance: float = math.inf
 
 
 class IkSolver:
@@ -56,17 +60,26 @@ class IkSolver:
     the best found so far is returned when it runs out, ``success`` saying whether it meets the
     tolerances. ``position_only``: ignore the orientation (a symmetric tool), in the search and
     in the success test. ``search``: the settings of the modes' search over the solution set.
+    ``collision``: a :class:`.collision.CollisionModel` (None: geometry is ignored); with it
+    every answer keeps ``collision_margin`` [m] of clearance (a solve's ``avoid_collisions``
+    false skips that). Both are attributes the caller may replace between solves (new world
+    obstacles: :meth:`.collision.CollisionModel.with_obstacles`).
     """
 
     def __init__(self, robot: Robot, params: PsoParams | None = None, rng=None, *,
                  local: LocalParams | None = None, position_tolerance: float = 1e-6,
                  orientation_tolerance: float = 1e-5, timeout: float | None = None,
-                 position_only: bool = False, search: SearchParams | None = None):
+                 position_only: bool = False, search: SearchParams | None = None,
+                 collision=None, collision_margin: float = 0.01):
         if not (position_tolerance > 0 and orientation_tolerance > 0):
             raise ValueError("IkSolver: tolerances must be > 0 (metres, radians)")
         if timeout is not None and not timeout > 0:
             raise ValueError("IkSolver: timeout must be > 0 s, or None")
+        if not (math.isfinite(collision_margin) and collision_margin >= 0):
+            raise ValueError("IkSolver: collision_margin must be a finite number >= 0 [m]")
         self.robot = robot
+        self.collision = collision
+        self.collision_margin = float(collision_margin)
         self.params = params if params is not None else PsoParams.preset("default")
         self.local = local if local is not None else LocalParams()
         self.search = search if search is not None else SearchParams()
@@ -103,6 +116,8 @@ class IkSolver:
                               rows.jac, rows.err, rows.scal, self._kernel_rng)
         self._batch_cap = k * int(cfg[kernels.C_MAX_ITER]) + 1
         self._no_seed = np.zeros(robot.dof)
+        self._batch_started = 0
+        self._clear_out, self._clear_pair = np.empty(1), np.empty(1, np.int64)
         objective = "position" if position_only else p.objective
         weight = p.matrix_weight if p.objective == "matrix" else p.quaternion_weight
         self._objective = (*kernel_objective(objective, p.quaternion_conversion), weight)
@@ -135,20 +150,27 @@ class IkSolver:
         return float(self.cost_fn(target)(tip[None])[0])
 
     def solve(self, target: np.ndarray, seed=None, timeout: float | None = None,
-              mode: str | Objectives = "speed") -> IkResult:
+              mode: str | Objectives = "speed", avoid_collisions: bool = True) -> IkResult:
         """Joints that put the tool at ``target`` (4, 4) [m]; ``seed`` (n,) [rad] or None;
         ``timeout`` [s] overrides the solver's budget for this call. ``mode``: a name of
         :data:`.modes.MODES` or :class:`.modes.Objectives`; ``speed`` returns the first
         solution within tolerance, the others search the solution set from it until the budget
-        ends (:meth:`solve_many`). ValueError naming a bad target, seed or mode."""
+        ends (:meth:`solve_many`). ``avoid_collisions``: keep the answer clear of collisions
+        when the solver has a model (:meth:`_clear_first`). ValueError naming a bad target, seed
+        or mode."""
         if mode == "speed" or not Objectives.of(mode).searches:    # the common case, at once
-            return self._solve(target, seed, timeout)
-        return self.solve_many(target, 1, seed, timeout, distinct=0.0, mode=mode)[0]
+            model = self._model(avoid_collisions)
+            if model is None:
+                return self._solve(target, seed, timeout)
+            return self._clear_first(target, seed, timeout, model, time.perf_counter())
+        return self.solve_many(target, 1, seed, timeout, distinct=0.0, mode=mode,
+                               avoid_collisions=avoid_collisions)[0]
 
     def solve_many(self, target: np.ndarray, count: int, seed=None,
                    timeout: float | None = None, distinct: float = 0.5,
                    mode: str | Objectives = "speed",
-                   generations: int | None = None) -> list[IkResult]:
+                   generations: int | None = None,
+                   avoid_collisions: bool = True) -> list[IkResult]:
         """Up to ``count`` solutions of ``target`` (4, 4) [m], each within tolerance, each pair
         at least ``distinct`` [rad] apart (max over joints), best first by the mode's objective
         (``speed``: in the order found). The first solution comes as :meth:`solve` finds it;
@@ -156,7 +178,8 @@ class IkSolver:
         ends (``speed``: until ``count`` are found; no budget: ``search.max_generations``).
         ``generations``: run exactly this many generations of the search instead (the budget
         still ends it if it comes first): the answers then repeat for a given rng.
-        When no solution is found, the one best result (``success`` false) comes back."""
+        When no solution is found, the one best result (``success`` false) comes back.
+        ``avoid_collisions``: every solution keeps the margin (with the solver's model)."""
         if isinstance(count, bool) or not (isinstance(count, int) and count >= 1):
             raise ValueError(f"count must be an integer >= 1, got {count!r}")
         if not (math.isfinite(distinct) and distinct >= 0):
@@ -165,7 +188,9 @@ class IkSolver:
         start = time.perf_counter()
         budget = self.timeout if timeout is None else timeout
         deadline = None if budget is None else start + budget
-        first = self._solve(target, seed, budget)
+        model = self._model(avoid_collisions)
+        first = (self._solve(target, seed, budget) if model is None
+                 else self._clear_first(target, seed, budget, model, start))
         robot, name = self.robot, objectives.name
         ref = robot.mid if seed is None else self.check_seed(seed)
         cost = objectives.cost_fn(robot, ref, self.position_only)
@@ -174,7 +199,7 @@ class IkSolver:
                                         solve_time=time.perf_counter() - start)]
         target = np.array(target, dtype=float, order="C")
         found = search(self, target, first.q, objectives, ref, deadline, self.search, count,
-                       distinct, generations)
+                       distinct, generations, model, self.collision_margin)
         chosen = found.distinct(count, distinct)
         if not len(chosen):                  # no time left to search: the first solution
             return [dataclasses.replace(first, mode=name, objective=cost(first.q),
@@ -184,11 +209,90 @@ class IkSolver:
         reason = (f"{name} mode: {what} found in {found.generations} generations of the "
                   f"search after {first.reason}")
         results = [dataclasses.replace(self._result(target, found.q[i].copy(), first.generations,
-                                                    start, reason),
+                                                    start, reason, model),
                                        mode=name, objective=float(found.cost[i]))
                    for i in chosen]
         elapsed = time.perf_counter() - start
         return [dataclasses.replace(r, solve_time=elapsed) for r in results]
+
+    def _model(self, avoid_collisions: bool):
+        """The collision model a solve checks, or None."""
+        model = self.collision
+        if not avoid_collisions or model is None or not len(model.kernel_args[4]):
+            return None
+        return model
+
+    def _clearance(self, model, q: np.ndarray) -> float:
+        """The clearance [m] of joints q (n,) (one kernel call into the solver's buffers)."""
+        links, prismatic = self.robot.kernel_args
+        kernels.clearances(links, prismatic, q[None], model.kernel_args, self._clear_out,
+                           self._clear_pair)
+        return float(self._clear_out[0])
+
+    def _clear_first(self, target, seed, timeout, model, start) -> IkResult:
+        """The first solution clear of collisions by ``collision_margin``: the speed answer
+        when it is clear (one compiled clearance check); else the first batch's rows that
+        end in collision are restarted from random joints and stepped on, up to
+        COLLISION_RESTARTS times; then the swarm over the solution set runs with a collision
+        penalty from the colliding solution (:func:`.modes.search`). ``success`` false, and a
+        reason naming the closest pair, when the budget ends first."""
+        budget = self.timeout if timeout is None else timeout
+        deadline = None if budget is None else start + budget
+        margin = self.collision_margin
+        first = self._solve(target, seed, budget)
+        clearance = self._clearance(model, first.q)
+        if not first.success or clearance >= margin:
+            return dataclasses.replace(first, clearance=clearance)
+        blocked = model.describe(first.q[None], margin)
+        q = self._restart_rows(target, model, deadline) if self.params.starts > 0 else None
+        reason = f"{first.reason}; it was in collision ({blocked}): "
+        if q is not None:
+            reason += "a restarted row is clear"
+        else:
+            ref = self.robot.mid if seed is None else self.check_seed(seed)
+            found = search(self, np.ascontiguousarray(target, dtype=float), first.q,
+                           Objectives(), ref, deadline, self.search, 1, 0.0, None, model,
+                           margin)
+            if len(found.q):
+                q = found.q[0].copy()
+                reason += (f"the swarm over the solution set found a clear one in "
+                           f"{found.generations} generations")
+        if q is None:
+            why = ("timeout" if deadline is not None and time.perf_counter() > deadline
+                   else "no clear solution found")
+            return dataclasses.replace(first, success=False, clearance=clearance,
+                                       reason=f"in collision: {blocked}; {why} "
+                                              f"(after {first.reason})",
+                                       solve_time=time.perf_counter() - start)
+        return self._result(target, q, first.generations, start, reason, model)
+
+    def _restart_rows(self, target, model, deadline) -> np.ndarray | None:
+        """Continue the first batch's rows: a row solved in collision restarts from random
+        joints; returns the first clear solution, or None (restarts or budget used up)."""
+        k, cfg, rows, _ = self._batch
+        robot, margin = self.robot, self.collision_margin
+        target = np.ascontiguousarray(target, dtype=float)
+        started = self._batch_started
+        if started < k:                 # the seed alone answered: start the other rows too
+            rows.q[started:k] = self.rng.uniform(robot.lower, robot.upper, (k - started, robot.dof))
+            rows.init(robot, target, cfg, started, k - started)
+            self._batch_started = k
+        for _ in range(COLLISION_RESTARTS):
+            if deadline is not None and time.perf_counter() > deadline:
+                return None
+            solved = np.flatnonzero(rows.scal[:k, kernels.S_SOLVED] > 0.0)
+            if len(solved):
+                clear, _ = model.clearance(rows.q[solved])
+                if np.any(clear >= margin):
+                    return rows.q[solved[int(np.argmax(clear >= margin))]].copy()
+                for r in solved:                         # restart each colliding row
+                    rows.q[r] = self.rng.uniform(robot.lower, robot.upper)
+                    rows.init(robot, target, cfg, int(r), 1)
+            answer = rows.run(robot, target, cfg, self._kernel_rng, k, kernels.FIRST, deadline,
+                              time.perf_counter, LM_CHUNK)
+            if answer < 0 and answer != kernels.BUDGET_USED:
+                return None                              # every row at its cap
+        return None
 
     def _solve(self, target: np.ndarray, seed=None, timeout: float | None = None) -> IkResult:
         """The first solution (``speed`` mode). Stages, each only if the one before did not
@@ -292,6 +396,7 @@ class IkSolver:
                 return self._out_of_reach(target, self.check_seed(seed), distance, start), True
             self.check_seed(seed)                   # raises, naming what is wrong
         answer, started, i, iterations = int(answer), int(started), int(i), int(iterations)
+        self._batch_started = started
         if answer == kernels.BUDGET_USED and time.perf_counter() < deadline:
             answer = rows.run(robot, target, cfg, self._kernel_rng, k, kernels.FIRST, deadline,
                               time.perf_counter, LM_CHUNK)
@@ -327,16 +432,20 @@ class IkSolver:
                             self._objective)
         return rows.q
 
-    def _result(self, target, q, generations, start, reason) -> IkResult:
-        """The IkResult of joints q."""
+    def _result(self, target, q, generations, start, reason, model=None) -> IkResult:
+        """The IkResult of joints q (with its clearance when a collision model is given)."""
         pose = self.robot.fk(q)
         position, angle = pose_errors(target, pose)
         success = bool(position <= self.position_tolerance and
                        (self.position_only or angle <= self.orientation_tolerance))
+        clearance = math.inf
+        if model is not None:
+            clearance = self._clearance(model, q)
+            success = success and clearance >= self.collision_margin
         return IkResult(q=q, success=success, position_error=float(position),
                         orientation_error=float(angle), cost=self._cost(target, pose),
                         generations=generations, solve_time=time.perf_counter() - start,
-                        reason=reason)
+                        reason=reason, clearance=clearance)
 
 
 # m^2 per unit of 3 - trace(R_t^T R) (4 at half a turn) when choosing library starts
@@ -368,6 +477,8 @@ _NO_LIBRARY = StartLibrary(np.zeros((0, 1)), np.zeros((0, 3, 4)), np.zeros((0, 1
                            np.zeros((0, 6, 1)))
 # row iterations of one kernel call when a deadline is checked between calls (about 0.1 ms)
 LM_CHUNK = 64
+# rounds of restarting the first batch's colliding rows before the penalised swarm takes over
+COLLISION_RESTARTS = 4
 
 
 def start_library(robot: Robot, size: int) -> StartLibrary:
