@@ -53,8 +53,9 @@ def sia20d(root: Path):
     if warnings:
         raise SystemExit("\n".join(warnings))
     zero = np.zeros(dh.dof)
-    to_dh = [np.linalg.inv(a) @ b for a, b in zip(CollisionModel(dh, []).body_poses(zero),
-                                                    CollisionModel(urdf_robot, []).body_poses(zero))]
+    dh_poses = CollisionModel(dh, []).body_poses(zero)
+    urdf_poses = CollisionModel(urdf_robot, []).body_poses(zero)
+    to_dh = [np.linalg.inv(a) @ b for a, b in zip(dh_poses, urdf_poses)]
     elements = [Element(e.name, e.body, tuple(transformed(list(e.capsules), to_dh[e.body])))
                 for e in model.elements]
     check = CollisionModel(dh, elements)

@@ -1,6 +1,8 @@
 """pso-ik-bench: ``pso-ik-bench [ARGS]`` runs the paper tables (:mod:`.paper`),
 ``pso-ik-bench peers ...`` the peer comparison (:mod:`.peers`), ``pso-ik-bench paths ...`` the
-Path bench (:mod:`.paths`), ``pso-ik-bench modes ...`` the redundancy modes (:mod:`.modes`)."""
+Path bench (:mod:`.paths`), ``pso-ik-bench modes ...`` the redundancy modes (:mod:`.modes`),
+``pso-ik-bench collision`` the distance kernel against coal (:mod:`.collision`),
+``pso-ik-bench avoidance`` collision avoidance off against on (:mod:`.avoidance`)."""
 from __future__ import annotations
 
 import sys
@@ -17,6 +19,9 @@ def main(argv=None) -> int:
     if argv and argv[0] == "collision":          # pso-ik-bench collision: bench/collision.py
         from . import collision
         return collision.main(argv[1:])
+    if argv and argv[0] == "avoidance":          # pso-ik-bench avoidance: bench/avoidance.py
+        from . import avoidance
+        return avoidance.main(argv[1:])
     if argv and argv[0] == "modes":              # pso-ik-bench modes ...: bench/modes.py
         from . import modes
         return modes.main(argv[1:])

@@ -1294,7 +1294,7 @@ def _penalty(links, prismatic, q, collision, cset, cscratch):
 
 @njit(**_JIT)
 def _add_clearance_gradient(links, prismatic, q, collision, cset, cscratch, c, g, probe):
-    """g (n,) += the gradient of the penalty's slope term at q (1, n), clearance c, by forward
+    """Add to g (n,) the gradient of the penalty's slope term at q (1, n), clearance c, by forward
     differences (probe: (1, n) scratch)."""
     t, cs, fr, wa, wb, pose = cscratch
     n = q.shape[1]

@@ -19,6 +19,12 @@ ROS-Industrial Descartes' ladder graph over fast, diverse IK:
    strays is dropped and the search runs again; if nothing else gets through, the path ends
    before it.
 
+With a collision model on the solver (:attr:`.IkSolver.collision`), every node of the graph
+keeps the solver's ``collision_margin`` (a tracked solution that comes closer ends its
+branch), every chosen edge is sampled every ``collision_step`` rad (max over joints) and must
+be clear (above 0 m; a colliding edge is dropped like a straying one), and a smoothed point
+that loses its margin is put back.
+
 When no complete path exists, the plan is the path to the furthest pose reached
 (``fraction``, ``first_failed_index``). A preset without the local solver (the paper's) tracks
 greedily instead: each pose solved by the full solver seeded with the previous answer (the
@@ -67,6 +73,8 @@ class PlannerParams:
                                          # joint-space interpolation points of each edge [m]
     deviation_step: float = 0.02         # interpolation points every this much joint motion
                                          # (max over joints) [rad], at least 3 per edge
+    collision_step: float = 0.02         # collision samples along an edge every this much
+                                         # joint motion (max over joints) [rad]
 
     def __post_init__(self) -> None:
         for name in ("branches", "iterations", "anchors", "smoothing_sweeps",
@@ -78,9 +86,11 @@ class PlannerParams:
                 and self.limit_gain >= 0 and self.seed_weight >= 0 and self.iterations >= 1
                 and self.anchors >= 0 and self.anchor_timeout > 0
                 and self.anchor_generations >= 1 and self.smoothing_sweeps >= 0
-                and self.max_cartesian_deviation > 0 and self.deviation_step > 0):
+                and self.max_cartesian_deviation > 0 and self.deviation_step > 0
+                and 0 < self.collision_step <= 0.02):
             raise ValueError("PlannerParams: max_joint_step, anchor_timeout, "
-                             "max_cartesian_deviation, deviation_step > 0; branches, iterations "
+                             "max_cartesian_deviation, deviation_step > 0; 0 < collision_step "
+                             "<= 0.02 rad; branches, iterations "
                              ">= 1; distinct, limit_gain, seed_weight, anchors, smoothing_sweeps "
                              ">= 0")
         if self.joint_weights is not None and (
@@ -160,6 +170,9 @@ GREEDY_PULL = 0.02
 FAR_START_STEPS = LocalParams(max_iterations=30, max_step=0.5)
 # a step over BURST_RATIO x the path's median step + BURST_MARGIN [rad] is a burst
 BURST_RATIO, BURST_MARGIN = 3.0, 0.02
+# rounds of dropping bad edges and searching again (3 for straying edges alone; colliding
+# edges get more, since a detour may need several)
+DEVIATION_ROUNDS, COLLISION_ROUNDS = 3, 6
 
 
 class PlanAborted(RuntimeError):
@@ -167,11 +180,12 @@ class PlanAborted(RuntimeError):
 
 
 def _track(solver, targets, start_q, start_index, direction, params, local, stop=None,
-           progress=None):
+           progress=None, blocked=None):
     """Track branches (B, n), solved at pose ``start_index``, pose by pose in ``direction``
     (+1 / -1), all in one batched LM per pose. Returns q (B, poses, n), NaN where a branch had
-    failed (a pose missed, or a step over ``max_joint_step``), and the index each branch
-    failed at (poses, or -1, when it reached the end)."""
+    failed (a pose missed, a step over ``max_joint_step``, or closer than the solver's
+    collision margin), and the index each branch failed at (poses, or -1, when it reached the
+    end). ``blocked`` (dict): gets pose -> what a colliding branch hit there."""
     robot, count = solver.robot, len(start_q)
     poses = len(targets)
     q_all = np.full((count, poses, robot.dof), np.nan)
@@ -187,6 +201,7 @@ def _track(solver, targets, start_q, start_index, direction, params, local, stop
     links, prismatic = robot.kernel_args
     budget = count * local.max_iterations + 1
     no_restarts = np.zeros(1, np.uint64)
+    model = solver._model(True)
     i = start_index + direction
     while 0 <= i < poses and alive.any():
         if stop is not None and stop():
@@ -204,6 +219,13 @@ def _track(solver, targets, start_q, start_index, direction, params, local, stop
         q = rows.q[:k]
         ok = (rows.scal[:k, kernels.S_SOLVED] > 0.0) & (
             np.max(np.abs(q - current[index]), axis=1) <= params.max_joint_step)
+        if model is not None and ok.any():
+            clear = np.full(k, np.inf)
+            clear[ok] = model.clearance(q[ok])[0]
+            hit = ok & (clear < solver.collision_margin)
+            if hit.any() and blocked is not None and i not in blocked:
+                blocked[i] = model.describe(q[np.argmax(hit)], solver.collision_margin)
+            ok &= ~hit
         current[index[ok]] = q[ok]
         q_all[index[ok], i] = q[ok]
         failed_at[index[~ok]] = i
@@ -266,6 +288,25 @@ def segment_deviation(robot, q: np.ndarray, targets: np.ndarray, step: float) ->
     return np.max(np.linalg.norm(tool - nearest, axis=2), axis=1)
 
 
+def segment_clearance(model, q: np.ndarray, step: float) -> tuple[np.ndarray, list]:
+    """For each edge of the joint path q (N, n): the smallest clearance [m] at joint-space
+    samples every ``step`` rad (max over joints, ends excluded: the points are checked as
+    nodes), and the sample where it is smallest. Returns (N - 1,) and that list of (n,)."""
+    if len(q) < 2:
+        return np.zeros(0), []
+    lowest, where = np.full(len(q) - 1, np.inf), [q[0]] * (len(q) - 1)
+    for e, (a, b) in enumerate(zip(q[:-1], q[1:])):
+        samples = int(np.ceil(np.max(np.abs(b - a)) / step)) - 1
+        if samples < 1:
+            continue
+        t = np.arange(1, samples + 1)[:, None] / (samples + 1)
+        points = a + t * (b - a)
+        clear, _ = model.clearance(points)
+        k = int(np.argmin(clear))
+        lowest[e], where[e] = clear[k], points[k]
+    return lowest, where
+
+
 def _anchor(solver, target, seed, params) -> np.ndarray:
     """A rung: up to ``branches`` solutions of one pose, ``distinct`` apart. Half are the
     nearest to ``seed`` (:meth:`.IkSolver.solve_many` in distance mode, the nearest first);
@@ -284,6 +325,9 @@ def _anchor(solver, target, seed, params) -> np.ndarray:
         q, ok = track_rows(robot, target, starts, FAR_START_STEPS, solver.position_tolerance,
                            solver.orientation_tolerance, limit_gain=0.0,
                            position_only=solver.position_only)
+        model = solver._model(True)
+        if model is not None and ok.any():
+            ok[ok] = model.clearance(q[ok])[0] >= solver.collision_margin
         rows = np.concatenate([np.array(kept).reshape(-1, robot.dof), q[ok]])
         return rows[distinct_rows(rows, params.branches, params.distinct)]
     return np.array(kept).reshape(-1, robot.dof)
@@ -316,12 +360,18 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
         return _greedy(solver, targets, seed, params, started, stop, progress)
     local = LocalParams(max_iterations=params.iterations, max_step=min(0.2, params.max_joint_step))
     layers = [[] for _ in range(poses)]
+    model, margin = solver._model(True), solver.collision_margin
+    blocked: dict = {}                   # pose -> what a branch tracked there collided with
     reported = [0]
 
     def report(done):
         if progress is not None and done > reported[0]:
             reported[0] = done
             progress(done)
+
+    def track(start_q, index, direction, settings=params, report=None):
+        return _track(solver, targets, start_q, index, direction, settings, local, stop, report,
+                      blocked)[0]
 
     def add(q_all):
         for branch in q_all:
@@ -331,17 +381,19 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
     # 1. the first rung, tracked forward
     rung = _anchor(solver, targets[0], seed, params)
     tried = len(rung)
+    if not len(rung) and model is not None:
+        blocked.setdefault(0, "no solution of it is clear")
     if len(rung):
-        add(_track(solver, targets, rung, 0, +1, params, local, stop, report)[0])
+        add(track(rung, 0, +1, report=report))
         # the greedy tracker's own branch (the solver's first answer from the seed), and it
         # and the nearest solution pulled away from the limits as they go: in the graph, the
         # plan is never worse than either by its cost
         first = solver.solve(targets[0], seed=seed)
         own = [first.q] if first.success else []
         if own:
-            add(_track(solver, targets, np.array(own), 0, +1, params, local, stop)[0])
+            add(track(np.array(own), 0, +1))
         pulled = dataclasses.replace(params, limit_gain=GREEDY_PULL)
-        add(_track(solver, targets, np.array(own + [rung[0]]), 0, +1, pulled, local, stop)[0])
+        add(track(np.array(own + [rung[0]]), 0, +1, pulled))
     anchors, forbidden, rounds = 0, {}, 0
     while True:
         stacked = [np.array(layer).reshape(-1, robot.dof) for layer in layers]
@@ -353,15 +405,22 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
             new = _anchor(solver, targets[reached], stacked[reached - 1][path[-1]], params)
             tried += len(new)
             if len(new):
-                add(_track(solver, targets, new, reached, -1, params, local, stop)[0])
-                add(_track(solver, targets, new, reached, +1, params, local, stop, report)[0])
+                add(track(new, reached, -1))
+                add(track(new, reached, +1, report=report))
                 continue
         if not reached:
+            why = "no solution of the first pose"
+            if 0 in blocked:
+                why += f" clear of collisions by {1e3 * margin:g} mm ({blocked[0]})"
             return _plan(solver, targets, np.zeros((0, robot.dof)), poses, tried, started,
-                         "no solution of the first pose", 0.0)
+                         why, 0.0)
         # 4. smoothing along the chosen branch, every pose kept
         q = np.array([stacked[i][k] for i, k in enumerate(path)])
+        rough = q.copy()
         _smooth(solver, targets[:reached], q, weights, seed, params)
+        if model is not None:            # a smoothed point that lost its margin goes back
+            lost = model.clearance(q)[0] < margin
+            q[lost] = rough[lost]
         # a burst (a step far above the path's typical one) gets a rung of its own: another
         # branch through that pose may be smooth where this one is not
         steps = np.max(np.abs(np.diff(q, axis=0)), axis=1) if reached > 1 else np.zeros(1)
@@ -373,13 +432,18 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
             new = _anchor(solver, targets[at], q[at], params)
             tried += len(new)
             if len(new):
-                add(_track(solver, targets, new, at, -1, params, local, stop)[0])
-                add(_track(solver, targets, new, at, +1, params, local, stop)[0])
+                add(track(new, at, -1))
+                add(track(new, at, +1))
                 continue
         # 5. where the controller goes: edges whose tool strays are dropped
         deviation = segment_deviation(robot, q, targets[:reached], params.deviation_step)
-        bad = np.flatnonzero(deviation > params.max_cartesian_deviation)
-        if len(bad) and rounds < 3:
+        strays = deviation > params.max_cartesian_deviation
+        crossing = np.zeros(len(deviation), bool)
+        if model is not None:            # and edges that pass through something
+            edge_clear, edge_where = segment_clearance(model, q, params.collision_step)
+            crossing = edge_clear < 0.0
+        bad = np.flatnonzero(strays | crossing)
+        if len(bad) and rounds < (DEVIATION_ROUNDS if model is None else COLLISION_ROUNDS):
             rounds += 1
             for e in bad:
                 forbidden.setdefault(int(e) + 1, set()).add((path[e], path[e + 1]))
@@ -389,15 +453,22 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
            f"({tried} rung starts, {anchors} rungs added)")
     if len(bad):
         cut = int(bad[0]) + 1
-        return _plan(solver, targets, q[:cut], poses, tried, started,
-                     f"{how}; the tool strays {1e3 * deviation[cut - 1]:.3g} mm from the segment "
-                     f"between poses {cut - 1} and {cut} (max_cartesian_deviation "
-                     f"{1e3 * params.max_cartesian_deviation:g} mm)",
+        if crossing[cut - 1]:
+            what = (f"the segment between poses {cut - 1} and {cut} passes through a collision "
+                    f"({model.describe(edge_where[cut - 1])})")
+        else:
+            what = (f"the tool strays {1e3 * deviation[cut - 1]:.3g} mm from the segment "
+                    f"between poses {cut - 1} and {cut} (max_cartesian_deviation "
+                    f"{1e3 * params.max_cartesian_deviation:g} mm)")
+        return _plan(solver, targets, q[:cut], poses, tried, started, f"{how}; {what}",
                      float(np.max(deviation[:cut - 1], initial=0.0)))
     report(reached)
     if reached < poses:
         how += (f"; no path goes on past pose {reached - 1}: pose {reached} is not solved "
                 f"within tolerance and max_joint_step = {params.max_joint_step:g} rad of it")
+        if reached in blocked:
+            how += (f" clear of collisions by {1e3 * margin:g} mm (a branch there: "
+                    f"{blocked[reached]})")
     return _plan(solver, targets, q, poses, tried, started, how,
                  float(np.max(deviation, initial=0.0)))
 
@@ -439,6 +510,15 @@ def _greedy(solver, targets, seed, params, started, stop, progress) -> PathPlan:
         if progress is not None:
             progress(i + 1)
     q = np.array(q).reshape(-1, solver.robot.dof)
+    model = solver._model(True)
+    if model is not None and len(q) > 1:
+        edge_clear, edge_where = segment_clearance(model, q, params.collision_step)
+        crossing = np.flatnonzero(edge_clear < 0.0)
+        if len(crossing):
+            cut = int(crossing[0]) + 1
+            why = (f"; the segment between poses {cut - 1} and {cut} passes through a "
+                   f"collision ({model.describe(edge_where[cut - 1])})")
+            q = q[:cut]
     deviation = segment_deviation(solver.robot, q, targets[:len(q)], params.deviation_step)
     return _plan(solver, targets, q, len(targets), 1, started,
                  "greedy, each pose from the previous one" + why,

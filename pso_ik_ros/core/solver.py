@@ -244,8 +244,9 @@ class IkSolver:
         if not first.success or clearance >= margin:
             return dataclasses.replace(first, clearance=clearance)
         blocked = model.describe(first.q[None], margin)
+        state = "in collision" if clearance < 0 else "closer than the margin"
         q = self._restart_rows(target, model, deadline) if self.params.starts > 0 else None
-        reason = f"{first.reason}; it was in collision ({blocked}): "
+        reason = f"{first.reason}; it was {state} ({blocked}): "
         if q is not None:
             reason += "a restarted row is clear"
         else:
@@ -256,12 +257,13 @@ class IkSolver:
             if len(found.q):
                 q = found.q[0].copy()
                 reason += (f"the swarm over the solution set found a clear one in "
-                           f"{found.generations} generations")
+                           f"{found.generations} generation"
+                           + ("s" if found.generations != 1 else ""))
         if q is None:
             why = ("timeout" if deadline is not None and time.perf_counter() > deadline
                    else "no clear solution found")
             return dataclasses.replace(first, success=False, clearance=clearance,
-                                       reason=f"in collision: {blocked}; {why} "
+                                       reason=f"{state}: {blocked}; {why} "
                                               f"(after {first.reason})",
                                        solve_time=time.perf_counter() - start)
         return self._result(target, q, first.generations, start, reason, model)
@@ -274,7 +276,8 @@ class IkSolver:
         target = np.ascontiguousarray(target, dtype=float)
         started = self._batch_started
         if started < k:                 # the seed alone answered: start the other rows too
-            rows.q[started:k] = self.rng.uniform(robot.lower, robot.upper, (k - started, robot.dof))
+            rows.q[started:k] = self.rng.uniform(robot.lower, robot.upper,
+                                                 (k - started, robot.dof))
             rows.init(robot, target, cfg, started, k - started)
             self._batch_started = k
         for _ in range(COLLISION_RESTARTS):

@@ -1,0 +1,104 @@
+"""pso-ik-bench avoidance: collision avoidance on the built-in robots, off against on, in one
+run.
+
+Targets: the tool poses of random configurations at least the margin (10 mm) clear of every
+checked pair (self-collision, and in the second scene a table), so each has a clear solution.
+Each target is solved twice, with avoidance off and on, by two solvers of the same settings
+(the node's defaults: 0.1 s budget), interleaved so that both see the same machine load. Each
+solver is seeded as the node seeds it: with its own last solution, mid-range before the first.
+An answer "collides" when it is within tolerance of the pose but its clearance is below 0; "too
+close" when below the margin. Times are wall-clock per solve in the core (the node adds its
+round trip, about 1 ms).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+from ..core import IkSolver, load_robot
+from ..core.collision import WORLD, Element, box_capsules, collision_from_params, transformed
+from ..core.loading import flat_parameters
+from ..core.targets import random_configurations
+from .common import emit, machine_line
+
+MARGIN = 0.01           # m, the node's collision_margin default
+TIMEOUT = 0.1           # s, the node's timeout default
+
+
+def table(robot) -> Element:
+    """A table top 0.1 m thick in front of the robot, its top 0.15 m below the home tool."""
+    home = robot.fk(robot.home)[:3, 3]
+    pose = np.eye(4)
+    pose[:3, 3] = [home[0] + 0.1, home[1], home[2] - 0.2]
+    return Element("table", WORLD, tuple(transformed(box_capsules([0.6, 1.0, 0.1]), pose)))
+
+
+def targets(robot, model, count, rng):
+    q = random_configurations(robot, 10 * count, rng)
+    q = q[model.clearance(q)[0] >= MARGIN][:count]
+    return robot.fk(q)
+
+
+def run(name: str, scene: str, count: int, seed: int) -> str:
+    robot = load_robot(name)
+    model = collision_from_params(robot, flat_parameters(name))
+    if scene == "table":
+        model = model.with_obstacles([table(robot)])
+    poses = targets(robot, model, count, np.random.default_rng(seed))
+    solvers = {avoid: IkSolver(robot, rng=seed + 1, timeout=TIMEOUT, collision=model,
+                               collision_margin=MARGIN) for avoid in (False, True)}
+    last = {avoid: robot.mid for avoid in solvers}
+    times = {avoid: [] for avoid in solvers}
+    answers = {avoid: [] for avoid in solvers}
+    for target in poses:
+        for avoid, solver in solvers.items():
+            began = time.perf_counter()
+            result = solver.solve(target, seed=last[avoid], avoid_collisions=avoid)
+            times[avoid].append(time.perf_counter() - began)
+            answers[avoid].append(result)
+            if result.success:
+                last[avoid] = result.q
+    rows = []
+    for avoid in (False, True):
+        results, solver = answers[avoid], solvers[avoid]
+        pose_ok = np.array([r.position_error <= solver.position_tolerance
+                            and r.orientation_error <= solver.orientation_tolerance
+                            for r in results])
+        success = np.array([r.success for r in results])
+        clear = model.clearance(np.array([r.q for r in results]))[0]
+        t = 1e3 * np.array(times[avoid])
+        rows.append(f"| {name} | {scene} | {'on' if avoid else 'off'} | {success.mean():.1%} | "
+                    f"{int(np.sum(pose_ok & (clear < 0)))} | "
+                    f"{int(np.sum(pose_ok & (clear < MARGIN)))} | {np.median(t):.3f} | "
+                    f"{np.percentile(t, 90):.3f} |")
+    ratio = np.median(times[True]) / np.median(times[False])
+    rate = np.mean([r.success for r in answers[True]]) / np.mean([r.success
+                                                                for r in answers[False]])
+    rows.append(f"| {name} | {scene} | on / off | {rate:.3f} | | | {ratio:.2f} | |")
+    return "\n".join(rows)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="pso-ik-bench avoidance",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("--targets", type=int, default=500)
+    parser.add_argument("--seed", type=int, default=5)
+    parser.add_argument("--output", default="docs/avoidance.md",
+                        help="markdown file ('' = none)")
+    args = parser.parse_args(argv)
+    command = "pso-ik-bench avoidance " + " ".join(sys.argv[1:] if argv is None else argv)
+    rows = [run(name, scene, args.targets, args.seed)
+            for name in ("sda20d", "sia20d") for scene in ("self", "table")]
+    text = [f"`{command}`", "", machine_line() + ".", "", __doc__.split("\n", 3)[3].strip(), "",
+            f"{args.targets} targets a row; margin {1e3 * MARGIN:g} mm.", "",
+            "| robot | scene | avoidance | solve rate | answers colliding | closer than the "
+            "margin | median [ms] | p90 [ms] |", "|---|---|---|---|---|---|---|---|", *rows]
+    emit("\n".join(text) + "\n", args.output)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
