@@ -52,7 +52,7 @@ def warm_up(robot) -> WarmUp:
     """Run every public path into the kernels once for ``robot``, with the argument types that
     serving uses: FK, frames, Jacobians, errors, quaternions, costs, a cold and a seeded solve,
     a swarm with its memetic step and polish, the planner's tracking and self-motion, the
-    redundancy modes' search."""
+    redundancy modes' search, collision avoidance."""
     from .planner import track_rows              # planner -> solver -> here: import late
     from .pso import PsoParams
     from .rotations import (matrix_from_quaternion, quaternion_from_matrix,
@@ -94,6 +94,17 @@ def warm_up(robot) -> WarmUp:
     for mode in MODES:
         modes.solve(target, seed=mid, mode=mode)
     modes.solve_many(target, 2, mode=Objectives(distance=1.0, manipulability=1.0, limits=1.0))
+    # collision avoidance: a target inside an obstacle runs the clearance checks, the rows'
+    # restarts, the penalised search and the planner's edge checks
+    from .collision import WORLD, Capsule, CollisionModel, Element
+    tool = Element("tool", robot.dof, (Capsule.sphere(np.zeros(3), 0.01),))
+    block = Element("block", WORLD, (Capsule.sphere(target[:3, 3], 0.05),))
+    model = CollisionModel(robot, [tool, block])
+    avoid = IkSolver(robot, rng=0, timeout=0.01, collision=model,
+                     search=SearchParams(max_generations=2))
+    avoid.solve(target, seed=mid)
+    avoid.solve(target, seed=mid, mode="distance")
+    plan_path(avoid, np.stack([poses[0], poses[0]]), seed=mid)
     compiled, loaded = (now - then for now, then in zip(_counts(), before))
     cache = _dispatchers()[0].stats.cache_path
     return WarmUp(time.perf_counter() - start, compiled, loaded, cache)
