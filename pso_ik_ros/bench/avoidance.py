@@ -9,6 +9,14 @@ solver is seeded as the node seeds it: with its own last solution, mid-range bef
 An answer "collides" when it is within tolerance of the pose but its clearance is below 0; "too
 close" when below the margin. Times are wall-clock per solve in the core (the node adds its
 round trip, about 1 ms).
+
+Paths: straight tool lines of 30 poses between two clear configurations (the second a random
+change of up to 1.2 rad per joint away), planned without obstacles; then a 0.12 m box is put
+on the arm at the free plan's middle point (centred on the first arm link's capsule, or one
+end of it, that leaves both ends of the line clear), and the line is planned again with
+avoidance. Each plan either goes around the box (complete, every point at
+least the margin clear and every edge sampled every 0.02 rad clear), fails at a named pose,
+or goes through (any point or sample in collision: must be 0).
 """
 from __future__ import annotations
 
@@ -21,6 +29,7 @@ import numpy as np
 from ..core import IkSolver, load_robot
 from ..core.collision import WORLD, Element, box_capsules, collision_from_params, transformed
 from ..core.loading import flat_parameters
+from ..core.planner import plan_path, segment_clearance
 from ..core.targets import random_configurations
 from .common import emit, machine_line
 
@@ -81,11 +90,85 @@ def run(name: str, scene: str, count: int, seed: int) -> str:
     return "\n".join(rows)
 
 
+def line(robot, q_start, q_end, poses):
+    """Poses along the tool's straight line between two configurations' tool positions, at
+    the start's orientation."""
+    a, b = robot.fk(q_start), robot.fk(q_end)
+    out = np.repeat(a[None], poses, axis=0)
+    out[:, :3, 3] = a[:3, 3] + np.linspace(0, 1, poses)[:, None] * (b[:3, 3] - a[:3, 3])
+    return out
+
+
+def obstacle_on(model, q, names):
+    """The model plus a 0.12 m box centred on an arm capsule (an end, or its middle) at the
+    plan's middle point, the first such place at least the margin clear of both ends."""
+    middle = dict(model.world_capsules(q[len(q) // 2]))
+    for name in names:
+        capsule = middle[name]
+        for centre in (0.5 * (capsule.a + capsule.b), capsule.a, capsule.b):
+            pose = np.eye(4)
+            pose[:3, 3] = centre
+            box = Element("box", WORLD, tuple(transformed(box_capsules([0.12] * 3), pose)))
+            world = model.with_obstacles([box])
+            if world.clearance(np.stack([q[0], q[-1]]))[0].min() >= MARGIN:
+                return world
+    return None
+
+
+def paths(name: str, count: int, seed: int) -> str:
+    """The box-on-the-forearm scenes of one robot: a table row."""
+    robot = load_robot(name)
+    model = collision_from_params(robot, flat_parameters(name))
+    arm = [e.name for e in model.elements if e.body >= 2]
+    rng = np.random.default_rng(seed)
+    around = failed = through = scenes = tries = 0
+    times, named, pointwise = [], 0, 0
+    while scenes < count and tries < 50 * count:
+        tries += 1
+        start = random_configurations(robot, 1, rng)[0]
+        end = np.clip(start + rng.uniform(-1.2, 1.2, robot.dof), robot.lower, robot.upper)
+        if model.clearance(np.stack([start, end]))[0].min() < MARGIN:
+            continue
+        targets = line(robot, start, end, 30)
+        free = plan_path(IkSolver(robot, rng=seed, timeout=TIMEOUT, collision=model,
+                                  collision_margin=MARGIN), targets, seed=start)
+        if not free.complete:
+            continue
+        world = obstacle_on(model, free.q, arm)
+        if world is None:
+            continue                     # every place on the arm is too near an end
+        scenes += 1
+        solver = IkSolver(robot, rng=seed, timeout=TIMEOUT, collision=world,
+                          collision_margin=MARGIN)
+        began = time.perf_counter()
+        plan = plan_path(solver, targets, seed=start)
+        times.append(time.perf_counter() - began)
+        q = plan.q
+        points = world.clearance(q)[0].min(initial=np.inf) if len(q) else np.inf
+        edges = segment_clearance(world, q, 0.02)[0].min(initial=np.inf)
+        if points < 0.0 or edges < 0.0:
+            through += 1
+        elif plan.complete:
+            around += 1
+        else:
+            failed += 1
+            named += "box" in plan.reason
+            # is every pose solvable clear of the box, one by one (a generous budget)?
+            check = IkSolver(robot, rng=seed, timeout=0.05, collision=world,
+                             collision_margin=MARGIN)
+            pointwise += all(check.solve(t, seed=start).success for t in targets)
+    t = 1e3 * np.array(times) if times else np.full(1, np.nan)
+    return (f"| {name} | {scenes} | {around} | {failed} ({named} naming the box; {pointwise} "
+            f"with a clear solution at every pose) | {through} | "
+            f"{np.median(t):.1f} | {np.percentile(t, 90):.1f} |")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="pso-ik-bench avoidance",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--targets", type=int, default=500)
     parser.add_argument("--seed", type=int, default=5)
+    parser.add_argument("--paths", type=int, default=40, help="box scenes per robot")
     parser.add_argument("--output", default="docs/avoidance.md",
                         help="markdown file ('' = none)")
     args = parser.parse_args(argv)
@@ -95,7 +178,11 @@ def main(argv=None) -> int:
     text = [f"`{command}`", "", machine_line() + ".", "", __doc__.split("\n", 3)[3].strip(), "",
             f"{args.targets} targets a row; margin {1e3 * MARGIN:g} mm.", "",
             "| robot | scene | avoidance | solve rate | answers colliding | closer than the "
-            "margin | median [ms] | p90 [ms] |", "|---|---|---|---|---|---|---|---|", *rows]
+            "margin | median [ms] | p90 [ms] |", "|---|---|---|---|---|---|---|---|", *rows, "",
+            "Paths with a box on the free plan's forearm:", "",
+            "| robot | scenes | around it | failed at a pose | through it | median plan [ms] | "
+            "p90 [ms] |", "|---|---|---|---|---|---|---|",
+            *(paths(name, args.paths, args.seed) for name in ("sda20d", "sia20d"))]
     emit("\n".join(text) + "\n", args.output)
     return 0
 

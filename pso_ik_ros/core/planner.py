@@ -41,7 +41,7 @@ import numpy as np
 from . import kernels
 from .costs import pose_errors
 from .local import LocalParams, Rows, lm_config, solve_batch
-from .modes import distinct_rows
+from .modes import Objectives, SearchParams, distinct_rows, search
 from .solver import IkResult, IkSolver
 from .targets import random_configurations
 
@@ -75,10 +75,13 @@ class PlannerParams:
                                          # (max over joints) [rad], at least 3 per edge
     collision_step: float = 0.02         # collision samples along an edge every this much
                                          # joint motion (max over joints) [rad]
+    collision_repairs: int = 4           # tracked solutions a pose that came too close and are
+                                         # moved clear by the penalised search (the rest end)
+    repair_timeout: float = 0.005        # a cap on one repair [s]
 
     def __post_init__(self) -> None:
         for name in ("branches", "iterations", "anchors", "smoothing_sweeps",
-                     "anchor_generations"):
+                     "anchor_generations", "collision_repairs"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int):
                 raise ValueError(f"PlannerParams: {name} must be an integer, got {value!r}")
@@ -87,12 +90,13 @@ class PlannerParams:
                 and self.anchors >= 0 and self.anchor_timeout > 0
                 and self.anchor_generations >= 1 and self.smoothing_sweeps >= 0
                 and self.max_cartesian_deviation > 0 and self.deviation_step > 0
-                and 0 < self.collision_step <= 0.02):
+                and 0 < self.collision_step <= 0.02 and self.collision_repairs >= 0
+                and self.repair_timeout > 0):
             raise ValueError("PlannerParams: max_joint_step, anchor_timeout, "
-                             "max_cartesian_deviation, deviation_step > 0; 0 < collision_step "
-                             "<= 0.02 rad; branches, iterations "
-                             ">= 1; distinct, limit_gain, seed_weight, anchors, smoothing_sweeps "
-                             ">= 0")
+                             "max_cartesian_deviation, deviation_step, repair_timeout > 0; 0 < "
+                             "collision_step <= 0.02 rad; branches, iterations >= 1; distinct, "
+                             "limit_gain, seed_weight, anchors, smoothing_sweeps, "
+                             "collision_repairs >= 0")
         if self.joint_weights is not None and (
                 len(self.joint_weights) == 0
                 or not all(isinstance(w, (int, float, np.floating, np.integer))
@@ -170,6 +174,9 @@ GREEDY_PULL = 0.02
 FAR_START_STEPS = LocalParams(max_iterations=30, max_step=0.5)
 # a step over BURST_RATIO x the path's median step + BURST_MARGIN [rad] is a burst
 BURST_RATIO, BURST_MARGIN = 3.0, 0.02
+# the repair of a tracked solution that came too close: nearest the previous point, clear
+REPAIR_OBJECTIVES = Objectives(distance=1.0)
+REPAIR_SEARCH = SearchParams(particles=6, max_generations=3)
 # rounds of dropping bad edges and searching again (3 for straying edges alone; colliding
 # edges get more, since a detour may need several)
 DEVIATION_ROUNDS, COLLISION_ROUNDS = 3, 6
@@ -225,6 +232,11 @@ def _track(solver, targets, start_q, start_index, direction, params, local, stop
             hit = ok & (clear < solver.collision_margin)
             if hit.any() and blocked is not None and i not in blocked:
                 blocked[i] = model.describe(q[np.argmax(hit)], solver.collision_margin)
+            for r in np.flatnonzero(hit)[:params.collision_repairs]:
+                repaired = _repair(solver, model, target, q[r], current[index[r]], params)
+                if repaired is not None:
+                    q[r] = repaired
+                    hit[r] = False
             ok &= ~hit
         current[index[ok]] = q[ok]
         q_all[index[ok], i] = q[ok]
@@ -286,6 +298,20 @@ def segment_deviation(robot, q: np.ndarray, targets: np.ndarray, step: float) ->
     s = np.clip(np.einsum("isj,ij->is", tool - a[:, None], ab) / length2[:, None], 0.0, 1.0)
     nearest = a[:, None] + s[..., None] * ab[:, None]
     return np.max(np.linalg.norm(tool - nearest, axis=2), axis=1)
+
+
+def _repair(solver, model, target, q, previous, params) -> np.ndarray | None:
+    """A clear solution of ``target`` near ``previous`` (n,) [rad] for a tracked one q (n,)
+    that came too close: the swarm over the solution set in distance mode from q and the
+    previous point, with the collision penalty (its null-space steps move the arm away), a few
+    generations; None unless one is found within max_joint_step of ``previous``."""
+    found = search(solver, target, q, REPAIR_OBJECTIVES, previous,
+                   time.perf_counter() + params.repair_timeout, REPAIR_SEARCH, 1, 0.0,
+                   REPAIR_SEARCH.max_generations, model, solver.collision_margin)
+    for candidate in found.q:
+        if np.max(np.abs(candidate - previous)) <= params.max_joint_step:
+            return candidate
+    return None
 
 
 def segment_clearance(model, q: np.ndarray, step: float) -> tuple[np.ndarray, list]:
