@@ -163,6 +163,25 @@ def paths(name: str, count: int, seed: int) -> str:
             f"{np.median(t):.1f} | {np.percentile(t, 90):.1f} |")
 
 
+def throughput(name: str, seed: int) -> str:
+    """Configurations a second through the compiled clearance (FK of every body, then every
+    checked pair), one call on 10 000 random configurations, best of 5."""
+    robot = load_robot(name)
+    model = collision_from_params(robot, flat_parameters(name))
+    q = random_configurations(robot, 10_000, np.random.default_rng(seed))
+    model.clearance(q[:2])
+    best = min(_timed(model.clearance, q) for _ in range(5))
+    pairs = len(model.kernel_args[4])
+    return (f"| {name} | {len(model.kernel_args[1])} | {pairs} | {len(q) / best:.3g} | "
+            f"{pairs * len(q) / best:.3g} |")
+
+
+def _timed(fn, *args) -> float:
+    began = time.perf_counter()
+    fn(*args)
+    return time.perf_counter() - began
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="pso-ik-bench avoidance",
                                      description=__doc__.split("\n")[0])
@@ -179,7 +198,11 @@ def main(argv=None) -> int:
             f"{args.targets} targets a row; margin {1e3 * MARGIN:g} mm.", "",
             "| robot | scene | avoidance | solve rate | answers colliding | closer than the "
             "margin | median [ms] | p90 [ms] |", "|---|---|---|---|---|---|---|---|", *rows, "",
-            "Paths with a box on the free plan's forearm:", "",
+            "The compiled clearance, one core:", "",
+            "| robot | capsules | pairs checked | configurations / s | capsule pairs / s |",
+            "|---|---|---|---|---|",
+            *(throughput(name, args.seed) for name in ("sda20d", "sia20d")),
+            "", "Paths with a box on the arm of the free plan:", "",
             "| robot | scenes | around it | failed at a pose | through it | median plan [ms] | "
             "p90 [ms] |", "|---|---|---|---|---|---|---|",
             *(paths(name, args.paths, args.seed) for name in ("sda20d", "sia20d"))]
