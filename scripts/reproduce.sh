@@ -30,3 +30,7 @@ bash scripts/setup_peers.sh
 .venv-peers/bin/pso-ik-bench modes --no-progress --output docs/modes.md --plot docs/figures/modes.png
 # Cartesian paths: the planner against greedy tracking.
 $B paths --no-progress --output docs/paths.md
+# Collision avoidance off against on (500 targets a row, paths around a box), and our capsule
+# distances against coal on the same primitives.
+$B avoidance --output docs/avoidance.md
+.venv-peers/bin/pso-ik-bench collision --output docs/collision-distances.md
