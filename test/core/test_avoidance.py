@@ -3,6 +3,7 @@ the solver, world obstacles, and paths that keep clear, points and segments."""
 import numpy as np
 import pytest
 
+from pso_ik_ros.bench.avoidance import line
 from pso_ik_ros.core import IkSolver, load_robot
 from pso_ik_ros.core.collision import (WORLD, Capsule, CollisionModel, Element, box_capsules,
                                        collision_from_params, transformed)
@@ -158,21 +159,12 @@ def test_segment_clearance_takes_the_smallest_sample_of_each_edge(sia):
         assert model.clearance(where[e][None])[0][0] == pytest.approx(lowest[e])
 
 
-def _line(robot, q_start, q_end, poses):
-    """Poses along the tool's straight line between two configurations' tool positions, at
-    the start's orientation."""
-    a, b = robot.fk(q_start), robot.fk(q_end)
-    targets = np.repeat(a[None], poses, axis=0)
-    targets[:, :3, 3] = a[:3, 3] + np.linspace(0, 1, poses)[:, None] * (b[:3, 3] - a[:3, 3])
-    return targets
-
-
 def test_a_path_whose_free_plan_crosses_a_box_goes_around_it_or_fails_naming_it(sia):
     robot, model = sia
     start = robot.home.copy()
     end = start.copy()
     end[0] = 0.8
-    targets = _line(robot, start, end, 30)
+    targets = line(robot, start, end, 30)
     solver = IkSolver(robot, rng=5, timeout=0.05)
     free = plan_path(solver, targets, seed=start)
     assert free.complete
