@@ -5,7 +5,7 @@ import pytest
 
 from pso_ik_ros.bench.avoidance import line
 from pso_ik_ros.core import IkSolver, load_robot
-from pso_ik_ros.core.collision import (WORLD, Capsule, CollisionModel, Element, box_capsules,
+from pso_ik_ros.core.collision import (WORLD, Capsule, Element, box_capsules,
                                        collision_from_params, transformed)
 from pso_ik_ros.core.loading import flat_parameters
 from pso_ik_ros.core.planner import PlannerParams, plan_path, segment_clearance
