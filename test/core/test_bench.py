@@ -42,3 +42,19 @@ def test_bench_random_poses_reports_a_solve_rate():
     row = re.search(r"^\| (\d+)/5 \((\d+) %\) \|", out.stdout, re.MULTILINE)
     assert row, out.stdout
     assert int(row.group(1)) == 5 and row.group(2) == "100", out.stdout   # seeded: all solved
+
+
+def test_avoidance_bench_reports_no_answer_through_anything(tmp_path):
+    out = subprocess.run(
+        [sys.executable, "-m", "pso_ik_ros.bench", "avoidance", "--targets", "40", "--paths",
+         "2", "--output", str(tmp_path / "avoidance.md")],
+        capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert out.returncode == 0, out.stderr
+    rows = [line.split("|")[1:-1] for line in out.stdout.splitlines()
+            if line.startswith("| s") and "| on |" in line]
+    assert len(rows) == 4                               # two robots, two scenes
+    assert all(int(row[4]) == 0 and int(row[5]) == 0 for row in rows)   # colliding, too close
+    paths = [line.split("|")[1:-1] for line in out.stdout.splitlines()
+             if line.startswith("| s") and "naming the box" in line]
+    assert len(paths) == 2 and all(int(row[4]) == 0 for row in paths)  # none through the box
+    assert (tmp_path / "avoidance.md").read_text().strip() == out.stdout.strip()
