@@ -7,6 +7,7 @@ find_package(builtin_interfaces REQUIRED)
 find_package(geometry_msgs REQUIRED)
 find_package(nav_msgs REQUIRED)
 find_package(sensor_msgs REQUIRED)
+find_package(shape_msgs REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(trajectory_msgs REQUIRED)
 find_package(action_msgs REQUIRED)
@@ -15,9 +16,10 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/SolveIK.srv"
   "srv/PlanPath.srv"
   "msg/PathStatus.msg"
+  "msg/CollisionObject.msg"
   "action/PlanCartesianPath.action"
-  DEPENDENCIES builtin_interfaces geometry_msgs nav_msgs sensor_msgs std_msgs trajectory_msgs
-    action_msgs
+  DEPENDENCIES builtin_interfaces geometry_msgs nav_msgs sensor_msgs shape_msgs std_msgs
+    trajectory_msgs action_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -5,7 +5,8 @@
   <version>0.1.0</version>
   <description>Service, action and message types of the pso_ik_ros inverse-kinematics node:
     SolveIK (one pose to joints), PlanPath and PlanCartesianPath (a nav_msgs/Path to a joint
-    trajectory) and PathStatus (how much of a Path was solved).</description>
+    trajectory), PathStatus (how much of a Path was solved) and CollisionObject (a world obstacle,
+    after moveit_msgs/CollisionObject).</description>
   <maintainer email="pso-ik-ros@example.com">pso_ik_ros developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -16,6 +17,7 @@
   <depend>geometry_msgs</depend>
   <depend>nav_msgs</depend>
   <depend>sensor_msgs</depend>
+  <depend>shape_msgs</depend>
   <depend>std_msgs</depend>
   <depend>trajectory_msgs</depend>
   <depend>action_msgs</depend>

@@ -9,9 +9,13 @@ from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Pose, PoseStamped
 from nav_msgs.msg import Path
 from sensor_msgs.msg import JointState
+from shape_msgs.msg import SolidPrimitive
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from pso_ik_interfaces.msg import CollisionObject
+
 from .core import matrix_from_quaternion, quaternion_from_matrix
+from .core.collision import Capsule, box_capsules, cylinder_capsule, transformed
 
 
 _POSE_FIELDS = ("position.x", "position.y", "position.z", "orientation.x", "orientation.y",
@@ -134,3 +138,103 @@ def joint_trajectory(names: Sequence[str], q: np.ndarray, times: np.ndarray,
             point.accelerations = [float(x) for x in accelerations[i]]
         msg.points.append(point)
     return msg
+
+
+# The primitives of a CollisionObject the node covers with capsules: type -> (name, number of
+# dimensions, their meaning). CAPSULE is ours (shape_msgs has none).
+PRIMITIVES = {
+    SolidPrimitive.SPHERE: ("SPHERE", 1, "[radius]"),
+    SolidPrimitive.BOX: ("BOX", 3, "[x, y, z]"),
+    SolidPrimitive.CYLINDER: ("CYLINDER", 2, "[height, radius]"),
+    CollisionObject.CAPSULE: ("CAPSULE", 2, "[length, radius]"),
+}
+_OTHER_PRIMITIVES = {SolidPrimitive.CONE: "CONE", SolidPrimitive.PRISM: "PRISM"}
+# Capsules one object may need: each costs a distance per moving link in every clearance check
+# (a thin wide box needs many, see core.collision.box_capsules)
+MAX_OBJECT_CAPSULES = 100
+
+
+def primitive_capsules(primitive: SolidPrimitive, pose: np.ndarray,
+                       what: str = "primitive") -> list[Capsule]:
+    """The capsules [m] covering one shape_msgs/SolidPrimitive at ``pose`` (4, 4) (the
+    primitive's centre): SPHERE [radius], BOX [x, y, z] (capsules along its longest side),
+    CYLINDER [height, radius] (the capsule of the same axis and radius), CAPSULE [length,
+    radius] (CollisionObject.CAPSULE). ValueError naming ``what`` and the field when the type is
+    not one of these or a dimension is missing, not finite, or not > 0 (a capsule's length may
+    be 0: a sphere)."""
+    kind = primitive.type
+    if kind not in PRIMITIVES:
+        name = _OTHER_PRIMITIVES.get(kind, "unknown")
+        raise ValueError(f"{what}.type = {kind} ({name}) is not supported: SPHERE (2), BOX (1), "
+                         f"CYLINDER (3) or CAPSULE ({CollisionObject.CAPSULE})")
+    name, count, meaning = PRIMITIVES[kind]
+    dims = [float(v) for v in primitive.dimensions]
+    if len(dims) != count:
+        raise ValueError(f"{what}: a {name} has {count} dimension{'s' * (count > 1)} {meaning} "
+                         f"[m], got {len(dims)}")
+    for i, value in enumerate(dims):
+        may_be_zero = kind == CollisionObject.CAPSULE and i == CollisionObject.CAPSULE_LENGTH
+        if not math.isfinite(value) or value < 0 or (value == 0 and not may_be_zero):
+            raise ValueError(f"{what}.dimensions[{i}] = {value:g}: a {name}'s {meaning} [m] "
+                             f"must be finite and > 0" + (" (its length >= 0)" if kind ==
+                                                         CollisionObject.CAPSULE else ""))
+    if kind == SolidPrimitive.SPHERE:
+        local = [Capsule.sphere(np.zeros(3), dims[SolidPrimitive.SPHERE_RADIUS])]
+    elif kind == SolidPrimitive.BOX:
+        count = box_capsule_count(dims)
+        if count > MAX_OBJECT_CAPSULES:          # before building them: a 1 nm plate needs 1e9
+            raise ValueError(_too_many(count))
+        local = box_capsules(dims)
+    elif kind == SolidPrimitive.CYLINDER:
+        local = [cylinder_capsule(dims[SolidPrimitive.CYLINDER_RADIUS],
+                                  dims[SolidPrimitive.CYLINDER_HEIGHT])]
+    else:
+        half = 0.5 * dims[CollisionObject.CAPSULE_LENGTH]
+        local = [Capsule(np.array([0.0, 0.0, -half]), np.array([0.0, 0.0, half]),
+                         dims[CollisionObject.CAPSULE_RADIUS])]
+    return transformed(local, pose)
+
+
+def collision_object_capsules(msg: CollisionObject,
+                              norm_tolerance: float = 0.05) -> list[Capsule]:
+    """The capsules [m] of an ADD CollisionObject's primitives, in its header's frame;
+    ValueError naming the field when a pose or primitive is bad (see
+    :func:`primitive_capsules`, :func:`poses_to_matrices`), when the counts of primitives and
+    primitive_poses differ, when there are none, or when the object needs more than
+    MAX_OBJECT_CAPSULES."""
+    primitives, poses = list(msg.primitives), list(msg.primitive_poses)
+    if len(primitives) != len(poses):
+        raise ValueError(f"{len(primitives)} primitives but {len(poses)} primitive_poses: "
+                         f"each primitive needs its pose")
+    if not primitives:
+        raise ValueError("no primitives: an object needs at least one shape")
+    matrices = poses_to_matrices(poses, norm_tolerance, what="primitive_poses[{}]")
+    capsules = []
+    for i, (primitive, pose) in enumerate(zip(primitives, matrices)):
+        capsules += primitive_capsules(primitive, pose, f"primitives[{i}]")
+    if len(capsules) > MAX_OBJECT_CAPSULES:
+        raise ValueError(_too_many(len(capsules)))
+    return capsules
+
+
+def box_capsule_count(size) -> int:
+    """How many capsules :func:`.core.collision.box_capsules` covers a box of ``size`` (3,)
+    [m] with: its two shorter sides split into squares as wide as the thinnest side."""
+    _, u, w = sorted((float(v) for v in size), reverse=True)
+    return max(1, math.ceil(u / w - 1e-9))
+
+
+def _too_many(count: int) -> str:
+    return (f"its primitives need {count} capsules, more than {MAX_OBJECT_CAPSULES} an object "
+            f"(a box is covered by capsules as thick as its thinnest side: make it thicker, or "
+            f"split the object)")
+
+
+def primitive_counts(msg: CollisionObject) -> str:
+    """'1 box, 2 spheres': what an object is made of, for logs."""
+    counts = {}
+    for primitive in msg.primitives:
+        name = PRIMITIVES.get(primitive.type, ("shape",))[0].lower()
+        counts[name] = counts.get(name, 0) + 1
+    return ", ".join(f"{n} {name}{'es' if name == 'box' and n > 1 else 's' if n > 1 else ''}"
+                     for name, n in counts.items())

@@ -1,4 +1,5 @@
-"""Path results -> visualization_msgs/MarkerArray for RViz (beside conversions.py; no node code).
+"""Path results and collision geometry -> visualization_msgs/MarkerArray for RViz (beside
+conversions.py; no node code).
 
 One array per Path, always the same few markers whatever the Path's length:
 
@@ -11,12 +12,21 @@ One array per Path, always the same few markers whatever the Path's length:
 All in one ``ns`` so that the DELETEALL (which carries it) clears only these markers even when
 several publishers share a display. A marker with nothing to show is left out rather than sent
 empty (the DELETEALL has removed its old version). Frame-locked false, lifetime 0 (forever).
+
+The collision geometry (:func:`collision_markers`, ``~/collision_markers``): the robot's
+capsules at one configuration and the world objects' capsules, each capsule a CYLINDER (its
+segment, the capsule's diameter) and a SPHERE at each end (a SPHERE alone for a zero-length
+capsule), in two namespaces of their own, each cleared by its own DELETEALL first:
+
+    ns                          colour               what
+    <namespace>/robot           translucent blue     every robot link's capsules
+    <namespace>/objects         translucent orange   every world object's capsules
 """
 from __future__ import annotations
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, Vector3
+from geometry_msgs.msg import Point, Pose, Vector3
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -37,6 +47,9 @@ REACHED_COLOR = (0.0, 0.9, 0.7, 1.0)      # green-cyan
 UNSOLVED_COLOR = (1.0, 0.0, 0.0, 1.0)     # red
 # Per-point colours decide a LINE_LIST's colour; the marker's own is left opaque white.
 WHITE = (1.0, 1.0, 1.0, 1.0)
+ROBOT_CAPSULE_COLOR = (0.2, 0.5, 1.0, 0.45)     # translucent blue
+OBJECT_CAPSULE_COLOR = (1.0, 0.5, 0.0, 0.6)     # translucent orange
+COLLISION_NAMESPACE = "pso_ik_collision"
 
 
 def path_markers(targets: np.ndarray, reached: np.ndarray, solved: np.ndarray, frame_id: str,
@@ -122,3 +135,83 @@ def _color(rgba) -> ColorRGBA:
 def _scale(x: float, y: float = 0.0, z: float = 0.0) -> Vector3:
     """Marker.scale [m]: lines use x only (the width); spheres x, y, z (the diameters)."""
     return Vector3(x=x, y=y, z=z)
+
+
+def capsule_markers(capsules, frame_id: str, namespace: str, color,
+                    stamp: Time | None = None) -> list[Marker]:
+    """Markers of capsules [(name, Capsule)] in ``frame_id`` [m]: for each, a CYLINDER from a to
+    b (scale x = y = the diameter, z = the length) and a SPHERE at a and at b (the diameter);
+    a zero-length capsule (a sphere) gives the SPHERE alone. Ids 0, 1, ... in order; ``color``
+    RGBA in [0, 1]. ValueError on a non-finite capsule (RViz cannot draw NaN)."""
+    markers = []
+    rgba = _color(color)
+
+    def marker(**fields):
+        m = Marker(ns=namespace, id=len(markers), action=Marker.ADD, color=rgba, **fields)
+        m.header.frame_id = frame_id
+        if stamp is not None:
+            m.header.stamp = Time(sec=stamp.sec, nanosec=stamp.nanosec)   # no shared field
+        markers.append(m)
+
+    for name, capsule in capsules:
+        a = np.asarray(capsule.a, dtype=float)
+        b = np.asarray(capsule.b, dtype=float)
+        radius = float(capsule.radius)
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b)) and np.isfinite(radius)):
+            raise ValueError(f"capsule of {name!r} is not finite")
+        diameter = 2.0 * radius
+        length = float(np.linalg.norm(b - a))
+        if length > 1e-9:
+            marker(type=Marker.CYLINDER, pose=_axis_pose(a, b),
+                   scale=_scale(diameter, diameter, length))
+            ends = (a, b)
+        else:
+            ends = (a,)
+        for end in ends:
+            marker(type=Marker.SPHERE, pose=_axis_pose(end, end),
+                   scale=_scale(diameter, diameter, diameter))
+    return markers
+
+
+def collision_markers(robot_capsules, object_capsules, frame_id: str,
+                      stamp: Time | None = None,
+                      namespace: str = COLLISION_NAMESPACE) -> MarkerArray:
+    """The ``~/collision_markers`` array: a DELETEALL for ``<namespace>/robot`` and one for
+    ``<namespace>/objects``, then the robot's capsules (blue) and the world objects' (orange),
+    each [(name, Capsule)] in ``frame_id`` (:meth:`.core.collision.CollisionModel.world_capsules`
+    gives both, in the base frame)."""
+    markers = []
+    for part, capsules, color in (("robot", robot_capsules, ROBOT_CAPSULE_COLOR),
+                                  ("objects", object_capsules, OBJECT_CAPSULE_COLOR)):
+        ns = f"{namespace}/{part}"
+        clear = Marker(ns=ns, action=Marker.DELETEALL)
+        clear.header.frame_id = frame_id
+        if stamp is not None:
+            clear.header.stamp = Time(sec=stamp.sec, nanosec=stamp.nanosec)
+        markers.append(clear)
+        markers += capsule_markers(capsules, frame_id, ns, color, stamp)
+    return MarkerArray(markers=markers)
+
+
+def _axis_pose(a: np.ndarray, b: np.ndarray) -> Pose:
+    """The pose at the middle of a -> b whose z axis points from a to b (identity when a = b)."""
+    pose = Pose()
+    middle = 0.5 * (a + b)
+    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in middle)
+    axis = b - a
+    length = np.linalg.norm(axis)
+    if length <= 1e-9:
+        pose.orientation.w = 1.0
+        return pose
+    axis = axis / length
+    # the shortest rotation z -> axis: q = (1 + z.axis, z x axis), normalised
+    w = 1.0 + axis[2]
+    if w < 1e-9:                                    # axis = -z: half a turn about x
+        x, y, z, w = 1.0, 0.0, 0.0, 0.0
+    else:
+        x, y, z = -axis[1], axis[0], 0.0
+        norm = float(np.sqrt(w * w + x * x + y * y))
+        x, y, w = x / norm, y / norm, w / norm
+    pose.orientation.x, pose.orientation.y = float(x), float(y)
+    pose.orientation.z, pose.orientation.w = float(z), float(w)
+    return pose

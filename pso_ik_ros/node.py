@@ -6,6 +6,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import gc
+import math
+import os
 import queue
 import signal
 import sys
@@ -17,26 +19,29 @@ from typing import NamedTuple
 import numpy as np
 import rclpy
 from nav_msgs.msg import Path
-from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from pso_ik_interfaces.msg import PathStatus
+from pso_ik_interfaces.msg import CollisionObject, PathStatus
 from pso_ik_interfaces.srv import SolveIK
 
-from .conversions import (joint_state, joint_trajectory, pose_to_matrix, poses_to_matrices,
-                          time_to_seconds)
+from .conversions import (collision_object_capsules, joint_state, joint_trajectory,
+                          pose_to_matrix, poses_to_matrices, primitive_counts, time_to_seconds)
 from .core import (ConfigError, IkSolver, robot_from_params, robot_from_urdf,
                    velocity_limited_times)
+from .core.collision import (WORLD, CollisionModel, Element, collision_from_params,
+                             collision_from_urdf, srdf_disabled_pairs)
 from .core.planner import PlanAborted, PlannerParams, plan_path
 from .core.timing import TimedPath, time_from_stamps, time_parameterize
 from .core.warmup import warm_up
-from .markers import path_markers
+from .markers import collision_markers, path_markers
 from .planning import PlanningServer
 from .core.loading import flat_parameters
 from .params import (BY_NAME, SPECS, NodeConfig, ParameterError, build_config, declaration,
@@ -56,15 +61,22 @@ MAX_TIME_FROM_START = 2.0 ** 31 - 1.0
 # 5 ms): a Path being solved in its thread then delays a service request by a fraction of a
 # millisecond at each hand-over, not by 5 ms.
 SWITCH_INTERVAL = 2e-4
+# ~/collision_markers is published at most this often after solves move the robot [s] (at once
+# at start-up and on every change of the world objects)
+MARKER_PERIOD = 0.2
 
 
 class Serving(NamedTuple):
-    """The parameters in force and the solvers built from them, swapped as one value: a
-    request takes it once at its start, so a parameter change applies from the next request."""
+    """The parameters in force, the collision world and the solvers built from them, swapped
+    as one value: a request takes it once at its start, so a parameter change or a new world
+    object applies from the next request, never half-way through one."""
 
     config: NodeConfig
     service_solver: IkSolver
     path_solver: IkSolver
+    # the robot's collision model with the world objects (None: the robot has no model); the
+    # solvers check it when avoid_collisions is true
+    world: CollisionModel | None = None
 
 
 class Planned(NamedTuple):
@@ -96,6 +108,10 @@ class _InFlight:
     def wait_idle(self, timeout: float) -> bool:
         with self._idle:
             return self._idle.wait_for(lambda: self._count == 0, timeout)
+
+
+# how the solver's reason starts when the pose was reached but not clear of collisions
+COLLISION_REASONS = ("in collision", "closer than the margin")
 
 
 def guarded(what: str, on_error):
@@ -134,10 +150,42 @@ def _parameters_error(node, exc, parameters):
     return SetParametersResult(successful=False, reason=f"internal error: {exc!r}")
 
 
+def object_element_name(object_id: str) -> str:
+    """The collision element of a world object: what refusals and Path reasons name."""
+    return f"object '{object_id}'"
+
+
+def resolve_mesh(filename: str) -> bytes | None:
+    """A URDF mesh's bytes: ``package://pkg/path`` through the ament index (the package's share
+    directory), ``file://`` and absolute paths as they are; None when it cannot be found or
+    read (the link then goes without that geometry, with a warning)."""
+    if filename.startswith("package://"):
+        package, _, relative = filename[len("package://"):].partition("/")
+        try:
+            from ament_index_python.packages import get_package_share_directory
+            path = os.path.join(get_package_share_directory(package), relative)
+        except (LookupError, OSError, ValueError):  # unknown package, no AMENT_PREFIX_PATH
+            return None
+    elif filename.startswith("file://"):
+        path = filename[len("file://"):]
+    elif os.path.isabs(filename):
+        path = filename
+    else:
+        return None
+    try:
+        with open(path, "rb") as f:
+            return f.read()
+    except OSError:
+        return None
+
+
 class PsoIkNode(Node):
     """Serves ``~/solve_ik`` (SolveIK), turns ``~/path`` (nav_msgs/Path) into
     ``~/joint_trajectory`` (trajectory_msgs/JointTrajectory) and ``~/path_status`` (PathStatus).
     Parameters not marked read-only in :mod:`pso_ik_ros.params` can be set at run time.
+    ``~/collision_objects`` (CollisionObject) adds and removes world obstacles, which the
+    service and Paths keep clear of with the robot's own collision model;
+    ``~/collision_markers`` shows them.
 
     Service requests and parameter changes run in the executor's thread; Paths are solved one
     after another in a thread of their own, so a long Path never holds up a request (the
@@ -153,15 +201,20 @@ class PsoIkNode(Node):
             config = build_config(values)
         except ParameterError as exc:
             raise StartupError(str(exc)) from exc
+        self._collision_source = None            # set by _load_robot: what the model comes from
         self.robot = self._load_robot(values)
+        self.collision = self._load_collision(values)   # the robot's own, None: no model
+        # the world objects of ~/collision_objects by id, in the order added (executor thread)
+        self._objects: dict[str, Element] = {}
         self._last_solution = None
+        self._markers_dirty = False
         seed = config["rng_seed"]
         # One generator per thread: a numpy Generator must not be shared by threads.
         self._service_rng, self._path_rng, self.planning_rng = np.random.default_rng(
             None if seed < 0 else seed).spawn(3)
         warm = warm_up(self.robot)                 # before anything is advertised
         self.get_logger().info(f"kernels: {warm.summary()}")
-        self._serving = self._build(config)        # builds the start library now
+        self._serving = self._build(config, self.collision)   # builds the start library now
         if self.robot.max_acceleration is not None:
             # import toppra (and scipy) now: an import inside the first Path would hold the
             # interpreter for seconds on a cold machine and stall the service meanwhile
@@ -174,6 +227,10 @@ class PsoIkNode(Node):
                                                      QUEUE_DEPTH)
         self._status_pub = self.create_publisher(PathStatus, "~/path_status", QUEUE_DEPTH)
         self._markers_pub = self.create_publisher(MarkerArray, "~/path_markers", QUEUE_DEPTH)
+        # transient local: RViz started later still gets the last array
+        self._collision_markers_pub = self.create_publisher(
+            MarkerArray, "~/collision_markers",
+            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._paths: queue.Queue = queue.Queue(maxsize=PATH_QUEUE_DEPTH)
         self._path_thread = threading.Thread(target=self._path_worker, name="pso_ik paths",
                                              daemon=True)
@@ -181,7 +238,11 @@ class PsoIkNode(Node):
         self.create_service(SolveIK, "~/solve_ik", self._on_solve_ik,
                             qos_profile=QoSProfile(depth=SERVICE_QUEUE_DEPTH))
         self.create_subscription(Path, "~/path", self._on_path, QUEUE_DEPTH)
+        self.create_subscription(CollisionObject, "~/collision_objects",
+                                 self._on_collision_object, QUEUE_DEPTH)
         self._planning = PlanningServer(self)          # ~/plan_path, ~/plan_cartesian_path
+        self._publish_collision_markers()
+        self.create_timer(MARKER_PERIOD, self._on_marker_timer)
         self.get_logger().info(
             f"serving {self.robot.name} ({self.robot.dof} joints, base frame "
             f"'{self.robot.base_frame}'), PSO preset '{config['pso.preset']}', tolerances "
@@ -205,12 +266,18 @@ class PsoIkNode(Node):
             urdf = self._urdf_source(values)
             if urdf is not None:
                 robot = self._robot_from_urdf(*urdf, given)
+                self._collision_source = ("urdf", *urdf[:3])
             elif "robot.joint_names" in given:   # the parameters describe a whole robot
-                robot = robot_from_params(given, source="parameters")
+                flat = {**given, **self._declare_collision(given, {})}
+                robot = robot_from_params(flat, source="parameters")
+                self._collision_source = ("dh", flat, "parameters")
             else:                                # robot_config, with any robot.* set on top
                 config = values["robot_config"]
-                robot = robot_from_params({**flat_parameters(config), **given},
-                                          source=f"robot_config {config!r} + parameters")
+                base = flat_parameters(config)
+                flat = {**base, **given, **self._declare_collision(given, base)}
+                source = f"robot_config {config!r} + parameters"
+                robot = robot_from_params(flat, source=source)
+                self._collision_source = ("dh", flat, source)
         except ConfigError as exc:
             raise StartupError(f"robot: {exc}") from exc
         if robot.max_velocity is None:
@@ -219,15 +286,91 @@ class PsoIkNode(Node):
                                "them as <limit velocity=...>)")
         return robot
 
+    def _declare_collision(self, given, base) -> dict:
+        """Declare robot.collision.<name>.body and .capsules (read-only) for the element names
+        of robot.collision.elements (the parameter, else ``base``'s: robot_config's); the ones
+        that are set, by name."""
+        names = given.get("robot.collision.elements") or base.get("robot.collision.elements")
+        if not isinstance(names, (list, tuple)):
+            return {}
+        found = {}
+        for name in names:
+            for field, kind, text in (
+                    ("body", Parameter.Type.INTEGER, "body of the collision element: 0 the "
+                     "base, j the body moved by joints 0 .. j-1"),
+                    ("capsules", Parameter.Type.DOUBLE_ARRAY, "capsules of the collision "
+                     "element, 7 numbers each: ax ay az bx by bz radius [m], in its body's "
+                     "frame")):
+                parameter = f"robot.collision.{name}.{field}"
+                try:
+                    value = self.declare_parameter(parameter, kind, ParameterDescriptor(
+                        description=f"{text}; read-only", read_only=True)).value
+                except Exception as exc:  # noqa: BLE001 - rclpy raises several types
+                    raise StartupError(f"parameter {parameter}: {exc} (expected "
+                                       f"{'an integer' if field == 'body' else 'floats'})") \
+                        from exc
+                if value is not None:
+                    found[parameter] = list(value) if field == "capsules" else value
+        return found
+
+    def _load_collision(self, values) -> CollisionModel | None:
+        """The robot's own collision model (links, and for the SDA20D its torso and fixed left
+        arm): from robot.collision.* for a DH robot, from the URDF's <collision> elements for a
+        URDF robot; the SRDF's disabled pairs on top. None when the robot has no geometry."""
+        log = self.get_logger()
+        srdf = values["robot_description_semantic"] or self._srdf_from_config
+        try:
+            disabled = srdf_disabled_pairs(srdf) if srdf else []
+        except Exception as exc:  # noqa: BLE001 - ElementTree.ParseError and friends
+            raise StartupError(f"parameter robot_description_semantic: not a readable SRDF "
+                               f"({exc})") from exc
+        kind, *source = self._collision_source
+        try:
+            if kind == "urdf":
+                urdf, base, tip = source
+                model, warnings = collision_from_urdf(urdf, self.robot, base, tip,
+                                                      resolve=resolve_mesh, disabled=disabled)
+                for warning in warnings:
+                    log.warning(f"collision model: {warning}")
+                where = "the URDF's <collision> elements"
+            else:
+                flat, where = source
+                model = collision_from_params(self.robot, flat, source=where)
+                if model is not None and disabled:
+                    names = {e.name for e in model.elements}
+                    kept = [pair for pair in disabled if set(pair) <= names]
+                    model = CollisionModel(self.robot, model.elements,
+                                           list(model.disabled) + kept)
+                where = f"robot.collision of {where}"
+        except (ConfigError, ValueError) as exc:
+            raise StartupError(f"collision model: {exc}") from exc
+        if model is None or not model.elements:
+            log.info(f"no collision model (no geometry in {where}): only the world objects' "
+                     f"markers are shown, and avoid_collisions has no effect")
+            return None
+        fixed = sum(e.body == 0 for e in model.elements)
+        names = {e.name for e in model.elements}
+        applied = sum(set(pair) <= names for pair in disabled)
+        log.info(f"collision model from {where}: {len(model.elements)} elements "
+                 f"({fixed} on the base), {sum(len(e.capsules) for e in model.elements)} "
+                 f"capsules, {len(model.pairs)} element pairs checked"
+                 + (f" ({applied} of the SRDF's {len(disabled)} disabled pairs apply)"
+                    if disabled else "")
+                 + f"; avoid_collisions {str(values['avoid_collisions']).lower()}, margin "
+                 f"{1e3 * values['collision_margin']:g} mm")
+        return model
+
     def _urdf_source(self, values):
         """(urdf, base_link, tip_link, where from), or None for a DH robot."""
         urdf, base, tip = (values[k] for k in ("robot_description", "base_link", "tip_link"))
+        self._srdf_from_config = ""
         if not urdf and not (base or tip):
             config = flat_parameters(values["robot_config"])   # a URDF params file?
             if "robot_description" not in config:
                 return None
             urdf, base, tip = (config.get(k, "") for k in ("robot_description", "base_link",
                                                            "tip_link"))
+            self._srdf_from_config = config.get("robot_description_semantic", "") or ""
             where = f"robot_config {values['robot_config']!r}"
         else:
             where = "parameter robot_description"
@@ -285,14 +428,21 @@ class PsoIkNode(Node):
         with self._lock:
             return self._serving
 
-    def _build(self, config: NodeConfig) -> Serving:
-        """The solvers of a parameter snapshot (built once per change, not per request)."""
-        def solver(rng):
-            return IkSolver(self.robot, config.pso, rng,
-                            position_tolerance=config["position_tolerance"],
-                            orientation_tolerance=config["orientation_tolerance"],
-                            timeout=config["timeout"], position_only=config["position_only"])
-        return Serving(config, solver(self._service_rng), solver(self._path_rng))
+    def make_solver(self, config: NodeConfig, rng, world: CollisionModel | None) -> IkSolver:
+        """A solver of a parameter snapshot, keeping clear of ``world`` when avoid_collisions
+        is true (one per thread: the service's, the path thread's, each planning call's)."""
+        return IkSolver(self.robot, config.pso, rng,
+                        position_tolerance=config["position_tolerance"],
+                        orientation_tolerance=config["orientation_tolerance"],
+                        timeout=config["timeout"], position_only=config["position_only"],
+                        collision=world if config["avoid_collisions"] else None,
+                        collision_margin=config["collision_margin"])
+
+    def _build(self, config: NodeConfig, world: CollisionModel | None) -> Serving:
+        """The solvers of a parameter snapshot and a world (built once per change of either,
+        not per request: a fraction of a millisecond)."""
+        return Serving(config, self.make_solver(config, self._service_rng, world),
+                       self.make_solver(config, self._path_rng, world), world)
 
     def _proposed(self, parameters) -> NodeConfig:
         values = dict(self.config().values)
@@ -318,11 +468,15 @@ class PsoIkNode(Node):
     @guarded("apply parameters", lambda node, exc, parameters: None)
     def _on_parameters_set(self, parameters):
         """Called once the new values are stored: swap the snapshot in one step."""
-        serving = self._build(self._proposed(parameters))
+        serving = self._build(self._proposed(parameters), self.serving().world)
         with self._lock:
             self._serving = serving
         changes = ", ".join(f"{p.name} = {p.value!r}" for p in parameters)
         self.get_logger().info(f"parameters set: {changes}; applies from the next request")
+        names = {p.name for p in parameters}
+        if self.collision is None and names & {"avoid_collisions", "collision_margin"}:
+            self.get_logger().info("avoid_collisions and collision_margin have no effect: the "
+                                   "robot has no collision model")
 
     # ---------------------------------------------------------------- service
 
@@ -337,7 +491,8 @@ class PsoIkNode(Node):
     @guarded("solve_ik", _service_error)
     def _on_solve_ik(self, request, response):
         log = self.get_logger()
-        config, solver, _ = self.serving()
+        serving = self.serving()
+        config, solver = serving.config, serving.service_solver
         try:
             target = pose_to_matrix(request.target, config["quaternion_norm_tolerance"],
                                     what="target")
@@ -351,20 +506,29 @@ class PsoIkNode(Node):
             response.success, response.message = False, f"refused: {exc}"
             log.warning(f"solve_ik {response.message}")
             return response
+        avoid = not request.ignore_collisions
         if count == 1 and not objectives.searches:
-            results = [solver.solve(target, seed=seed)]
+            results = [solver.solve(target, seed=seed, avoid_collisions=avoid)]
         else:
             results = solver.solve_many(target, count, seed=seed,
                                         timeout=config["search_timeout"],
-                                        distinct=config["solutions_distinct"], mode=objectives)
+                                        distinct=config["solutions_distinct"], mode=objectives,
+                                        avoid_collisions=avoid)
         result = results[0]
         if result.success:
             with self._lock:
                 self._last_solution = result.q
+            self._markers_dirty = True
         stamp = self.get_clock().now().to_msg()
         response.success = result.success
-        response.message = (("solved" if result.success else "not solved within tolerance")
-                            + f": {result.reason}")
+        outcome = ("solved" if result.success
+                   else "not solved" if result.reason.startswith(COLLISION_REASONS)
+                   else "not solved within tolerance")
+        response.message = f"{outcome}: {result.reason}"
+        clearance = result.clearance
+        if math.isinf(clearance) and serving.world is not None:   # measured, not enforced
+            clearance = float(serving.world.clearance(result.q[None])[0][0])
+        response.clearance = clearance
         if count > 1:
             response.message += f"; {len(results) if result.success else 0} of {count} " \
                                 f"solutions found"
@@ -381,9 +545,94 @@ class PsoIkNode(Node):
         # times a second must not flood /rosout; the response carries the same text.
         log.debug(f"solve_ik ({result.mode}): {response.message}; errors "
                   f"{result.position_error:.3g} m, {result.orientation_error:.3g} rad; "
+                  f"clearance {clearance:.4g} m; "
                   f"objective {result.objective:.6g}; {result.generations} generations, "
                   f"{result.solve_time * 1e3:.3f} ms")
         return response
+
+    # ---------------------------------------------------------------- collision objects
+
+    @guarded("collision object", lambda node, exc, msg: None)
+    def _on_collision_object(self, msg: CollisionObject):
+        """ADD (or replace) or REMOVE a world object; a message the node cannot use is refused
+        whole, with an error naming the field, and changes nothing. The solvers of the new
+        world replace the old ones in one step (in-flight solves and Paths keep theirs)."""
+        log = self.get_logger()
+        label = f"collision object '{msg.id}'"
+        if msg.operation == CollisionObject.REMOVE:
+            if not msg.id:
+                count = len(self._objects)
+                self._objects.clear()
+                log.info(f"collision objects: all {count} removed (REMOVE with an empty id); "
+                         f"0 objects in the world")
+            elif msg.id not in self._objects:
+                log.warning(f"{label}: REMOVE of an unknown id, nothing removed; objects in the "
+                            f"world: {', '.join(map(repr, self._objects)) or 'none'}")
+                return
+            else:
+                del self._objects[msg.id]
+                log.info(f"{label} removed; {self._world_count()} in the world")
+        elif msg.operation == CollisionObject.ADD:
+            problem = None
+            frame = msg.header.frame_id
+            if not msg.id:
+                problem = "ADD needs a non-empty id"
+            elif frame not in ("", self.robot.base_frame):
+                problem = (f"header.frame_id '{frame}' is not the robot's base frame "
+                           f"'{self.robot.base_frame}' (no TF lookup here)")
+            else:
+                try:
+                    capsules = collision_object_capsules(
+                        msg, self.config()["quaternion_norm_tolerance"])
+                except ValueError as exc:
+                    problem = str(exc)
+            if problem is not None:
+                log.error(f"{label} refused: {problem}; the world is unchanged "
+                          f"({self._world_count()})")
+                return
+            replaced = msg.id in self._objects
+            self._objects.pop(msg.id, None)          # a replaced object goes to the end
+            self._objects[msg.id] = Element(object_element_name(msg.id), WORLD,
+                                            tuple(capsules))
+            log.info(f"{label} {'replaced' if replaced else 'added'}: {primitive_counts(msg)}, "
+                     f"as {len(capsules)} capsule{'s' * (len(capsules) > 1)}; "
+                     f"{self._world_count()} in the world"
+                     + ("" if self.collision is not None else
+                        "; the robot has no collision model: nothing is checked against it"))
+        else:
+            log.error(f"{label} refused: operation = {msg.operation} is not ADD (0) or REMOVE "
+                      f"(1); the world is unchanged ({self._world_count()})")
+            return
+        self._swap_world()
+
+    def _world_count(self) -> str:
+        count = len(self._objects)
+        return f"{count} object{'s' * (count != 1)}"
+
+    def _swap_world(self):
+        """The robot's model with the current objects, and new solvers for it, in one step."""
+        world = (None if self.collision is None
+                 else self.collision.with_obstacles(self._objects.values()))
+        serving = self._build(self.config(), world)
+        with self._lock:
+            self._serving = serving
+        self._publish_collision_markers()
+
+    @guarded("collision markers", lambda node, exc: None)
+    def _on_marker_timer(self):
+        if self._markers_dirty:
+            self._publish_collision_markers()
+
+    def _publish_collision_markers(self):
+        """~/collision_markers: the robot's capsules where it is taken to be (the last solution,
+        else mid-range) and the world objects."""
+        self._markers_dirty = False
+        with self._lock:
+            q = self.robot.mid if self._last_solution is None else self._last_solution
+        robot = [] if self.collision is None else self.collision.world_capsules(q)
+        objects = [(e.name, c) for e in self._objects.values() for c in e.capsules]
+        self._collision_markers_pub.publish(collision_markers(
+            robot, objects, self.robot.base_frame, self.get_clock().now().to_msg()))
 
     # ---------------------------------------------------------------- path
 
@@ -447,6 +696,7 @@ class PsoIkNode(Node):
             self._trajectory_pub.publish(planned.trajectory)
             with self._lock:
                 self._last_solution = planned.last
+            self._markers_dirty = True
         self._status_pub.publish(status)
 
     def _refuse(self, status, reason):
@@ -495,7 +745,7 @@ class PsoIkNode(Node):
         if failed >= 0:
             status.first_failed_index = failed
             log.error(f"path pose {failed} of {len(target_array)} not reached within tolerance, "
-                      f"max_joint_step or max_cartesian_deviation: {how}")
+                      f"max_joint_step, max_cartesian_deviation or clear of collisions: {how}")
         status.solve_time = plan.solve_time
         status.solved = len(solved)
         status.fraction = len(solved) / len(target_array)

@@ -85,6 +85,13 @@ _ROBOT = [
     ("robot.home", list[float], "start configuration of the square (bench, demo) [rad]"),
     ("robot.tool_xyz", list[float], "tool (TCP) translation in the flange frame [m]"),
     ("robot.tool_rpy", list[float], "tool roll, pitch, yaw in the flange frame [rad]"),
+    ("robot.collision.elements", list[str], "names of the DH robot's collision elements; "
+     "each has robot.collision.<name>.body (int: 0 the base, j the body moved by joints "
+     "0 .. j-1) and robot.collision.<name>.capsules (7 numbers a capsule, ax ay az bx by bz "
+     "radius [m], in that body's frame), declared from these names. Not set: robot_config's "
+     "(config/sia20d.yaml and config/sda20d.yaml have one)"),
+    ("robot.collision.disabled_pairs", list[str], "collision element names two by two: pairs "
+     "never checked (adjacent bodies never are)"),
 ]
 _PSO_DEFAULTS = PsoParams()
 
@@ -98,6 +105,9 @@ SPECS: tuple[Spec, ...] = (
          read_only=True),
     Spec("base_link", str, "", "root link of the IK chain in robot_description", read_only=True),
     Spec("tip_link", str, "", "tool link of the IK chain in robot_description", read_only=True),
+    Spec("robot_description_semantic", str, "", "the robot's SRDF (MoveIt's convention): its "
+         "<disable_collisions> link pairs are never checked for collisions. Empty: none",
+         read_only=True),
     Spec("robot_description_timeout", float, 10.0, "how long start-up waits for the "
          "/robot_description topic [s]", read_only=True, check=_positive, range="> 0"),
     Spec("rng_seed", int, -1, "random seed of the swarms; -1 draws one. Read-only: a fixed seed "
@@ -124,6 +134,13 @@ SPECS: tuple[Spec, ...] = (
          "[rad] (max over joints)", check=_non_negative, range=">= 0"),
     Spec("max_solutions_limit", int, 32, "requests asking for more solutions are refused",
          check=_at_least(1), range=">= 1"),
+    Spec("avoid_collisions", bool, True, "keep every answer of the service and every Path "
+         "point collision_margin clear of the robot's own links and the world objects "
+         "(~/collision_objects), and the joint-space segments between Path points clear; no "
+         "effect when the robot has no collision model. A request's ignore_collisions skips "
+         "it for that request"),
+    Spec("collision_margin", float, 0.01, "least clearance between checked collision pairs "
+         "[m] when avoid_collisions is true", check=_non_negative, range=">= 0"),
     Spec("position_only", bool, False, "ignore the tool orientation (a symmetric tool): "
          "solve and test the position only"),
     Spec("quaternion_norm_tolerance", float, 0.05, "quaternions within this of unit norm are "

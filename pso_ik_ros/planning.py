@@ -74,13 +74,9 @@ class PlanningServer:
 
     def _solver(self, serving) -> IkSolver:
         """A solver of its own for one call or goal (a solver belongs to one thread)."""
-        config = serving.config
         with self._rng_lock:
             rng = self.owner.planning_rng.integers(2 ** 63)
-        return IkSolver(self.owner.robot, config.pso, rng,
-                        position_tolerance=config["position_tolerance"],
-                        orientation_tolerance=config["orientation_tolerance"],
-                        timeout=config["timeout"], position_only=config["position_only"])
+        return self.owner.make_solver(serving.config, rng, serving.world)
 
     def _plan(self, path, seed, stop, progress=None):
         """(trajectory or None, status) of one Path, by the node's planning function."""

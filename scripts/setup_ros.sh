@@ -23,7 +23,7 @@ PIP_PACKAGES=(
   # runtime
   "ros-jazzy-rclpy[fastrtps]" ros-jazzy-geometry-msgs ros-jazzy-nav-msgs ros-jazzy-trajectory-msgs
   ros-jazzy-action-msgs
-  ros-jazzy-sensor-msgs ros-jazzy-std-msgs ros-jazzy-visualization-msgs numpy pyyaml matplotlib tqdm
+  ros-jazzy-sensor-msgs ros-jazzy-shape-msgs ros-jazzy-std-msgs ros-jazzy-visualization-msgs numpy pyyaml matplotlib tqdm
   toppra "numba>=0.60" pytest
   # building an ament_cmake interface package against the wheels
   ros-jazzy-ament-cmake ros-jazzy-ament-package ros-jazzy-ament-cmake-include-directories

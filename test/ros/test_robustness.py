@@ -13,7 +13,12 @@ import pytest
 from geometry_msgs.msg import Pose
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from shape_msgs.msg import SolidPrimitive
+from visualization_msgs.msg import Marker, MarkerArray
 
+from pso_ik_interfaces.msg import CollisionObject
+from pso_ik_interfaces.srv import SolveIK
 from pso_ik_ros import node as node_module
 from pso_ik_ros.conversions import matrix_to_pose, path_message
 from pso_ik_ros.core import IkSolver, circle_path, line_path, pose_errors, square_path
@@ -188,10 +193,11 @@ def test_runtime_parameters_are_validated_like_start_up_and_change_nothing_when_
     read_only = [spec for spec in SPECS if spec.read_only]
     robot = ["name", "base_frame", "tool_frame", "joint_names", "dh.d", "dh.a", "dh.alpha",
              "dh.theta_offset", "lower", "upper", "max_velocity", "max_acceleration", "home",
-             "tool_xyz", "tool_rpy"]
+             "tool_xyz", "tool_rpy", "collision.elements", "collision.disabled_pairs"]
     assert {spec.name for spec in read_only} == {
         "robot_config", "robot_description", "base_link", "tip_link",
-        "robot_description_timeout", "rng_seed", *(f"robot.{name}" for name in robot)}
+        "robot_description_semantic", "robot_description_timeout", "rng_seed",
+        *(f"robot.{name}" for name in robot)}
     names = [spec.name for spec in read_only]
     values = client.get_parameters(*names)
     others = {str: "other", int: 3, float: 2.5, bool: True, list[str]: ["a"] * 7,
@@ -279,6 +285,37 @@ class Model:
         self.preset = "default"
 
 
+IN_COLLISION = "not solved: in collision: "
+
+
+def _solve_ignoring_collisions(client, pose, seed, mode, max_solutions, timeout=60.0):
+    future = client.client.call_async(SolveIK.Request(target=pose, seed=list(seed), mode=mode,
+                                                      max_solutions=max_solutions,
+                                                      ignore_collisions=True))
+    assert wait_for(future.done, timeout, client.spin), "no answer from ~/solve_ik"
+    return future.result()
+
+
+def _collision_object(rng, pick):
+    """A random change of the world: a ball added or moved in the arm's reach, one removed,
+    all removed, or a zero-size ball the node refuses."""
+    kind = pick.choice(["add", "add", "remove", "clear", "bad"])
+    msg = CollisionObject(id=pick.choice(["ball", "post"]))
+    msg.header.frame_id = "base_link"
+    if kind in ("remove", "clear"):
+        msg.operation = CollisionObject.REMOVE
+        msg.id = "" if kind == "clear" else msg.id
+        return msg
+    msg.primitives = [SolidPrimitive(type=SolidPrimitive.SPHERE,
+                                     dimensions=[0.0 if kind == "bad" else 0.05])]
+    pose = Pose()
+    pose.position.x, pose.position.y, pose.position.z = (
+        float(v) for v in rng.uniform(-0.7, 0.7, 3) + (0.0, 0.0, SIA.d[0]))
+    pose.orientation.w = 1.0
+    msg.primitive_poses = [pose]
+    return msg
+
+
 def _malformed_request(rng):
     pose = matrix_to_pose(SIA.fk(SIA.home))
     kind = rng.integers(4)
@@ -297,13 +334,26 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
     """Seeded random mixes of every kind of input against one node: each request answered,
     each success confirmed by FK within the tolerance in force, the node serving at the end."""
     process, client = start_node("pso_ik_stateful", "-p", "rng_seed:=9")
+    objects = client.node.create_publisher(CollisionObject, "/pso_ik_stateful/collision_objects",
+                                           10)
+    markers = []
+    client.node.create_subscription(MarkerArray, "/pso_ik_stateful/collision_markers",
+                                    markers.append, QoSProfile(
+                                        depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    assert wait_for(lambda: objects.get_subscription_count() > 0 and markers, 30.0, client.spin)
     rng = np.random.default_rng(2026)
     pick = random.Random(2026)
+    # the world objects and ignore_collisions draw from generators of their own: the sequence
+    # of the other kinds stays the one this test has always run
+    world_rng, world_pick = np.random.default_rng(16), random.Random(16)
     model, counts = Model(), {}
     home = SIA.fk(SIA.home)
     deadline = time.monotonic() + 120
     for step in range(70):
         assert time.monotonic() < deadline, f"too slow at step {step}: {counts}"
+        if world_pick.random() < 0.2:                  # the world changes between requests
+            objects.publish(_collision_object(world_rng, world_pick))
+            counts["object"] = counts.get("object", 0) + 1
         kind = pick.choice(["solvable", "solvable", "solvable", "out_of_reach", "impossible",
                             "malformed", "path", "path_partial", "path_bad", "parameter",
                             "parameter_bad"])
@@ -314,9 +364,21 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
             # a third of the requests name a mode of their own and ask for several solutions
             mode, wanted = (pick.choice(["speed", "distance", "manipulability", "limits"]),
                             pick.choice([0, 1, 3])) if pick.random() < 0.33 else ("", 0)
-            response = client.solve(matrix_to_pose(target), seed=seed, mode=mode,
-                                    max_solutions=wanted)
+            # a quarter ignore the collision model (and the balls of "object")
+            ignore = world_pick.random() < 0.25
+            if ignore:
+                response = _solve_ignoring_collisions(client, matrix_to_pose(target), seed,
+                                                      mode, wanted)
+            else:
+                response = client.solve(matrix_to_pose(target), seed=seed, mode=mode,
+                                        max_solutions=wanted)
             assert response.message
+            # with the collision model, a reachable target may have no clear solution: the
+            # refusal names the pair, and the clearance says it is under the margin
+            collided = response.message.startswith(IN_COLLISION)
+            if collided:
+                assert not ignore and response.clearance < 0.01, response.message
+                counts["in collision"] = counts.get("in collision", 0) + 1
             if response.success:
                 assert 1 <= len(response.solutions) <= max(wanted, 1)
                 assert list(response.solutions[0].position) == list(response.solution.position)
@@ -326,13 +388,13 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
             # FK of known joints: reachable, so the default preset (multi-start local solver)
             # must solve it; the paper preset (a plain swarm) may miss at these tolerances.
             if model.preset == "default":
-                assert response.success, (step, response.message)
+                assert response.success or collided, (step, response.message)
             _, position, angle = check_solution(SIA, response, target)
             if response.success:
                 assert position <= model.tolerance[0] and angle <= model.tolerance[1]
                 counts["solved"] = counts.get("solved", 0) + 1
             else:
-                assert position > model.tolerance[0] or angle > model.tolerance[1]
+                assert position > model.tolerance[0] or angle > model.tolerance[1] or collided
         elif kind in ("out_of_reach", "impossible"):
             target = impossible_orientation(rng) if kind == "impossible" else None
             pose = OUT_OF_REACH if target is None else matrix_to_pose(target)
@@ -407,8 +469,11 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
             assert not result.successful and result.reason
     assert process.process.poll() is None, "the node died"
     assert client.set_parameters(pso__preset="default")[0].successful
+    objects.publish(CollisionObject(operation=CollisionObject.REMOVE))        # remove all
+    assert wait_for(lambda: not any(m.ns.endswith("/objects") and m.action == Marker.ADD
+                                    for m in markers[-1].markers), 30.0, client.spin)
     assert_still_serving(client)
-    assert set(counts) >= {"solvable", "malformed", "path", "parameter"}, counts
+    assert set(counts) >= {"solvable", "malformed", "path", "parameter", "object"}, counts
     assert counts.get("solved", 0) >= counts["solvable"] // 2, counts
 
 

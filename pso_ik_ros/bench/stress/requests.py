@@ -9,7 +9,11 @@ from typing import Sequence
 
 import numpy as np
 
+from ...node import COLLISION_REASONS
+from ...params import BY_NAME
 from .settings import ANGLE_EQUAL, INTERNAL, LIMIT_SLACK, POSITION_EQUAL, REFUSED, NodeSettings
+
+COLLISION_MARGIN = BY_NAME["collision_margin"].default     # m, the node's default margin
 
 
 @dataclass
@@ -304,7 +308,9 @@ def check_response(robot, settings: NodeSettings, request: IkRequest, response) 
     5. A solution, when present, is dof finite values inside the limits, named as the robot's
        joints; when the request was not refused, the reported errors equal ours (non-finite
        ones included: a target 1e308 m away has an infinite error), and an unsuccessful answer's
-       joints do not in fact meet both tolerances; ``solve_time`` is finite and >= 0.
+       joints do not in fact meet both tolerances (unless it was refused for a collision:
+       "not solved: in collision ..." with a clearance under the node's default
+       ``collision_margin``); ``solve_time`` is finite and >= 0.
     """
     problems = []
     message = response.message
@@ -340,7 +346,10 @@ def check_response(robot, settings: NodeSettings, request: IkRequest, response) 
                       and angle <= settings.orientation_tolerance)
             if response.success and not within:
                 problems.append(f"success=true but FK errors {position:.3g} m, {angle:.3g} rad")
-            if not response.success and within:
+            blocked = (message.startswith("not solved: ")
+                       and message[len("not solved: "):].startswith(COLLISION_REASONS)
+                       and response.clearance < COLLISION_MARGIN)
+            if not response.success and within and not blocked:
                 problems.append(f"success=false but FK errors {position:.3g} m, {angle:.3g} rad "
                                 "are within tolerance")
             if not _same(response.position_error, position, POSITION_EQUAL):
