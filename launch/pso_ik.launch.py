@@ -11,8 +11,9 @@ Arguments:
                    /<namespace>/pso_ik/solve_ik
   state_publisher  start robot_state_publisher with the robot's URDF: for a DH robot the text
                    ``pso-ik-urdf <robot>`` prints, for a URDF robot its robot_description
-  rviz             start rviz2 with rviz/pso_ik.rviz (RobotModel, TF, ~/path_markers), its
-                   topics and fixed frame adapted to the namespace and the robot's base frame
+  rviz             start rviz2 with rviz/pso_ik.rviz (RobotModel, TF, ~/path_markers,
+                   ~/collision_markers), its topics and fixed frame adapted to the namespace
+                   and the robot's base frame
 
 The node gets the params file itself (``parameters=[file]``), as ``--params-file`` would give it.
 """
@@ -60,6 +61,8 @@ def _rviz_config(share: str, namespace: str, base_frame: str) -> str:
         text = f.read()
     text = (text.replace("Value: /robot_description", f"Value: {prefix}/robot_description")
             .replace("Value: /pso_ik/path_markers", f"Value: {prefix}/pso_ik/path_markers")
+            .replace("Value: /pso_ik/collision_markers",
+                     f"Value: {prefix}/pso_ik/collision_markers")
             .replace("Fixed Frame: base_link", f"Fixed Frame: {base_frame}"))
     handle, copy = tempfile.mkstemp(prefix="pso_ik_", suffix=".rviz")
     with os.fdopen(handle, "w") as f:

@@ -34,3 +34,6 @@ $B paths --no-progress --output docs/paths.md
 # distances against coal on the same primitives.
 $B avoidance --output docs/avoidance.md
 .venv-peers/bin/pso-ik-bench collision --output docs/collision-distances.md
+# What ~/collision_markers holds, drawn offline (the SDA20D at home, a table and a ball).
+bash scripts/setup_ros.sh
+.venv/bin/python scripts/render_collision_markers.py docs/figures/collision_markers.png
