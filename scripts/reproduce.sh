@@ -30,10 +30,11 @@ bash scripts/setup_peers.sh
 .venv-peers/bin/pso-ik-bench modes --no-progress --output docs/modes.md --plot docs/figures/modes.png
 # Cartesian paths: the planner against greedy tracking.
 $B paths --no-progress --output docs/paths.md
-# Collision avoidance off against on (500 targets a row, paths around a box), and our capsule
-# distances against coal on the same primitives.
-$B avoidance --output docs/avoidance.md
+# Our capsule distances against coal on the same primitives.
 .venv-peers/bin/pso-ik-bench collision --output docs/collision-distances.md
-# What ~/collision_markers holds, drawn offline (the SDA20D at home, a table and a ball).
+# Collision avoidance off against on: 500 targets a row, paths around a box, and 200 requests
+# through the node over DDS (the ROS venv).
 bash scripts/setup_ros.sh
+.venv/bin/pso-ik-bench avoidance --node 200 --output docs/avoidance.md
+# What ~/collision_markers holds, drawn offline (the SDA20D at home, a table and a ball).
 .venv/bin/python scripts/render_collision_markers.py docs/figures/collision_markers.png

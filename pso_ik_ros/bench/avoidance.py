@@ -21,6 +21,7 @@ or goes through (any point or sample in collision: must be 0).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 
@@ -182,12 +183,105 @@ def _timed(fn, *args) -> float:
     return time.perf_counter() - began
 
 
+def through_node(name: str, count: int, seed: int, domain: int) -> str:
+    """The same comparison through the node over DDS (needs the ROS venv): one node with a
+    table published on ~/collision_objects; per target one SolveIK request with and one with
+    ``ignore_collisions`` (alternating which goes first), each seeded with its own last
+    solution as the node would seed it. Round trips timed in this process."""
+    import rclpy
+    from geometry_msgs.msg import Pose
+    from pso_ik_interfaces.msg import CollisionObject
+    from pso_ik_interfaces.srv import SolveIK
+    from shape_msgs.msg import SolidPrimitive
+    from visualization_msgs.msg import MarkerArray
+
+    from ..conversions import matrix_to_pose
+    from ..launching import NodeProcess, ros_environment, wait_for
+    from .latency import Caller
+    robot = load_robot(name)
+    model = collision_from_params(robot, flat_parameters(name))
+    box = table(robot)
+    world = model.with_obstacles([box])
+    poses = targets(robot, world, count, np.random.default_rng(seed))
+    env = ros_environment(domain)
+    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")})
+    node_name = f"pso_ik_avoidance_{name}"
+    child = NodeProcess(["-r", f"__node:={node_name}", "-p", f"robot_config:={name}", "-p",
+                         f"rng_seed:={seed}"], env=env)
+    rclpy.init()
+    bench = rclpy.create_node("pso_ik_avoidance_bench")
+    executor = rclpy.executors.SingleThreadedExecutor()
+    executor.add_node(bench)
+    try:
+        caller = Caller(bench, executor, f"/{node_name}/solve_ik")
+        alive = lambda: child.process.poll() is None          # noqa: E731
+        if not caller.ready(alive):
+            raise RuntimeError(f"the node did not come up:\n{child.log()[-2000:]}")
+        seen = []
+        from rclpy.qos import DurabilityPolicy, QoSProfile
+        bench.create_subscription(MarkerArray, f"/{node_name}/collision_markers",
+                                  seen.append, QoSProfile(depth=1, durability=DurabilityPolicy
+                                                          .TRANSIENT_LOCAL))
+        publisher = bench.create_publisher(CollisionObject, f"/{node_name}/collision_objects",
+                                           10)
+        wait_for(lambda: publisher.get_subscription_count() > 0, 10.0, caller.spin)
+        home = robot.fk(robot.home)[:3, 3]
+        message = CollisionObject(id="table", operation=CollisionObject.ADD)
+        message.header.frame_id = robot.base_frame
+        message.primitives = [SolidPrimitive(type=SolidPrimitive.BOX,
+                                             dimensions=[0.6, 1.0, 0.1])]
+        message.primitive_poses = [Pose()]
+        message.primitive_poses[0].position.x = float(home[0] + 0.1)
+        message.primitive_poses[0].position.y = float(home[1])
+        message.primitive_poses[0].position.z = float(home[2] - 0.2)
+        message.primitive_poses[0].orientation.w = 1.0
+        publisher.publish(message)
+        if not wait_for(lambda: any(m.ns.endswith("/objects") and m.action == m.ADD
+                                    for a in seen for m in a.markers), 10.0, caller.spin):
+            raise RuntimeError("the node did not take the table")
+        last = {avoid: robot.mid for avoid in (False, True)}
+        trips = {avoid: [] for avoid in last}
+        answers = {avoid: [] for avoid in last}
+        for i, target in enumerate(poses):
+            for avoid in ((True, False) if i % 2 else (False, True)):
+                request = SolveIK.Request(target=matrix_to_pose(target),
+                                          seed=[float(v) for v in last[avoid]],
+                                          ignore_collisions=not avoid)
+                response, elapsed = caller.call(request)
+                if response is None:
+                    raise RuntimeError("a request was lost")
+                trips[avoid].append(elapsed)
+                q = np.array(response.solution.position)
+                answers[avoid].append((response.success, q))
+                if response.success:
+                    last[avoid] = q
+    finally:
+        bench.destroy_node()
+        rclpy.shutdown()
+        child.stop()
+    rows = []
+    for avoid in (False, True):
+        success = np.array([ok for ok, _ in answers[avoid]])
+        clear = world.clearance(np.array([q for _, q in answers[avoid]]))[0]
+        t = 1e3 * np.array(trips[avoid])
+        rows.append(f"| {name} | table | {'on' if avoid else 'off'} | {success.mean():.1%} | "
+                    f"{int(np.sum(success & (clear < 0)))} | "
+                    f"{int(np.sum(success & (clear < MARGIN)))} | {np.median(t):.3f} | "
+                    f"{np.percentile(t, 90):.3f} |")
+    ratio = np.median(trips[True]) / np.median(trips[False])
+    rows.append(f"| {name} | table | on / off | | | | {ratio:.2f} | |")
+    return "\n".join(rows)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="pso-ik-bench avoidance",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--targets", type=int, default=500)
     parser.add_argument("--seed", type=int, default=5)
     parser.add_argument("--paths", type=int, default=40, help="box scenes per robot")
+    parser.add_argument("--node", type=int, default=0, metavar="TARGETS",
+                        help="also time TARGETS requests through the node over DDS (ROS venv)")
+    parser.add_argument("--domain-id", type=int, default=79)
     parser.add_argument("--output", default="docs/avoidance.md",
                         help="markdown file ('' = none)")
     args = parser.parse_args(argv)
@@ -206,6 +300,13 @@ def main(argv=None) -> int:
             "| robot | scenes | around it | failed at a pose | through it | median plan [ms] | "
             "p90 [ms] |", "|---|---|---|---|---|---|---|",
             *(paths(name, args.paths, args.seed) for name in ("sda20d", "sia20d"))]
+    if args.node:
+        text += ["", f"Through the node over DDS, {args.node} targets, round trips timed by a "
+                 "client in this process (the SolveIK field ignore_collisions turns avoidance "
+                 "off; an answer counts as colliding when the node said success):", "",
+                 "| robot | scene | avoidance | solve rate | answers colliding | closer than the "
+                 "margin | median [ms] | p90 [ms] |", "|---|---|---|---|---|---|---|---|",
+                 through_node("sda20d", args.node, args.seed, args.domain_id)]
     emit("\n".join(text) + "\n", args.output)
     return 0
 
