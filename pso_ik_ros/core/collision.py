@@ -431,3 +431,35 @@ def collision_from_params(robot, params, source: str = "parameters") -> Collisio
         return CollisionModel(robot, elements, list(zip(pairs[::2], pairs[1::2])))
     except ValueError as exc:
         raise ConfigError(f"{source}: robot.collision: {exc}") from exc
+
+
+def main(argv=None) -> int:
+    """pso-ik-collision-matrix ROBOT [--samples N] [--seed S]: the element pairs of a robot's
+    collision model (a built-in name or a params file) in contact at home, always or never over
+    random configurations, and a ``disabled_pairs`` line for the pairs always or never in
+    contact, as MoveIt Setup Assistant suggests them."""
+    import argparse
+    import sys
+
+    from .loading import load_collision_model, load_robot
+    parser = argparse.ArgumentParser(prog="pso-ik-collision-matrix",
+                                     description=main.__doc__.split("\n")[0])
+    parser.add_argument("robot", help="sia20d, sda20d or a params file")
+    parser.add_argument("--samples", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    robot = load_robot(args.robot)
+    model, warnings = load_collision_model(robot, args.robot)
+    for warning in warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    if model is None:
+        print(f"{args.robot}: no collision geometry", file=sys.stderr)
+        return 1
+    matrix = collision_matrix(model, args.samples, args.seed, robot.home)
+    print(f"# {args.robot}: {len(model.elements)} elements, {len(model.pairs)} pairs checked, "
+          f"{args.samples} random configurations (seed {args.seed})")
+    for what, pairs in matrix.items():
+        print(f"{what}: " + (", ".join(f"{a}-{b}" for a, b in pairs) or "none"))
+    suggested = matrix["always"] + matrix["never"]
+    print("disabled_pairs: [" + ", ".join(f"{a}, {b}" for a, b in suggested) + "]")
+    return 0

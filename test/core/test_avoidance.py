@@ -188,3 +188,15 @@ def test_a_path_whose_free_plan_crosses_a_box_goes_around_it_or_fails_naming_it(
     solver.collision = None
     again = plan_path(solver, targets, seed=start)
     assert again.complete and world.clearance(again.q)[0].min() < 0
+
+
+def test_the_collision_matrix_command_lists_pairs_and_suggests_disabled_ones(capsys):
+    from pso_ik_ros.core.collision import main
+    assert main(["sda20d", "--samples", "200"]) == 0
+    out = capsys.readouterr().out
+    assert "57 pairs checked" in out
+    lines = dict(line.split(": ", 1) for line in out.splitlines() if not line.startswith("#"))
+    assert set(lines) == {"at home", "always", "never", "disabled_pairs"}
+    assert lines["at home"] == "none"          # the built-in model is clear at home
+    assert "arm_left_link_t-arm_right_link_t" in lines["never"]
+    assert main(["config/panda.yaml"]) == 1    # a URDF with visuals only: no geometry
