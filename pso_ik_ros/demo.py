@@ -1,5 +1,6 @@
 """The main job, end to end over real DDS: start the node with a robot, call ~/solve_ik once,
-send the paper's square as a nav_msgs/Path, and print what came back on ~/joint_trajectory.
+send the paper's square as a nav_msgs/Path, print what came back on ~/joint_trajectory, then
+put a ball on the arm's forearm and solve the home pose again with and without avoidance.
 
     python -m pso_ik_ros.demo [--robot sia20d|sda20d|FILE] [--preset default|paper]
 """
@@ -91,11 +92,68 @@ def main(argv=None) -> int:
             print("no JointTrajectory was published", file=sys.stderr)
             return 1
         summarise(robot, targets, trajectory)
-        return 0 if status.fraction == 1.0 else 1
+        avoided = ball_on_the_forearm(robot, params_file, client_node, client, spin)
+        return 0 if status.fraction == 1.0 and avoided else 1
     finally:
         client_node.destroy_node()
         rclpy.try_shutdown()
         node_process.stop()
+
+
+def ball_on_the_forearm(robot, params_file, node, client, spin) -> bool:
+    """Put a ball on ~/collision_objects where the home solution has its forearm, solve the home
+    pose from the home seed again, print what the node did, and remove the ball. True when the
+    answer is clear of it by the margin, or the refusal names it."""
+    from geometry_msgs.msg import Pose
+    from pso_ik_interfaces.msg import CollisionObject
+    from pso_ik_interfaces.srv import SolveIK
+    from shape_msgs.msg import SolidPrimitive
+
+    from .conversions import matrix_to_pose
+    from .core.loading import load_collision_model
+    from .launching import wait_for
+    model, _ = load_collision_model(robot, params_file)
+    if model is None or robot.home is None:
+        print("\nno collision model: the collision step is skipped")
+        return True
+    moving = [e for e in model.elements if e.body >= 1]
+    forearm = next((e for e in moving if e.name.endswith("link_u")),    # the Motomans' U link
+                   moving[len(moving) // 2])
+    capsule = dict(model.world_capsules(robot.home))[forearm.name]
+    centre = 0.5 * (capsule.a + capsule.b)
+    publisher = node.create_publisher(CollisionObject, "/pso_ik/collision_objects", 10)
+    wait_for(lambda: publisher.get_subscription_count() > 0, 10.0, spin)
+    ball = CollisionObject(id="ball", operation=CollisionObject.ADD)
+    ball.header.frame_id = robot.base_frame
+    ball.primitives = [SolidPrimitive(type=SolidPrimitive.SPHERE, dimensions=[0.05])]
+    ball.primitive_poses = [Pose()]
+    ball.primitive_poses[0].position.x, ball.primitive_poses[0].position.y, \
+        ball.primitive_poses[0].position.z = (float(v) for v in centre)
+    ball.primitive_poses[0].orientation.w = 1.0
+    publisher.publish(ball)
+    print(f"\nput a ball (r 5 cm) on ~/collision_objects at {np.round(centre, 3).tolist()} m, "
+          f"on {forearm.name} of the home configuration")
+    time.sleep(0.5)
+    request = SolveIK.Request(target=matrix_to_pose(robot.fk(robot.home)),
+                              seed=[float(v) for v in robot.home])
+    answers = []
+    for ignore in (True, False):
+        request.ignore_collisions = ignore
+        for _ in range(20):                      # the ball applies from the next request
+            future = client.call_async(request)
+            wait_for(future.done, 30.0, spin)
+            answer = future.result()
+            if ignore or answer.clearance >= 0.0 or not answer.success:
+                break
+            time.sleep(0.1)
+        answers.append(answer)
+        print(f"~/solve_ik of the home pose from the home seed, ignore_collisions={ignore}: "
+              f"success={answer.success}, clearance {answer.clearance * 1e3:.1f} mm - "
+              f"{answer.message}")
+    publisher.publish(CollisionObject(id="", operation=CollisionObject.REMOVE))
+    time.sleep(0.2)
+    answer = answers[1]
+    return (answer.success and answer.clearance >= 0.0) or "ball" in answer.message
 
 
 def summarise(robot, targets, trajectory) -> None:
