@@ -52,6 +52,15 @@ def targets(robot, model, count, rng):
     return robot.fk(q)
 
 
+def row(name, scene, avoid, success, reached, clear, seconds) -> str:
+    """A table row: the solve rate, the answers that reached the pose yet collide (or come
+    closer than the margin), the median and p90 time [ms]."""
+    t = 1e3 * np.array(seconds)
+    return (f"| {name} | {scene} | {'on' if avoid else 'off'} | {np.mean(success):.1%} | "
+            f"{int(np.sum(reached & (clear < 0)))} | {int(np.sum(reached & (clear < MARGIN)))} | "
+            f"{np.median(t):.3f} | {np.percentile(t, 90):.3f} |")
+
+
 def run(name: str, scene: str, count: int, seed: int) -> str:
     robot = load_robot(name)
     model = collision_from_params(robot, flat_parameters(name))
@@ -79,11 +88,7 @@ def run(name: str, scene: str, count: int, seed: int) -> str:
                             for r in results])
         success = np.array([r.success for r in results])
         clear = model.clearance(np.array([r.q for r in results]))[0]
-        t = 1e3 * np.array(times[avoid])
-        rows.append(f"| {name} | {scene} | {'on' if avoid else 'off'} | {success.mean():.1%} | "
-                    f"{int(np.sum(pose_ok & (clear < 0)))} | "
-                    f"{int(np.sum(pose_ok & (clear < MARGIN)))} | {np.median(t):.3f} | "
-                    f"{np.percentile(t, 90):.3f} |")
+        rows.append(row(name, scene, avoid, success, pose_ok, clear, times[avoid]))
     ratio = np.median(times[True]) / np.median(times[False])
     rate = np.mean([r.success for r in answers[True]]) / np.mean([r.success
                                                                 for r in answers[False]])
@@ -263,11 +268,7 @@ def through_node(name: str, count: int, seed: int, domain: int) -> str:
     for avoid in (False, True):
         success = np.array([ok for ok, _ in answers[avoid]])
         clear = world.clearance(np.array([q for _, q in answers[avoid]]))[0]
-        t = 1e3 * np.array(trips[avoid])
-        rows.append(f"| {name} | table | {'on' if avoid else 'off'} | {success.mean():.1%} | "
-                    f"{int(np.sum(success & (clear < 0)))} | "
-                    f"{int(np.sum(success & (clear < MARGIN)))} | {np.median(t):.3f} | "
-                    f"{np.percentile(t, 90):.3f} |")
+        rows.append(row(name, "table", avoid, success, success, clear, trips[avoid]))
     ratio = np.median(trips[True]) / np.median(trips[False])
     rows.append(f"| {name} | table | on / off | | | | {ratio:.2f} | |")
     return "\n".join(rows)
