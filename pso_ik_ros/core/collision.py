@@ -433,6 +433,33 @@ def collision_from_params(robot, params, source: str = "parameters") -> Collisio
         raise ConfigError(f"{source}: robot.collision: {exc}") from exc
 
 
+def load_collision_model(robot, name_or_path):
+    """The robot's own collision model from the same file :func:`.loading.load_robot` reads: the
+    ``robot.collision`` section of a DH file, or a URDF's ``<collision>`` elements (meshes by
+    absolute or ``file://`` path; the SRDF of ``robot_description_semantic``, if any), with the
+    warnings met. (None, []) when the file has no geometry."""
+    import os
+    from pathlib import Path
+
+    from .loading import read_ros_parameters, robot_file
+    from .robot import _flatten
+    params = read_ros_parameters(robot_file(name_or_path))
+    if "robot_description" not in params:
+        return collision_from_params(robot, _flatten(params), str(name_or_path)), []
+
+    def resolve(filename: str):
+        path = filename[len("file://"):] if filename.startswith("file://") else filename
+        try:
+            return Path(path).read_bytes() if os.path.isabs(path) else None
+        except OSError:
+            return None
+    srdf = params.get("robot_description_semantic") or ""
+    model, warnings = collision_from_urdf(params["robot_description"], robot,
+                                          params["base_link"], params["tip_link"], resolve,
+                                          srdf_disabled_pairs(srdf) if srdf else ())
+    return (model if model.elements else None), warnings
+
+
 def main(argv=None) -> int:
     """pso-ik-collision-matrix ROBOT [--samples N] [--seed S]: the element pairs of a robot's
     collision model (a built-in name or a params file) in contact at home, always or never over
@@ -441,7 +468,7 @@ def main(argv=None) -> int:
     import argparse
     import sys
 
-    from .loading import load_collision_model, load_robot
+    from .loading import load_robot
     parser = argparse.ArgumentParser(prog="pso-ik-collision-matrix",
                                      description=main.__doc__.split("\n")[0])
     parser.add_argument("robot", help="sia20d, sda20d or a params file")

@@ -55,29 +55,6 @@ def load_robot(name_or_path: str | os.PathLike) -> Robot:
     return robot_from_params(params, source=str(path))
 
 
-def load_collision_model(robot: Robot, name_or_path: str | os.PathLike):
-    """The robot's own collision model from the same file :func:`load_robot` read: the
-    ``robot.collision`` section of a DH file, or a URDF's ``<collision>`` elements (meshes by
-    absolute or ``file://`` path; the SRDF of ``robot_description_semantic``, if any), with the
-    warnings met. (None, []) when the file has no geometry."""
-    from .collision import collision_from_params, collision_from_urdf, srdf_disabled_pairs
-    params = read_ros_parameters(robot_file(name_or_path))
-    if "robot_description" not in params:
-        return collision_from_params(robot, _flatten(params), str(name_or_path)), []
-
-    def resolve(filename: str):
-        path = filename[len("file://"):] if filename.startswith("file://") else filename
-        try:
-            return Path(path).read_bytes() if os.path.isabs(path) else None
-        except OSError:
-            return None
-    srdf = params.get("robot_description_semantic") or ""
-    model, warnings = collision_from_urdf(params["robot_description"], robot,
-                                          params["base_link"], params["tip_link"], resolve,
-                                          srdf_disabled_pairs(srdf) if srdf else ())
-    return (model if model.elements else None), warnings
-
-
 def flat_parameters(name_or_path: str | os.PathLike) -> dict[str, Any]:
     """A robot file's parameters as ROS names them (``robot.dh.d``: [...], ...)."""
     return _flatten(read_ros_parameters(robot_file(name_or_path)))
