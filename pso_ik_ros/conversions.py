@@ -15,7 +15,8 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from pso_ik_interfaces.msg import CollisionObject
 
 from .core import matrix_from_quaternion, quaternion_from_matrix
-from .core.collision import Capsule, box_capsules, cylinder_capsule, transformed
+from .core.collision import (Capsule, box_capsule_count, box_capsules, cylinder_capsule,
+                             transformed)
 
 
 _POSE_FIELDS = ("position.x", "position.y", "position.z", "orientation.x", "orientation.y",
@@ -188,10 +189,9 @@ def primitive_capsules(primitive: SolidPrimitive, pose: np.ndarray,
     elif kind == SolidPrimitive.CYLINDER:
         local = [cylinder_capsule(dims[SolidPrimitive.CYLINDER_RADIUS],
                                   dims[SolidPrimitive.CYLINDER_HEIGHT])]
-    else:
-        half = 0.5 * dims[CollisionObject.CAPSULE_LENGTH]
-        local = [Capsule(np.array([0.0, 0.0, -half]), np.array([0.0, 0.0, half]),
-                         dims[CollisionObject.CAPSULE_RADIUS])]
+    else:                                  # a capsule is the one a cylinder of its size gets
+        local = [cylinder_capsule(dims[CollisionObject.CAPSULE_RADIUS],
+                                  dims[CollisionObject.CAPSULE_LENGTH])]
     return transformed(local, pose)
 
 
@@ -215,13 +215,6 @@ def collision_object_capsules(msg: CollisionObject,
     if len(capsules) > MAX_OBJECT_CAPSULES:
         raise ValueError(_too_many(len(capsules)))
     return capsules
-
-
-def box_capsule_count(size) -> int:
-    """How many capsules :func:`.core.collision.box_capsules` covers a box of ``size`` (3,)
-    [m] with: its two shorter sides split into squares as wide as the thinnest side."""
-    _, u, w = sorted((float(v) for v in size), reverse=True)
-    return max(1, math.ceil(u / w - 1e-9))
 
 
 def _too_many(count: int) -> str:

@@ -75,8 +75,7 @@ def path_markers(targets: np.ndarray, reached: np.ndarray, solved: np.ndarray, f
 
     def marker(**fields) -> Marker:
         m = Marker(ns=namespace, frame_locked=False, **fields)
-        m.header.frame_id = frame_id
-        m.header.stamp = Time(sec=stamp.sec, nanosec=stamp.nanosec)   # a copy: no shared field
+        _header(m, frame_id, stamp)
         m.pose.orientation.w = 1.0                   # points are in the frame itself
         return m
 
@@ -126,6 +125,14 @@ def _points(xyz: np.ndarray) -> list[Point]:
     return [Point(x=x, y=y, z=z) for x, y, z in xyz.tolist()]
 
 
+def _header(marker: Marker, frame_id: str, stamp: Time | None) -> None:
+    """Set a marker's frame and stamp (a copy of ``stamp``: no field shared between markers;
+    None leaves it zero)."""
+    marker.header.frame_id = frame_id
+    if stamp is not None:
+        marker.header.stamp = Time(sec=stamp.sec, nanosec=stamp.nanosec)
+
+
 def _color(rgba) -> ColorRGBA:
     # ColorRGBA holds float32: round here so that the message equals what a subscriber receives
     r, g, b, a = (float(v) for v in np.float32(rgba))
@@ -148,9 +155,7 @@ def capsule_markers(capsules, frame_id: str, namespace: str, color,
 
     def marker(**fields):
         m = Marker(ns=namespace, id=len(markers), action=Marker.ADD, color=rgba, **fields)
-        m.header.frame_id = frame_id
-        if stamp is not None:
-            m.header.stamp = Time(sec=stamp.sec, nanosec=stamp.nanosec)   # no shared field
+        _header(m, frame_id, stamp)
         markers.append(m)
 
     for name, capsule in capsules:
@@ -185,9 +190,7 @@ def collision_markers(robot_capsules, object_capsules, frame_id: str,
                                   ("objects", object_capsules, OBJECT_CAPSULE_COLOR)):
         ns = f"{namespace}/{part}"
         clear = Marker(ns=ns, action=Marker.DELETEALL)
-        clear.header.frame_id = frame_id
-        if stamp is not None:
-            clear.header.stamp = Time(sec=stamp.sec, nanosec=stamp.nanosec)
+        _header(clear, frame_id, stamp)
         markers.append(clear)
         markers += capsule_markers(capsules, frame_id, ns, color, stamp)
     return MarkerArray(markers=markers)

@@ -39,6 +39,7 @@ from .core import (ConfigError, IkSolver, robot_from_params, robot_from_urdf,
 from .core.collision import (WORLD, CollisionModel, Element, collision_from_params,
                              collision_from_urdf, srdf_disabled_pairs)
 from .core.planner import PlanAborted, PlannerParams, plan_path
+from .core.solver import COLLISION_REASONS
 from .core.timing import TimedPath, time_from_stamps, time_parameterize
 from .core.warmup import warm_up
 from .markers import collision_markers, path_markers
@@ -108,10 +109,6 @@ class _InFlight:
     def wait_idle(self, timeout: float) -> bool:
         with self._idle:
             return self._idle.wait_for(lambda: self._count == 0, timeout)
-
-
-# how the solver's reason starts when the pose was reached but not clear of collisions
-COLLISION_REASONS = ("in collision", "closer than the margin")
 
 
 def guarded(what: str, on_error):

@@ -177,7 +177,7 @@ def throughput(name: str, seed: int) -> str:
     q = random_configurations(robot, 10_000, np.random.default_rng(seed))
     model.clearance(q[:2])
     best = min(_timed(model.clearance, q) for _ in range(5))
-    pairs = len(model.kernel_args[4])
+    pairs = model.pair_count
     return (f"| {name} | {len(model.kernel_args[1])} | {pairs} | {len(q) / best:.3g} | "
             f"{pairs * len(q) / best:.3g} |")
 

@@ -53,11 +53,8 @@ def box_capsules(size) -> list[Capsule]:
     (3,) [m], centred at the origin): the two shorter sides are split into squares of side s,
     each covered by a capsule of radius s / sqrt(2)."""
     size = np.asarray(size, dtype=float)
-    order = np.argsort(size)[::-1]                  # longest first
-    long_axis, u, w = order
-    side = min(size[u], size[w])
-    nu = max(1, int(np.ceil(size[u] / side - 1e-9)))
-    nw = max(1, int(np.ceil(size[w] / side - 1e-9)))
+    long_axis, u, w = np.argsort(size)[::-1]        # longest first
+    nu, nw = _box_grid(size[u], size[w])
     su, sw = size[u] / nu, size[w] / nw
     radius = 0.5 * float(np.hypot(su, sw))
     half = 0.5 * size[long_axis]             # to the end faces: the caps then hold the corners
@@ -71,6 +68,21 @@ def box_capsules(size) -> list[Capsule]:
             a[long_axis], b[long_axis] = -half, half
             capsules.append(Capsule(a, b, radius))
     return capsules
+
+
+def _box_grid(u: float, w: float) -> tuple[int, int]:
+    """How many squares (as wide as the thinner side) each of a box's two shorter sides u, w
+    [m] is split into (:func:`box_capsules`)."""
+    side = min(u, w)
+    return (max(1, int(np.ceil(u / side - 1e-9))), max(1, int(np.ceil(w / side - 1e-9))))
+
+
+def box_capsule_count(size) -> int:
+    """How many capsules :func:`box_capsules` covers a box of ``size`` (3,) [m] with, without
+    building them (a very thin plate needs very many)."""
+    _, u, w = sorted((float(v) for v in size), reverse=True)
+    nu, nw = _box_grid(u, w)
+    return nu * nw
 
 
 def read_stl(data: bytes) -> np.ndarray:
@@ -186,6 +198,11 @@ class CollisionModel:
         return tuple(e for e in self.elements if e.body == WORLD)
 
     @property
+    def pair_count(self) -> int:
+        """How many capsule pairs a clearance check computes (0: it checks nothing)."""
+        return len(self._first)
+
+    @property
     def pairs(self) -> list[tuple[str, str]]:
         """The element pairs checked, by name."""
         seen = []
@@ -212,10 +229,13 @@ class CollisionModel:
     def describe(self, q: np.ndarray, margin: float = 0.0) -> str:
         """What a refusal says of one configuration: the closest pair and its distance."""
         distance, closest = self.clearance(q)
-        if closest[0] < 0:
+        return self.words(int(closest[0]), float(distance[0]), margin)
+
+    def words(self, k: int, d: float, margin: float = 0.0) -> str:
+        """:meth:`describe` of a clearance already computed: capsule pair k, distance d [m]."""
+        if k < 0:
             return "no collision pairs are checked"
-        first, second = self.closest_pair(int(closest[0]))
-        d = float(distance[0])
+        first, second = self.closest_pair(k)
         where = (f"{1e3 * -d:.3g} mm inside" if d < 0 else f"{1e3 * d:.3g} mm from")
         return (f"{first} is {where} {second}" + (f" (margin {1e3 * margin:g} mm)"
                                                   if margin else ""))

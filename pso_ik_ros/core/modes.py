@@ -218,7 +218,8 @@ def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives
     weights = objectives.weights
     ref = np.ascontiguousarray(ref, dtype=float)
     pack = collision.kernel_args if collision is not None else NO_COLLISION
-    cset = np.array([margin, COLLISION_SLOPE])
+    cset = np.empty(kernels.K_SIZE)
+    cset[kernels.K_MARGIN], cset[kernels.K_WEIGHT] = margin, COLLISION_SLOPE
     clear_now = np.empty(p)
     found_q, found_f = [], []
     generations, cap = 0, generations

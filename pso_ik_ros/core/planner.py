@@ -208,7 +208,7 @@ def _track(solver, targets, start_q, start_index, direction, params, local, stop
     links, prismatic = robot.kernel_args
     budget = count * local.max_iterations + 1
     no_restarts = np.zeros(1, np.uint64)
-    model = solver._model(True)
+    model = solver.collision_checks()
     i = start_index + direction
     while 0 <= i < poses and alive.any():
         if stop is not None and stop():
@@ -317,20 +317,38 @@ def _repair(solver, model, target, q, previous, params) -> np.ndarray | None:
 def segment_clearance(model, q: np.ndarray, step: float) -> tuple[np.ndarray, list]:
     """For each edge of the joint path q (N, n): the smallest clearance [m] at joint-space
     samples every ``step`` rad (max over joints, ends excluded: the points are checked as
-    nodes), and the sample where it is smallest. Returns (N - 1,) and that list of (n,)."""
+    nodes), and the sample where it is smallest. Returns (N - 1,) and that list of (n,); an
+    edge too short to hold a sample has inf and its start. One clearance call for all."""
     if len(q) < 2:
         return np.zeros(0), []
-    lowest, where = np.full(len(q) - 1, np.inf), [q[0]] * (len(q) - 1)
-    for e, (a, b) in enumerate(zip(q[:-1], q[1:])):
-        samples = int(np.ceil(np.max(np.abs(b - a)) / step)) - 1
-        if samples < 1:
-            continue
-        t = np.arange(1, samples + 1)[:, None] / (samples + 1)
-        points = a + t * (b - a)
-        clear, _ = model.clearance(points)
-        k = int(np.argmin(clear))
-        lowest[e], where[e] = clear[k], points[k]
+    dq = np.diff(q, axis=0)
+    samples = np.maximum(np.ceil(np.max(np.abs(dq), axis=1) / step).astype(int) - 1, 0)
+    edge = np.repeat(np.arange(len(dq)), samples)                  # each sample's edge
+    if not len(edge):
+        return np.full(len(dq), np.inf), list(q[:-1])
+    within = np.arange(len(edge)) - np.repeat(np.cumsum(samples) - samples, samples) + 1
+    t = within / (samples[edge] + 1)
+    points = q[edge] + t[:, None] * dq[edge]
+    clear, _ = model.clearance(points)
+    order = np.lexsort((clear, edge))            # by edge, then clearance: each edge's least
+    sampled, first = np.unique(edge[order], return_index=True)
+    lowest, where = np.full(len(dq), np.inf), list(q[:-1])
+    lowest[sampled] = clear[order[first]]
+    for e, k in zip(sampled, order[first]):
+        where[e] = points[k]
     return lowest, where
+
+
+def _crossing(model, q: np.ndarray, step: float):
+    """(The first edge of q (N, n) whose samples (:func:`segment_clearance`) collide, as (its
+    end index, the words of a refusal), or None; the clearance of every edge (N - 1,))."""
+    edges, where = segment_clearance(model, q, step)
+    crossing = np.flatnonzero(edges < 0.0)
+    if not len(crossing):
+        return None, edges
+    cut = int(crossing[0]) + 1
+    return (cut, f"the segment between poses {cut - 1} and {cut} passes through a collision "
+                 f"({model.describe(where[cut - 1])})"), edges
 
 
 def _anchor(solver, target, seed, params) -> np.ndarray:
@@ -351,7 +369,7 @@ def _anchor(solver, target, seed, params) -> np.ndarray:
         q, ok = track_rows(robot, target, starts, FAR_START_STEPS, solver.position_tolerance,
                            solver.orientation_tolerance, limit_gain=0.0,
                            position_only=solver.position_only)
-        model = solver._model(True)
+        model = solver.collision_checks()
         if model is not None and ok.any():
             ok[ok] = model.clearance(q[ok])[0] >= solver.collision_margin
         rows = np.concatenate([np.array(kept).reshape(-1, robot.dof), q[ok]])
@@ -386,7 +404,7 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
         return _greedy(solver, targets, seed, params, started, stop, progress)
     local = LocalParams(max_iterations=params.iterations, max_step=min(0.2, params.max_joint_step))
     layers = [[] for _ in range(poses)]
-    model, margin = solver._model(True), solver.collision_margin
+    model, margin = solver.collision_checks(), solver.collision_margin
     blocked: dict = {}                   # pose -> what a branch tracked there collided with
     reported = [0]
 
@@ -464,10 +482,10 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
         # 5. where the controller goes: edges whose tool strays are dropped
         deviation = segment_deviation(robot, q, targets[:reached], params.deviation_step)
         strays = deviation > params.max_cartesian_deviation
-        crossing = np.zeros(len(deviation), bool)
+        crossing, first_crossing = np.zeros(len(deviation), bool), None
         if model is not None:            # and edges that pass through something
-            edge_clear, edge_where = segment_clearance(model, q, params.collision_step)
-            crossing = edge_clear < 0.0
+            first_crossing, edges = _crossing(model, q, params.collision_step)
+            crossing = edges < 0.0
         bad = np.flatnonzero(strays | crossing)
         if len(bad) and rounds < (DEVIATION_ROUNDS if model is None else COLLISION_ROUNDS):
             rounds += 1
@@ -480,8 +498,7 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
     if len(bad):
         cut = int(bad[0]) + 1
         if crossing[cut - 1]:
-            what = (f"the segment between poses {cut - 1} and {cut} passes through a collision "
-                    f"({model.describe(edge_where[cut - 1])})")
+            what = first_crossing[1]
         else:
             what = (f"the tool strays {1e3 * deviation[cut - 1]:.3g} mm from the segment "
                     f"between poses {cut - 1} and {cut} (max_cartesian_deviation "
@@ -536,15 +553,12 @@ def _greedy(solver, targets, seed, params, started, stop, progress) -> PathPlan:
         if progress is not None:
             progress(i + 1)
     q = np.array(q).reshape(-1, solver.robot.dof)
-    model = solver._model(True)
-    if model is not None and len(q) > 1:
-        edge_clear, edge_where = segment_clearance(model, q, params.collision_step)
-        crossing = np.flatnonzero(edge_clear < 0.0)
-        if len(crossing):
-            cut = int(crossing[0]) + 1
-            why = (f"; the segment between poses {cut - 1} and {cut} passes through a "
-                   f"collision ({model.describe(edge_where[cut - 1])})")
-            q = q[:cut]
+    model = solver.collision_checks()
+    if model is not None:
+        first_crossing, _ = _crossing(model, q, params.collision_step)
+        if first_crossing is not None:
+            cut, words = first_crossing
+            why, q = f"; {words}", q[:cut]
     deviation = segment_deviation(solver.robot, q, targets[:len(q)], params.deviation_step)
     return _plan(solver, targets, q, len(targets), 1, started,
                  "greedy, each pose from the previous one" + why,

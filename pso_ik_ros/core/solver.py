@@ -159,7 +159,7 @@ class IkSolver:
         when the solver has a model (:meth:`_clear_first`). ValueError naming a bad target, seed
         or mode."""
         if mode == "speed" or not Objectives.of(mode).searches:    # the common case, at once
-            model = self._model(avoid_collisions)
+            model = self.collision_checks(avoid_collisions)
             if model is None:
                 return self._solve(target, seed, timeout)
             return self._clear_first(target, seed, timeout, model, time.perf_counter())
@@ -188,7 +188,7 @@ class IkSolver:
         start = time.perf_counter()
         budget = self.timeout if timeout is None else timeout
         deadline = None if budget is None else start + budget
-        model = self._model(avoid_collisions)
+        model = self.collision_checks(avoid_collisions)
         first = (self._solve(target, seed, budget) if model is None
                  else self._clear_first(target, seed, budget, model, start))
         robot, name = self.robot, objectives.name
@@ -215,15 +215,17 @@ class IkSolver:
         elapsed = time.perf_counter() - start
         return [dataclasses.replace(r, solve_time=elapsed) for r in results]
 
-    def _model(self, avoid_collisions: bool):
-        """The collision model a solve checks, or None."""
+    def collision_checks(self, avoid_collisions: bool = True):
+        """The collision model a solve (or a plan) checks, or None: none given, avoidance off,
+        or no pair to check."""
         model = self.collision
-        if not avoid_collisions or model is None or not len(model.kernel_args[4]):
+        if not avoid_collisions or model is None or not model.pair_count:
             return None
         return model
 
     def _clearance(self, model, q: np.ndarray) -> float:
-        """The clearance [m] of joints q (n,) (one kernel call into the solver's buffers)."""
+        """The clearance [m] of joints q (n,) (one kernel call into the solver's buffers; the
+        closest pair stays in ``_clear_pair``)."""
         links, prismatic = self.robot.kernel_args
         kernels.clearances(links, prismatic, q[None], model.kernel_args, self._clear_out,
                            self._clear_pair)
@@ -243,8 +245,8 @@ class IkSolver:
         clearance = self._clearance(model, first.q)
         if not first.success or clearance >= margin:
             return dataclasses.replace(first, clearance=clearance)
-        blocked = model.describe(first.q[None], margin)
-        state = "in collision" if clearance < 0 else "closer than the margin"
+        blocked = model.words(int(self._clear_pair[0]), clearance, margin)
+        state = IN_COLLISION if clearance < 0 else TOO_CLOSE
         q = self._restart_rows(target, model, deadline) if self.params.starts > 0 else None
         reason = f"{first.reason}; it was {state} ({blocked}): "
         if q is not None:
@@ -482,6 +484,9 @@ _NO_LIBRARY = StartLibrary(np.zeros((0, 1)), np.zeros((0, 3, 4)), np.zeros((0, 1
 LM_CHUNK = 64
 # rounds of restarting the first batch's colliding rows before the penalised swarm takes over
 COLLISION_RESTARTS = 4
+# how an IkResult's reason starts when the pose was reached but not clear of collisions
+IN_COLLISION, TOO_CLOSE = "in collision", "closer than the margin"
+COLLISION_REASONS = (IN_COLLISION, TOO_CLOSE)
 
 
 def start_library(robot: Robot, size: int) -> StartLibrary:

@@ -9,7 +9,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ...node import COLLISION_REASONS
+from ...core.solver import COLLISION_REASONS
 from ...params import BY_NAME
 from .settings import ANGLE_EQUAL, INTERNAL, LIMIT_SLACK, POSITION_EQUAL, REFUSED, NodeSettings
 
