@@ -21,3 +21,18 @@ float64 max_orientation_error
 float64 solve_time
 # What happened, or why the Path was refused.
 string message
+# Where the trajectory starts: "seed", "seed_state", "joint_states", "last trajectory" or
+# "mid-range" (see SolveIK's seed_source).
+string seed_source
+# The approach segment from the start state to the first pose's solution, prepended when they
+# are more than start_tolerance apart: its largest joint move [rad] and its duration [s]; both
+# 0 when there is none.
+float64 approach_max_joint_move
+float64 approach_duration
+# Execution through the controller (execute true): whether the trajectory was sent and the
+# controller finished; the controller's FollowJointTrajectory error_code (0 SUCCESSFUL, -1
+# INVALID_GOAL, -2 INVALID_JOINTS, -3 OLD_HEADER_TIMESTAMP, -4 PATH_TOLERANCE_VIOLATED, -5
+# GOAL_TOLERANCE_VIOLATED) and error_string, or why it was not executed.
+bool executed
+int32 execution_error_code
+string execution_message
