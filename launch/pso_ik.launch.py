@@ -1,8 +1,22 @@
-"""The pso_ik node, with robot_state_publisher and RViz if asked.
+"""The pso_ik node with a (mock) joint_trajectory_controller, robot_state_publisher where it is
+installed, and RViz if asked.
 
-    ros2 launch pso_ik_ros pso_ik.launch.py                       # SIA20D, node + state publisher
+    ros2 launch pso_ik_ros pso_ik.launch.py          # SIA20D, node + mock controller (+ RSP)
     ros2 launch pso_ik_ros pso_ik.launch.py robot:=sda20d namespace:=right rviz:=true
     ros2 launch pso_ik_ros pso_ik.launch.py robot:=/path/to/my_robot.yaml state_publisher:=false
+
+With a real ros2_control cell, start no mock and point the node at the cell's controller and
+joint states (the node reads ``joint_states`` and sends ``FollowJointTrajectory`` goals to
+``controller_action``, both relative to the namespace):
+
+    ros2 launch pso_ik_ros pso_ik.launch.py controller:=none \
+        controller_action:=/arm_controller/follow_joint_trajectory joint_states:=/joint_states
+
+or, to drive the controller through its topic instead of the action, remap the node's
+trajectory output onto the controller's input (and leave execute false):
+
+    ros2 run pso_ik_ros pso_ik_node --ros-args \
+        -r /pso_ik/joint_trajectory:=/arm_controller/joint_trajectory
 
 Arguments:
   robot            built-in robot (sia20d, sda20d) or the path of a params file (config/*.yaml
@@ -13,7 +27,19 @@ Arguments:
                    ``pso-ik-urdf <robot>`` prints, for a URDF robot its robot_description
   rviz             start rviz2 with rviz/pso_ik.rviz (RobotModel, TF, ~/path_markers,
                    ~/collision_markers), its topics and fixed frame adapted to the namespace
-                   and the robot's base frame
+                   and the robot's base frame (where rviz2 is installed)
+  controller       mock: start mock_joint_trajectory_controller (pso_ik_ros/mock_controller.py,
+                   a stand-in for ros2_control's joint_trajectory_controller with mock
+                   hardware: it executes FollowJointTrajectory goals and publishes
+                   joint_states at 100 Hz from the robot's home); none: start none
+  controller_action  the node's controller_action parameter (default
+                   joint_trajectory_controller/follow_joint_trajectory, the mock's)
+  joint_states     the topic the node reads the robot's state from (default joint_states,
+                   relative: <namespace>/joint_states)
+  execute          the node's execute parameter: send Paths from ~/path to the controller
+
+robot_state_publisher and rviz2 are C++ and not on PyPI: where they are not installed, the
+launch logs so and goes on without them.
 
 The node gets the params file itself (``parameters=[file]``), as ``--params-file`` would give it.
 """
@@ -22,6 +48,7 @@ import tempfile
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
+from ament_index_python.packages import PackageNotFoundError
 from launch.actions import DeclareLaunchArgument, LogInfo, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
@@ -70,19 +97,44 @@ def _rviz_config(share: str, namespace: str, base_frame: str) -> str:
     return copy
 
 
+def _installed(package: str) -> bool:
+    try:
+        get_package_share_directory(package)
+    except PackageNotFoundError:
+        return False
+    return True
+
+
 def _launch_setup(context, *args, **kwargs):
     share = get_package_share_directory(PACKAGE)
     robot = LaunchConfiguration("robot").perform(context)
     namespace = LaunchConfiguration("namespace").perform(context)
     state_publisher = LaunchConfiguration("state_publisher").perform(context) == "true"
     rviz = LaunchConfiguration("rviz").perform(context) == "true"
+    controller = LaunchConfiguration("controller").perform(context)
+    joint_states = LaunchConfiguration("joint_states").perform(context)
     params_file = _params_file(robot, share)
+    overrides = {"controller_action": LaunchConfiguration("controller_action").perform(context),
+                 "execute": LaunchConfiguration("execute").perform(context) == "true"}
+    remappings = [] if joint_states == "joint_states" else [("joint_states", joint_states)]
 
     actions = [
-        LogInfo(msg=f"pso_ik: robot {robot!r} from {params_file}"),
+        LogInfo(msg=f"pso_ik: robot {robot!r} from {params_file}; controller {controller}"),
         Node(package=PACKAGE, executable="pso_ik_node", name="pso_ik", namespace=namespace,
-             parameters=[params_file], output="screen", emulate_tty=True),
+             parameters=[params_file, overrides], remappings=remappings, output="screen",
+             emulate_tty=True),
     ]
+    if controller == "mock":
+        actions.append(Node(package=PACKAGE, executable="mock_joint_trajectory_controller",
+                            name="joint_trajectory_controller", namespace=namespace,
+                            parameters=[{"robot_config": params_file}],
+                            remappings=remappings, output="screen", emulate_tty=True))
+    for wanted, package in ((state_publisher, "robot_state_publisher"), (rviz, "rviz2")):
+        if wanted and not _installed(package):
+            actions.append(LogInfo(msg=f"pso_ik: {package} is not installed (it is C++, not on "
+                                       f"PyPI): starting without it"))
+    state_publisher = state_publisher and _installed("robot_state_publisher")
+    rviz = rviz and _installed("rviz2")
     if state_publisher or rviz:
         urdf, base_frame = _robot_description(params_file)
     if state_publisher:
@@ -108,6 +160,16 @@ def generate_launch_description():
                               description="start rviz2 with rviz/pso_ik.rviz"),
         DeclareLaunchArgument("state_publisher", default_value="true",
                               choices=["true", "false"],
-                              description="start robot_state_publisher with the robot's URDF"),
+                              description="start robot_state_publisher with the robot's URDF "
+                                          "(where it is installed)"),
+        DeclareLaunchArgument("controller", default_value="mock", choices=["mock", "none"],
+                              description="mock: start mock_joint_trajectory_controller"),
+        DeclareLaunchArgument("controller_action",
+                              default_value="joint_trajectory_controller/follow_joint_trajectory",
+                              description="FollowJointTrajectory action the node executes on"),
+        DeclareLaunchArgument("joint_states", default_value="joint_states",
+                              description="topic of the robot's joint states"),
+        DeclareLaunchArgument("execute", default_value="false", choices=["true", "false"],
+                              description="execute Paths from ~/path through the controller"),
         OpaqueFunction(function=_launch_setup),
     ])

@@ -118,6 +118,38 @@ def joint_state(names: Sequence[str], q: np.ndarray, stamp: Time) -> JointState:
     return msg
 
 
+def positions_by_name(msg: JointState, joint_names: Sequence[str], *, extra_allowed: bool,
+                      what: str = "joint state") -> np.ndarray:
+    """The positions [rad] of ``msg`` (sensor_msgs/JointState, names in any order) in
+    ``joint_names`` order. ValueError naming what is wrong: a chain joint missing, a name
+    given twice, a position count that differs from the name count, a non-finite position,
+    or (unless ``extra_allowed``) a name that is not a chain joint."""
+    names, positions = list(msg.name), list(msg.position)
+    if len(positions) != len(names):
+        raise ValueError(f"{what} has {len(names)} names but {len(positions)} positions")
+    index = {}
+    for i, name in enumerate(names):
+        if name in index:
+            raise ValueError(f"{what} names joint '{name}' twice")
+        index[name] = i
+    missing = [name for name in joint_names if name not in index]
+    if missing:
+        raise ValueError(f"{what} lacks joint{'s' * (len(missing) > 1)} "
+                         f"{', '.join(map(repr, missing))} of the chain "
+                         f"({', '.join(joint_names)})")
+    if not extra_allowed:
+        unknown = [name for name in names if name not in set(joint_names)]
+        if unknown:
+            raise ValueError(f"{what} names joint{'s' * (len(unknown) > 1)} "
+                             f"{', '.join(map(repr, unknown))}, not in the chain "
+                             f"({', '.join(joint_names)})")
+    q = np.array([positions[index[name]] for name in joint_names], dtype=float)
+    bad = [name for name, value in zip(joint_names, q) if not math.isfinite(value)]
+    if bad:
+        raise ValueError(f"{what} has a non-finite position for {', '.join(map(repr, bad))}")
+    return q
+
+
 def joint_trajectory(names: Sequence[str], q: np.ndarray, times: np.ndarray,
                      frame_id: str, velocities: np.ndarray | None = None,
                      accelerations: np.ndarray | None = None) -> JointTrajectory:

@@ -38,12 +38,14 @@ from .core import (ConfigError, IkSolver, robot_from_params, robot_from_urdf,
                    velocity_limited_times)
 from .core.collision import (WORLD, CollisionModel, Element, collision_from_params,
                              collision_from_urdf, srdf_disabled_pairs)
+from .core.approach import Approach, plan_approach
 from .core.planner import PlanAborted, PlannerParams, plan_path
 from .core.solver import COLLISION_REASONS
 from .core.timing import TimedPath, time_from_stamps, time_parameterize
 from .core.warmup import warm_up
 from .markers import collision_markers, path_markers
 from .planning import PlanningServer
+from .robot_state import RobotState, Start
 from .core.loading import flat_parameters
 from .params import (BY_NAME, SPECS, NodeConfig, ParameterError, build_config, declaration,
                      descriptor)
@@ -62,9 +64,12 @@ MAX_TIME_FROM_START = 2.0 ** 31 - 1.0
 # 5 ms): a Path being solved in its thread then delays a service request by a fraction of a
 # millisecond at each hand-over, not by 5 ms.
 SWITCH_INTERVAL = 2e-4
-# ~/collision_markers is published at most this often after solves move the robot [s] (at once
-# at start-up and on every change of the world objects)
+# ~/collision_markers is published at most this often while the robot moves [s] (at once at
+# start-up and on every change of the world objects), when a joint moved more than MARKER_MOVE
 MARKER_PERIOD = 0.2
+MARKER_MOVE = 1e-3                 # [rad]
+# the approach segment is collision-checked at this joint spacing [rad], as the Path's edges
+APPROACH_CHECK_STEP = 0.02
 
 
 class Serving(NamedTuple):
@@ -192,7 +197,7 @@ class PsoIkNode(Node):
         super().__init__("pso_ik", **kwargs)
         self._in_flight = _InFlight()
         self._stopping = threading.Event()      # set on shutdown: a long Path ends early
-        self._lock = threading.Lock()           # guards _serving and _last_solution
+        self._lock = threading.Lock()           # guards _serving
         values = {spec.name: self._declare(spec) for spec in SPECS}
         try:
             config = build_config(values)
@@ -201,10 +206,12 @@ class PsoIkNode(Node):
         self._collision_source = None            # set by _load_robot: what the model comes from
         self.robot = self._load_robot(values)
         self.collision = self._load_collision(values)   # the robot's own, None: no model
+        self._show_robot(values)
         # the world objects of ~/collision_objects by id, in the order added (executor thread)
         self._objects: dict[str, Element] = {}
-        self._last_solution = None
-        self._markers_dirty = False
+        # where the arm is: joint_states, else the last trajectory's end, else mid-range
+        self.state = RobotState(self, self.robot.joint_names, self.robot.mid)
+        self._markers_q = None                   # the joints ~/collision_markers last showed
         seed = config["rng_seed"]
         # One generator per thread: a numpy Generator must not be shared by threads.
         self._service_rng, self._path_rng, self.planning_rng = np.random.default_rng(
@@ -249,8 +256,13 @@ class PsoIkNode(Node):
     # ---------------------------------------------------------------- parameters
 
     def _declare(self, spec):
+        # robot.* are filled in from the loaded robot (_show_robot) and refused by
+        # _on_set_parameters afterwards: their descriptors cannot be read-only for that
+        described = (dataclasses.replace(spec, read_only=False)
+                     if spec.name.startswith("robot.") else spec)
         try:
-            return self.declare_parameter(spec.name, declaration(spec), descriptor(spec)).value
+            return self.declare_parameter(spec.name, declaration(spec),
+                                          descriptor(described)).value
         except Exception as exc:  # rclpy raises several types; all mean "bad parameter"
             raise StartupError(f"parameter {spec.name}: {exc} (expected {spec.kind}; write "
                                "floats with a decimal point, e.g. 0.0)") from exc
@@ -282,6 +294,33 @@ class PsoIkNode(Node):
                                "the published trajectories (rad/s, one per joint; a URDF gives "
                                "them as <limit velocity=...>)")
         return robot
+
+    def _show_robot(self, values) -> None:
+        """Set the robot.* parameters that were not given to the loaded robot's values, so that
+        a client can read joint_names, base_frame and the limits whatever the robot came from
+        (before the set-parameters callbacks exist: afterwards they are refused)."""
+        robot = self.robot
+        loaded = {"robot.name": robot.name, "robot.base_frame": robot.base_frame,
+                  "robot.tool_frame": robot.tool_frame,
+                  "robot.joint_names": list(robot.joint_names),
+                  "robot.lower": robot.lower, "robot.upper": robot.upper,
+                  "robot.max_velocity": robot.max_velocity,
+                  "robot.max_acceleration": robot.max_acceleration, "robot.home": robot.home}
+        kind, *source = self._collision_source
+        if kind == "dh":                                   # the DH table as it was read
+            loaded.update({k: v for k, v in source[0].items()
+                           if k.startswith("robot.dh.") or k.startswith("robot.tool_")})
+        shown = []
+        for name, value in loaded.items():
+            if value is None or values.get(name) is not None or name not in BY_NAME:
+                continue
+            if isinstance(value, np.ndarray) or BY_NAME[name].kind is list[float]:
+                value = [float(v) for v in value]
+            shown.append(Parameter(name, value=value))
+        try:
+            self.set_parameters(shown)
+        except Exception as exc:  # noqa: BLE001 - informative only: never stop start-up
+            self.get_logger().warning(f"robot.* parameters not filled in: {exc!r}")
 
     def _declare_collision(self, given, base) -> dict:
         """Declare robot.collision.<name>.body and .capsules (read-only) for the element names
@@ -376,26 +415,27 @@ class PsoIkNode(Node):
                 raise StartupError(f"parameter {name} is empty: a URDF robot needs base_link "
                                    "and tip_link, the ends of the chain to solve")
         if not urdf:
-            urdf, where = self._wait_for_description(values["robot_description_timeout"]), \
-                "topic /robot_description"
+            urdf = self._wait_for_description(values["robot_description_timeout"])
+            where = f"topic {self.resolve_topic_name('robot_description')}"
         return urdf, base, tip, where
 
     def _wait_for_description(self, timeout):
-        """The URDF from /robot_description (std_msgs/String, transient local, as
-        robot_state_publisher publishes it), waited for at start-up."""
+        """The URDF from robot_description (std_msgs/String, transient local, as
+        robot_state_publisher publishes it; a relative name: <namespace>/robot_description),
+        waited for at start-up."""
         received = []
         qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        subscription = self.create_subscription(String, "/robot_description",
+        subscription = self.create_subscription(String, "robot_description",
                                                 lambda msg: received.append(msg.data), qos)
-        self.get_logger().info(f"waiting up to {timeout:g} s for /robot_description")
+        topic = subscription.topic_name
+        self.get_logger().info(f"waiting up to {timeout:g} s for {topic}")
         deadline = time.monotonic() + timeout
         while not received and time.monotonic() < deadline and self.context.ok():
             rclpy.spin_once(self, timeout_sec=0.1)
         self.destroy_subscription(subscription)
         if not received:
             raise StartupError(f"parameter robot_description is empty and nothing arrived on "
-                               f"/robot_description within robot_description_timeout = "
-                               f"{timeout:g} s")
+                               f"{topic} within robot_description_timeout = {timeout:g} s")
         return received[0]
 
     def _robot_from_urdf(self, urdf, base, tip, where, given):
@@ -477,13 +517,19 @@ class PsoIkNode(Node):
 
     # ---------------------------------------------------------------- service
 
-    def _seed(self, solver, requested):
-        """Requested seed, else the last solution, else mid-range (n,) [rad]."""
-        if len(requested):
-            return solver.check_seed(np.asarray(requested, dtype=float))
-        with self._lock:
-            last = self._last_solution
-        return self.robot.mid if last is None else last
+    def start_of(self, request, config: NodeConfig) -> Start:
+        """Where a request starts (its seed, its seed_state, else the current state; see
+        :class:`.robot_state.RobotState`); ValueError naming what is wrong with its seed."""
+        return self.state.start(request.seed, request.seed_state, config["joint_state_timeout"],
+                                self._inside_limits)
+
+    def _inside_limits(self, q) -> np.ndarray:
+        return self.serving().service_solver.check_seed(q)
+
+    def seed_of(self, start: Start) -> np.ndarray:
+        """The solver's seed of a start (n,) [rad]: a measured state a hair outside a limit
+        (an encoder at its stop) is moved onto it."""
+        return np.clip(start.q, self.robot.lower, self.robot.upper)
 
     @guarded("solve_ik", _service_error)
     def _on_solve_ik(self, request, response):
@@ -493,7 +539,8 @@ class PsoIkNode(Node):
         try:
             target = pose_to_matrix(request.target, config["quaternion_norm_tolerance"],
                                     what="target")
-            seed = self._seed(solver, request.seed)
+            start = self.start_of(request, config)
+            seed = self.seed_of(start)
             objectives = config.objectives(request.mode)
             count = max(1, request.max_solutions)
             if count > config["max_solutions_limit"]:
@@ -512,10 +559,7 @@ class PsoIkNode(Node):
                                         distinct=config["solutions_distinct"], mode=objectives,
                                         avoid_collisions=avoid)
         result = results[0]
-        if result.success:
-            with self._lock:
-                self._last_solution = result.q
-            self._markers_dirty = True
+        response.seed_source = start.source
         stamp = self.get_clock().now().to_msg()
         response.success = result.success
         outcome = ("solved" if result.success
@@ -617,15 +661,15 @@ class PsoIkNode(Node):
 
     @guarded("collision markers", lambda node, exc: None)
     def _on_marker_timer(self):
-        if self._markers_dirty:
+        q = self.state.current(self.config()["joint_state_timeout"]).q
+        if self._markers_q is None or np.max(np.abs(q - self._markers_q)) > MARKER_MOVE:
             self._publish_collision_markers()
 
     def _publish_collision_markers(self):
-        """~/collision_markers: the robot's capsules where it is taken to be (the last solution,
-        else mid-range) and the world objects."""
-        self._markers_dirty = False
-        with self._lock:
-            q = self.robot.mid if self._last_solution is None else self._last_solution
+        """~/collision_markers: the robot's capsules at its current state (joint_states, else
+        the last trajectory's end, else mid-range) and the world objects."""
+        q = self.state.current(self.config()["joint_state_timeout"]).q
+        self._markers_q = q
         robot = [] if self.collision is None else self.collision.world_capsules(q)
         objects = [(e.name, c) for e in self._objects.values() for c in e.capsules]
         self._collision_markers_pub.publish(collision_markers(
@@ -662,14 +706,10 @@ class PsoIkNode(Node):
         """Counts running work, so that shutdown can wait for it."""
         return self._in_flight
 
-    def path_seed(self, requested) -> np.ndarray:
-        """Where a Path starts [rad]: the requested configuration (ValueError naming what is
-        wrong with it), else the node's last solution, else mid-range."""
-        if len(requested):
-            seed = self.serving().service_solver.check_seed(np.asarray(requested, dtype=float))
-            return seed
-        with self._lock:
-            return self.robot.mid if self._last_solution is None else self._last_solution
+    def path_start(self, request, config: NodeConfig) -> Start:
+        """Where a Path of the service or the action starts: its seed, its seed_state, else the
+        current state (ValueError naming what is wrong with its seed)."""
+        return self.start_of(request, config)
 
     def path_status(self, msg: Path) -> PathStatus:
         """A fresh PathStatus for a Path: its pose count, stamped now, in its frame."""
@@ -680,35 +720,57 @@ class PsoIkNode(Node):
 
     @guarded("path", _path_error)
     def _answer_path(self, msg: Path):
-        """A Path from the topic: planned from the last solution; the trajectory published
-        when complete (or, with allow_partial_path, its solved prefix); the robot is then
-        taken to be at its last point."""
+        """A Path from the topic: planned from the current state; the trajectory published
+        when complete (or, with allow_partial_path, its solved prefix), and with the execute
+        parameter sent to controller_action; its end is then the fallback state."""
         status = self.path_status(msg)
         serving = self.serving()
-        with self._lock:
-            seed = self.robot.mid if self._last_solution is None else self._last_solution
-        planned = self.plan_message(msg, status, serving.config, serving.path_solver, seed,
-                                    serving.config["allow_partial_path"], self._stopping.is_set)
+        config = serving.config
+        start = self.state.current(config["joint_state_timeout"])
+        planned = self.plan_message(msg, status, config, serving.path_solver, start,
+                                    config["allow_partial_path"], self._stopping.is_set)
         if planned is not None:
             self._trajectory_pub.publish(planned.trajectory)
-            with self._lock:
-                self._last_solution = planned.last
-            self._markers_dirty = True
+            if config["execute"]:
+                self.execute(planned, status, self._stopping.is_set)
+            else:
+                self.state.trajectory_ended_at(planned.last)
         self._status_pub.publish(status)
+
+    def execute(self, planned: Planned, status: PathStatus, cancelled, feedback=None) -> None:
+        """Send a planned trajectory to controller_action and wait for the controller's answer
+        (``cancelled()`` true cancels its goal); fills status.executed and execution_*."""
+        log = self.get_logger()
+        outcome = self._planning.execution.execute(planned.trajectory, feedback=feedback,
+                                                   cancelled=cancelled,
+                                                   server_timeout=self.config()[
+                                                       "controller_timeout"])
+        status.executed = outcome.executed
+        status.execution_error_code = outcome.error_code
+        status.execution_message = outcome.message
+        if outcome.executed and outcome.error_code == 0:
+            self.state.trajectory_ended_at(planned.last)
+            log.info(f"path executed: {outcome.message}")
+        else:
+            log.error(f"path not executed: {outcome.message}")
 
     def _refuse(self, status, reason):
         status.message = f"refused: {reason}"
         self.get_logger().error(f"path {status.message}")
 
     def plan_message(self, msg: Path, status: PathStatus, config: NodeConfig, solver: IkSolver,
-                     seed, partial: bool, stop, progress=None) -> "Planned | None":
+                     start: Start, partial: bool, stop, progress=None) -> "Planned | None":
         """The one planning function of the ~/path topic, the ~/plan_path service and the
-        ~/plan_cartesian_path action: checks the Path, plans it from ``seed`` (n,) [rad]
-        (:func:`.core.plan_path`), fills ``status``, publishes the markers, and returns the
-        timed trajectory of the solved points (all of them, or with ``partial`` the solved
-        prefix of an incomplete plan), or None. ``stop()`` ends planning within one pose
-        (PlanAborted); ``progress(poses)`` reports poses planned."""
+        ~/plan_cartesian_path action: checks the Path, plans it from ``start`` (the robot's
+        state, (n,) [rad]) (:func:`.core.plan_path`), fills ``status``, publishes the markers,
+        and returns the timed trajectory from ``start`` (point 0, at time 0), through an
+        approach segment when the first pose's solution is more than start_tolerance away, to
+        the solved points (all of them, or with ``partial`` the solved prefix of an incomplete
+        plan), or None. ``stop()`` ends planning within one pose (PlanAborted);
+        ``progress(poses)`` reports poses planned."""
         log = self.get_logger()
+        status.seed_source = start.source
+        seed = self.seed_of(start)
         frame = msg.header.frame_id
         if frame not in ("", self.robot.base_frame):
             return self._refuse(status, f"header.frame_id '{frame}' is not the robot's base "
@@ -762,15 +824,24 @@ class PsoIkNode(Node):
             return None
         q = np.array(solved)
         try:
-            timed, timing = self._times(msg, q, config)
-        except ValueError as exc:
+            approach = self._approach(start.q, q[0], config, solver)
+            begin = config["start_time"] if approach is None else approach.duration
+            timed, timing = self._times(msg, q, config, begin)
+            points, timed = self._from_start(start.q, approach, q, timed)
+        except ValueError as exc:                   # core.approach.ApproachRefused included
             return self._refuse(status, str(exc))
-        trajectory = joint_trajectory(self.robot.joint_names, q, timed.times,
+        trajectory = joint_trajectory(self.robot.joint_names, points, timed.times,
                                       self.robot.base_frame, timed.velocities,
                                       timed.accelerations)
+        if approach is not None:
+            status.approach_max_joint_move = approach.max_joint_move
+            status.approach_duration = approach.duration
+            timing += (f"; approach from the {start.source} state: largest joint move "
+                       f"{approach.max_joint_move:.3f} rad in {approach.duration:.3f} s"
+                       + (" around an obstacle" if approach.detour else ""))
         status.published = True
         status.message = (f"solved {len(solved)} of {len(target_array)} poses in "
-                          f"{status.solve_time:.3f} s ({how}); {len(q)} points over "
+                          f"{status.solve_time:.3f} s ({how}); {len(points)} points over "
                           f"{timed.times[-1]:.3f} s ({timing}); largest tool deviation "
                           f"{1e3 * plan.max_deviation:.3g} mm")
         if complete:
@@ -779,12 +850,60 @@ class PsoIkNode(Node):
             log.warning(f"path: {status.message}")
         return Planned(trajectory, q[-1])
 
-    def _times(self, msg: Path, q: np.ndarray, config: NodeConfig):
-        """TimedPath of the points (times [s], velocities, accelerations), and how it was chosen:
-        the pose stamps when they strictly increase, else the fastest timing within
-        velocity_scaling and acceleration_scaling of the robot's limits (velocity only when
-        the robot has no max_acceleration)."""
-        start = config["start_time"]
+    def _approach(self, start: np.ndarray, first: np.ndarray, config: NodeConfig,
+                  solver: IkSolver) -> "Approach | None":
+        """The approach segment from the start state to the first pose's solution (n,) [rad],
+        or None when they are within start_tolerance. ValueError naming the distance when the
+        approach parameter is false, or why no approach was found (ApproachRefused)."""
+        gap = np.abs(first - start)
+        joint = int(np.argmax(gap))
+        if gap[joint] <= config["start_tolerance"]:
+            return None
+        if not config["approach"]:
+            raise ValueError(f"the first pose's solution is {gap[joint]:.4g} rad from the start "
+                             f"state in {self.robot.joint_names[joint]}, more than "
+                             f"start_tolerance = {config['start_tolerance']:g} rad, and approach "
+                             "is false (set it true to prepend an approach segment)")
+        if self.robot.max_acceleration is None:
+            raise ValueError("an approach segment needs robot.max_acceleration (toppra times "
+                             "it): set it, or start the Path within start_tolerance")
+        return plan_approach(self.robot, self.seed_of(Start(start, "")), first,
+                             model=solver.collision_checks(True),
+                             margin=solver.collision_margin, check_step=APPROACH_CHECK_STEP,
+                             timeout=config["approach_timeout"],
+                             rng=self.planning_rng.integers(2 ** 63),
+                             max_velocity=self.robot.max_velocity,
+                             max_acceleration=self.robot.max_acceleration,
+                             velocity_scaling=config["velocity_scaling"],
+                             acceleration_scaling=config["acceleration_scaling"])
+
+    def _from_start(self, start: np.ndarray, approach, q: np.ndarray, timed: TimedPath):
+        """The trajectory's points and timing: the start state at time 0, the approach (which
+        ends at q[0] at rest when the path begins), then the path's points q (N, n)."""
+        if approach is not None:
+            points = np.vstack([start[None], approach.q[1:], q[1:]])
+            times = np.concatenate([approach.times, timed.times[1:]])
+            joined = [None if timed.velocities is None else
+                      np.vstack([a, p[1:]]) for a, p in ((approach.velocities, timed.velocities),
+                                                         (approach.accelerations,
+                                                          timed.accelerations))]
+        else:
+            if timed.times[0] <= 0.0:               # start_time 0: the path starts at once
+                points, times = np.vstack([start[None], q[1:]]), timed.times
+                return points, dataclasses.replace(timed, times=times)
+            points = np.vstack([start[None], q])
+            times = np.concatenate([[0.0], timed.times])
+            rest = np.zeros((1, q.shape[1]))
+            joined = [None if v is None else np.vstack([rest, v])
+                      for v in (timed.velocities, timed.accelerations)]
+        return points, dataclasses.replace(timed, times=times, velocities=joined[0],
+                                           accelerations=joined[1])
+
+    def _times(self, msg: Path, q: np.ndarray, config: NodeConfig, start: float):
+        """TimedPath of the points (times [s] from ``start``, velocities, accelerations), and
+        how it was chosen: the pose stamps when they strictly increase, else the fastest timing
+        within velocity_scaling and acceleration_scaling of the robot's limits (velocity only
+        when the robot has no max_acceleration)."""
         stamps = np.array([time_to_seconds(p.header.stamp) for p in msg.poses[:len(q)]])
         vmax, amax = self.robot.max_velocity, self.robot.max_acceleration
         if len(q) > 1 and np.all(np.diff(stamps) > 0):

@@ -101,7 +101,8 @@ SPECS: tuple[Spec, ...] = (
          read_only=True),
     Spec("robot_description", str, "", "the robot's URDF (expanded XML, as robot_state_publisher "
          "takes it); when set it defines the robot and robot_config and the DH robot.* are not "
-         "used. Empty with base_link and tip_link set: read from the /robot_description topic",
+         "used. Empty with base_link and tip_link set: read from the robot_description topic "
+         "(relative: <namespace>/robot_description)",
          read_only=True),
     Spec("base_link", str, "", "root link of the IK chain in robot_description", read_only=True),
     Spec("tip_link", str, "", "tool link of the IK chain in robot_description", read_only=True),
@@ -109,7 +110,7 @@ SPECS: tuple[Spec, ...] = (
          "<disable_collisions> link pairs are never checked for collisions. Empty: none",
          read_only=True),
     Spec("robot_description_timeout", float, 10.0, "how long start-up waits for the "
-         "/robot_description topic [s]", read_only=True, check=_positive, range="> 0"),
+         "robot_description topic [s]", read_only=True, check=_positive, range="> 0"),
     Spec("rng_seed", int, -1, "random seed of the swarms; -1 draws one. Read-only: a fixed seed "
          "makes a node's answers repeat for the same request sequence", read_only=True,
          check=_at_least(-1), range=">= -1"),
@@ -160,8 +161,27 @@ SPECS: tuple[Spec, ...] = (
          "requested segment between consecutive Path poses, checked at joint-space "
          "interpolation points (where the controller goes) [m]; an edge that strays more is "
          "dropped from the planner's graph", check=_positive, range="> 0"),
-    Spec("start_time", float, 0.5, "time_from_start of the first trajectory point [s]",
+    Spec("start_time", float, 0.5, "time_from_start of the first pose's point when it is "
+         "within start_tolerance of the start state (point 0, at time 0) [s]",
          check=_non_negative, range=">= 0"),
+    Spec("joint_state_timeout", float, 1.0, "a joint_states message older than this is not "
+         "the current state [s]: empty seeds and Paths then start from the last executed or "
+         "published trajectory's end, else mid-range", check=_positive, range="> 0"),
+    Spec("start_tolerance", float, 0.01, "largest joint difference [rad] between the start "
+         "state and the first pose's solution that needs no approach segment",
+         check=_non_negative, range=">= 0"),
+    Spec("approach", bool, True, "prepend an approach segment in joint space (collision-"
+         "checked, timed by toppra) when the first pose's solution is more than "
+         "start_tolerance from the start state; false: such a Path is refused"),
+    Spec("approach_timeout", float, 0.5, "time budget of the approach's way around an "
+         "obstacle [s]", check=_positive, range="> 0"),
+    Spec("execute", bool, False, "send each trajectory planned from the ~/path topic to "
+         "controller_action (PlanPath and the action have their own execute field)"),
+    Spec("controller_action", str, "joint_trajectory_controller/follow_joint_trajectory",
+         "control_msgs/action/FollowJointTrajectory server that executes trajectories "
+         "(relative names resolve in the node's namespace)", read_only=True),
+    Spec("controller_timeout", float, 2.0, "how long an execution waits for controller_action "
+         "to be available [s]", check=_positive, range="> 0"),
     Spec("pso.preset", str, "default", "PSO preset; pso.<field> values override it",
          check=_one_of(tuple(PRESETS)), range=" / ".join(PRESETS)),
     *(Spec(f"pso.{f.name}", type(getattr(_PSO_DEFAULTS, f.name)), None,

@@ -7,8 +7,14 @@ Both run on a helper node of the same process, ``<node>_planning``, spun by a mu
 executor in a thread of its own, so that the main node's single-threaded executor keeps
 answering ``~/solve_ik`` while a long Path is planned (the kernels release the interpreter
 lock). Both call the node's one planning function, :meth:`.node.PsoIkNode.plan_message`, as
-the ``~/path`` topic does; the service and the action plan, they do not move the robot: the
-node's last solution stays as it was.
+the ``~/path`` topic does, from the request's seed, else the robot's current state. With
+``execute`` they send the trajectory to the node's ``controller_action`` and answer when the
+controller has finished; the action's feedback then says "executing" and carries the
+controller's. The FollowJointTrajectory client lives on this helper node too.
+
+The helper node takes the process's command-line arguments (``-r`` remaps apply to its
+services) with its own name; it logs through the owner's logger (``pso_ik.planning``), so
+``--log-level pso_ik:=debug`` reaches it.
 """
 from __future__ import annotations
 
@@ -25,6 +31,7 @@ from pso_ik_interfaces.msg import PathStatus
 from pso_ik_interfaces.srv import PlanPath
 
 from .core import IkSolver
+from .execution import TrajectoryExecution
 
 FEEDBACK_PERIOD = 0.05          # [s] between feedback messages of a goal (and at its end)
 PLANNING_THREADS = 4            # concurrent service calls and goals, cancel requests included
@@ -36,13 +43,20 @@ class PlanningServer:
     def __init__(self, owner):
         self.owner = owner
         name = owner.get_fully_qualified_name()
-        # not the process's remappings (-r __node:=...), which would give it the owner's name:
-        # its name and namespace follow the owner's
-        self.node = rclpy.create_node(f"{owner.get_name()}_planning",
-                                      namespace=owner.get_namespace(), context=owner.context,
-                                      use_global_arguments=False,
-                                      start_parameter_services=False)
+        # the process's remappings apply to its services; its own name and namespace (local
+        # arguments win over global ones) keep a -r __node:=... of the owner off it
+        namespace = owner.get_namespace()
+        self.node = rclpy.create_node(
+            f"{owner.get_name()}_planning", namespace=namespace, context=owner.context,
+            cli_args=["--ros-args", "-r", f"__node:={owner.get_name()}_planning",
+                      "-r", f"__ns:={namespace}"],
+            start_parameter_services=False)
+        self.log = owner.get_logger().get_child("planning")
         group = ReentrantCallbackGroup()
+        # the controller's client, on this node: its answers arrive while a Path thread or a
+        # planning call waits for them
+        self.execution = TrajectoryExecution(
+            self.node, owner.config()["controller_action"], callback_group=group)
         self.node.create_service(PlanPath, f"{name}/plan_path", self._on_plan_path,
                                  callback_group=group)
         self._action = ActionServer(self.node, PlanCartesianPath, f"{name}/plan_cartesian_path",
@@ -61,7 +75,7 @@ class PlanningServer:
             try:
                 self._executor.spin_once(timeout_sec=0.1)
             except Exception as exc:  # noqa: BLE001 - never end the planning thread
-                self.node.get_logger().error(f"planning executor: {exc!r}")
+                self.log.error(f"planning executor: {exc!r}")
 
     def stop(self, timeout: float = 1.5) -> bool:
         """End the planning thread (a goal or call in progress stops at its next pose)."""
@@ -78,27 +92,35 @@ class PlanningServer:
             rng = self.owner.planning_rng.integers(2 ** 63)
         return self.owner.make_solver(serving.config, rng, serving.world)
 
-    def _plan(self, path, seed, stop, progress=None):
-        """(trajectory or None, status) of one Path, by the node's planning function."""
+    def _plan(self, request, stop, progress=None, feedback=None):
+        """(trajectory or None, status) of one request's Path, by the node's planning function,
+        executed by the controller when the request says so."""
         owner = self.owner
+        path = request.path
         status = owner.path_status(path)
         serving = owner.serving()
         try:
-            seed = owner.path_seed(seed)
+            start = owner.path_start(request, serving.config)
         except ValueError as exc:
-            owner._refuse(status, str(exc))
+            status.message = f"refused: {exc}"
+            self.log.error(f"path {status.message}")
             return None, status
         with owner.in_flight:
             planned = owner.plan_message(path, status, serving.config, self._solver(serving),
-                                         seed, True, stop, progress)
+                                         start, True, stop, progress)
+            if planned is not None and request.execute:
+                if status.fraction < 1.0:
+                    status.execution_message = ("not executed: the Path was not solved "
+                                                "completely")
+                else:
+                    owner.execute(planned, status, stop, feedback)
         return (None if planned is None else planned.trajectory), status
 
     def _on_plan_path(self, request, response):
         try:
-            trajectory, status = self._plan(request.path, request.seed,
-                                            self.owner.stopping.is_set)
+            trajectory, status = self._plan(request, self.owner.stopping.is_set)
         except Exception as exc:  # noqa: BLE001 - answered, never raised into the executor
-            self.node.get_logger().error(f"plan_path failed: {exc!r}")
+            self.log.error(f"plan_path failed: {exc!r}")
             status = PathStatus(poses=len(request.path.poses), first_failed_index=-1,
                                 message=f"internal error: {exc!r}")
             trajectory = None
@@ -121,16 +143,23 @@ class PlanningServer:
                 last[0] = now
                 goal_handle.publish_feedback(PlanCartesianPath.Feedback(
                     poses_planned=int(done), poses=poses,
-                    fraction=float(done) / poses if poses else 0.0))
+                    fraction=float(done) / poses if poses else 0.0, stage="planning"))
+
+        def executing(controller):
+            """The controller's FollowJointTrajectory feedback, passed on."""
+            goal_handle.publish_feedback(PlanCartesianPath.Feedback(
+                poses_planned=poses, poses=poses, fraction=1.0, stage="executing",
+                joint_names=list(controller.joint_names), desired=controller.desired,
+                actual=controller.actual, error=controller.error))
 
         def stop():
             return goal_handle.is_cancel_requested or self.owner.stopping.is_set()
 
         result = PlanCartesianPath.Result()
         try:
-            trajectory, status = self._plan(request.path, request.seed, stop, progress)
+            trajectory, status = self._plan(request, stop, progress, executing)
         except Exception as exc:  # noqa: BLE001
-            self.node.get_logger().error(f"plan_cartesian_path failed: {exc!r}")
+            self.log.error(f"plan_cartesian_path failed: {exc!r}")
             status = PathStatus(poses=poses, first_failed_index=-1,
                                 message=f"internal error: {exc!r}")
             trajectory = None
@@ -140,7 +169,8 @@ class PlanningServer:
         if goal_handle.is_cancel_requested:
             status.message = f"canceled: {status.message}"
             goal_handle.canceled()
-        elif status.message.startswith(("refused", "internal error")):
+        elif status.message.startswith(("refused", "internal error")) or (
+                request.execute and not (status.executed and status.execution_error_code == 0)):
             goal_handle.abort()
         else:
             goal_handle.succeed()

@@ -80,3 +80,17 @@ def circle_path(start: np.ndarray, radius: float = 0.1, points: int = 100,
     phi = np.arange(points) / points * 2.0 * np.pi
     positions = centre + radius * (np.sin(phi)[:, None] * u - np.cos(phi)[:, None] * v)
     return _poses(start, positions)
+
+
+def polyline_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """The distance [m] of each of ``points`` (M, 3) from the polyline through ``polyline``
+    (N, 3) (its segments between consecutive vertices; one vertex: that point)."""
+    points, polyline = np.asarray(points, dtype=float), np.asarray(polyline, dtype=float)
+    if len(polyline) == 1:
+        return np.linalg.norm(points - polyline[0], axis=1)
+    a, b = polyline[:-1], polyline[1:]                              # (S, 3)
+    ab = b - a
+    length2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+    t = np.clip(np.einsum("msk,sk->ms", points[:, None] - a[None], ab) / length2, 0.0, 1.0)
+    nearest = a[None] + t[..., None] * ab[None]                     # (M, S, 3)
+    return np.min(np.linalg.norm(points[:, None] - nearest, axis=2), axis=1)
