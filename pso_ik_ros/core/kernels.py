@@ -47,6 +47,13 @@ CONV_PAPER, CONV_SHEPPERD = 0, 1
 SLOW_RATIO = 0.1
 SLOW_PENALTY = 4.0
 FAST_SEED_ITERATIONS = 8
+# Constants that kernels pass to other kernels, typed as serving passes them (int64, bool): a
+# Python literal (0, False, FIRST) would compile the callee once more for Literal[int](0), and
+# each extra signature of the LM costs seconds of the first start. numpy scalars are not
+# literals, so every caller shares one signature.
+_ZERO, _ONE = np.int64(0), np.int64(1)
+_FALSE, _TRUE = np.bool_(False), np.bool_(True)
+_FIRST, _EVERY, _FAST = np.int64(FIRST), np.int64(EVERY), np.int64(FAST)
 
 
 # ------------------------------------------------------------------------------- random
@@ -270,7 +277,7 @@ def pose_errors(targets, poses, position, angle):
     one = targets.shape[0] == 1
     for p in range(poses.shape[0]):
         _, position[p], angle[p] = _residual(targets[0] if one else targets[p], poses[p], 1.0,
-                                             True, err)
+                                             _TRUE, err)
 
 
 # ------------------------------------------------------------------------------- quaternions
@@ -452,8 +459,8 @@ def _evaluate(links, prismatic, target, cfg, q, tips, jac, err, scal, r, scratch
     """FK, Jacobian and residual of row r into its state (cost, errors, solved flag)."""
     t, cs, fr = scratch
     _chain(links, prismatic, q[r:r + 1], t, cs, fr)
-    _tip(t, 0, tips[r])
-    _jacobian(prismatic, fr, t, 0, jac[r])
+    _tip(t, _ZERO, tips[r])
+    _jacobian(prismatic, fr, t, _ZERO, jac[r])
     _score(target, cfg, tips, err, scal, r)
 
 
@@ -530,7 +537,7 @@ def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, 
     shrink = cfg[C_MAX_STEP] / largest if largest > cfg[C_MAX_STEP] else 1.0
     for j in range(n):
         wq[0, j] = min(max(q[r, j] + step[j] * shrink, lower[j]), upper[j])
-    _evaluate(links, prismatic, target, cfg, wq, wtip, wjac, werr, wscal, 0, scratch)
+    _evaluate(links, prismatic, target, cfg, wq, wtip, wjac, werr, wscal, _ZERO, scratch)
     old = scal[r, S_COST]
     better = wscal[0, S_COST] < old
     damping = scal[r, S_DAMPING]
@@ -541,7 +548,7 @@ def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, 
         if cfg[C_RESTART] > 0.0 and damping > 1e2:     # a fresh random start, whatever its cost
             for j in range(n):
                 wq[0, j] = lower[j] + uniform(rng) * (upper[j] - lower[j])
-            _evaluate(links, prismatic, target, cfg, wq, wtip, wjac, werr, wscal, 0, scratch)
+            _evaluate(links, prismatic, target, cfg, wq, wtip, wjac, werr, wscal, _ZERO, scratch)
             better = True
             damping = cfg[C_DAMPING]
             scal[r, S_SLOW] = -1.0            # counted up to 0 below: a new row
@@ -597,7 +604,7 @@ def _lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng,
             if scal[0, S_ITERATIONS] >= cap:
                 break
             fast = _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal,
-                               rng, 0, w)
+                               rng, _ZERO, w)
             if scal[0, S_SOLVED] > 0.0:
                 return 0
             if not fast:
@@ -745,7 +752,7 @@ def first_batch(links, prismatic, limits, target, cfg, seeded, features, library
     t, cost = np.empty((12, 1)), np.empty(1)
     for e in range(12):
         t[e, 0] = tips[i, e // 4, e % 4]
-    _costs(target, t, 1, objective[0], objective[1], objective[2], cost)
+    _costs(target, t, _ONE, objective[0], objective[1], objective[2], cost)
     return answer, started, iterations, i, cost[0]
 
 
@@ -764,21 +771,22 @@ def _first_batch(links, prismatic, limits, target, cfg, seeded, features, librar
     w = _workspace(q.shape[1])
     scratch = w[9]
     if seeded:
-        _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, 0, 1, False, scratch)
-        if _lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, 1,
-                   budget, FAST, w) == 0:
+        _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, _ZERO, _ONE, _FALSE,
+                 scratch)
+        if _lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, _ONE,
+                   budget, _FAST, w) == 0:
             return 0, 1
         first = 1
     count = k - first
     if count == 0:
         return _lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, k,
-                       budget, FIRST, w), k
+                       budget, _FIRST, w), k
     n = q.shape[1]
     if features.shape[1] == 0:
         for r in range(first, k):
             for j in range(n):
                 q[r, j] = limits[0, j] + uniform(rng) * (limits[1, j] - limits[0, j])
-        _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, False,
+        _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, _FALSE,
                  scratch)
     else:
         probe = np.zeros(13)       # |p - p_t|^2 + w (3 - R : R_t), less the constant terms
@@ -795,10 +803,10 @@ def _first_batch(links, prismatic, limits, target, cfg, seeded, features, librar
             q[r] = library_q[i]
             tips[r] = library_tips[i]
             jac[r] = library_jac[i]
-        _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, True,
+        _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, _TRUE,
                  scratch)
     return _lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, k,
-                   budget, FIRST, w), k
+                   budget, _FIRST, w), k
 
 
 # ------------------------------------------------------------------------------- self-motion
@@ -844,7 +852,7 @@ def self_motion(links, prismatic, limits, q, gain, position_only):
         if not any_near:
             continue
         _chain(links, prismatic, q[b:b + 1], t, cs, fr)
-        _jacobian(prismatic, fr, t, 0, jac)
+        _jacobian(prismatic, fr, t, _ZERO, jac)
         _null_space(jac, m, n, pull, a, y, step)
         for j in range(n):
             q[b, j] = min(max(q[b, j] + step[j], lower[j]), upper[j])
@@ -888,14 +896,14 @@ def smooth_path(links, prismatic, limits, targets, cfg, q, weights, seed, seed_w
                 for j in range(n):
                     g[j] += 0.5 * seed_weight * (seed[j] - q[0, j])
             _chain(links, prismatic, q[i:i + 1], t, cs, fr)
-            _jacobian(prismatic, fr, t, 0, jac)
+            _jacobian(prismatic, fr, t, _ZERO, jac)
             _null_space(jac, m, n, g, a, y, pg)
             for j in range(n):
                 rq[0, j] = min(max(q[i, j] + pg[j], lower[j]), upper[j])
-            _lm_init(links, prismatic, targets[i], cfg, rq, rtips, rjac, rerr, rscal, 0, 1,
-                     False, work[9])
+            _lm_init(links, prismatic, targets[i], cfg, rq, rtips, rjac, rerr, rscal, _ZERO, _ONE,
+                     _FALSE, work[9])
             _lm_run(links, prismatic, limits, targets[i], cfg, rq, rtips, rjac, rerr, rscal,
-                    no_restarts, 1, int(cfg[C_MAX_ITER]), EVERY, work)
+                    no_restarts, _ONE, int(cfg[C_MAX_ITER]), _EVERY, work)
             if rscal[0, S_SOLVED] == 0.0:
                 continue
             old = 0.0
@@ -990,7 +998,7 @@ def objective_values(links, prismatic, limits, q, ref, weights, position_only, o
     for b in range(q.shape[0]):
         if weights[W_MANIPULABILITY] != 0.0:
             _chain(links, prismatic, q[b:b + 1], t, cs, fr)
-            _jacobian(prismatic, fr, t, 0, jac)
+            _jacobian(prismatic, fr, t, _ZERO, jac)
         out[b] = _objective(q[b], jac, limits, ref, weights, m, a)
 
 
@@ -1036,7 +1044,7 @@ def _gradient(links, prismatic, limits, q, ref, weights, m, g, scratch):
                 else -MANIPULABILITY_STEP
             lanes[k + 1, k] += h
         _chain(links, prismatic, lanes, t, cs, fr)
-        _jacobian(prismatic, fr, t, 0, jac)
+        _jacobian(prismatic, fr, t, _ZERO, jac)
         base = _manipulability(jac, m, n, a)
         for k in range(n):
             _jacobian(prismatic, fr, t, k + 1, jac)
@@ -1109,10 +1117,10 @@ def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, 
         state[0] += 1.0
         for p in range(p_count):
             mq[p] = x[p]
-        _lm_init(links, prismatic, target, project, mq, mtips, mjac, merr, mscal, 0, p_count,
-                 False, work[9])
+        _lm_init(links, prismatic, target, project, mq, mtips, mjac, merr, mscal, _ZERO, p_count,
+                 _FALSE, work[9])
         _lm_run(links, prismatic, limits, target, project, mq, mtips, mjac, merr, mscal, rng,
-                p_count, p_count * int(project[C_MAX_ITER]), EVERY, work)
+                p_count, p_count * int(project[C_MAX_ITER]), _EVERY, work)
         for p in range(p_count):
             x[p] = mq[p]
             clear_now[p] = np.inf
@@ -1139,10 +1147,10 @@ def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, 
                 for j in range(n):
                     dq[0, j] = min(max(mq[p, j] - step[p] * pg[j] / largest, lower[j]),
                                    upper[j])
-                _lm_init(links, prismatic, target, descent_cfg, dq, dtips, djac, derr, dscal, 0,
-                         1, False, work[9])
+                _lm_init(links, prismatic, target, descent_cfg, dq, dtips, djac, derr, dscal,
+                         _ZERO, _ONE, _FALSE, work[9])
                 _lm_run(links, prismatic, limits, target, descent_cfg, dq, dtips, djac, derr,
-                        dscal, rng, 1, int(descent_cfg[C_MAX_ITER]), EVERY, work)
+                        dscal, rng, _ONE, int(descent_cfg[C_MAX_ITER]), _EVERY, work)
                 fd, cd, pend = np.inf, np.inf, 0.0
                 if dscal[0, S_SOLVED] > 0.0:
                     fd = _objective(dq[0], djac[0], limits, ref, weights, m, a)
@@ -1380,10 +1388,10 @@ def swarm_run(links, prismatic, limits, target, objective, conversion, weight, p
             nearest_rows(best_cost.reshape(1, p_count), np.ones(1), elite_count, elite)
             for k in range(elite_count):
                 mq[k] = best_x[elite[k]]
-            _lm_init(links, prismatic, target, cfg, mq, mtips, mjac, merr, mscal, 0, elite_count,
-                     False, work[9])
+            _lm_init(links, prismatic, target, cfg, mq, mtips, mjac, merr, mscal, _ZERO,
+                     elite_count, _FALSE, work[9])
             solved = _lm_run(links, prismatic, limits, target, cfg, mq, mtips, mjac, merr, mscal,
-                             rng, elite_count, elite_count * int(cfg[C_MAX_ITER]), FIRST, work)
+                             rng, elite_count, elite_count * int(cfg[C_MAX_ITER]), _FIRST, work)
             _chain(links, prismatic, mq, t, cs, none)
             _costs(target, t, elite_count, objective, conversion, weight, cost)
             for k in range(elite_count):
