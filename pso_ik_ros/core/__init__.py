@@ -19,6 +19,7 @@ from .rotations import matrix_from_quaternion, quaternion_from_matrix, rotation_
 from .modes import MODES, Objectives, SearchParams
 from .solver import IkResult, IkSolver, path_joint_steps
 from .planner import PathPlan, PlanAborted, PlannerParams, plan_path
+from .approach import Approach, ApproachRefused, plan_approach
 from .targets import random_targets, tool_down_targets
 from .timing import (TimedPath, peak_velocity_ratio, sample_quintic, time_from_stamps,
                      time_parameterize, velocity_limited_times)
@@ -35,4 +36,5 @@ __all__ = [
     "flat_parameters", "read_ros_parameters", "robot_file", "MODES", "Objectives",
     "SearchParams", "PathPlan", "PlanAborted", "PlannerParams", "plan_path",
     "make_distance_cost", "make_limits_cost", "make_manipulability_cost",
+    "Approach", "ApproachRefused", "plan_approach",
 ]
