@@ -1,14 +1,42 @@
-"""Load every compiled kernel before a robot is served: from numba's on-disk cache, or compiled
-the first time after an install (seconds), so that no request pays for it.
+"""Load the compiled kernels before a robot is served: from numba's on-disk cache, or compiled
+the first time after an install (tens of seconds on a small machine), so that no request pays
+for it.
 
-    python -m pso_ik_ros.core.warmup [robot ...]    # compiles once; prints what it did
+    python -m pso_ik_ros.core.warmup [robot ...] [--stages solve,paths]   # what set-up runs
 
-The cache lives beside :mod:`.kernels` (``__pycache__``); every process of one install shares
-it, so the tests and CI compile at most once per run.
+The cache lives beside :mod:`.kernels` (``__pycache__``, or ``NUMBA_CACHE_DIR``); every process
+of one install shares it, so the tests and CI compile at most once per run.
+
+The warm-up runs in named stages, in this order (:data:`STAGES`); together they cover every
+kernel signature serving uses:
+
+- ``"solve"``: a default ``~/solve_ik`` (``IkSolver(robot, PsoParams.preset("default"))``,
+  seeded and unseeded, with a collision model: the clearance check, and the kernels of the
+  restarts of colliding rows), and the pose conversions;
+- ``"paths"``: a Path (:func:`.planner.plan_path` with collision: tracking, self-motion,
+  smoothing, edge checks) and its timing (:func:`.timing.time_parameterize`, imports toppra);
+- ``"modes"``: the redundancy modes' search (``mode`` other than ``speed``, ``solve_many`` /
+  ``max_solutions``), also the last resort of a default solve whose restarted rows all collide;
+- ``"swarm"``: the swarm with its memetic step and polish (a target no library start reaches);
+- ``"paper"``: the paper preset (no library, the paper's cost).
+
+The node's contract:
+
+1. ``warm_up(robot, stages=["solve"], progress=log)`` before anything is advertised;
+2. ``handle = start_background(robot, [s for s in STAGES if s != "solve"], log)``;
+3. a request that needs a stage (a Path: ``"paths"``; a mode or several solutions: ``"modes"``)
+   calls ``handle.ready(stage)``; if false it says so (log or feedback) and
+   ``handle.wait(stage, timeout)``; ``handle.error`` holds an exception of the thread.
+
+Nothing breaks if a request comes first: numba compiles a missing kernel in the call. Numba
+compiles under one global lock, so such a request waits for the background compile to let go;
+a request that calls kernels already compiled (or loaded) does not take the lock, and the
+kernels release the GIL, so the ``"solve"`` path keeps answering while the rest compiles.
 """
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from dataclasses import dataclass
 
@@ -17,54 +45,104 @@ from numba.core.registry import CPUDispatcher
 
 from . import kernels
 
+STAGES = ("solve", "paths", "modes", "swarm", "paper")
+# the kernels a stage's cold compile is told by (cache index present and current), and about
+# how long it compiles on a 2-core machine [s] (docs/cold-start.md), for the first-start line
+STAGE_KERNELS = {"solve": ("solve_first", "clearances", "lm_run"),
+                 "paths": ("smooth_path", "self_motion"),
+                 "modes": ("modes_run", "objective_values"),
+                 "swarm": ("swarm_run",),
+                 "paper": ("swarm_costs", "quaternions")}
+STAGE_SECONDS = {"solve": 30, "paths": 12, "modes": 2, "swarm": 4, "paper": 1}
+# seconds between the "still compiling" lines
+TICK = 5.0
+
 
 @dataclass(frozen=True)
 class WarmUp:
     """What :func:`warm_up` did: seconds taken; kernel signatures compiled now (0: every one
-    came from the cache) and loaded from the cache; where the cache is."""
+    came from the cache) and loaded from the cache; where the cache is; the stages run."""
 
     seconds: float
     compiled: int
     loaded: int
     cache: str
+    stages: tuple = STAGES
 
     def summary(self) -> str:
+        which = "all stages" if tuple(self.stages) == STAGES else \
+            "stage" + ("s " if len(self.stages) != 1 else " ") + ", ".join(self.stages)
         if self.compiled:
-            return (f"compiled {self.compiled} kernel signatures in {self.seconds:.1f} s (first "
-                    f"start after an install; cached in {self.cache}, later starts load them)")
-        return f"loaded {self.loaded} compiled kernels from {self.cache} in {self.seconds:.2f} s"
+            return (f"compiled {self.compiled} kernel signatures ({which}) in "
+                    f"{self.seconds:.1f} s (first start after an install; cached in "
+                    f"{self.cache}, later starts load them)")
+        return (f"loaded {self.loaded} compiled kernels ({which}) from {self.cache} in "
+                f"{self.seconds:.2f} s")
 
 
 def _dispatchers() -> list:
     return [value for value in vars(kernels).values() if isinstance(value, CPUDispatcher)]
 
 
-def _counts() -> tuple[int, int]:
+def compile_counts() -> tuple[int, int]:
+    """(signatures compiled, loaded from the cache) by every kernel so far in this process."""
     compiled = loaded = 0
     for dispatcher in _dispatchers():
-        stats = dispatcher.stats
-        loaded += sum(stats.cache_hits.values())
-        compiled += sum(stats.cache_misses.values())
+        try:
+            stats = dispatcher.stats
+            loaded += sum(stats.cache_hits.values())
+            compiled += sum(stats.cache_misses.values())
+        except RuntimeError:         # a compile in another thread changed a dict: skip it
+            pass
     return compiled, loaded
 
 
-def warm_up(robot) -> WarmUp:
-    """Run every public path into the kernels once for ``robot``, with the argument types that
-    serving uses: FK, frames, Jacobians, errors, quaternions, costs, a cold and a seeded solve,
-    a swarm with its memetic step and polish, the planner's tracking and self-motion, the
-    redundancy modes' search, collision avoidance."""
-    from .planner import track_rows              # planner -> solver -> here: import late
+def cache_is_cold(stage: str) -> bool | None:
+    """Whether ``stage`` will compile (its kernels have no current entry in numba's cache
+    index), None when that cannot be told (then it may load or compile)."""
+    try:
+        for name in STAGE_KERNELS[stage]:
+            dispatcher = getattr(kernels, name)
+            if dispatcher.signatures:
+                continue                             # in memory already
+            # numba's own check: an index written for another source stamp reads as empty
+            if not dispatcher._cache._cache_file._load_index():
+                return True
+        return False
+    except Exception:                                # numba internals moved: say both
+        return None
+
+
+# ------------------------------------------------------------------------------- stages
+
+
+def _scene(robot):
+    """(mid, a batch of two configurations, their poses, a reachable target)."""
+    mid = robot.mid
+    batch = np.stack([mid, 0.5 * (mid + robot.upper)])
+    poses = robot.fk(batch)
+    return mid, batch, poses, poses[1]
+
+
+def _collision(robot, target, radius=0.05):
+    """A tool sphere and a world ball of ``radius`` at ``target``: a solution there collides."""
+    from .collision import WORLD, Capsule, CollisionModel, Element
+    tool = Element("tool", robot.dof, (Capsule.sphere(np.zeros(3), 0.01),))
+    block = Element("block", WORLD, (Capsule.sphere(target[:3, 3], radius),))
+    return CollisionModel(robot, [tool, block])
+
+
+def _stage_solve(robot) -> None:
+    """What a default ``~/solve_ik`` runs: the checks and the first batch, the clearance of the
+    answer, the pose conversions; and the restarts of colliding rows (clearances of a batch,
+    rows started again and stepped) without the search that follows them (``"modes"``)."""
+    from .costs import make_cost_fn, pose_errors
+    from .local import LocalParams, solve_batch
     from .pso import PsoParams
     from .rotations import (matrix_from_quaternion, quaternion_from_matrix,
                             quaternion_from_matrix_paper)
     from .solver import IkSolver
-    from .costs import make_cost_fn, pose_errors
-
-    before = _counts()
-    start = time.perf_counter()
-    mid = robot.mid
-    batch = np.stack([mid, 0.5 * (mid + robot.upper)])
-    poses = robot.fk(batch)
+    mid, batch, poses, target = _scene(robot)
     robot.fk(mid)
     robot.frames(batch)
     robot.fk_and_jacobian(batch)
@@ -72,49 +150,254 @@ def warm_up(robot) -> WarmUp:
     matrix_from_quaternion(quaternion_from_matrix(poses))
     quaternion_from_matrix_paper(poses)
     make_cost_fn(poses[0], "quaternion")(poses)
-    target = poses[1]
-    for preset in ("default", "paper"):
-        solver = IkSolver(robot, PsoParams.preset(preset, max_generations=3), rng=0, timeout=1.0)
-        solver.solve(target, seed=mid)
-        solver.solve(target)
-        solver.starts(target, 2)
-    # a target no start reaches within its cap: the swarm, the memetic step and the polish run
+    far = target.copy()
+    far[:3, 3] += 10.0 * robot.max_reach                 # out of reach: answered in the kernel
+    model = _collision(robot, far)                       # pairs to check, nothing in the way
+    solver = IkSolver(robot, PsoParams.preset("default"), rng=0, timeout=1.0, collision=model)
+    solver.solve(target, seed=mid)
+    solver.solve(target)
+    solver.solve(far)
+    solver.check_seed(mid)
+    # the restart path of a colliding answer: a batch's clearances, rows started and stepped
+    model.clearance(batch)
+    solve_batch(robot, target, batch, LocalParams(), 1e-6, 1e-5,
+                rng=np.array([1], dtype=np.uint64), deadline=time.perf_counter() + 1.0,
+                clock=time.perf_counter)
+
+
+def _stage_paths(robot) -> None:
+    """A Path with collision checks and its timing (toppra)."""
+    from .modes import SearchParams
+    from .planner import plan_path, track_rows
+    from .solver import IkSolver
+    from .timing import time_parameterize
+    mid, batch, poses, target = _scene(robot)
+    track_rows(robot, target, batch, IkSolver(robot, rng=0).local, 1e-6, 1e-5)
+    plan = plan_path(IkSolver(robot, rng=0), np.stack([poses[0], poses[0]]), seed=mid)
+    avoid = IkSolver(robot, rng=0, timeout=0.01, collision=_collision(robot, target),
+                     search=SearchParams(max_generations=2))
+    plan_path(avoid, np.stack([poses[0], poses[0]]), seed=mid)
+    if robot.max_velocity is not None and robot.max_acceleration is not None:
+        q = plan.q if len(plan.q) else batch
+        time_parameterize(np.stack([q[0], 0.5 * (q[0] + batch[1]), batch[1]]),
+                          robot.max_velocity, robot.max_acceleration)
+
+
+def _stage_modes(robot) -> None:
+    """The redundancy modes' search with every joint term, and with collision penalties."""
+    from .modes import MODES, Objectives, SearchParams
+    from .solver import IkSolver
+    mid, _, _, target = _scene(robot)
+    modes = IkSolver(robot, rng=0, search=SearchParams(max_generations=2))
+    for mode in MODES:
+        modes.solve(target, seed=mid, mode=mode)
+    modes.solve_many(target, 2, mode=Objectives(distance=1.0, manipulability=1.0, limits=1.0))
+    # a target inside an obstacle: the restarts, then the penalised search
+    avoid = IkSolver(robot, rng=0, timeout=0.01, collision=_collision(robot, target),
+                     search=SearchParams(max_generations=2))
+    avoid.solve(target, seed=mid)
+    avoid.solve(target, seed=mid, mode="distance")
+
+
+def _stage_swarm(robot) -> None:
+    """A target no start reaches within its cap: the swarm, its memetic step, the polish."""
+    from .pso import PsoParams
+    from .solver import IkSolver
+    mid, _, _, target = _scene(robot)
     swarm = IkSolver(robot, PsoParams.preset("default", max_generations=10, restarts=0,
                                              start_iterations=1), rng=0, timeout=1.0)
     far = target.copy()
     far[:3, 3] *= 0.999 * robot.max_reach / max(np.linalg.norm(far[:3, 3]), 1e-9)
     swarm.solve(far, seed=mid)
-    track_rows(robot, target, batch, swarm.local, 1e-6, 1e-5)
-    # the ladder-graph planner: rungs, tracking, smoothing, the deviation check
-    from .planner import plan_path
-    plan_path(IkSolver(robot, rng=0), np.stack([poses[0], poses[0]]), seed=mid)
-    # the redundancy modes' search and its joint costs (every term in use once)
-    from .modes import MODES, Objectives, SearchParams
-    modes = IkSolver(robot, rng=0, search=SearchParams(max_generations=2))
-    for mode in MODES:
-        modes.solve(target, seed=mid, mode=mode)
-    modes.solve_many(target, 2, mode=Objectives(distance=1.0, manipulability=1.0, limits=1.0))
-    # collision avoidance: a target inside an obstacle runs the clearance checks, the rows'
-    # restarts, the penalised search and the planner's edge checks
-    from .collision import WORLD, Capsule, CollisionModel, Element
-    tool = Element("tool", robot.dof, (Capsule.sphere(np.zeros(3), 0.01),))
-    block = Element("block", WORLD, (Capsule.sphere(target[:3, 3], 0.05),))
-    model = CollisionModel(robot, [tool, block])
-    avoid = IkSolver(robot, rng=0, timeout=0.01, collision=model,
-                     search=SearchParams(max_generations=2))
-    avoid.solve(target, seed=mid)
-    avoid.solve(target, seed=mid, mode="distance")
-    plan_path(avoid, np.stack([poses[0], poses[0]]), seed=mid)
-    compiled, loaded = (now - then for now, then in zip(_counts(), before))
+
+
+def _stage_paper(robot) -> None:
+    """The paper preset (no library: random starts, the paper's cost and conversion)."""
+    from .pso import PsoParams
+    from .solver import IkSolver
+    mid, _, _, target = _scene(robot)
+    for preset in ("default", "paper"):
+        solver = IkSolver(robot, PsoParams.preset(preset, max_generations=3), rng=0, timeout=1.0)
+        solver.solve(target, seed=mid)
+        solver.solve(target)
+        solver.starts(target, 2)
+
+
+_RUNNERS = {"solve": _stage_solve, "paths": _stage_paths, "modes": _stage_modes,
+            "swarm": _stage_swarm, "paper": _stage_paper}
+
+
+def _check(stages) -> tuple:
+    stages = STAGES if stages is None else tuple(stages)
+    unknown = [s for s in stages if s not in _RUNNERS]
+    if unknown:
+        raise ValueError(f"unknown warm-up stage(s) {unknown}; stages: {', '.join(STAGES)}")
+    return stages
+
+
+class _Ticker:
+    """Calls progress every TICK seconds while a stage runs (a daemon thread)."""
+
+    def __init__(self, stage: str, progress, before: int, tick: float = TICK):
+        self._stage, self._progress, self._before, self._tick = stage, progress, before, tick
+        self._stop = threading.Event()
+        self._start = time.perf_counter()
+        self._thread = threading.Thread(target=self._run, name=f"warmup-{stage}", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.wait(self._tick):
+            count = compile_counts()[0] - self._before
+            self._progress(f"still compiling stage {self._stage!r}: "
+                           f"{time.perf_counter() - self._start:.0f} s, {count} signatures "
+                           f"so far")
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
+def run_stage(robot, stage: str, progress=None, tick: float = TICK) -> tuple[int, int, float]:
+    """Run one stage; returns (signatures compiled, loaded, seconds). ``progress(line)`` gets
+    the first-start line (before a cold stage), the ticks and the stage's end if it
+    compiled."""
+    _check([stage])
+    before = compile_counts()
+    start = time.perf_counter()
+    ticker = None
+    if progress is not None:
+        cold = cache_is_cold(stage)
+        if cold is None:
+            progress(f"loading or compiling kernels (stage {stage!r})")
+        elif cold:
+            progress(f"compiling kernels for this machine (stage {stage!r}): first start after "
+                     f"an install, about {STAGE_SECONDS[stage]} s")
+        ticker = _Ticker(stage, progress, before[0], tick)
+    try:
+        _RUNNERS[stage](robot)
+    finally:
+        if ticker is not None:
+            ticker.stop()
+    seconds = time.perf_counter() - start
+    compiled, loaded = (now - then for now, then in zip(compile_counts(), before))
+    if progress is not None and compiled:
+        progress(f"stage {stage!r} ready: compiled {compiled} kernel signatures in "
+                 f"{seconds:.1f} s")
+    return compiled, loaded, seconds
+
+
+def warm_up(robot, stages=None, progress=None) -> WarmUp:
+    """Run the kernels of ``stages`` (names of :data:`STAGES`, in that order; None: all) once
+    for ``robot`` with the argument types serving uses. ``progress(line)``: see
+    :func:`run_stage`, then one summary line (the only one on a warm cache)."""
+    stages = _check(stages)
+    start = time.perf_counter()
+    compiled = loaded = 0
+    for stage in STAGES:
+        if stage in stages:
+            c, loaded_now, _ = run_stage(robot, stage, progress)
+            compiled, loaded = compiled + c, loaded + loaded_now
     cache = _dispatchers()[0].stats.cache_path
-    return WarmUp(time.perf_counter() - start, compiled, loaded, cache)
+    result = WarmUp(time.perf_counter() - start, compiled, loaded, cache,
+                    tuple(s for s in STAGES if s in stages))
+    if progress is not None:
+        progress(result.summary())
+    return result
+
+
+class Background:
+    """Stages warmed in a daemon thread (:func:`start_background`). ``ready(stage)``,
+    ``wait(stage, timeout)``; a stage this handle was not given counts as ready (the caller
+    warmed it, or it was never asked for). ``error``: the first exception a stage raised (it
+    is also reported through progress; the other stages still run); ``errors``: by stage."""
+
+    def __init__(self, robot, stages, progress=None, runner=None):
+        self.stages = _check(stages) if runner is None else tuple(stages)
+        self.errors: dict = {}
+        self.result: WarmUp | None = None
+        self._progress = progress
+        self._real = runner is None
+        self._runner = runner or (lambda stage: run_stage(robot, stage, progress))
+        self._done: set = set()
+        self._finished = False
+        self._condition = threading.Condition()
+        self._thread = threading.Thread(target=self._run, name="warmup", daemon=True)
+        self._thread.start()
+
+    @property
+    def error(self) -> BaseException | None:
+        return next(iter(self.errors.values()), None)
+
+    def _run(self) -> None:
+        start = time.perf_counter()
+        compiled = loaded = 0
+        try:
+            for stage in self.stages:
+                try:
+                    outcome = self._runner(stage)
+                    if outcome:
+                        compiled, loaded = compiled + outcome[0], loaded + outcome[1]
+                except BaseException as error:     # kept for the node; the next stage runs
+                    self.errors[stage] = error
+                    if self._progress is not None:
+                        self._progress(f"warm-up stage {stage!r} failed: "
+                                       f"{type(error).__name__}: {error}")
+                with self._condition:
+                    self._done.add(stage)
+                    self._condition.notify_all()
+            if self._real and not self.errors:
+                cache = _dispatchers()[0].stats.cache_path
+                self.result = WarmUp(time.perf_counter() - start, compiled, loaded, cache,
+                                     self.stages)
+                if self._progress is not None:
+                    self._progress(f"background {self.result.summary()}")
+        finally:
+            with self._condition:
+                self._finished = True
+                self._condition.notify_all()
+
+    def ready(self, stage: str) -> bool:
+        """Whether ``stage``'s kernels are compiled or loaded (False if it failed)."""
+        if stage not in self.stages:
+            _check([stage])
+            return True
+        with self._condition:
+            return stage in self._done and stage not in self.errors
+
+    def wait(self, stage: str, timeout: float | None = None) -> bool:
+        """Block until ``stage`` is ready (True), it failed or the thread ended (False), or
+        ``timeout`` [s] passed (False)."""
+        if stage not in self.stages:
+            return self.ready(stage)
+        with self._condition:
+            self._condition.wait_for(lambda: stage in self._done or self._finished, timeout)
+            return stage in self._done and stage not in self.errors
+
+    def join(self, timeout: float | None = None) -> bool:
+        """Wait for every stage; True when the thread has ended."""
+        self._thread.join(timeout)
+        return not self._thread.is_alive()
+
+
+def start_background(robot, stages=None, progress=None) -> Background:
+    """Warm ``stages`` (None: every stage) in a daemon thread; see :class:`Background`."""
+    return Background(robot, STAGES if stages is None else stages, progress)
 
 
 def main(argv=None) -> int:
+    import argparse
     from .loading import BUILTIN_ROBOTS, load_robot
-    names = (argv if argv is not None else sys.argv[1:]) or list(BUILTIN_ROBOTS)
-    for name in names:
-        print(f"[warmup] {name}: {warm_up(load_robot(name)).summary()}", flush=True)
+    parser = argparse.ArgumentParser(prog="python -m pso_ik_ros.core.warmup",
+                                     description="compile (or load) the kernels once")
+    parser.add_argument("robots", nargs="*", help=f"default: {' '.join(BUILTIN_ROBOTS)}")
+    parser.add_argument("--stages", default=",".join(STAGES),
+                        help=f"comma-separated, of {','.join(STAGES)} (default: all)")
+    args = parser.parse_args(argv)
+    stages = [s for s in args.stages.split(",") if s]
+    for name in args.robots or list(BUILTIN_ROBOTS):
+        def say(line, name=name):
+            print(f"[warmup] {name}: {line}", flush=True)
+        warm_up(load_robot(name), stages, say)
     return 0
 
 
