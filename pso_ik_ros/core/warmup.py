@@ -14,7 +14,9 @@ kernel signature serving uses:
   seeded and unseeded, with a collision model: the clearance check, and the kernels of the
   restarts of colliding rows), and the pose conversions;
 - ``"paths"``: a Path (:func:`.planner.plan_path` with collision: tracking, self-motion,
-  smoothing, edge checks) and its timing (:func:`.timing.time_parameterize`, imports toppra);
+  smoothing, edge checks; a pose inside an obstacle, so the penalised search of the modes is
+  compiled here, the largest kernel after the solve's) and its timing
+  (:func:`.timing.time_parameterize`, imports toppra);
 - ``"modes"``: the redundancy modes' search (``mode`` other than ``speed``, ``solve_many`` /
   ``max_solutions``), also the last resort of a default solve whose restarted rows all collide;
 - ``"swarm"``: the swarm with its memetic step and polish (a target no library start reaches);
@@ -51,8 +53,8 @@ STAGES = ("solve", "paths", "modes", "swarm", "paper")
 STAGE_KERNELS = {"solve": ("solve_first", "clearances", "lm_run"),
                  "paths": ("smooth_path", "self_motion"),
                  "modes": ("modes_run", "objective_values"),
-                 "swarm": ("swarm_run",),
-                 "paper": ("swarm_costs", "quaternions")}
+                 "swarm": ("swarm_run", "swarm_costs"),
+                 "paper": ("target_distance",)}
 STAGE_SECONDS = {"solve": 30, "paths": 12, "modes": 2, "swarm": 4, "paper": 1}
 # seconds between the "still compiling" lines
 TICK = 5.0
