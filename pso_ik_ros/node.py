@@ -42,7 +42,7 @@ from .core.approach import Approach, plan_approach
 from .core.planner import PlanAborted, PlannerParams, plan_path
 from .core.solver import COLLISION_REASONS
 from .core.timing import TimedPath, time_from_stamps, time_parameterize
-from .core.warmup import warm_up
+from .core.warmup import STAGES, start_background, warm_up
 from .markers import collision_markers, path_markers
 from .planning import PlanningServer
 from .robot_state import RobotState, Start
@@ -216,15 +216,17 @@ class PsoIkNode(Node):
         # One generator per thread: a numpy Generator must not be shared by threads.
         self._service_rng, self._path_rng, self.planning_rng = np.random.default_rng(
             None if seed < 0 else seed).spawn(3)
-        warm = warm_up(self.robot)                 # before anything is advertised
+        # Before anything is advertised, only what a default ~/solve_ik needs (the whole set
+        # would take a minute from a cold cache); the rest, Paths (and the toppra import)
+        # first, in a thread of its own while the service answers. A request that needs a
+        # stage still warming waits for it and says so (wait_for_kernels).
+        first = ["solve", "paper"] if config["pso.preset"] == "paper" else ["solve"]
+        progress = self.get_logger().get_child("kernels").info
+        warm = warm_up(self.robot, stages=first, progress=progress)
         self.get_logger().info(f"kernels: {warm.summary()}")
+        self._warming = start_background(self.robot, [s for s in STAGES if s not in first],
+                                         progress)
         self._serving = self._build(config, self.collision)   # builds the start library now
-        if self.robot.max_acceleration is not None:
-            # import toppra (and scipy) now: an import inside the first Path would hold the
-            # interpreter for seconds on a cold machine and stall the service meanwhile
-            mid = self.robot.mid
-            time_parameterize(np.stack([mid, mid + 0.01]), self.robot.max_velocity,
-                              self.robot.max_acceleration)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self._trajectory_pub = self.create_publisher(JointTrajectory, "~/joint_trajectory",
@@ -517,6 +519,18 @@ class PsoIkNode(Node):
 
     # ---------------------------------------------------------------- service
 
+    def wait_for_kernels(self, stage: str, what: str) -> str:
+        """Wait until the kernels of warm-up ``stage`` are loaded (at once after start-up);
+        the words for an answer's message when it had to wait, else ''."""
+        if self._warming.ready(stage):
+            return ""
+        self.get_logger().info(f"{what} waits for the '{stage}' kernels, still compiling in "
+                               f"the background (first start after an install)")
+        began = time.perf_counter()
+        self._warming.wait(stage)
+        return (f"; waited {time.perf_counter() - began:.1f} s for the '{stage}' kernels to "
+                "compile (first start after an install)")
+
     def start_of(self, request, config: NodeConfig) -> Start:
         """Where a request starts (its seed, its seed_state, else the current state; see
         :class:`.robot_state.RobotState`); ValueError naming what is wrong with its seed."""
@@ -551,6 +565,8 @@ class PsoIkNode(Node):
             log.warning(f"solve_ik {response.message}")
             return response
         avoid = not request.ignore_collisions
+        waited = ("" if count == 1 and not objectives.searches
+                  else self.wait_for_kernels("modes", "a solve_ik search"))
         if count == 1 and not objectives.searches:
             results = [solver.solve(target, seed=seed, avoid_collisions=avoid)]
         else:
@@ -573,6 +589,7 @@ class PsoIkNode(Node):
         if count > 1:
             response.message += f"; {len(results) if result.success else 0} of {count} " \
                                 f"solutions found"
+        response.message += waited
         response.solution = joint_state(self.robot.joint_names, result.q, stamp)
         if result.success:
             response.solutions = [joint_state(self.robot.joint_names, r.q, stamp)
@@ -791,6 +808,7 @@ class PsoIkNode(Node):
                                             f" differs from the Path's '{frame}'")
         params = PlannerParams(max_joint_step=config["max_joint_step"],
                                max_cartesian_deviation=config["max_cartesian_deviation"])
+        waited = self.wait_for_kernels("paths", "a Path")
         try:
             plan = plan_path(solver, target_array, seed, params, stop=stop, progress=progress)
         except PlanAborted as exc:
@@ -843,7 +861,7 @@ class PsoIkNode(Node):
         status.message = (f"solved {len(solved)} of {len(target_array)} poses in "
                           f"{status.solve_time:.3f} s ({how}); {len(points)} points over "
                           f"{timed.times[-1]:.3f} s ({timing}); largest tool deviation "
-                          f"{1e3 * plan.max_deviation:.3g} mm")
+                          f"{1e3 * plan.max_deviation:.3g} mm{waited}")
         if complete:
             log.info(f"path: {status.message}")
         else:

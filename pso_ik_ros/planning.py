@@ -105,6 +105,8 @@ class PlanningServer:
             status.message = f"refused: {exc}"
             self.log.error(f"path {status.message}")
             return None, status
+        self.log.debug(f"plan_path: {len(path.poses)} poses from the {start.source} state"
+                       f"{', then execute' if request.execute else ''}")
         with owner.in_flight:
             planned = owner.plan_message(path, status, serving.config, self._solver(serving),
                                          start, True, stop, progress)

@@ -36,14 +36,23 @@ def assert_still_serving(client, robot=SIA):
 
 
 def check_trajectory(robot, trajectory, targets, tolerance=(1e-6, 1e-5)):
+    """A trajectory from the start state: point 0 at time 0, then (when the first pose is far
+    from it) an approach segment, then one point per target, each reaching its target by our
+    FK. Returns the joints (N, n) and times (N,) of every point."""
     assert list(trajectory.joint_names) == list(robot.joint_names)
-    assert len(trajectory.points) == len(targets)
+    assert len(trajectory.points) >= len(targets) + 1
     q = np.array([p.positions for p in trajectory.points])
     times = np.array([seconds(p.time_from_start) for p in trajectory.points])
+    assert times[0] == 0.0
     assert np.all(np.diff(times) > 0)
     assert np.all(robot.within_limits(q))
-    reached = robot.fk(q)
+    reached = robot.fk(q[len(q) - len(targets):])
     for target, pose in zip(targets, reached):
         position, angle = pose_errors(target, pose)
         assert position <= tolerance[0] and angle <= tolerance[1]
     return q, times
+
+
+def path_points(trajectory, count):
+    """The joints (count, n) of a trajectory's last ``count`` points: the Path's poses."""
+    return np.array([p.positions for p in trajectory.points[len(trajectory.points) - count:]])
