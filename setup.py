@@ -42,6 +42,7 @@ setup(
             "pso-ik-collision-matrix = pso_ik_ros.core.collision:main",
             "pso_ik_node = pso_ik_ros.node:main",
             "pso_ik_demo = pso_ik_ros.demo:main",
+            "mock_joint_trajectory_controller = pso_ik_ros.mock_controller:main",
             "pso-ik-stress = pso_ik_ros.bench.stress:main",
             "pso-ik-latency = pso_ik_ros.bench.latency:main",
         ],
