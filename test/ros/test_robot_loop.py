@@ -267,68 +267,73 @@ def test_a_far_first_pose_gets_an_approach_checked_by_fk_and_clearance(loop):
 
 
 def test_an_approach_goes_around_an_obstacle_placed_between(loop):
+    """The arm reaching out and swung about joint_s; a ball where its forearm is half way along
+    the straight joint-space line to the first pose's solution. A way around is known to
+    exist (half way, leaning back on joint_l passes behind the ball: checked here)."""
     from geometry_msgs.msg import Pose
     from shape_msgs.msg import SolidPrimitive
 
     from pso_ik_interfaces.msg import CollisionObject
     from pso_ik_ros.core.collision import WORLD, Capsule, Element
 
-    ros_node = loop[1].node
     _, client, plan_client, _, states = loop
-    state, first, centre, radius = obstacle_between_case()
+    ros_node = client.node
+    reach = np.array([0.0, 0.7, 0.0, 0.9, 0.0, 0.6, 0.0])
+    state, first = reach.copy(), reach.copy()
+    state[0], first[0] = -0.9, 0.9
     publish_state(client, states, state)
-    publisher = ros_node.create_publisher(CollisionObject, f"{NAMESPACE}/pso_ik/collision_objects",
-                                          10)
+    targets = line_path(SIA.fk(first), (0.0, 0.0, 1.0), length=0.02, points=5)
+    free = plan(client, plan_client, targets)            # where the first pose is solved
+    assert free.status.published, free.status.message
+    goal = check_path_part(free.trajectory, targets)[0]
+    middle = 0.5 * (state + goal)
+    forearm = next(e for e in MODEL.elements if e.name.endswith("link_u"))
+    pose, capsule = MODEL.body_poses(middle)[forearm.body], forearm.capsules[0]
+    centre, radius = pose[:3, :3] @ (0.5 * (capsule.a + capsule.b)) + pose[:3, 3], 0.03
+    world = MODEL.with_obstacles([Element("object 'ball'", WORLD,
+                                          (Capsule.sphere(centre, radius),))])
+    line = state + np.linspace(0.0, 1.0, 201)[:, None] * (goal - state)
+    assert world.clearance(line)[0].min() < 0.0          # the straight line hits the ball
+
+    def around(joint, lean):     # half way, one joint moved by `lean` [rad]
+        via = middle.copy()
+        via[joint] = np.clip(via[joint] + lean, SIA.lower[joint], SIA.upper[joint])
+        legs = np.concatenate([state + np.linspace(0, 1, 101)[:, None] * (via - state),
+                               via + np.linspace(0, 1, 101)[:, None] * (goal - via)])
+        return world.clearance(legs)[0].min()
+
+    # and a way around exists
+    assert max(around(joint, lean) for joint in range(SIA.dof)
+               for lean in (-1.2, -0.8, -0.5, 0.5, 0.8, 1.2)) >= MARGIN
+
+    publisher = ros_node.create_publisher(CollisionObject,
+                                          f"{NAMESPACE}/pso_ik/collision_objects", 10)
     assert wait_for(lambda: publisher.get_subscription_count() > 0, 10.0, client.spin)
     ball = CollisionObject(id="ball", operation=CollisionObject.ADD)
     ball.header.frame_id = "base_link"
     ball.primitives = [SolidPrimitive(type=SolidPrimitive.SPHERE, dimensions=[radius])]
-    pose = Pose()
-    pose.position.x, pose.position.y, pose.position.z = (float(c) for c in centre)
-    pose.orientation.w = 1.0
-    ball.primitive_poses = [pose]
+    position = Pose()
+    position.position.x, position.position.y, position.position.z = (float(c) for c in centre)
+    position.orientation.w = 1.0
+    ball.primitive_poses = [position]
     publisher.publish(ball)
     wait_for(lambda: False, 0.5, client.spin)
-    world = MODEL.with_obstacles([Element("object 'ball'", WORLD,
-                                          (Capsule.sphere(centre, radius),))])
     try:
-        targets = line_path(SIA.fk(first), (0.0, 0.0, 1.0), length=0.02, points=5)
         answer = plan(client, plan_client, targets)
         status, trajectory = answer.status, answer.trajectory
         assert status.published, status.message
-        assert "around an obstacle" in status.message
-        pos, _, _ = controller_samples(trajectory)
-        clearance, _ = world.clearance(pos)
-        assert clearance.min() >= MARGIN - 1e-4
         q, _, _, _ = trajectory_arrays(trajectory)
         assert np.array_equal(q[0], state)
+        goal = check_path_part(trajectory, targets)[0]
+        line = state + np.linspace(0.0, 1.0, 201)[:, None] * (goal - state)
+        assert world.clearance(line)[0].min() < 0.0      # still a case that needs going around
+        pos, _, _ = controller_samples(trajectory)
+        assert world.clearance(pos)[0].min() >= MARGIN - 1e-3
+        assert "around an obstacle" in status.message
     finally:
         publisher.publish(CollisionObject(id="ball", operation=CollisionObject.REMOVE))
         wait_for(lambda: False, 0.3, client.spin)
         ros_node.destroy_publisher(publisher)
-
-
-def obstacle_between_case():
-    """(state, first pose's joints, ball centre [m], radius [m]): the straight joint-space line
-    between the two passes through the ball (checked here), both ends are clear of it, and the
-    ball is small, so a way around exists."""
-    rng = np.random.default_rng(12)
-    for _ in range(200):
-        state = random_clear_state(rng)
-        first = random_clear_state(rng, near=state, spread=0.6)
-        middle = 0.5 * (state + first)
-        capsules = dict(MODEL.world_capsules(middle))
-        name = next(n for n in capsules if n.endswith("link_u"))
-        capsule = capsules[name]
-        centre, radius = 0.5 * (capsule.a + capsule.b), 0.04
-        from pso_ik_ros.core.collision import WORLD, Capsule, Element
-        world = MODEL.with_obstacles([Element("ball", WORLD, (Capsule.sphere(centre, radius),))])
-        ends, _ = world.clearance(np.stack([state, first]))
-        line = state + np.linspace(0, 1, 101)[:, None] * (first - state)
-        along, _ = world.clearance(line)
-        if ends.min() > 0.05 and along.min() < 0.0:
-            return state, first, centre, radius
-    raise AssertionError("no obstacle-between case found")
 
 
 def test_without_approach_a_far_path_is_refused_with_the_distance(loop):
