@@ -10,9 +10,11 @@ callback). It waits on the action's futures with threading events, never by spin
 The action name is relative (default ``joint_trajectory_controller/follow_joint_trajectory``):
 it resolves in the node's namespace, so a node in ``/right`` talks to
 ``/right/joint_trajectory_controller/follow_joint_trajectory``. Another controller is named by
-the name given here (the pso_ik node's ``controller_action`` parameter), or by a remap rule on
-the node's command line, e.g. ``--ros-args -r
-joint_trajectory_controller/follow_joint_trajectory:=/arm_controller/follow_joint_trajectory``.
+the name given here (the pso_ik node's ``controller_action`` parameter), relative or absolute
+(``/arm_controller/follow_joint_trajectory``). A remap rule (``--ros-args -r
+joint_trajectory_controller/follow_joint_trajectory:=...``) does not work for it: Jazzy's
+rcl_action does not apply remap rules to action names (ros2/ros2#1312; ros2/rcl#1170 added that
+after Jazzy), as tried here: the goal still went to the default name.
 """
 from __future__ import annotations
 
@@ -43,6 +45,25 @@ _STATUS_NAMES = {GoalStatus.STATUS_SUCCEEDED: "succeeded", GoalStatus.STATUS_ABO
 _POLL = 0.02               # [s] how often cancelled() is asked while waiting
 
 
+class ThreadedActionClient(ActionClient):
+    """An rclpy ActionClient whose requests may be sent from a thread other than the
+    executor's: hold ``lock`` around send_goal_async, get_result_async and cancel_goal_async.
+
+    rclpy's client registers a request's future only after sending it; an executor thread that
+    takes the answer in between drops it ("Ignoring unexpected goal response"), and the goal
+    then runs with its client waiting forever (seen here under load). Its execute() waits for
+    a send in progress before it looks the answer up."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.lock = threading.Lock()
+
+    async def execute(self, taken_data):
+        with self.lock:       # an answer in taken_data belongs to a request sent before this
+            pass
+        await super().execute(taken_data)
+
+
 @dataclass(frozen=True)
 class ExecutionResult:
     """What became of one trajectory sent to the controller."""
@@ -63,11 +84,14 @@ class TrajectoryExecution:
         self.node = node
         self.answer_timeout = answer_timeout
         self.result_grace = result_grace
-        self._client = ActionClient(node, FollowJointTrajectory, action_name,
-                                    callback_group=callback_group)
-        self.action_name = node.resolve_topic_name(action_name)
+        self._client = ThreadedActionClient(node, FollowJointTrajectory, action_name,
+                                            callback_group=callback_group)
+        # as rcl_action resolves it in Jazzy: the namespace expanded, no remap rules
+        self.action_name = node.resolve_topic_name(action_name, only_expand=True)
 
     def destroy(self) -> None:
+        """Destroy the action client; only once no executor spins the node any more (rclpy
+        raises InvalidHandle in the spinning thread otherwise)."""
         self._client.destroy()
 
     def server_ready(self) -> bool:
@@ -102,8 +126,10 @@ class TrajectoryExecution:
 
         goal_id = UUID(uuid=list(uuid.uuid4().bytes))
         on_feedback = None if feedback is None else self._feedback_relay(feedback)
-        sent = self._client.send_goal_async(FollowJointTrajectory.Goal(trajectory=trajectory),
-                                            feedback_callback=on_feedback, goal_uuid=goal_id)
+        with self._client.lock:
+            sent = self._client.send_goal_async(
+                FollowJointTrajectory.Goal(trajectory=trajectory), feedback_callback=on_feedback,
+                goal_uuid=goal_id)
         answered, was_cancelled = _wait(sent, self.answer_timeout, cancelled)
         if not answered:
             # the answer may be lost while the goal runs: stop it by its id
@@ -118,7 +144,8 @@ class TrajectoryExecution:
             return ExecutionResult(False, GOAL_REJECTED, "controller rejected the goal "
                                    f"('{self.action_name}'; its log says why)", "rejected")
 
-        result = handle.get_result_async()
+        with self._client.lock:
+            result = handle.get_result_async()
         end = _duration(trajectory, self.node.get_clock().now().nanoseconds) + self.result_grace
         done, was_cancelled = _wait(result, end, cancelled)
         if not done and was_cancelled:
@@ -139,7 +166,8 @@ class TrajectoryExecution:
     def _cancel(self, handle) -> bool:
         """Cancel ``handle``'s goal; True when the controller acknowledged it in time."""
         try:
-            future = handle.cancel_goal_async()
+            with self._client.lock:
+                future = handle.cancel_goal_async()
         except Exception:  # noqa: BLE001
             return False
         done, _ = _wait(future, self.answer_timeout, lambda: False)

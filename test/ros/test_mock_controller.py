@@ -14,7 +14,6 @@ import pytest
 from action_msgs.msg import GoalStatus
 from builtin_interfaces.msg import Duration
 from control_msgs.action import FollowJointTrajectory
-from rclpy.action import ActionClient
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
@@ -23,7 +22,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from pso_ik_ros.conversions import joint_trajectory
 from pso_ik_ros.core import load_robot
-from pso_ik_ros.execution import NO_SERVER, TrajectoryExecution
+from pso_ik_ros.execution import NO_SERVER, ThreadedActionClient, TrajectoryExecution
 from pso_ik_ros.launching import ChildProcess, ros_environment, wait_for
 
 NAMESPACE = "/mock_jtc"
@@ -87,11 +86,15 @@ class Side:
         self.states = JointStates()
         self.node.create_subscription(JointState, "joint_states", self.states, 100,
                                       callback_group=self.group)
-        self.client = ActionClient(self.node, FollowJointTrajectory,
-                                   "joint_trajectory_controller/follow_joint_trajectory",
-                                   callback_group=self.group)
+        self.client = ThreadedActionClient(self.node, FollowJointTrajectory,
+                                           "joint_trajectory_controller/follow_joint_trajectory",
+                                           callback_group=self.group)
         self.topic = self.node.create_publisher(
             JointTrajectory, "joint_trajectory_controller/joint_trajectory", 10)
+        # created once: rclpy cannot destroy an entity while another thread spins its node
+        self.execution = TrajectoryExecution(self.node, callback_group=self.group)
+        self.nowhere = TrajectoryExecution(self.node, "no_controller/follow_joint_trajectory",
+                                           callback_group=self.group)
         self.executor = MultiThreadedExecutor(num_threads=4)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
@@ -101,6 +104,10 @@ class Side:
         """[ns] the test node's clock: joint_states stamped later were published later."""
         return self.node.get_clock().now().nanoseconds
 
+    def current(self):
+        """Positions (JOINTS order) published after now: settled, not a late message."""
+        return self.states.positions(self.states.after(self.now(), 1)[0])
+
     def held_after(self, t, k=10):
         """Positions (JOINTS order) of the k messages stamped after t, and their velocities."""
         messages = self.states.after(t, k)
@@ -109,12 +116,18 @@ class Side:
 
     def send(self, trajectory, feedback=None, timeout=30.0):
         """Send a goal; (goal handle, result future)."""
-        sent = self.client.send_goal_async(FollowJointTrajectory.Goal(trajectory=trajectory),
-                                           feedback_callback=feedback)
+        with self.client.lock:        # see ThreadedActionClient
+            sent = self.client.send_goal_async(
+                FollowJointTrajectory.Goal(trajectory=trajectory), feedback_callback=feedback)
         assert wait_for(sent.done, timeout), "no answer to the goal"
         handle = sent.result()
         assert handle.accepted, "the mock accepts every goal (and aborts invalid ones)"
-        return handle, handle.get_result_async()
+        with self.client.lock:
+            return handle, handle.get_result_async()
+
+    def cancel(self, handle):
+        with self.client.lock:
+            return handle.cancel_goal_async()
 
     def run(self, trajectory, feedback=None, timeout=60.0):
         """Send a goal and wait for its result: (status, Result)."""
@@ -123,7 +136,10 @@ class Side:
         return result.result().status, result.result().result
 
     def close(self):
-        self.executor.shutdown(timeout_sec=2.0)
+        self.executor.shutdown(timeout_sec=5.0)
+        self.thread.join(5.0)
+        self.execution.destroy()
+        self.nowhere.destroy()
         self.node.destroy_node()
 
 
@@ -175,7 +191,7 @@ def test_joint_states_at_the_publish_rate_from_the_initial_positions(side):
 
 
 def test_shuffled_goal_executes_to_its_last_point(side):
-    start = side.states.last()
+    start = side.current()
     goal = start + np.array([0.2, -0.1, 0.15, -0.2, 0.1, 0.05, -0.3])
     trajectory = move(SHUFFLED, start, goal, 1.0, smooth=True)
     feedback = []
@@ -199,7 +215,7 @@ def test_shuffled_goal_executes_to_its_last_point(side):
 
 
 def test_positions_only_goal_is_linear(side):
-    start = side.states.last()
+    start = side.current()
     goal = start + 0.1
     trajectory = move(JOINTS, start, goal, 0.6, n=2)         # one segment, positions only
     sent = side.now()
@@ -214,25 +230,25 @@ def test_positions_only_goal_is_linear(side):
 
 
 def test_wrong_joint_name_is_invalid_joints(side):
-    start = side.states.last()
+    start = side.current()
     trajectory = move(SHUFFLED, start, start + 0.1, 0.5)
     trajectory.joint_names = ["joint_x" if j == "joint_e" else j for j in SHUFFLED]
     status, result = side.run(trajectory)
     assert status == GoalStatus.STATUS_ABORTED
     assert result.error_code == Result.INVALID_JOINTS
     assert "joint_x" in result.error_string and "joint_e" in result.error_string
-    np.testing.assert_allclose(side.states.last(), start, atol=1e-12)
+    np.testing.assert_allclose(side.current(), start, atol=1e-12)
 
 
 def test_trajectory_stamped_in_the_past_is_invalid_goal(side):
-    start = side.states.last()
+    start = side.current()
     trajectory = move(JOINTS, start, start + 0.1, 0.5)
     now = side.node.get_clock().now().nanoseconds - 10_000_000_000     # 10 s ago
     trajectory.header.stamp.sec, trajectory.header.stamp.nanosec = divmod(now, 1_000_000_000)
     status, result = side.run(trajectory)
     assert (status, result.error_code) == (GoalStatus.STATUS_ABORTED, Result.INVALID_GOAL)
     assert "past" in result.error_string
-    np.testing.assert_allclose(side.states.last(), start, atol=1e-12)
+    np.testing.assert_allclose(side.current(), start, atol=1e-12)
 
 
 @pytest.mark.parametrize("spoil, words", [
@@ -243,22 +259,22 @@ def test_trajectory_stamped_in_the_past_is_invalid_goal(side):
     (lambda t: setattr(t.points[0], "positions", [0.0] * 3), "3 values for 7 joints"),
 ])
 def test_bad_trajectories_are_invalid_goal(side, spoil, words):
-    start = side.states.last()
+    start = side.current()
     trajectory = move(JOINTS, start, start + 0.1, 0.5)
     trajectory.points[0].positions = list(trajectory.points[0].positions)
     spoil(trajectory)
     status, result = side.run(trajectory)
     assert (status, result.error_code) == (GoalStatus.STATUS_ABORTED, Result.INVALID_GOAL)
     assert words in result.error_string
-    np.testing.assert_allclose(side.states.last(), start, atol=1e-12)
+    np.testing.assert_allclose(side.current(), start, atol=1e-12)
 
 
 def test_cancel_mid_motion_holds_where_it_is(side):
-    start = side.states.last()
+    start = side.current()
     goal = start + 0.5
     handle, result = side.send(move(JOINTS, start, goal, 5.0))
     assert wait_for(lambda: abs(side.states.last()[0] - start[0]) > 0.02, 10.0), "not moving"
-    cancel = handle.cancel_goal_async()
+    cancel = side.cancel(handle)
     assert wait_for(cancel.done, 10.0) and len(cancel.result().goals_canceling) == 1
     assert wait_for(result.done, 10.0)
     assert result.result().status == GoalStatus.STATUS_CANCELED
@@ -270,7 +286,7 @@ def test_cancel_mid_motion_holds_where_it_is(side):
 
 
 def test_new_goal_preempts_the_running_one(side):
-    start = side.states.last()
+    start = side.current()
     _, first = side.send(move(JOINTS, start, start + 0.5, 5.0))
     assert wait_for(lambda: abs(side.states.last()[0] - start[0]) > 0.01, 10.0), "not moving"
     status, result = side.run(move(JOINTS, start, start - 0.1, 1.0))
@@ -283,7 +299,7 @@ def test_new_goal_preempts_the_running_one(side):
 
 
 def test_topic_trajectory_replaces_the_motion(side):
-    start = side.states.last()
+    start = side.current()
     goal = start + 0.05
     trajectory = move(SHUFFLED, start, goal, 0.3, n=2)
     assert wait_for(lambda: side.topic.get_subscription_count() > 0, 10.0)
@@ -293,8 +309,8 @@ def test_topic_trajectory_replaces_the_motion(side):
 
 
 def test_execution_client_succeeds_with_feedback(side):
-    execution = TrajectoryExecution(side.node, callback_group=side.group)
-    start = side.states.last()
+    execution = side.execution
+    start = side.current()
     goal = start - 0.1
     feedback = []
     result = execution.execute(move(SHUFFLED, start, goal, 0.8, smooth=True),
@@ -302,24 +318,22 @@ def test_execution_client_succeeds_with_feedback(side):
     assert result.executed and result.status == "succeeded" and result.error_code == 0, result
     assert feedback and isinstance(feedback[0], FollowJointTrajectory.Feedback)
     np.testing.assert_allclose(side.held_after(side.now(), 1)[0][0], goal, atol=1e-4)
-    execution.destroy()
 
 
 def test_execution_client_reports_the_controllers_error(side):
-    execution = TrajectoryExecution(side.node, callback_group=side.group)
-    start = side.states.last()
+    execution = side.execution
+    start = side.current()
     trajectory = move(JOINTS, start, start, 0.5)
     trajectory.joint_names[0] = "joint_q"
     result = execution.execute(trajectory)
     assert not result.executed and result.status == "aborted"
     assert result.error_code == Result.INVALID_JOINTS
     assert "joint_q" in result.message
-    execution.destroy()
 
 
 def test_execution_client_cancels(side):
-    execution = TrajectoryExecution(side.node, callback_group=side.group)
-    start = side.states.last()
+    execution = side.execution
+    start = side.current()
     goal = start + 0.5
     feedback = []
     result = execution.execute(move(JOINTS, start, goal, 5.0), feedback=feedback.append,
@@ -329,14 +343,11 @@ def test_execution_client_cancels(side):
     for q in held:
         np.testing.assert_array_equal(q, held[0])
     assert np.all(held[0] < goal - 0.05)
-    execution.destroy()
 
 
 def test_execution_client_without_a_server_says_so(side):
-    execution = TrajectoryExecution(side.node, "no_controller/follow_joint_trajectory",
-                                    callback_group=side.group)
+    execution = side.nowhere
     result = execution.execute(move(JOINTS, ROBOT.home, ROBOT.home, 0.5), server_timeout=0.3)
     assert (result.executed, result.error_code, result.status) == (False, NO_SERVER, "no_server")
     assert f"'{NAMESPACE}/no_controller/follow_joint_trajectory'" in result.message
     assert "is a controller running?" in result.message
-    execution.destroy()
