@@ -36,5 +36,6 @@ $B paths --no-progress --output docs/paths.md
 # through the node over DDS (the ROS venv).
 bash scripts/setup_ros.sh
 .venv/bin/pso-ik-bench avoidance --node 200 --output docs/avoidance.md
+.venv/bin/pso-ik-bench loop --output docs/loop.md
 # What ~/collision_markers holds, drawn offline (the SDA20D at home, a table and a ball).
 .venv/bin/python scripts/render_collision_markers.py docs/figures/collision_markers.png

@@ -2,7 +2,8 @@
 ``pso-ik-bench peers ...`` the peer comparison (:mod:`.peers`), ``pso-ik-bench paths ...`` the
 Path bench (:mod:`.paths`), ``pso-ik-bench modes ...`` the redundancy modes (:mod:`.modes`),
 ``pso-ik-bench collision`` the distance kernel against coal (:mod:`.collision`),
-``pso-ik-bench avoidance`` collision avoidance off against on (:mod:`.avoidance`)."""
+``pso-ik-bench avoidance`` collision avoidance off against on (:mod:`.avoidance`),
+``pso-ik-bench loop ...`` the robot in the loop through the node over DDS (:mod:`.loop`)."""
 from __future__ import annotations
 
 import sys
@@ -25,6 +26,9 @@ def main(argv=None) -> int:
     if argv and argv[0] == "modes":              # pso-ik-bench modes ...: bench/modes.py
         from . import modes
         return modes.main(argv[1:])
+    if argv and argv[0] == "loop":               # pso-ik-bench loop ...: bench/loop.py
+        from . import loop
+        return loop.main(argv[1:])
     from . import paper
     return paper.main(argv)
 
