@@ -26,7 +26,7 @@ from pso_ik_ros.launching import wait_for
 from pso_ik_ros.markers import capsule_markers, collision_markers
 from pso_ik_ros.node import resolve_mesh
 
-from checks import SDA, SIA, check_solution
+from checks import SDA, SIA, check_solution, path_points
 
 MODEL = collision_from_params(SDA, flat_parameters("sda20d"))    # the robot's own, from the core
 HOME = SDA.home
@@ -282,13 +282,14 @@ def test_a_sphere_on_the_forearm_is_avoided_or_the_refusal_names_it(empty):
         assert np.max(np.abs(q - q0)) > 1e-3
     else:
         assert_refused_naming(response, "ball")
-    # 4. the robot's markers follow the last solution
+    # 4. the robot's markers show where it is (joint_states, else the last trajectory's end,
+    #    else mid-range): a solve is not a motion, they do not move to its answer
     if response.success:
         q = np.array(response.solution.position)
         point = capsule_at("arm_right_link_e", q).a
-        assert wait_for(lambda: any(np.allclose([m.pose.position.x, m.pose.position.y,
-                                                 m.pose.position.z], point, atol=1e-9)
-                                    for m in world.robot()), 30.0, world.client.spin)
+        wait_for(lambda: False, 1.0, world.client.spin)          # five marker periods
+        assert not any(np.allclose([m.pose.position.x, m.pose.position.y, m.pose.position.z],
+                                   point, atol=1e-9) for m in world.robot())
 
 
 def test_ignore_collisions_and_the_parameters_take_effect(empty):
@@ -329,16 +330,26 @@ def test_a_path_whose_straight_solution_crosses_a_box_goes_around_it_or_fails_na
     targets = line_path(HOME_TARGET, (0.0, 0.0, -1.0), length=0.2, points=21)
     free = world.plan_path(targets, seed=HOME)
     assert free.status.fraction == 1.0, free.status.message
-    q_free = np.array([p.positions for p in free.trajectory.points])
+    q_free = path_points(free.trajectory, len(targets))
     # a 10 cm box where the obstacle-free solution has its forearm half-way
     shapes = [box(forearm_point(q_free[10]), (0.1, 0.1, 0.1))]
     crate = core_element("crate", shapes)
     assert min(clearance(q, crate) for q in q_free) < 0             # straight through it
     world.publish(collision_object("crate", shapes), expect_objects=marker_count(crate))
+    # the arm at home is inside the box now: a Path from there is refused, naming it
+    assert clearance(HOME, crate) < 0
     response = world.plan_path(targets, seed=HOME)
+    assert not response.status.published and not response.trajectory.points
+    assert "start in collision" in response.status.message
+    assert "object 'crate'" in response.status.message, response.status.message
+    # from a clear solution of the first pose (the node's, checked here)
+    start = world.solve(targets[0], seed=HOME)
+    start_q = assert_solved(start, targets[0], crate)
+    response = world.plan_path(targets, seed=start_q)
     status = response.status
-    q = np.array([p.positions for p in response.trajectory.points]).reshape(-1, SDA.dof)
-    assert len(q) == status.solved
+    q = path_points(response.trajectory, status.solved).reshape(-1, SDA.dof)
+    assert len(response.trajectory.points) >= status.solved + (status.solved > 0), \
+        status.message
     for i, row in enumerate(q):                                     # never through it
         position, angle = pose_errors(targets[i], SDA.fk(row))
         assert position <= 1e-6 and angle <= 1e-5
@@ -478,12 +489,12 @@ def test_a_mixed_sequence_on_one_long_lived_node(empty):
     shapes = [sphere(forearm_point(HOME), 0.05)]
     ball = core_element("ball", shapes)
     world.publish(collision_object("ball", shapes), expect_objects=1)
-    # the topic Path starts from the last solution (home, in collision now): planned clear of
-    # the ball, or not published
+    # the topic Path starts where the arm is taken to be (point 0, which may be in collision
+    # now): the rest planned clear of the ball, or not published
     targets = line_path(HOME_TARGET, (0.0, 1.0, 0.0), length=0.05, points=6)
     status, trajectory = client.send_path(path_message(targets, "base_link"))
     if trajectory is not None:
-        for row in (p.positions for p in trajectory.points):
+        for row in (p.positions for p in trajectory.points[1:]):
             assert clearance(row, ball) >= MARGIN - 1e-9
     else:
         assert not status.published and status.message, status.message

@@ -143,6 +143,55 @@ def test_ros2_launch_starts_the_node_in_its_namespace(ros_node, tmp_path):
         launch.kill()
 
 
+def test_ros2_launch_with_its_defaults_closes_the_loop(ros_node, tmp_path):
+    """`ros2 launch pso_ik_ros pso_ik.launch.py`, nothing else: the node and the mock
+    controller come up, robot_state_publisher is said to be missing, the node is seeded by the
+    mock's joint_states, and a Path executed through the action moves them."""
+    import rclpy
+    from rclpy.action import ActionClient
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+
+    from pso_ik_interfaces.action import PlanCartesianPath
+    from pso_ik_ros.conversions import path_message
+    from pso_ik_ros.core import line_path
+
+    robot = load_robot("sia20d")
+    launch = Cli(["launch", "pso_ik_ros", "pso_ik.launch.py"], tmp_path / "launch.log")
+    states = []
+    subscription = ros_node.create_subscription(
+        JointState, "/joint_states", lambda m: states.append(np.array(m.position)),
+        qos_profile_sensor_data)
+    action = ActionClient(ros_node, PlanCartesianPath, "/pso_ik/plan_cartesian_path")
+
+    def spin():
+        rclpy.spin_once(ros_node, timeout_sec=0.02)
+
+    try:
+        response = solve_home_pose(ros_node, "/pso_ik/solve_ik", robot, launch)
+        assert response.seed_source == "joint_states", launch.log()
+        assert "robot_state_publisher is not installed" in launch.log()
+        assert wait_for(action.server_is_ready, 30.0, spin)
+        start = states[-1].copy()
+        targets = line_path(robot.fk(start), (0.0, 1.0, 0.0), length=0.05, points=10)
+        goal = action.send_goal_async(PlanCartesianPath.Goal(
+            path=path_message(targets, "base_link"), execute=True))
+        assert wait_for(goal.done, 30.0, spin) and goal.result().accepted
+        result = goal.result().get_result_async()
+        assert wait_for(result.done, 60.0, spin), launch.log()
+        status = result.result().result.status
+        assert status.executed and status.execution_error_code == 0, status.execution_message
+        wait_for(lambda: False, 0.3, spin)
+        last = np.array(result.result().result.trajectory.points[-1].positions)
+        assert np.max(np.abs(states[-1] - last)) <= 1e-4
+        assert np.max(np.abs(states[-1] - start)) > 1e-2                 # it moved
+        assert launch.interrupt() is not None, launch.log()
+    finally:
+        action.destroy()
+        ros_node.destroy_subscription(subscription)
+        launch.kill()
+
+
 def test_ros2_run_starts_the_node(ros_node, tmp_path):
     run = Cli(["run", "pso_ik_ros", "pso_ik_node", "--ros-args", "-r", "__ns:=/runtest"],
               tmp_path / "run.log")
@@ -175,12 +224,24 @@ def test_launch_file_gives_state_publisher_and_rviz_the_robot(robot, monkeypatch
     params_file = str(SHARE / "config" / f"{robot}.yaml")
     context.launch_configurations.update(
         robot=robot if robot in module.BUILTIN_ROBOTS else params_file, namespace="left",
-        state_publisher="true", rviz="true")
+        state_publisher="true", rviz="true", controller="mock",
+        controller_action="joint_trajectory_controller/follow_joint_trajectory",
+        joint_states="joint_states", execute="false")
+    # as where both are installed
+    monkeypatch.setattr(module, "_installed", lambda package: True)
     actions = module._launch_setup(context)
     nodes = [a for a in actions if hasattr(a, "node_package")]
     assert [(n.node_package, n.node_executable) for n in nodes] == [
-        ("pso_ik_ros", "pso_ik_node"), ("robot_state_publisher", "robot_state_publisher"),
-        ("rviz2", "rviz2")]
+        ("pso_ik_ros", "pso_ik_node"), ("pso_ik_ros", "mock_joint_trajectory_controller"),
+        ("robot_state_publisher", "robot_state_publisher"), ("rviz2", "rviz2")]
+    # where they are not (here), one log line each and no node
+    monkeypatch.setattr(module, "_installed", lambda package: False)
+    actions = module._launch_setup(context)
+    nodes = [a for a in actions if hasattr(a, "node_package")]
+    assert [n.node_executable for n in nodes] == ["pso_ik_node",
+                                                  "mock_joint_trajectory_controller"]
+    said = " ".join(s.perform(context) for a in actions if hasattr(a, "msg") for s in a.msg)
+    assert "robot_state_publisher is not installed" in said and "rviz2 is not installed" in said
 
     urdf, base_frame = module._robot_description(params_file)
     model = load_robot(params_file)

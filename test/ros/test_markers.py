@@ -160,7 +160,7 @@ def test_the_node_publishes_the_markers_of_a_paths_result(ros_node, sda):
     """A Path with one pose out of reach, sent to a real node (the SDA20D one publishes the
     solved prefix): its ~/path_markers show the requested axes of every pose, the reached
     strip through our own FK of the published joints, and the unsolved poses."""
-    from checks import SDA, check_trajectory
+    from checks import SDA, check_trajectory, path_points
     from pso_ik_ros.conversions import path_message
     _, client = sda
     received = []
@@ -174,7 +174,8 @@ def test_the_node_publishes_the_markers_of_a_paths_result(ros_node, sda):
         n_markers = len(received)
         status, trajectory = client.send_path(path_message(targets, "base_link"))
         assert status.solved == 4 and status.published, status.message
-        q, _ = check_trajectory(SDA, trajectory, targets[:4])
+        check_trajectory(SDA, trajectory, targets[:4])
+        q = path_points(trajectory, 4)
         assert wait_for(lambda: len(received) > n_markers, 30.0, client.spin), \
             "no MarkerArray from the node"
         array = received[n_markers]

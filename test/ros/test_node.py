@@ -97,7 +97,12 @@ def test_square_path_yields_a_trajectory_within_velocity_and_acceleration_limits
     assert status.first_failed_index == -1 and status.max_position_error <= 1e-6
     assert trajectory is not None and trajectory.header.frame_id == "base_link"
     q, times = check_trajectory(SIA, trajectory, targets)
-    assert times[0] == pytest.approx(0.5)                       # start_time
+    # point 0 is the start state at 0 s; the square follows at once or after an approach
+    first = len(q) - len(targets)
+    if status.approach_duration > 0:
+        assert times[first] == pytest.approx(status.approach_duration, abs=1e-9)
+    else:
+        assert times[first] == pytest.approx(0.5)               # start_time
     v = np.array([p.velocities for p in trajectory.points])
     a = np.array([p.accelerations for p in trajectory.points])
     assert v.shape == a.shape == q.shape
@@ -118,7 +123,8 @@ def test_increasing_pose_stamps_set_the_timing(sia):
     status, trajectory = client.send_path(path_message(targets, "", stamps=stamps))
     assert status.published, status.message
     _, times = check_trajectory(SIA, trajectory, targets)
-    np.testing.assert_allclose(times, 0.5 + 0.2 * np.arange(10), atol=1e-6)
+    begin = status.approach_duration if status.approach_duration > 0 else 0.5
+    np.testing.assert_allclose(times[-10:], begin + 0.2 * np.arange(10), atol=1e-6)
 
 
 @pytest.mark.parametrize("case, words", [
@@ -152,7 +158,8 @@ def test_bad_paths_are_refused_and_the_node_keeps_serving(sia, case, words):
     assert_still_serving(client)
     good = square_path(start)[:3]
     status, trajectory = client.send_path(path_message(good, "base_link"))
-    assert status.published and len(trajectory.points) == 3
+    assert status.published, status.message
+    check_trajectory(SIA, trajectory, good)
 
 
 def test_unreachable_pose_publishes_the_solved_prefix_and_reports_the_fraction(sda):
@@ -237,9 +244,12 @@ def test_the_demo_runs_end_to_end():
     out = subprocess.run([sys.executable, "-m", "pso_ik_ros.demo"], capture_output=True,
                          text=True, env=ros_environment(), cwd=ROOT, timeout=300)
     assert out.returncode == 0, out.stdout + out.stderr
-    assert "solved 100/100 (fraction 1.00), published=True" in out.stdout
+    assert "seeded from joint_states" in out.stdout
+    assert "solved 100/100, seeded from joint_states; executed=True, controller error_code 0" \
+        in out.stdout
     assert "strictly increasing: True" in out.stdout
     assert "every point inside the joint limits: True" in out.stdout
+    assert "point 0 at 0.000 s is 0.00e+00 rad from the arm's state" in out.stdout
 
 
 def test_a_tool_offset_parameter_moves_the_solved_tool_point(start_node):

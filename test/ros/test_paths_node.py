@@ -63,7 +63,7 @@ def test_a_forced_flip_fails_the_path_at_that_pose(ros_node, start_node):
     status, trajectory = client.send_path(path_message(np.stack([a, b]), "base_link"))
     assert status.solved == 1 and status.first_failed_index == 1 and status.fraction == 0.5
     assert "max_joint_step" in status.message and status.published
-    assert trajectory is not None and len(trajectory.points) == 1     # the solved prefix
+    assert trajectory is not None and len(trajectory.points) >= 2     # the solved prefix
     assert wait_for(lambda: markers, 30.0, client.spin)
     unsolved = [m for m in markers[-1].markers if m.type == Marker.SPHERE_LIST]
     assert len(unsolved) == 1 and len(unsolved[0].points) == 1

@@ -197,7 +197,7 @@ def test_runtime_parameters_are_validated_like_start_up_and_change_nothing_when_
     assert {spec.name for spec in read_only} == {
         "robot_config", "robot_description", "base_link", "tip_link",
         "robot_description_semantic", "robot_description_timeout", "rng_seed",
-        *(f"robot.{name}" for name in robot)}
+        "controller_action", *(f"robot.{name}" for name in robot)}
     names = [spec.name for spec in read_only]
     values = client.get_parameters(*names)
     others = {str: "other", int: 3, float: 2.5, bool: True, list[str]: ["a"] * 7,
@@ -222,13 +222,15 @@ def test_valid_runtime_parameters_apply_from_the_next_request(start_node):
     assert client.get_parameters("start_time", "max_path_poses") == [2, 5]
     status, _ = client.send_path(path_message(targets, "base_link"))
     assert "more than max_path_poses = 5" in status.message
-    status, trajectory = client.send_path(path_message(targets[:4], "base_link"))
-    assert status.published, status.message
-    q, times = check_trajectory(SIA, trajectory, targets[:4])
-    assert times[0] == pytest.approx(2.0)
-    np.testing.assert_allclose(times, time_parameterize(
-        q, SIA.max_velocity, SIA.max_acceleration, velocity_scaling=0.5, start_time=2.0).times,
-        atol=1e-6)
+    # back along the square from where the last trajectory ended: no approach, start_time
+    back = targets[7:3:-1]
+    status, trajectory = client.send_path(path_message(back, "base_link"))
+    assert status.published and status.approach_duration == 0.0, status.message
+    q, times = check_trajectory(SIA, trajectory, back)
+    assert times[1] == pytest.approx(2.0)
+    np.testing.assert_allclose(times[1:], time_parameterize(
+        q[1:], SIA.max_velocity, SIA.max_acceleration, velocity_scaling=0.5,
+        start_time=2.0).times, atol=1e-6)
     # The paper preset runs a swarm from mid-range (no local solver, no restarts).
     results = client.set_parameters(pso__preset="paper", pso__swarm_size=20)
     assert all(r.successful for r in results), [r.reason for r in results]
@@ -264,11 +266,11 @@ def test_a_parameter_change_during_a_path_never_applies_half_way(start_node):
     assert status.published and status.solved == 1500, status.message
     assert wait_for(lambda: len(client.trajectories) > n_traj, 60, client.spin)
     trajectory = client.trajectories[n_traj]
-    q = np.array([p.positions for p in trajectory.points])
-    times = np.array([seconds(p.time_from_start) for p in trajectory.points])
+    q = np.array([p.positions for p in trajectory.points])[-1500:]        # the Path's part
+    times = np.array([seconds(p.time_from_start) for p in trajectory.points])[-1500:]
     np.testing.assert_allclose(times, time_parameterize(
-        q, SIA.max_velocity, SIA.max_acceleration, velocity_scaling=1.0, start_time=0.5).times,
-        atol=1e-6)
+        q, SIA.max_velocity, SIA.max_acceleration, velocity_scaling=1.0,
+        start_time=times[0]).times, atol=1e-6)
     assert status.max_position_error > 1e-9        # solved with the tolerance it started with
 
 

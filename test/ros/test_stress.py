@@ -177,7 +177,7 @@ def test_pose_stamps_spanning_more_than_int32_seconds_never_publish_negative_tim
     msg.poses[1].header.stamp = Time(sec=2 ** 31 - 1, nanosec=0)
     status, trajectory = client.send_path(msg, timeout=60.0)
     assert status.published, status.message
-    assert trajectory is not None and len(trajectory.points) == 2
+    assert trajectory is not None and len(trajectory.points) >= 3       # the start, 2 poses
     times = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec
                       for p in trajectory.points])
     assert all(p.time_from_start.sec >= 0 for p in trajectory.points), times

@@ -5,10 +5,16 @@ import time
 
 import numpy as np
 
+from ...launching import wait_for
 from .link import NodeLink, RequestChecker, final_check, pump_requests
 from .report import NodeDied, Report, Tally, percentiles_ms
 from .requests import RequestFuzzer, Workspace, _xyzw
 from .settings import MEMORY_SETTINGS, NodeSettings, _robot
+
+
+# the node's last warm-up line, logged when its background stages are loaded (logger
+# <node>.kernels, core/warmup.py's Background)
+BACKGROUND_DONE = ".kernels]: background "
 
 
 def rss_kib(pid: int) -> int:
@@ -50,6 +56,11 @@ def run_memory(node, namespace: str, process, settings: NodeSettings = MEMORY_SE
     try:
         pump_requests(link, checker.sent(reachable(warmup, "warm-up")), checker.on_answer,
                       checker.on_lost, window=window, alive=alive, on_retry=checker.on_retry)
+        # the node loads (or compiles) the kernels it does not serve SolveIK with in the
+        # background after start-up: measure after that, which its log says
+        background = wait_for(lambda: BACKGROUND_DONE in process.log() or not alive(), 600.0)
+        report.notes.append("measured after the node's background kernel warm-up"
+                            if background else "the node's background warm-up never reported")
         before = rss_kib(pid)
         rows.append(["0", f"{before / 1024:.1f}", "0.0"])
         chunk = max(1, solves // samples)

@@ -222,19 +222,24 @@ def check_path(robot, settings: NodeSettings, case: PathCase, status, trajectory
 
 
 def check_trajectory(robot, settings: NodeSettings, trajectory, targets) -> list[str]:
-    """Joint names, one finite point inside the limits per target, each within tolerance of
-    its target by our FK, time_from_start finite and non-decreasing."""
+    """Joint names; point 0 (the start state) at time 0, then an approach if any, then one
+    finite point inside the limits per target, each within tolerance of its target by our FK;
+    time_from_start finite and non-decreasing."""
     from ...core import pose_errors
     if list(trajectory.joint_names) != list(robot.joint_names):
         return [f"trajectory joint names {list(trajectory.joint_names)}"]
-    if len(trajectory.points) != len(targets):
-        return [f"trajectory has {len(trajectory.points)} points for {len(targets)} poses"]
+    if len(trajectory.points) < len(targets) + 1:
+        return [f"trajectory has {len(trajectory.points)} points for {len(targets)} poses "
+                "(and the start state)"]
     q = np.array([p.positions for p in trajectory.points], dtype=float)
-    if q.shape != (len(targets), robot.dof) or not np.all(np.isfinite(q)):
+    if q.ndim != 2 or q.shape[1] != robot.dof or not np.all(np.isfinite(q)):
         return ["trajectory positions not finite or of the wrong size"]
     problems = []
     if not np.all(robot.within_limits(q, LIMIT_SLACK)):
         problems.append("trajectory point outside the joint limits")
+    if _seconds(trajectory.points[0].time_from_start) != 0.0:
+        problems.append("point 0 (the start state) is not at time 0")
+    q = q[len(q) - len(targets):]                          # the poses' points
     errors = np.array([pose_errors(t, p) for t, p in zip(targets, robot.fk(q))], dtype=float)
     position, angle = errors[:, 0], errors[:, 1]
     bad = np.flatnonzero((position > settings.position_tolerance)
