@@ -521,8 +521,19 @@ def path_loop(client: LoopClient, robot, sizes: Sequence[int], repeats: int, sid
                                      and client.trajectory_sub.get_publisher_count() > 0
                                      and client.goal_sub.get_publisher_count() > 0)
                             or not alive(), 120.0) and alive() and client.answered())
+        # the node must have the arm's state too: before its first joint_states it plans from
+        # mid-range (and the trajectory's point 0, at time 0, is mid-range)
+        deadline = time.perf_counter() + 30.0
+        while ready and time.perf_counter() < deadline:
+            answer = client.call(home_request(robot), 2.0)
+            if answer is not None and answer.seed_source == "joint_states":
+                break
+            time.sleep(0.1)
+        else:
+            ready = False
         if not ready:
-            result.problem = "the node or the controller did not come up"
+            result.problem = "the node or the controller did not come up (or the node never " \
+                             "reported seed_source joint_states)"
             return result
         progress("loop: node and controller up; two uncounted lines (warm-up)")
         for direction in ((0.0, 1.0, 0.0), (0.0, -1.0, 0.0)):
