@@ -116,9 +116,18 @@ def main(argv=None) -> int:
             return 1
         start_q = np.array(latest["q"].position)
         home = robot.fk(robot.home if robot.home is not None else robot.mid)
-        future = client.call_async(SolveIK.Request(target=matrix_to_pose(home)))
-        wait_for(future.done, 60.0, spin)
-        answer = future.result()
+        # the node's joint_states subscription may match a little after its service: ask until
+        # its answer is seeded from the arm's state (it refuses to execute without one)
+        deadline = time.monotonic() + 30.0
+        while True:
+            future = client.call_async(SolveIK.Request(target=matrix_to_pose(home)))
+            if not wait_for(future.done, 5.0, spin):
+                client.remove_pending_request(future)
+                continue
+            answer = future.result()
+            if answer.seed_source == "joint_states" or time.monotonic() > deadline:
+                break
+            wait_for(lambda: False, 0.2, spin)
         print(f"\n~/solve_ik of the home pose (empty seed): success={answer.success}, seeded "
               f"from {answer.seed_source}, {answer.position_error * 1e3:.2e} mm, "
               f"{answer.orientation_error:.2e} rad, {answer.solve_time * 1e3:.3f} ms - "

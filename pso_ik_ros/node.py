@@ -41,11 +41,12 @@ from .core.collision import (WORLD, CollisionModel, Element, collision_from_para
 from .core.approach import Approach, plan_approach
 from .core.planner import PlanAborted, PlannerParams, plan_path
 from .core.solver import COLLISION_REASONS
-from .core.timing import TimedPath, time_from_stamps, time_parameterize
+from .core.timing import TimedPath, time_from_stamps, time_within_deviation
 from .core.warmup import STAGES, start_background, warm_up
 from .markers import collision_markers, path_markers
 from .planning import PlanningServer
-from .robot_state import RobotState, Start
+from .execution import NOT_SENT_START
+from .robot_state import FROM_JOINT_STATES, RobotState, Start
 from .core.loading import flat_parameters
 from .params import (BY_NAME, SPECS, NodeConfig, ParameterError, build_config, declaration,
                      descriptor)
@@ -524,12 +525,14 @@ class PsoIkNode(Node):
         the words for an answer's message when it had to wait, else ''."""
         if self._warming.ready(stage):
             return ""
-        self.get_logger().info(f"{what} waits for the '{stage}' kernels, still compiling in "
-                               f"the background (first start after an install)")
+        self.get_logger().info(f"{what} waits for the '{stage}' kernels, still loading (or, on "
+                               f"a first start after an install, compiling) in the background")
         began = time.perf_counter()
-        self._warming.wait(stage)
-        return (f"; waited {time.perf_counter() - began:.1f} s for the '{stage}' kernels to "
-                "compile (first start after an install)")
+        while not self._warming.wait(stage, 0.1) and not self._stopping.is_set():
+            if self._warming.error is not None and stage in self._warming.errors:
+                break                          # compiled in the call instead (and logged)
+        return (f"; waited {time.perf_counter() - began:.1f} s for the '{stage}' kernels, "
+                "loaded in the background after start-up")
 
     def start_of(self, request, config: NodeConfig) -> Start:
         """Where a request starts (its seed, its seed_state, else the current state; see
@@ -758,10 +761,19 @@ class PsoIkNode(Node):
         """Send a planned trajectory to controller_action and wait for the controller's answer
         (``cancelled()`` true cancels its goal); fills status.executed and execution_*."""
         log = self.get_logger()
-        outcome = self._planning.execution.execute(planned.trajectory, feedback=feedback,
-                                                   cancelled=cancelled,
-                                                   server_timeout=self.config()[
-                                                       "controller_timeout"])
+        config = self.config()
+        execution = self._planning.execution
+        deadline = time.monotonic() + config["controller_timeout"]
+        while not execution.server_ready() and time.monotonic() < deadline and not cancelled():
+            time.sleep(0.02)
+        problem = self._start_problem(planned, config) if execution.server_ready() else None
+        if problem is not None:
+            status.executed, status.execution_error_code = False, NOT_SENT_START
+            status.execution_message = f"not executed: {problem}"
+            log.error(f"path {status.execution_message}")
+            return
+        outcome = execution.execute(planned.trajectory, feedback=feedback, cancelled=cancelled,
+                                    server_timeout=max(0.0, deadline - time.monotonic()))
         status.executed = outcome.executed
         status.execution_error_code = outcome.error_code
         status.execution_message = outcome.message
@@ -770,6 +782,23 @@ class PsoIkNode(Node):
             log.info(f"path executed: {outcome.message}")
         else:
             log.error(f"path not executed: {outcome.message}")
+
+    def _start_problem(self, planned: Planned, config: NodeConfig) -> str | None:
+        """Why a planned trajectory must not be sent to the controller, or None: the arm's
+        state must be measured (fresh joint_states) and within start_tolerance of point 0, as
+        MoveIt's trajectory execution checks (else the controller would jump to point 0)."""
+        now = self.state.current(config["joint_state_timeout"])
+        if now.source != FROM_JOINT_STATES:
+            return (f"no joint_states within joint_state_timeout = "
+                    f"{config['joint_state_timeout']:g} s: the arm's state is unknown (the "
+                    f"trajectory was planned from the {now.source} state)")
+        gap = np.abs(np.asarray(planned.trajectory.points[0].positions) - now.q)
+        joint = int(np.argmax(gap))
+        if gap[joint] > config["start_tolerance"]:
+            return (f"the trajectory starts {gap[joint]:.4g} rad from the arm's state in "
+                    f"{self.robot.joint_names[joint]}, more than start_tolerance = "
+                    f"{config['start_tolerance']:g} rad (the arm moved since it was planned)")
+        return None
 
     def _refuse(self, status, reason):
         status.message = f"refused: {reason}"
@@ -921,7 +950,9 @@ class PsoIkNode(Node):
         """TimedPath of the points (times [s] from ``start``, velocities, accelerations), and
         how it was chosen: the pose stamps when they strictly increase, else the fastest timing
         within velocity_scaling and acceleration_scaling of the robot's limits (velocity only
-        when the robot has no max_acceleration)."""
+        when the robot has no max_acceleration), coming to rest where the controller's spline
+        would take the tool more than max_cartesian_deviation off the segment between two
+        points' tool positions (a sharp corner)."""
         stamps = np.array([time_to_seconds(p.header.stamp) for p in msg.poses[:len(q)]])
         vmax, amax = self.robot.max_velocity, self.robot.max_acceleration
         if len(q) > 1 and np.all(np.diff(stamps) > 0):
@@ -938,11 +969,16 @@ class PsoIkNode(Node):
                 f"path: the pose stamps span {times[-1]:.6g} s, beyond what a Duration holds; "
                 "timed by the limits instead")
         if len(q) > 1 and amax is not None:
-            timed = time_parameterize(q, vmax, amax, velocity_scaling=config["velocity_scaling"],
-                                      acceleration_scaling=config["acceleration_scaling"],
-                                      start_time=start)
+            timed, stops = time_within_deviation(
+                q, lambda joints: self.robot.fk(joints)[:, :3, 3],
+                config["max_cartesian_deviation"], vmax, amax,
+                velocity_scaling=config["velocity_scaling"],
+                acceleration_scaling=config["acceleration_scaling"], start_time=start)
             how = (f"{timed.method}, within {config['velocity_scaling']:g} of the velocity and "
-                   f"{config['acceleration_scaling']:g} of the acceleration limits")
+                   f"{config['acceleration_scaling']:g} of the acceleration limits"
+                   + (f", at rest at {len(stops)} points where the spline would leave the "
+                      f"requested segments by more than max_cartesian_deviation"
+                      if stops else ""))
         else:
             times = velocity_limited_times(q, vmax, start_time=start,
                                            scaling=config["velocity_scaling"])

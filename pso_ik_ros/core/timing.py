@@ -76,7 +76,7 @@ def peak_velocity_ratio(q: np.ndarray, times: np.ndarray, max_velocity: np.ndarr
 def time_parameterize(q: np.ndarray, max_velocity: np.ndarray, max_acceleration: np.ndarray, *,
                       velocity_scaling: float = 1.0, acceleration_scaling: float = 1.0,
                       start_time: float = 0.0, method: str = "toppra",
-                      grid: int = 4, min_step: float = 1e-3) -> TimedPath:
+                      grid: int = 4, min_step: float = 1e-3, stops=()) -> TimedPath:
     """The fastest timing found of joint path q (N, n) [rad] through every point, at rest at both
     ends, within ``velocity_scaling * max_velocity`` (n,) [rad/s] and ``acceleration_scaling *
     max_acceleration`` (n,) [rad/s^2] on the quintic spline between the points (the scalings are
@@ -88,8 +88,9 @@ def time_parameterize(q: np.ndarray, max_velocity: np.ndarray, max_acceleration:
     slower trajectories. Either way, when the quintic between the points still exceeds a limit
     (toppra checks only its grid), the whole timing is stretched by the factor that brings it
     within. A point equal to the one before (the path stops there) is held for ``min_step`` [s]
-    at rest. Raises ValueError on NaN, wrong shapes, fewer than 2 points, limits that are not
-    > 0, scalings outside (0, 1].
+    at rest, and so is every point whose index is in ``stops`` (the path is timed in pieces
+    between them). Raises ValueError on NaN, wrong shapes, fewer than 2 points, limits that are
+    not > 0, scalings outside (0, 1].
     """
     q, vmax, amax = _check_path(q, max_velocity, max_acceleration)
     for name, value in (("velocity_scaling", velocity_scaling),
@@ -106,6 +107,8 @@ def time_parameterize(q: np.ndarray, max_velocity: np.ndarray, max_acceleration:
 
     n_points, dof = q.shape
     moves = np.any(q[1:] != q[:-1], axis=1)             # segment i moves from point i to i + 1
+    rest = np.zeros(n_points, dtype=bool)                # where a moving run must end at rest
+    rest[[int(i) for i in stops if 0 <= int(i) < n_points]] = True
     times, vel, acc = np.zeros(n_points), np.zeros((n_points, dof)), np.zeros((n_points, dof))
     # Runs of moving segments are timed one by one, each from rest to rest; a repeated point is
     # a stop of min_step.
@@ -118,6 +121,8 @@ def time_parameterize(q: np.ndarray, max_velocity: np.ndarray, max_acceleration:
         end = start
         while end < n_points - 1 and moves[end]:
             end += 1                                     # points start..end move
+            if rest[end]:
+                break
         part = slice(start, end + 1)
         timer = _toppra_run if method == "toppra" else _spline_run
         run_t, vel[part], acc[part] = timer(q[part], vlim, alim, grid)
@@ -137,6 +142,46 @@ def time_parameterize(q: np.ndarray, max_velocity: np.ndarray, max_acceleration:
         times, vel, acc = times * stretch, vel / stretch, acc / stretch**2
     v_ratio, a_ratio = _peak_ratios(q, times, vel, acc, vmax, amax)
     return TimedPath(start_time + times, vel, acc, method, v_ratio, a_ratio)
+
+
+def time_within_deviation(q: np.ndarray, tool_positions, max_deviation: float,
+                          max_velocity: np.ndarray, max_acceleration: np.ndarray, *,
+                          velocity_scaling: float = 1.0,
+                          acceleration_scaling: float = 1.0, start_time: float = 0.0,
+                          samples: int = 16, rounds: int = 4) -> tuple[TimedPath, list[int]]:
+    """:func:`time_parameterize` of joint path q (N, n), with stops added where the tool, along
+    the quintic the controller follows, strays more than ``max_deviation`` [m] from the straight
+    segment between its positions at consecutive points (a sharp corner taken at speed
+    overshoots it). ``tool_positions(Q)``: tool positions (P, 3) [m] of joints (P, n) (the
+    robot's FK). Each round samples every segment ``samples`` times, and a segment that strays
+    gets stops at both its ends; a segment from rest to rest follows the straight joint-space
+    line, which the planner has already checked. Returns the timing and the stop indices."""
+    q = np.asarray(q, dtype=float)
+    targets = tool_positions(q)
+    stops: set[int] = set()
+    for _ in range(rounds + 1):
+        timed = time_parameterize(q, max_velocity, max_acceleration,
+                                  velocity_scaling=velocity_scaling,
+                                  acceleration_scaling=acceleration_scaling,
+                                  start_time=start_time, stops=sorted(stops))
+        if len(q) < 3:
+            break
+        _, pos, _, _ = sample_quintic(q, timed.times, timed.velocities, timed.accelerations,
+                                      samples)
+        segment = np.repeat(np.arange(len(q) - 1), samples)
+        a, b = targets[segment], targets[segment + 1]
+        ab, tool = b - a, tool_positions(pos)
+        t = np.clip(np.einsum("ij,ij->i", tool - a, ab)
+                    / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0.0, 1.0)
+        distance = np.linalg.norm(tool - (a + t[:, None] * ab), axis=1)
+        worst = np.zeros(len(q) - 1)
+        np.maximum.at(worst, segment, distance)
+        bad = [int(s) for s in np.flatnonzero(worst > max_deviation)
+               if not {int(s), int(s) + 1} <= stops | {0, len(q) - 1}]
+        if not bad:
+            break
+        stops.update(i for s in bad for i in (s, s + 1))
+    return timed, sorted(stops)
 
 
 def time_from_stamps(q: np.ndarray, times: np.ndarray, max_velocity: np.ndarray | None = None,

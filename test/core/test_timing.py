@@ -192,3 +192,38 @@ def test_the_core_imports_without_toppra():
         "time_parameterize(q, r.max_velocity, r.max_acceleration, method='spline')\n"
         "print('ok')\n", timeout=60)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+def tool_deviation(robot, q, timed, samples=200):
+    """Largest distance [m] of the tool, along the quintic the controller follows (sampled
+    here), from the straight segment between consecutive points' tool positions."""
+    from pso_ik_ros.core.paths import polyline_distance
+    _, pos, _, _ = sample_quintic(q, timed.times, timed.velocities, timed.accelerations, samples)
+    segment = np.repeat(np.arange(len(q) - 1), samples)
+    vertices = robot.fk(q)[:, :3, 3]
+    tool = robot.fk(pos)[:, :3, 3]
+    return max(polyline_distance(tool[segment == s], vertices[s:s + 2]).max()
+               for s in range(len(q) - 1))
+
+
+def test_stops_at_the_corners_keep_the_spline_on_the_requested_segments(sia20d, square_q):
+    """The paper's square at 1 cm spacing: timed at speed through its corners, the controller's
+    quintic overshoots them by more than 1 mm; time_within_deviation stops at them, and the
+    tool then stays within 1 mm of every segment, still within the limits and through every
+    point."""
+    from pso_ik_ros.core.timing import time_within_deviation
+    vmax, amax = sia20d.max_velocity, sia20d.max_acceleration
+    plain = time_parameterize(square_q, vmax, amax)
+    assert tool_deviation(sia20d, square_q, plain) > 1e-3          # the case needs stops
+    timed, stops = time_within_deviation(square_q, lambda q: sia20d.fk(q)[:, :3, 3], 1e-3,
+                                         vmax, amax)
+    assert stops and tool_deviation(sia20d, square_q, timed) <= 1e-3
+    assert np.all(timed.velocities[stops] == 0.0) and np.all(timed.accelerations[stops] == 0.0)
+    v, a, pos = dense_peaks(square_q, timed, vmax, amax)
+    assert v <= 1 + 1e-6 and a <= 1 + 1e-6
+    np.testing.assert_allclose(pos[::400], square_q[:-1], atol=1e-12)
+    # a straight line needs none
+    line = square_q[:25]
+    timed, stops = time_within_deviation(line, lambda q: sia20d.fk(q)[:, :3, 3], 1e-3, vmax,
+                                         amax)
+    assert stops == []

@@ -424,6 +424,40 @@ def test_cancelling_the_goal_stops_the_arm_short_of_the_last_point(cell):
     assert executing and len(executing[-1].actual.positions) == SIA.dof
 
 
+def test_after_a_cancel_the_next_path_starts_where_the_arm_stopped(cell):
+    """One long-lived node and controller, a mixed sequence: execute, cancel part-way, solve,
+    then a Path back to the first pose: it starts at the stopped state (point 0), approaches
+    the first pose and ends there."""
+    _, client, plan_client, action, received = cell
+    home = received[-1].copy()
+    out = line_path(SIA.fk(home), (0.0, 0.0, -1.0), length=0.15, points=30)
+    stamps = list(np.linspace(0.0, 6.0, len(out)))
+    goal = action.send_goal_async(PlanCartesianPath.Goal(
+        path=path_message(out, "base_link", stamps=stamps), execute=True),
+        feedback_callback=lambda f: None)
+    assert wait_for(goal.done, 30.0, client.spin) and goal.result().accepted
+    wait_for(lambda: False, 2.0, client.spin)
+    handle = goal.result()
+    cancel = handle.cancel_goal_async()
+    assert wait_for(cancel.done, 10.0, client.spin)
+    result = handle.get_result_async()
+    assert wait_for(result.done, 30.0, client.spin)
+    wait_for(lambda: False, 0.3, client.spin)
+    stopped = received[-1].copy()
+    assert np.max(np.abs(stopped - home)) > 1e-3                    # it had moved
+    response = solve(client, SIA.fk(stopped))                       # a solve between
+    assert response.success and response.seed_source == "joint_states", response.message
+    back = line_path(SIA.fk(home), (0.0, 1.0, 0.0), length=0.02, points=5)
+    answer = plan(client, plan_client, back, execute=True)
+    status = answer.status
+    assert status.executed and status.execution_error_code == 0, status.execution_message
+    q, t, _, _ = trajectory_arrays(answer.trajectory)
+    assert np.max(np.abs(q[0] - stopped)) < 1e-6 and t[0] == 0.0     # from where it stopped
+    check_path_part(answer.trajectory, back)
+    wait_for(lambda: False, 0.3, client.spin)
+    assert np.max(np.abs(received[-1] - q[-1])) <= 1e-4
+
+
 def test_without_a_controller_execute_is_refused_by_name_and_solving_goes_on(loop):
     _, client, plan_client, _, states = loop
     publish_state(client, states, SIA.home)
