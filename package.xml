@@ -22,6 +22,7 @@
   <exec_depend>pso_ik_interfaces</exec_depend>
   <!-- FollowJointTrajectory: pso_ik_ros/execution.py and pso_ik_ros/mock_controller.py -->
   <exec_depend>control_msgs</exec_depend>
+  <exec_depend>unique_identifier_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

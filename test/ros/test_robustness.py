@@ -22,7 +22,7 @@ from pso_ik_interfaces.srv import SolveIK
 from pso_ik_ros import node as node_module
 from pso_ik_ros.conversions import matrix_to_pose, path_message
 from pso_ik_ros.core import IkSolver, circle_path, line_path, pose_errors, square_path
-from pso_ik_ros.core.timing import time_parameterize
+from pso_ik_ros.core.timing import time_parameterize, time_within_deviation
 from pso_ik_ros.launching import wait_for
 
 from checks import SIA, assert_still_serving, check_solution, check_trajectory, seconds
@@ -268,9 +268,10 @@ def test_a_parameter_change_during_a_path_never_applies_half_way(start_node):
     trajectory = client.trajectories[n_traj]
     q = np.array([p.positions for p in trajectory.points])[-1500:]        # the Path's part
     times = np.array([seconds(p.time_from_start) for p in trajectory.points])[-1500:]
-    np.testing.assert_allclose(times, time_parameterize(
-        q, SIA.max_velocity, SIA.max_acceleration, velocity_scaling=1.0,
-        start_time=times[0]).times, atol=1e-6)
+    expected, _ = time_within_deviation(      # the node's timing, with the scaling it started
+        q, lambda joints: SIA.fk(joints)[:, :3, 3], 1e-3, SIA.max_velocity,
+        SIA.max_acceleration, velocity_scaling=1.0, start_time=times[0])
+    np.testing.assert_allclose(times, expected.times, atol=1e-6)
     assert status.max_position_error > 1e-9        # solved with the tolerance it started with
 
 
