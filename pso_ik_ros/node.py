@@ -223,8 +223,7 @@ class PsoIkNode(Node):
         # stage still warming waits for it and says so (wait_for_kernels).
         first = ["solve", "paper"] if config["pso.preset"] == "paper" else ["solve"]
         progress = self.get_logger().get_child("kernels").info
-        warm = warm_up(self.robot, stages=first, progress=progress)
-        self.get_logger().info(f"kernels: {warm.summary()}")
+        warm_up(self.robot, stages=first, progress=progress)      # logs its own summary
         self._warming = start_background(self.robot, [s for s in STAGES if s not in first],
                                          progress)
         self._serving = self._build(config, self.collision)   # builds the start library now
