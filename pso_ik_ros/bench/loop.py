@@ -680,9 +680,9 @@ def report(starts: Sequence[StartRun], loop: LoopRun | None, settings: "Settings
            f"`python -m pso_ik_ros.node --ros-args {' '.join(NODE_ARGS)}` ({ROBOT}, default "
            "preset), the mock controller `python -m pso_ik_ros.mock_controller`, and this "
            "bench's client node in a thread of its own (reception times taken in its callbacks)",
-           "- The machine is shared and was not quiet (other work, such as the ROS test suite, "
-           "ran beside this): wall-clock figures are noisy, medians are quoted; the load "
-           "averages above say how busy it was.", ""]
+           "- The machine is shared: wall-clock figures vary between runs (by up to 2x), "
+           "medians are quoted; the load averages above say how busy it was (2 cores: above 2 "
+           "the bench shared them with other work).", ""]
     if starts:
         out += ["## 1. First start through the node", "",
                 "Times in seconds from just before the node's process was spawned. "

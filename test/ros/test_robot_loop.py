@@ -240,12 +240,19 @@ def test_a_path_starts_at_the_published_state(loop, via):
     check_path_part(trajectory, targets)
 
 
-def test_a_far_first_pose_gets_an_approach_checked_by_fk_and_clearance(loop):
-    _, client, plan_client, _, states = loop
+def far_first_pose(client, states):
+    """(state, first): the arm published at a clear state, and a clear configuration up to
+    0.8 rad from it in every joint, whose tool pose starts the Path."""
     rng = np.random.default_rng(6)
     state = random_clear_state(rng)
     first = random_clear_state(rng, near=state, spread=0.8)
     publish_state(client, states, state)
+    return state, first
+
+
+def test_a_far_first_pose_gets_an_approach_checked_by_fk_and_clearance(loop):
+    _, client, plan_client, _, states = loop
+    state, first = far_first_pose(client, states)
     targets = line_path(SIA.fk(first), (0.0, 0.0, 1.0), length=0.03, points=10)
     answer = plan(client, plan_client, targets)
     status, trajectory = answer.status, answer.trajectory
@@ -338,10 +345,7 @@ def test_an_approach_goes_around_an_obstacle_placed_between(loop):
 
 def test_without_approach_a_far_path_is_refused_with_the_distance(loop):
     _, client, plan_client, _, states = loop
-    rng = np.random.default_rng(6)
-    state = random_clear_state(rng)
-    first = random_clear_state(rng, near=state, spread=0.8)
-    publish_state(client, states, state)
+    _, first = far_first_pose(client, states)
     assert all(r.successful for r in client.set_parameters(approach=False))
     try:
         answer = plan(client, plan_client,
