@@ -286,11 +286,17 @@ def build_config(values: Mapping[str, Any]) -> NodeConfig:
     return NodeConfig(values=MappingProxyType(coerced), pso=pso, weights=weights)
 
 
-def markdown_table() -> str:
-    """The README's parameter table, from :data:`SPECS`."""
-    rows = ["| Parameter | Type | Default | Range | Settable at run time | Meaning |",
-            "|---|---|---|---|---|---|"]
-    for spec in SPECS:
+# the parameters the README's short table shows (docs/parameters.md has every one)
+KEY_PARAMETERS = ("robot_config", "robot_description", "timeout", "mode", "avoid_collisions",
+                  "collision_margin", "joint_state_timeout", "start_tolerance", "approach",
+                  "execute", "controller_action", "max_cartesian_deviation", "velocity_scaling")
+TABLE_HEADER = "| Parameter | Type | Default | Range | Settable at run time | Meaning |"
+
+
+def markdown_table(names=None) -> str:
+    """The parameter table, from :data:`SPECS`: every parameter, or those of ``names``."""
+    rows = [TABLE_HEADER, "|---|---|---|---|---|---|"]
+    for spec in SPECS if names is None else [BY_NAME[name] for name in names]:
         kind = {list[str]: "string[]", list[float]: "double[]", float: "double", int: "int",
                 bool: "bool", str: "string"}[spec.kind]
         default = "not set" if spec.default is None else f"`{spec.default!r}`".replace("'", "")
@@ -299,19 +305,21 @@ def markdown_table() -> str:
     return "\n".join(rows)
 
 
-def update_readme(path: str) -> None:
-    """Replace the parameter table in the README at ``path`` by :func:`markdown_table`."""
+def update_table(path: str, names=None) -> None:
+    """Replace the parameter table in the markdown file at ``path`` by
+    :func:`markdown_table` of ``names``."""
     with open(path) as f:
         text = f.read()
-    start = text.index(markdown_table().splitlines()[0])
+    start = text.index(TABLE_HEADER)
     end = text.index("\n\n", start)
     with open(path, "w") as f:
-        f.write(text[:start] + markdown_table() + text[end:])
+        f.write(text[:start] + markdown_table(names) + text[end:])
 
 
-if __name__ == "__main__":   # python -m pso_ik_ros.params [--update README.md]
+if __name__ == "__main__":   # python -m pso_ik_ros.params --update: README.md and docs/
     import sys
     if sys.argv[1:2] == ["--update"]:
-        update_readme(sys.argv[2])
+        update_table("README.md", KEY_PARAMETERS)
+        update_table("docs/parameters.md")
     else:
         print(markdown_table())

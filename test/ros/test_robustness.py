@@ -551,7 +551,9 @@ def test_a_signal_ends_the_node_cleanly_while_a_long_path_is_solved(start_node, 
     assert "path aborted (stopped at pose" in log and "the node is shutting down" in log, log
 
 
-def test_the_readme_parameter_table_is_the_one_the_node_declares():
-    from pso_ik_ros.params import markdown_table
-    readme = (FilePath(__file__).resolve().parents[2] / "README.md").read_text()
-    assert markdown_table() in readme, "run python -m pso_ik_ros.params --update README.md"
+def test_the_parameter_tables_are_the_ones_the_node_declares():
+    from pso_ik_ros.params import KEY_PARAMETERS, markdown_table
+    root = FilePath(__file__).resolve().parents[2]
+    hint = "run python -m pso_ik_ros.params --update"
+    assert markdown_table() in (root / "docs" / "parameters.md").read_text(), hint
+    assert markdown_table(KEY_PARAMETERS) in (root / "README.md").read_text(), hint
