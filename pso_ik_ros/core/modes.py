@@ -228,7 +228,7 @@ def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives
         began = time.perf_counter()
         kernels.modes_run(links, prismatic, robot.limits, target, cfg, descent_cfg, weights,
                           ref, settings, vmax, x, v, best_x, best_f, global_x, state, step,
-                          f_now, solver._kernel_rng, 1, rows.q, rows.tips, rows.jac, rows.err,
+                          f_now, solver.kernel_rng, 1, rows.q, rows.tips, rows.jac, rows.err,
                           rows.scal, one.q, one.tips, one.jac, one.err, one.scal, pack, cset,
                           clear_now)
         last = time.perf_counter() - began

@@ -84,8 +84,9 @@ class IkSolver:
         self.local = local if local is not None else LocalParams()
         self.search = search if search is not None else SearchParams()
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-        # the kernels' own generator (restarts, r1 and r2), seeded from rng: solves repeat
-        self._kernel_rng = np.array([self.rng.integers(2 ** 63)], dtype=np.uint64)
+        # the kernels' own generator (restarts, r1 and r2), seeded from rng: solves repeat;
+        # public, for the searches that share the solver's stream (modes.search)
+        self.kernel_rng = np.array([self.rng.integers(2 ** 63)], dtype=np.uint64)
         self.position_tolerance = position_tolerance
         self.orientation_tolerance = orientation_tolerance
         self.timeout = timeout
@@ -113,7 +114,7 @@ class IkSolver:
         self._batch_middle = (robot.max_reach + position_tolerance, cfg,
                               library.features_by_column, library.q, library.tips,
                               library.jacobians, START_ROTATION_WEIGHT, rows.q, rows.tips,
-                              rows.jac, rows.err, rows.scal, self._kernel_rng)
+                              rows.jac, rows.err, rows.scal, self.kernel_rng)
         self._batch_cap = k * int(cfg[kernels.C_MAX_ITER]) + 1
         self._no_seed = np.zeros(robot.dof)
         self._batch_started = 0
@@ -293,7 +294,7 @@ class IkSolver:
                 for r in solved:                         # restart each colliding row
                     rows.q[r] = self.rng.uniform(robot.lower, robot.upper)
                     rows.init(robot, target, cfg, int(r), 1)
-            answer = rows.run(robot, target, cfg, self._kernel_rng, k, kernels.FIRST, deadline,
+            answer = rows.run(robot, target, cfg, self.kernel_rng, k, kernels.FIRST, deadline,
                               time.perf_counter, LM_CHUNK)
             if answer < 0 and answer != kernels.BUDGET_USED:
                 return None                              # every row at its cap
@@ -342,7 +343,7 @@ class IkSolver:
         for attempt in range(1 + params.restarts):
             if out_of_time():
                 break
-            outcome = run_swarm(robot, target, params, self.rng, self._kernel_rng, seed,
+            outcome = run_swarm(robot, target, params, self.rng, self.kernel_rng, seed,
                                 deadline, time.perf_counter, memetic, self.position_only)
             generations += outcome.generations
             reason = ("desired error reached" if outcome.cost < params.desired_error
@@ -403,7 +404,7 @@ class IkSolver:
         answer, started, i, iterations = int(answer), int(started), int(i), int(iterations)
         self._batch_started = started
         if answer == kernels.BUDGET_USED and time.perf_counter() < deadline:
-            answer = rows.run(robot, target, cfg, self._kernel_rng, k, kernels.FIRST, deadline,
+            answer = rows.run(robot, target, cfg, self.kernel_rng, k, kernels.FIRST, deadline,
                               time.perf_counter, LM_CHUNK)
             i = answer if answer >= 0 else rows.best(k)
             iterations = int(rows.scal[:k, kernels.S_ITERATIONS].sum())
@@ -433,7 +434,7 @@ class IkSolver:
                             np.ascontiguousarray(target, dtype=float), cfg, False,
                             library.features_by_column, library.q, library.tips,
                             library.jacobians, START_ROTATION_WEIGHT, rows.q, rows.tips,
-                            rows.jac, rows.err, rows.scal, self._kernel_rng, count, 0,
+                            rows.jac, rows.err, rows.scal, self.kernel_rng, count, 0,
                             self._objective)
         return rows.q
 

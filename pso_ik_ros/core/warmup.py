@@ -108,7 +108,8 @@ def cache_is_cold(stage: str) -> bool | None:
             if dispatcher.signatures:
                 continue                             # in memory already
             # numba's own check: an index written for another source stamp reads as empty
-            if not dispatcher._cache._cache_file._load_index():
+            # numba has no public call for this; guarded by the except below
+            if not dispatcher._cache._cache_file._load_index():  # noqa: SLF001
                 return True
         return False
     except Exception:                                # numba internals moved: say both
