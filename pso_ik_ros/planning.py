@@ -6,14 +6,14 @@ within one pose).
 Both run on a helper node of the same process, ``<node>_planning``, spun by a multi-threaded
 executor in a thread of its own, so that the main node's single-threaded executor keeps
 answering ``~/solve_ik`` while a long Path is planned (the kernels release the interpreter
-lock). Both call the node's one planning function, :meth:`.node.PsoIkNode.plan_message`, as
-the ``~/path`` topic does, from the request's seed, else the robot's current state. With
-``execute`` they send the trajectory to the node's ``controller_action`` and answer when the
-controller has finished; the action's feedback then says "executing" and carries the
-controller's. The FollowJointTrajectory client lives on this helper node too.
+lock). Both call the one planning pipeline, :class:`.path_pipeline.PathPipeline`, which this
+server holds and the ``~/path`` topic shares, from the request's seed, else the robot's
+current state. With ``execute`` they send the trajectory to the node's ``controller_action``
+and answer when the controller has finished; the action's feedback then says "executing" and
+carries the controller's. The FollowJointTrajectory client lives on this helper node too.
 
 The helper node takes the process's command-line arguments (``-r`` remaps apply to its
-services) with its own name; it logs through the owner's logger (``pso_ik.planning``), so
+services) with its own name; it logs through the main node's logger (``pso_ik.planning``), so
 ``--log-level pso_ik:=debug`` reaches it.
 """
 from __future__ import annotations
@@ -32,31 +32,44 @@ from pso_ik_interfaces.srv import PlanPath
 
 from .core import IkSolver
 from .execution import TrajectoryExecution
+from .path_pipeline import PathPipeline
+from .serving import make_solver
 
 FEEDBACK_PERIOD = 0.05          # [s] between feedback messages of a goal (and at its end)
 PLANNING_THREADS = 4            # concurrent service calls and goals, cancel requests included
 
 
 class PlanningServer:
-    """The planning service and action of one :class:`.node.PsoIkNode`."""
+    """The planning service and action of one :class:`.node.PsoIkNode`, and the Path pipeline
+    they share with its ``~/path`` topic (:attr:`pipeline`).
 
-    def __init__(self, owner):
-        self.owner = owner
-        name = owner.get_fully_qualified_name()
+    ``name``, ``namespace``, ``context``: the main node's fully qualified name, namespace and
+    context; ``log`` its logger; ``robot``, ``state`` (:class:`.robot_state.RobotState`),
+    ``serving()`` (the snapshot in force), ``markers_pub`` (~/path_markers), ``now()`` (a
+    builtin_interfaces/Time), ``wait_for_kernels(stage, what)`` go to the pipeline;
+    ``stopping`` is set at shutdown, ``in_flight`` counts running work for it; ``rng`` draws
+    the seeds of each call's solver and of approaches."""
+
+    def __init__(self, *, name: str, namespace: str, context, log, robot, state, serving,
+                 markers_pub, now, wait_for_kernels, stopping: threading.Event, in_flight, rng):
+        self._context, self._stopping, self._in_flight = context, stopping, in_flight
+        self._robot, self._serving, self._rng = robot, serving, rng
+        base = name.rsplit("/", 1)[-1]
         # the process's remappings apply to its services; its own name and namespace (local
-        # arguments win over global ones) keep a -r __node:=... of the owner off it
-        namespace = owner.get_namespace()
+        # arguments win over global ones) keep a -r __node:=... of the main node off it
         self.node = rclpy.create_node(
-            f"{owner.get_name()}_planning", namespace=namespace, context=owner.context,
-            cli_args=["--ros-args", "-r", f"__node:={owner.get_name()}_planning",
+            f"{base}_planning", namespace=namespace, context=context,
+            cli_args=["--ros-args", "-r", f"__node:={base}_planning",
                       "-r", f"__ns:={namespace}"],
             start_parameter_services=False)
-        self.log = owner.get_logger().get_child("planning")
+        self.log = log.get_child("planning")
         group = ReentrantCallbackGroup()
         # the controller's client, on this node: its answers arrive while a Path thread or a
         # planning call waits for them
         self.execution = TrajectoryExecution(
-            self.node, owner.config()["controller_action"], callback_group=group)
+            self.node, serving().config["controller_action"], callback_group=group)
+        self.pipeline = PathPipeline(robot, state, serving, log, markers_pub, now,
+                                     wait_for_kernels, stopping, rng, self.execution)
         self.node.create_service(PlanPath, f"{name}/plan_path", self._on_plan_path,
                                  callback_group=group)
         self._action = ActionServer(self.node, PlanCartesianPath, f"{name}/plan_cartesian_path",
@@ -65,13 +78,13 @@ class PlanningServer:
                                     callback_group=group)
         self._rng_lock = threading.Lock()
         self._executor = MultiThreadedExecutor(num_threads=PLANNING_THREADS,
-                                               context=owner.context)
+                                               context=context)
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name="pso_ik planning", daemon=True)
         self._thread.start()
 
     def _spin(self):
-        while self.owner.context.ok() and not self.owner.stopping.is_set():
+        while self._context.ok() and not self._stopping.is_set():
             try:
                 self._executor.spin_once(timeout_sec=0.1)
             except Exception as exc:  # noqa: BLE001 - never end the planning thread
@@ -89,38 +102,38 @@ class PlanningServer:
     def _solver(self, serving) -> IkSolver:
         """A solver of its own for one call or goal (a solver belongs to one thread)."""
         with self._rng_lock:
-            rng = self.owner.planning_rng.integers(2 ** 63)
-        return self.owner.make_solver(serving.config, rng, serving.world)
+            rng = self._rng.integers(2 ** 63)
+        return make_solver(self._robot, serving.config, rng, serving.world)
 
     def _plan(self, request, stop, progress=None, feedback=None):
-        """(trajectory or None, status) of one request's Path, by the node's planning function,
-        executed by the controller when the request says so."""
-        owner = self.owner
+        """(trajectory or None, status) of one request's Path, by the Path pipeline, executed by
+        the controller when the request says so."""
+        pipeline = self.pipeline
         path = request.path
-        status = owner.path_status(path)
-        serving = owner.serving()
+        status = pipeline.path_status(path)
+        serving = self._serving()
         try:
-            start = owner.path_start(request, serving.config)
+            start = pipeline.start_of(request, serving.config)
         except ValueError as exc:
             status.message = f"refused: {exc}"
             self.log.error(f"path {status.message}")
             return None, status
         self.log.debug(f"plan_path: {len(path.poses)} poses from the {start.source} state"
                        f"{', then execute' if request.execute else ''}")
-        with owner.in_flight:
-            planned = owner.plan_message(path, status, serving.config, self._solver(serving),
-                                         start, True, stop, progress)
+        with self._in_flight:
+            planned = pipeline.plan_message(path, status, serving.config,
+                                            self._solver(serving), start, True, stop, progress)
             if planned is not None and request.execute:
                 if status.fraction < 1.0:
                     status.execution_message = ("not executed: the Path was not solved "
                                                 "completely")
                 else:
-                    owner.execute(planned, status, stop, feedback)
+                    pipeline.execute(planned, status, stop, feedback)
         return (None if planned is None else planned.trajectory), status
 
     def _on_plan_path(self, request, response):
         try:
-            trajectory, status = self._plan(request, self.owner.stopping.is_set)
+            trajectory, status = self._plan(request, self._stopping.is_set)
         except Exception as exc:  # noqa: BLE001 - answered, never raised into the executor
             self.log.error(f"plan_path failed: {exc!r}")
             status = PathStatus(poses=len(request.path.poses), first_failed_index=-1,
@@ -155,7 +168,7 @@ class PlanningServer:
                 actual=controller.actual, error=controller.error))
 
         def stop():
-            return goal_handle.is_cancel_requested or self.owner.stopping.is_set()
+            return goal_handle.is_cancel_requested or self._stopping.is_set()
 
         result = PlanCartesianPath.Result()
         try:

@@ -23,7 +23,7 @@ from pso_ik_ros.conversions import collision_object_capsules
 from pso_ik_ros.core import flat_parameters, load_robot, matrix_from_quaternion
 from pso_ik_ros.core.collision import WORLD, Element, collision_from_params
 from pso_ik_ros.markers import collision_markers
-from pso_ik_ros.node import object_element_name
+from pso_ik_ros.world import object_element_name
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,0 +1,304 @@
+"""The one planning pipeline of the ``~/path`` topic, the ``~/plan_path`` service and the
+``~/plan_cartesian_path`` action: a Path checked, planned from a start state
+(:func:`.core.plan_path`), an approach segment prepended when the first pose's solution is more
+than start_tolerance away, timed (the pose stamps, else the joint limits), turned into a
+JointTrajectory and, when asked, executed by the controller from a measured state. Every
+refusal and outcome goes into a PathStatus with the words the log gives.
+"""
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+from typing import Callable
+
+import numpy as np
+from nav_msgs.msg import Path
+
+from pso_ik_interfaces.msg import PathStatus
+
+from .conversions import joint_trajectory, poses_to_matrices, time_to_seconds
+from .core import IkSolver, velocity_limited_times
+from .core.approach import Approach, plan_approach
+from .core.planner import PlanAborted, PlannerParams, plan_path
+from .core.timing import TimedPath, time_from_stamps, time_within_deviation
+from .execution import NOT_SENT_START
+from .markers import path_markers
+from .params import NodeConfig
+from .robot_state import FROM_JOINT_STATES, RobotState, Start
+from .serving import Planned, Serving
+
+# builtin_interfaces/Duration holds int32 seconds: a longer time_from_start would wrap negative.
+MAX_TIME_FROM_START = 2.0 ** 31 - 1.0
+# the approach segment is collision-checked at this joint spacing [rad], as the Path's edges
+APPROACH_CHECK_STEP = 0.02
+
+
+class PathPipeline:
+    """Plans and executes Paths for one robot. ``serving()`` gives the snapshot in force;
+    ``now()`` a builtin_interfaces/Time; ``wait_for_kernels(stage, what)`` waits for a warm-up
+    stage (the words for the message); ``stopping`` is set at shutdown; ``rng`` draws the
+    approach's seeds; ``execution`` (:class:`.execution.TrajectoryExecution`) reaches the
+    controller."""
+
+    def __init__(self, robot, state: RobotState, serving: Callable[[], Serving], log,
+                 markers_pub, now: Callable, wait_for_kernels: Callable[[str, str], str],
+                 stopping: threading.Event, rng, execution):
+        self.robot, self.state = robot, state
+        self._serving, self._log, self._markers_pub, self._now = serving, log, markers_pub, now
+        self._wait_for_kernels, self._stopping, self._rng = wait_for_kernels, stopping, rng
+        self.execution = execution
+
+    def start_of(self, request, config: NodeConfig) -> Start:
+        """Where a request starts (its seed, its seed_state, else the current state; see
+        :class:`.robot_state.RobotState`); ValueError naming what is wrong with its seed."""
+        return self.state.start(request.seed, request.seed_state, config["joint_state_timeout"],
+                                self._inside_limits)
+
+    def _inside_limits(self, q) -> np.ndarray:
+        return self._serving().service_solver.check_seed(q)
+
+    def seed_of(self, start: Start) -> np.ndarray:
+        """The solver's seed of a start (n,) [rad]: a measured state a hair outside a limit
+        (an encoder at its stop) is moved onto it."""
+        return np.clip(start.q, self.robot.lower, self.robot.upper)
+
+    def path_status(self, msg: Path) -> PathStatus:
+        """A fresh PathStatus for a Path: its pose count, stamped now, in its frame."""
+        status = PathStatus(poses=len(msg.poses), first_failed_index=-1)
+        status.header.stamp = self._now()
+        status.header.frame_id = msg.header.frame_id
+        return status
+
+    def refuse(self, status, reason):
+        """Fill status with a refusal and log it."""
+        status.message = f"refused: {reason}"
+        self._log.error(f"path {status.message}")
+
+    def execute(self, planned: Planned, status: PathStatus, cancelled, feedback=None) -> None:
+        """Send a planned trajectory to controller_action and wait for the controller's answer
+        (``cancelled()`` true cancels its goal); fills status.executed and execution_*."""
+        log = self._log
+        config = self._serving().config
+        execution = self.execution
+        deadline = time.monotonic() + config["controller_timeout"]
+        while not execution.server_ready() and time.monotonic() < deadline and not cancelled():
+            time.sleep(0.02)
+        problem = self._start_problem(planned, config) if execution.server_ready() else None
+        if problem is not None:
+            status.executed, status.execution_error_code = False, NOT_SENT_START
+            status.execution_message = f"not executed: {problem}"
+            log.error(f"path {status.execution_message}")
+            return
+        outcome = execution.execute(planned.trajectory, feedback=feedback, cancelled=cancelled,
+                                    server_timeout=max(0.0, deadline - time.monotonic()))
+        status.executed = outcome.executed
+        status.execution_error_code = outcome.error_code
+        status.execution_message = outcome.message
+        if outcome.executed and outcome.error_code == 0:
+            self.state.trajectory_ended_at(planned.last)
+            log.info(f"path executed: {outcome.message}")
+        else:
+            log.error(f"path not executed: {outcome.message}")
+
+    def _start_problem(self, planned: Planned, config: NodeConfig) -> str | None:
+        """Why a planned trajectory must not be sent to the controller, or None: the arm's
+        state must be measured (fresh joint_states) and within start_tolerance of point 0, as
+        MoveIt's trajectory execution checks (else the controller would jump to point 0)."""
+        now = self.state.current(config["joint_state_timeout"])
+        if now.source != FROM_JOINT_STATES:
+            return (f"no joint_states within joint_state_timeout = "
+                    f"{config['joint_state_timeout']:g} s: the arm's state is unknown (the "
+                    f"trajectory was planned from the {now.source} state)")
+        gap = np.abs(np.asarray(planned.trajectory.points[0].positions) - now.q)
+        joint = int(np.argmax(gap))
+        if gap[joint] > config["start_tolerance"]:
+            return (f"the trajectory starts {gap[joint]:.4g} rad from the arm's state in "
+                    f"{self.robot.joint_names[joint]}, more than start_tolerance = "
+                    f"{config['start_tolerance']:g} rad (the arm moved since it was planned)")
+        return None
+
+    def plan_message(self, msg: Path, status: PathStatus, config: NodeConfig, solver: IkSolver,
+                     start: Start, partial: bool, stop, progress=None) -> "Planned | None":
+        """The one planning function of the ~/path topic, the ~/plan_path service and the
+        ~/plan_cartesian_path action: checks the Path, plans it from ``start`` (the robot's
+        state, (n,) [rad]) (:func:`.core.plan_path`), fills ``status``, publishes the markers,
+        and returns the timed trajectory from ``start`` (point 0, at time 0), through an
+        approach segment when the first pose's solution is more than start_tolerance away, to
+        the solved points (all of them, or with ``partial`` the solved prefix of an incomplete
+        plan), or None. ``stop()`` ends planning within one pose (PlanAborted);
+        ``progress(poses)`` reports poses planned."""
+        log = self._log
+        status.seed_source = start.source
+        seed = self.seed_of(start)
+        frame = msg.header.frame_id
+        if frame not in ("", self.robot.base_frame):
+            return self.refuse(status, f"header.frame_id '{frame}' is not the robot's base "
+                                        f"frame '{self.robot.base_frame}' (no TF lookup here)")
+        if not msg.poses:
+            return self.refuse(status, "the Path has no poses")
+        if len(msg.poses) > config["max_path_poses"]:
+            return self.refuse(status, f"the Path has {len(msg.poses)} poses, more than "
+                                        f"max_path_poses = {config['max_path_poses']}")
+        try:
+            target_array = poses_to_matrices([p.pose for p in msg.poses],
+                                             config["quaternion_norm_tolerance"])
+        except ValueError as exc:
+            return self.refuse(status, str(exc))
+        for i, p in enumerate(msg.poses):
+            if p.header.frame_id not in ("", frame, self.robot.base_frame):
+                return self.refuse(status, f"poses[{i}].header.frame_id '{p.header.frame_id}'"
+                                            f" differs from the Path's '{frame}'")
+        params = PlannerParams(max_joint_step=config["max_joint_step"],
+                               max_cartesian_deviation=config["max_cartesian_deviation"])
+        waited = self._wait_for_kernels("paths", "a Path")
+        try:
+            plan = plan_path(solver, target_array, seed, params, stop=stop, progress=progress)
+        except PlanAborted as exc:
+            status.first_failed_index = 0
+            why = "the node is shutting down" if self._stopping.is_set() else "canceled"
+            status.message = f"aborted ({exc}): {why}"
+            log.warning(f"path {status.message}")
+            return None
+        results, failed, how = list(plan.results), plan.first_failed_index, plan.reason
+        solved = [r.q for r in results]
+        if failed >= 0:
+            status.first_failed_index = failed
+            log.error(f"path pose {failed} of {len(target_array)} not reached within tolerance, "
+                      f"max_joint_step, max_cartesian_deviation or clear of collisions: {how}")
+        status.solve_time = plan.solve_time
+        status.solved = len(solved)
+        status.fraction = len(solved) / len(target_array)
+        if solved:
+            status.max_position_error = max(r.position_error for r in results)
+            status.max_orientation_error = max(r.orientation_error for r in results)
+        reached = self.robot.fk(np.array(solved)) if solved else np.zeros((0, 4, 4))
+        flags = np.arange(len(target_array)) < len(solved)
+        self._markers_pub.publish(path_markers(target_array, reached, flags,
+                                               self.robot.base_frame))
+        complete = len(solved) == len(target_array)
+        if not solved or not (complete or partial):
+            status.message = (f"solved {len(solved)} of {len(target_array)} poses ({how}); no "
+                              "trajectory published (set allow_partial_path to publish the "
+                              "solved prefix)")
+            log.error(f"path: {status.message}")
+            return None
+        q = np.array(solved)
+        try:
+            approach = self._approach(start.q, q[0], config, solver)
+            begin = config["start_time"] if approach is None else approach.duration
+            timed, timing = self._times(msg, q, config, begin)
+            points, timed = self._from_start(start.q, approach, q, timed)
+        except ValueError as exc:                   # core.approach.ApproachRefused included
+            return self.refuse(status, str(exc))
+        trajectory = joint_trajectory(self.robot.joint_names, points, timed.times,
+                                      self.robot.base_frame, timed.velocities,
+                                      timed.accelerations)
+        if approach is not None:
+            status.approach_max_joint_move = approach.max_joint_move
+            status.approach_duration = approach.duration
+            timing += (f"; approach from the {start.source} state: largest joint move "
+                       f"{approach.max_joint_move:.3f} rad in {approach.duration:.3f} s"
+                       + (" around an obstacle" if approach.detour else ""))
+        status.published = True
+        status.message = (f"solved {len(solved)} of {len(target_array)} poses in "
+                          f"{status.solve_time:.3f} s ({how}); {len(points)} points over "
+                          f"{timed.times[-1]:.3f} s ({timing}); largest tool deviation "
+                          f"{1e3 * plan.max_deviation:.3g} mm{waited}")
+        if complete:
+            log.info(f"path: {status.message}")
+        else:
+            log.warning(f"path: {status.message}")
+        return Planned(trajectory, q[-1])
+
+    def _approach(self, start: np.ndarray, first: np.ndarray, config: NodeConfig,
+                  solver: IkSolver) -> "Approach | None":
+        """The approach segment from the start state to the first pose's solution (n,) [rad],
+        or None when they are within start_tolerance. ValueError naming the distance when the
+        approach parameter is false, or why no approach was found (ApproachRefused)."""
+        gap = np.abs(first - start)
+        joint = int(np.argmax(gap))
+        if gap[joint] <= config["start_tolerance"]:
+            return None
+        if not config["approach"]:
+            raise ValueError(f"the first pose's solution is {gap[joint]:.4g} rad from the start "
+                             f"state in {self.robot.joint_names[joint]}, more than "
+                             f"start_tolerance = {config['start_tolerance']:g} rad, and approach "
+                             "is false (set it true to prepend an approach segment)")
+        if self.robot.max_acceleration is None:
+            raise ValueError("an approach segment needs robot.max_acceleration (toppra times "
+                             "it): set it, or start the Path within start_tolerance")
+        return plan_approach(self.robot, self.seed_of(Start(start, "")), first,
+                             model=solver.collision_checks(True),
+                             margin=solver.collision_margin, check_step=APPROACH_CHECK_STEP,
+                             timeout=config["approach_timeout"],
+                             rng=self._rng.integers(2 ** 63),
+                             max_velocity=self.robot.max_velocity,
+                             max_acceleration=self.robot.max_acceleration,
+                             velocity_scaling=config["velocity_scaling"],
+                             acceleration_scaling=config["acceleration_scaling"])
+
+    def _from_start(self, start: np.ndarray, approach, q: np.ndarray, timed: TimedPath):
+        """The trajectory's points and timing: the start state at time 0, the approach (which
+        ends at q[0] at rest when the path begins), then the path's points q (N, n)."""
+        if approach is not None:
+            points = np.vstack([start[None], approach.q[1:], q[1:]])
+            times = np.concatenate([approach.times, timed.times[1:]])
+            joined = [None if timed.velocities is None else
+                      np.vstack([a, p[1:]]) for a, p in ((approach.velocities, timed.velocities),
+                                                         (approach.accelerations,
+                                                          timed.accelerations))]
+        else:
+            if timed.times[0] <= 0.0:               # start_time 0: the path starts at once
+                points, times = np.vstack([start[None], q[1:]]), timed.times
+                return points, dataclasses.replace(timed, times=times)
+            points = np.vstack([start[None], q])
+            times = np.concatenate([[0.0], timed.times])
+            rest = np.zeros((1, q.shape[1]))
+            joined = [None if v is None else np.vstack([rest, v])
+                      for v in (timed.velocities, timed.accelerations)]
+        return points, dataclasses.replace(timed, times=times, velocities=joined[0],
+                                           accelerations=joined[1])
+
+    def _times(self, msg: Path, q: np.ndarray, config: NodeConfig, start: float):
+        """TimedPath of the points (times [s] from ``start``, velocities, accelerations), and
+        how it was chosen: the pose stamps when they strictly increase, else the fastest timing
+        within velocity_scaling and acceleration_scaling of the robot's limits (velocity only
+        when the robot has no max_acceleration), coming to rest where the controller's spline
+        would take the tool more than max_cartesian_deviation off the segment between two
+        points' tool positions (a sharp corner)."""
+        stamps = np.array([time_to_seconds(p.header.stamp) for p in msg.poses[:len(q)]])
+        vmax, amax = self.robot.max_velocity, self.robot.max_acceleration
+        if len(q) > 1 and np.all(np.diff(stamps) > 0):
+            times = start + stamps - stamps[0]
+            if times[-1] < MAX_TIME_FROM_START:
+                timed = time_from_stamps(q, times, vmax, amax)
+                ratio = float(np.nanmax([timed.peak_velocity_ratio,
+                                         timed.peak_acceleration_ratio]))
+                if ratio > 1.0:
+                    self._log.warning(
+                        f"path: the pose stamps ask for {ratio:.2f}x the joint limits")
+                return timed, f"from the pose stamps, peak {ratio:.2f} of the limits"
+            self._log.warning(
+                f"path: the pose stamps span {times[-1]:.6g} s, beyond what a Duration holds; "
+                "timed by the limits instead")
+        if len(q) > 1 and amax is not None:
+            timed, stops = time_within_deviation(
+                q, lambda joints: self.robot.fk(joints)[:, :3, 3],
+                config["max_cartesian_deviation"], vmax, amax,
+                velocity_scaling=config["velocity_scaling"],
+                acceleration_scaling=config["acceleration_scaling"], start_time=start)
+            how = (f"{timed.method}, within {config['velocity_scaling']:g} of the velocity and "
+                   f"{config['acceleration_scaling']:g} of the acceleration limits"
+                   + (f", at rest at {len(stops)} points where the spline would leave the "
+                      f"requested segments by more than max_cartesian_deviation"
+                      if stops else ""))
+        else:
+            times = velocity_limited_times(q, vmax, start_time=start,
+                                           scaling=config["velocity_scaling"])
+            timed = TimedPath(times, None, None, "velocity-limited")
+            how = f"velocity-limited at {config['velocity_scaling']:g} of robot.max_velocity"
+        if timed.times[-1] >= MAX_TIME_FROM_START:
+            raise ValueError(f"the trajectory would last {timed.times[-1]:.6g} s, more than a "
+                             "Duration holds (raise velocity_scaling)")
+        return timed, how
