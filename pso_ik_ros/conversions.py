@@ -1,4 +1,4 @@
-"""ROS message <-> numpy conversions. The only module besides the node that knows message types."""
+"""ROS message <-> numpy conversions, for the node side (core/ knows no message type)."""
 from __future__ import annotations
 
 import math

@@ -40,7 +40,7 @@ NO_ANSWER = -1002          # the controller did not answer the goal, the cancel 
 NOT_SENT = -1003           # the goal could not be sent (an rclpy error, the context shut down)
 CANCELED_BEFORE_START = -1004   # cancelled() was true before the goal was sent
 NOT_SENT_START = -1005     # not sent by the node: the arm's state is unknown, or not where the
-                           # trajectory starts (node.PsoIkNode.execute)
+                           # trajectory starts (path_pipeline.PathPipeline.execute)
 
 _STATUS_NAMES = {GoalStatus.STATUS_SUCCEEDED: "succeeded", GoalStatus.STATUS_ABORTED: "aborted",
                  GoalStatus.STATUS_CANCELED: "canceled", GoalStatus.STATUS_UNKNOWN: "unknown"}
