@@ -71,7 +71,7 @@ def _path_error(node, exc, msg):
     status = PathStatus(poses=len(msg.poses), first_failed_index=-1,
                         message=f"internal error: {exc!r}")
     status.header.frame_id = msg.header.frame_id
-    node._status_pub.publish(status)
+    node.status_pub.publish(status)
 
 
 def _parameters_error(node, exc, parameters):
@@ -140,7 +140,7 @@ class PsoIkNode(Node):
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self._trajectory_pub = self.create_publisher(JointTrajectory, "~/joint_trajectory",
                                                      QUEUE_DEPTH)
-        self._status_pub = self.create_publisher(PathStatus, "~/path_status", QUEUE_DEPTH)
+        self.status_pub = self.create_publisher(PathStatus, "~/path_status", QUEUE_DEPTH)
         markers_pub = self.create_publisher(MarkerArray, "~/path_markers", QUEUE_DEPTH)
         # transient local: RViz started later still gets the last array
         self._collision_markers_pub = self.create_publisher(
@@ -347,7 +347,7 @@ class PsoIkNode(Node):
             status = self.paths.path_status(msg)
             self.paths.refuse(status, f"{PATH_QUEUE_DEPTH} Paths are already waiting to be "
                                       "solved")
-            self._status_pub.publish(status)
+            self.status_pub.publish(status)
 
     def _path_worker(self):
         """The path thread: solves queued Paths one after another until shutdown."""
@@ -376,7 +376,7 @@ class PsoIkNode(Node):
                 paths.execute(planned, status, self._stopping.is_set)
             else:
                 self.state.trajectory_ended_at(planned.last)
-        self._status_pub.publish(status)
+        self.status_pub.publish(status)
 
     # ---------------------------------------------------------------- life cycle
 
