@@ -92,29 +92,6 @@ def test_with_avoidance_no_answer_collides_over_500_sda20d_targets(sda):
     assert rates[True] >= 0.9 * rates[False]
 
 
-def test_a_sphere_on_a_known_solutions_forearm_is_avoided_or_named(sia):
-    robot, model = sia
-    q0 = robot.home.copy()
-    q0[2] = 0.6
-    target = robot.fk(q0)
-    elbow = dict(model.world_capsules(q0))["link_u"]        # the forearm
-    centre = 0.5 * (elbow.a + elbow.b)
-    ball = Element("ball", WORLD, (Capsule.sphere(centre, 0.05),))
-    world = model.with_obstacles([ball])
-    assert world.clearance(q0[None])[0][0] < 0                # q0 goes through it
-    solver = IkSolver(robot, rng=2, timeout=0.2, collision=world, collision_margin=MARGIN)
-    result = solver.solve(target, seed=q0)
-    if result.success:
-        assert result.clearance >= MARGIN
-        assert world.clearance(result.q[None])[0][0] >= MARGIN
-        assert result.position_error <= solver.position_tolerance
-    else:
-        assert "ball" in result.reason
-    # without avoidance the seed itself is the answer, through the ball
-    free = solver.solve(target, seed=q0, avoid_collisions=False)
-    assert free.success and world.clearance(free.q[None])[0][0] < 0
-
-
 def test_a_target_inside_an_obstacle_fails_naming_the_pair(sia):
     robot, model = sia
     target = robot.fk(robot.home)
@@ -131,11 +108,16 @@ def test_every_solution_of_a_search_mode_is_clear(sda):
     robot, model = sda
     q, targets = _clear_targets(robot, model, 20, seed=7)
     solver = IkSolver(robot, rng=4, collision=model, collision_margin=MARGIN)
+    solved = 0
     for target in targets:
-        for r in solver.solve_many(target, 4, seed=robot.mid, timeout=0.02, mode="distance"):
-            if r.success:
-                assert r.clearance >= MARGIN
-                assert model.clearance(r.q[None])[0][0] >= MARGIN
+        results = solver.solve_many(target, 4, seed=robot.mid, timeout=0.02, mode="distance")
+        good = [r for r in results if r.success]
+        assert good, "each target comes from a clear configuration: one clear answer exists"
+        solved += len(good)
+        for r in good:
+            assert r.clearance >= MARGIN
+            assert model.clearance(r.q[None])[0][0] >= MARGIN
+    assert solved >= len(targets)
 
 
 def test_margin_must_be_a_finite_non_negative_length(sia):
@@ -182,12 +164,128 @@ def test_a_path_whose_free_plan_crosses_a_box_goes_around_it_or_fails_naming_it(
         assert world.clearance(plan.q)[0].min() >= MARGIN      # every point
         edges, _ = segment_clearance(world, plan.q, 0.02)
         assert edges.min(initial=np.inf) >= 0.0                 # and every segment
-    if not plan.complete:
-        assert "box" in plan.reason or "clear" in plan.reason
+    if not plan.complete:                    # a failure names the box, past pose 0
+        assert "box" in plan.reason, plan.reason
+        assert plan.first_failed_index > 0
     # and with no model the planner goes through it as before
     solver.collision = None
     again = plan_path(solver, targets, seed=start)
     assert again.complete and world.clearance(again.q)[0].min() < 0
+
+
+def _pose_error(robot, q, target):
+    """The test's own pose error of q against target: metres, radians (the rotation angle)."""
+    reached = robot.fk(np.asarray(q, dtype=float))
+    position = float(np.linalg.norm(reached[:3, 3] - target[:3, 3]))
+    cos = (np.trace(target[:3, :3].T @ reached[:3, :3]) - 1.0) / 2.0
+    return position, float(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def _joint_samples(q, step=0.02):
+    """The points of a joint path q (N, n) and samples every ``step`` rad (max over joints)
+    between consecutive points: what a controller sweeps."""
+    out = [q[0]]
+    for a, b in zip(q[:-1], q[1:]):
+        n = max(1, int(np.ceil(np.max(np.abs(b - a)) / step)))
+        out.extend(a + (np.arange(1, n + 1)[:, None] / n) * (b - a))
+    return np.array(out)
+
+
+def _ball(centre, radius, name="ball"):
+    return Element(name, WORLD, (Capsule.sphere(centre, radius),))
+
+
+def test_a_ball_on_solution_a_forearm_is_avoided_when_a_clear_solution_b_exists(sia):
+    """Solution A of a target has a ball on its forearm; another solution B of the same target,
+    found here with the core and checked with the world's own clearance, keeps the margin: the
+    avoiding solver must succeed, and its answer is judged by the test's own FK and clearance."""
+    robot, model = sia
+    q_a = robot.home.copy()
+    q_a[2] = 0.6
+    target = robot.fk(q_a)
+    forearm = dict(model.world_capsules(q_a))["link_u"]
+    world = model.with_obstacles([_ball(0.5 * (forearm.a + forearm.b), 0.05)])
+    assert world.clearance(q_a[None])[0][0] < 0                  # A goes through the ball
+    free = IkSolver(robot, rng=2, timeout=0.2)
+    others = free.solve_many(target, 8, seed=q_a, timeout=0.5, avoid_collisions=False)
+    clear_b = [r.q for r in others if r.success
+               and world.clearance(r.q[None])[0][0] >= 2 * MARGIN]
+    assert clear_b, "the scene needs a clear solution B"
+    solver = IkSolver(robot, rng=2, timeout=0.2, collision=world, collision_margin=MARGIN)
+    for seed in (q_a, None):
+        result = solver.solve(target, seed=seed)
+        assert result.success, result.reason
+        position, angle = _pose_error(robot, result.q, target)
+        assert position <= 1e-6 and angle <= 1e-5
+        assert world.clearance(result.q[None])[0][0] >= MARGIN
+    # without avoidance the seed itself is the answer, through the ball
+    through = solver.solve(target, seed=q_a, avoid_collisions=False)
+    assert through.success and world.clearance(through.q[None])[0][0] < 0
+
+
+def test_a_path_goes_around_a_ball_when_a_clear_path_is_known(sia):
+    """A 30-pose tool line; its free plan P1 sweeps a link through a ball put at P1's middle,
+    while another complete plan P2 of the same poses (from another solution of pose 0, found
+    here) keeps the margin at every point and every 0.02 rad sample: the avoiding planner must
+    complete, and its plan is judged by the test's own FK and clearance samples."""
+    robot, model = sia
+    start = robot.home.copy()
+    end = start.copy()
+    end[0] = 0.8
+    targets = line(robot, start, end, 30)
+    free_solver = IkSolver(robot, rng=5, timeout=0.05)
+    p1 = plan_path(free_solver, targets, seed=start)
+    assert p1.complete
+    world = None
+    for other in free_solver.solve_many(targets[0], 8, seed=start, timeout=0.2,
+                                        avoid_collisions=False):
+        p2 = plan_path(free_solver, targets, seed=other.q) if other.success else None
+        if p2 is None or not p2.complete:
+            continue
+        sweep = _joint_samples(p2.q)
+        middle = dict(model.world_capsules(p1.q[len(p1.q) // 2]))
+        for name in ("link_u", "link_e"):
+            capsule = middle[name]
+            for centre in (0.5 * (capsule.a + capsule.b), capsule.a, capsule.b):
+                candidate = model.with_obstacles([_ball(centre, 0.05)])
+                if (candidate.clearance(p1.q)[0].min() < 0
+                        and candidate.clearance(sweep)[0].min() >= 2 * MARGIN):
+                    world = candidate
+                    break
+            if world is not None:
+                break
+        if world is not None:
+            break
+    assert world is not None, "the scene needs a clear path P2 and a colliding P1"
+    solver = IkSolver(robot, rng=5, timeout=0.05, collision=world, collision_margin=MARGIN)
+    plan = plan_path(solver, targets, seed=start)
+    assert plan.complete, plan.reason
+    assert len(plan.q) == len(targets)
+    for q, target in zip(plan.q, targets):
+        position, angle = _pose_error(robot, q, target)
+        assert position <= 1e-6 and angle <= 1e-5
+    assert world.clearance(plan.q)[0].min() >= MARGIN            # every point
+    assert world.clearance(_joint_samples(plan.q))[0].min() >= 0.0   # every 0.02 rad sample
+
+
+def test_a_path_whose_last_tool_point_is_inside_a_ball_fails_at_that_pose_naming_it(sia):
+    """No clear path exists when the last pose's tool point is inside the ball: the plan ends
+    before it, naming the ball."""
+    robot, model = sia
+    start = robot.home.copy()
+    end = start.copy()
+    end[0] = 0.8
+    targets = line(robot, start, end, 30)
+    world = model.with_obstacles([_ball(targets[-1][:3, 3], 0.08)])
+    assert world.clearance(start[None])[0][0] >= MARGIN
+    solver = IkSolver(robot, rng=5, timeout=0.05, collision=world, collision_margin=MARGIN)
+    plan = plan_path(solver, targets, seed=start)
+    assert not plan.complete
+    assert 0 < plan.first_failed_index <= len(targets) - 1
+    assert "ball" in plan.reason
+    if len(plan.q):
+        assert world.clearance(plan.q)[0].min() >= MARGIN
+        assert world.clearance(_joint_samples(plan.q))[0].min() >= 0.0
 
 
 def test_the_collision_matrix_command_lists_pairs_and_suggests_disabled_ones(capsys):
