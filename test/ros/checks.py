@@ -56,3 +56,14 @@ def check_trajectory(robot, trajectory, targets, tolerance=(1e-6, 1e-5)):
 def path_points(trajectory, count):
     """The joints (count, n) of a trajectory's last ``count`` points: the Path's poses."""
     return np.array([p.positions for p in trajectory.points[len(trajectory.points) - count:]])
+
+
+def joint_samples(q, step=0.02):
+    """The points of a joint path q (N, n) [rad] and samples every ``step`` rad (max over
+    joints) between consecutive points: what a controller sweeps, for our own clearance."""
+    q = np.asarray(q, dtype=float)
+    out = [q[0]]
+    for a, b in zip(q[:-1], q[1:]):
+        n = max(1, int(np.ceil(np.max(np.abs(b - a)) / step)))
+        out.extend(a + (np.arange(1, n + 1)[:, None] / n) * (b - a))
+    return np.array(out)

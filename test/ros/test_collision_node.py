@@ -16,17 +16,18 @@ from visualization_msgs.msg import Marker, MarkerArray
 from pso_ik_interfaces.msg import CollisionObject
 from pso_ik_interfaces.srv import PlanPath, SolveIK
 from pso_ik_ros.conversions import matrix_to_pose, path_message
-from pso_ik_ros.core import (flat_parameters, line_path, matrix_from_quaternion, pose_errors,
+from pso_ik_ros.core import (IkSolver, flat_parameters, line_path, matrix_from_quaternion,
                              robot_from_urdf)
 from pso_ik_ros.core.collision import (WORLD, Capsule, Element, box_capsules,
                                        collision_from_params, collision_from_urdf,
                                        srdf_disabled_pairs, transformed)
 from pso_ik_ros.core.loading import builtin_config_path
+from pso_ik_ros.core.planner import plan_path
 from pso_ik_ros.launching import wait_for
 from pso_ik_ros.markers import capsule_markers, collision_markers
 from pso_ik_ros.node import resolve_mesh
 
-from checks import SDA, SIA, check_solution, path_points
+from checks import SDA, SIA, check_solution, check_trajectory, joint_samples, path_points
 
 MODEL = collision_from_params(SDA, flat_parameters("sda20d"))    # the robot's own, from the core
 HOME = SDA.home
@@ -92,6 +93,14 @@ def clearance(q, *objects):
     """The core's clearance [m] of joints q with the given core elements in the world."""
     world = MODEL.with_obstacles(list(objects))
     return float(world.clearance(np.atleast_2d(q))[0][0])
+
+
+def clear_solutions(target, seed, *objects, margin=2 * MARGIN, count=8):
+    """Solutions of target found here by the core without avoidance, that keep ``margin``
+    from the robot and the objects by the core's own model: proof that a clear answer exists."""
+    solver = IkSolver(SDA, rng=3, timeout=0.5)
+    found = solver.solve_many(target, count, seed=seed, timeout=1.0, avoid_collisions=False)
+    return [r.q for r in found if r.success and clearance(r.q, *objects) >= margin]
 
 
 def marker_count(element):
@@ -262,34 +271,41 @@ def test_the_sia20d_from_robot_config_loads_its_model_too(sia):
            "elements" in process.log()
 
 
-def test_a_sphere_on_the_forearm_is_avoided_or_the_refusal_names_it(empty):
+def test_a_sphere_on_the_forearm_is_avoided_when_a_clear_solution_exists(empty):
     world = empty
     # 1. without obstacles the seed is the answer (q0 = home), clear of the robot itself
     response = world.solve(HOME_TARGET, seed=HOME)
     q0 = assert_solved(response, HOME_TARGET)
     np.testing.assert_allclose(q0, HOME, atol=1e-9)
-    # 2. a sphere where q0 has its forearm
+    # 2. a sphere where q0 has its forearm; another solution B of the target keeps clear of
+    #    it (found here by the core, checked by our own model): a clear answer exists
     shapes = [sphere(forearm_point(q0), 0.05)]
     ball = core_element("ball", shapes)
     assert clearance(q0, ball) < 0                                 # q0 is in collision now
+    assert clear_solutions(HOME_TARGET, HOME, ball), "the scene needs a clear solution B"
     world.publish(collision_object("ball", shapes), expect_objects=1)
     assert world.objects()[0].type == Marker.SPHERE
     assert world.objects()[0].scale.x == pytest.approx(0.1)
-    # 3. the same request: another solution clear of the ball, or a refusal naming it
+    # 3. the same request: the node must answer with a solution clear of the ball
     response = world.solve(HOME_TARGET, seed=HOME)
-    if response.success:
-        q = assert_solved(response, HOME_TARGET, ball)
-        assert np.max(np.abs(q - q0)) > 1e-3
-    else:
-        assert_refused_naming(response, "ball")
+    q = assert_solved(response, HOME_TARGET, ball)
+    assert np.max(np.abs(q - q0)) > 1e-3
     # 4. the robot's markers show where it is (joint_states, else the last trajectory's end,
     #    else mid-range): a solve is not a motion, they do not move to its answer
-    if response.success:
-        q = np.array(response.solution.position)
-        point = capsule_at("arm_right_link_e", q).a
-        wait_for(lambda: False, 1.0, world.client.spin)          # five marker periods
-        assert not any(np.allclose([m.pose.position.x, m.pose.position.y, m.pose.position.z],
-                                   point, atol=1e-9) for m in world.robot())
+    point = capsule_at("arm_right_link_e", q).a
+    wait_for(lambda: False, 1.0, world.client.spin)          # five marker periods
+    assert not any(np.allclose([m.pose.position.x, m.pose.position.y, m.pose.position.z],
+                               point, atol=1e-9) for m in world.robot())
+
+
+def test_a_tool_point_inside_a_sphere_is_refused_naming_it(empty):
+    """No clear answer exists when the target's tool point is inside the sphere."""
+    world = empty
+    shapes = [sphere(HOME_TARGET[:3, 3], 0.08)]
+    world.publish(collision_object("ball", shapes), expect_objects=1)
+    response = world.solve(HOME_TARGET, seed=HOME)
+    assert_refused_naming(response, "ball")
+    assert response.clearance < 0
 
 
 def test_ignore_collisions_and_the_parameters_take_effect(empty):
@@ -317,15 +333,14 @@ def test_ignore_collisions_and_the_parameters_take_effect(empty):
     assert not result.successful and "collision_margin" in result.reason
     [result] = world.client.set_parameters(collision_margin=0.05)
     assert result.successful, result.reason
+    # a solution 6 cm clear exists (found here by the core): the node must find one
+    assert clear_solutions(HOME_TARGET, HOME, ball, margin=0.06), "no 6 cm clear solution"
     response = world.solve(HOME_TARGET, seed=HOME)
-    if response.success:
-        assert_solved(response, HOME_TARGET, ball, margin=0.05)
-    else:
-        assert "(margin 50 mm)" in response.message, response.message
+    assert_solved(response, HOME_TARGET, ball, margin=0.05)
     assert world.client.get_parameters("collision_margin") == [0.05]
 
 
-def test_a_path_whose_straight_solution_crosses_a_box_goes_around_it_or_fails_named(empty):
+def test_a_path_crossing_a_box_goes_around_it_when_a_clear_path_exists(empty):
     world = empty
     targets = line_path(HOME_TARGET, (0.0, 0.0, -1.0), length=0.2, points=21)
     free = world.plan_path(targets, seed=HOME)
@@ -342,23 +357,26 @@ def test_a_path_whose_straight_solution_crosses_a_box_goes_around_it_or_fails_na
     assert not response.status.published and not response.trajectory.points
     assert "start in collision" in response.status.message
     assert "object 'crate'" in response.status.message, response.status.message
-    # from a clear solution of the first pose (the node's, checked here)
-    start = world.solve(targets[0], seed=HOME)
-    start_q = assert_solved(start, targets[0], crate)
-    response = world.plan_path(targets, seed=start_q)
+    # a clear path is known: a free plan of the core from another solution B0 of the first
+    #    pose, clear of the crate by our own model at every point and every 0.02 rad sample;
+    #    from B0 the node must plan the whole Path, clear of the crate
+    free_solver = IkSolver(SDA, rng=4, timeout=0.2)
+    known = None
+    for b0 in clear_solutions(targets[0], HOME, crate):
+        plan = plan_path(free_solver, targets, seed=b0)
+        if plan.complete and min(clearance(q, crate) for q in plan.q) >= 2 * MARGIN and \
+                min(clearance(q, crate) for q in joint_samples(np.vstack([b0, plan.q]))) > 0:
+            known = b0
+            break
+    assert known is not None, "the scene needs a known clear path"
+    response = world.plan_path(targets, seed=known)
     status = response.status
-    q = path_points(response.trajectory, status.solved).reshape(-1, SDA.dof)
-    assert len(response.trajectory.points) >= status.solved + (status.solved > 0), \
-        status.message
+    assert status.fraction == 1.0 and status.first_failed_index == -1, status.message
+    q, _ = check_trajectory(SDA, response.trajectory, targets)
+    np.testing.assert_allclose(q[0], known, atol=1e-9)             # point 0: the seed
     for i, row in enumerate(q):                                     # never through it
-        position, angle = pose_errors(targets[i], SDA.fk(row))
-        assert position <= 1e-6 and angle <= 1e-5
         assert clearance(row, crate) >= MARGIN - 1e-9, i
-    if status.fraction < 1.0:
-        assert status.first_failed_index == status.solved >= 0, status.message
-        assert "collision" in status.message, status.message
-    else:
-        assert status.first_failed_index == -1 and len(q) == len(targets)
+    assert min(clearance(row, crate) for row in joint_samples(q)) >= 0.0
     # a small box on the tool's own way (pose 20 of a 30 cm line): no clear solution there, so
     # the Path fails at or before that pose, naming the box; the prefix is clear
     targets = line_path(HOME_TARGET, (0.0, 0.0, -1.0), length=0.3, points=31)
@@ -369,7 +387,7 @@ def test_a_path_whose_straight_solution_crosses_a_box_goes_around_it_or_fails_na
     response = world.plan_path(targets, seed=HOME)
     status = response.status
     assert 0 <= status.first_failed_index <= 20 and status.fraction < 1.0, status.message
-    assert "object 'wall'" in status.message or "collision" in status.message, status.message
+    assert "object 'wall'" in status.message, status.message
     for row in np.array([p.positions for p in response.trajectory.points]).reshape(-1, SDA.dof):
         assert clearance(row, wall) >= MARGIN - 1e-9
 
@@ -500,13 +518,11 @@ def test_a_mixed_sequence_on_one_long_lived_node(empty):
         assert not status.published and status.message, status.message
     [result] = client.set_parameters(collision_margin=0.02)
     assert result.successful, result.reason
+    assert clear_solutions(HOME_TARGET, HOME, ball, margin=0.03), "no 3 cm clear solution"
     response = world.solve(HOME_TARGET, seed=HOME, mode="distance")
-    if response.success:
-        assert "distance mode" in response.message
-        q = assert_solved(response, HOME_TARGET, ball, margin=0.02)
-        assert response.objective == pytest.approx(np.linalg.norm(q - HOME), abs=1e-9)
-    else:
-        assert_refused_naming(response, "ball")
+    assert "distance mode" in response.message, response.message
+    q = assert_solved(response, HOME_TARGET, ball, margin=0.02)
+    assert response.objective == pytest.approx(np.linalg.norm(q - HOME), abs=1e-9)
     world.publish(collision_object("ball", operation=CollisionObject.REMOVE), expect_objects=0)
     assert "collision object 'ball' removed; 0 objects in the world" in world.log()
     q = assert_solved(world.solve(HOME_TARGET, seed=HOME), HOME_TARGET, margin=0.02)
