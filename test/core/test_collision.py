@@ -320,8 +320,10 @@ def test_the_collision_matrix_lists_pairs_in_contact_always_never_and_at_home():
     elements.append(Element("far", 0, (Capsule.sphere((5.0, 5.0, 5.0), 0.1),)))
     matrix = collision_matrix(CollisionModel(SIA, elements), samples=200, seed=1)
     assert ("fixture", f"link{SIA.dof}") in matrix["at home"]
-    assert all("far" in pair for pair in matrix["never"] if "far" in pair)
-    assert sum("far" in pair for pair in matrix["never"]) == SIA.dof - 1   # all but link1
+    far_pairs = {pair for pair in CollisionModel(SIA, elements).pairs if "far" in pair}
+    assert len(far_pairs) == SIA.dof - 1                                   # all but link1
+    assert {pair for pair in matrix["never"] if "far" in pair} == far_pairs   # every one
+    assert not any("far" in pair for pair in (*matrix["always"], *matrix["at home"]))
     assert not matrix["always"] or all(pair in CollisionModel(SIA, elements).pairs
                                        for pair in matrix["always"])
 

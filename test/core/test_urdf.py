@@ -329,7 +329,10 @@ def test_the_solver_handles_slides_and_continuous_joints(arm):
         result = solver.solve(arm.fk(q_true))
         assert result.success, result
         assert arm.within_limits(result.q)
-        assert np.linalg.norm(arm.fk(result.q)[:3, 3] - arm.fk(q_true)[:3, 3]) <= 1e-4
+        target, reached = arm.fk(q_true), arm.fk(result.q)    # the solver's tolerances
+        assert np.linalg.norm(reached[:3, 3] - target[:3, 3]) <= 1e-6
+        cos_angle = (np.trace(reached[:3, :3].T @ target[:3, :3]) - 1) / 2
+        assert math.acos(min(1.0, cos_angle)) <= 1e-5
 
 
 # ---------------------------------------------------------------------------------------------
@@ -449,9 +452,9 @@ def test_panda_solves_random_reachable_targets(panda):
         assert result.success, result
         assert panda.within_limits(result.q)
         reached = panda.fk(result.q)
-        assert np.linalg.norm(reached[:3, 3] - target[:3, 3]) <= 1e-4
-        cos_angle = (np.trace(reached[:3, :3].T @ target[:3, :3]) - 1) / 2
-        assert math.acos(min(1.0, cos_angle)) <= 1e-3 + 1e-9
+        assert np.linalg.norm(reached[:3, 3] - target[:3, 3]) <= 1e-6    # the solver's
+        cos_angle = (np.trace(reached[:3, :3].T @ target[:3, :3]) - 1) / 2   # tolerances
+        assert math.acos(min(1.0, cos_angle)) <= 1e-5
 
 
 def test_written_urdfs_can_be_passed_as_a_command_line_parameter():
