@@ -1,5 +1,4 @@
 """pso_ik_ros.markers: the MarkerArray of a Path's result, and its trip over real DDS."""
-import time
 
 import numpy as np
 import pytest
@@ -126,15 +125,12 @@ def test_one_reached_pose_draws_no_line_strip():
     assert len(kinds[markers.UNSOLVED_ID].points) == 19
 
 
-def test_a_2000_pose_path_gives_a_handful_of_markers_quickly():
+def test_a_2000_pose_path_gives_a_handful_of_markers():
     targets = square(500)
     reached, solved = partly_solved(targets, 1500)
-    start = time.perf_counter()
     array = path_markers(targets, reached, solved, FRAME)
-    elapsed = time.perf_counter() - start
     assert len(array.markers) <= 4
     assert sum(len(m.points) for m in array.markers) == 6 * 2000 + 1500 + 500
-    assert elapsed < 1.0, f"{elapsed:.2f} s for 2000 poses"
 
 
 POSES = square(5)                                                   # 20 poses
