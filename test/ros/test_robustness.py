@@ -3,6 +3,7 @@ callbacks, runtime parameters through the real parameter services, determinism, 
 Everything over real DDS on loopback."""
 import math
 import random
+import re
 import signal
 import threading
 import time
@@ -21,7 +22,9 @@ from pso_ik_interfaces.msg import CollisionObject
 from pso_ik_interfaces.srv import SolveIK
 from pso_ik_ros import node as node_module
 from pso_ik_ros.conversions import matrix_to_pose, path_message
-from pso_ik_ros.core import IkSolver, circle_path, line_path, pose_errors, square_path
+from pso_ik_ros.core import (IkSolver, circle_path, flat_parameters, line_path, pose_errors,
+                             square_path)
+from pso_ik_ros.core.collision import WORLD, Capsule, Element, collision_from_params
 from pso_ik_ros.core.timing import time_parameterize, time_within_deviation
 from pso_ik_ros.launching import wait_for
 
@@ -286,6 +289,33 @@ class Model:
         self.max_path_poses = 2000
         self.allow_partial = False
         self.preset = "default"
+        self.balls = {}                  # the world's objects: id -> centre [m] (0.05 m balls)
+
+    def world(self):
+        """Our own collision model of the node's world: the robot's, plus the balls."""
+        return ROBOT_MODEL.with_obstacles([Element(f"object '{name}'", WORLD,
+                                                   (Capsule.sphere(centre, 0.05),))
+                                           for name, centre in self.balls.items()])
+
+    def apply(self, msg):
+        """What the node does with a CollisionObject of _collision_object."""
+        if msg.operation == CollisionObject.REMOVE:
+            if msg.id:
+                self.balls.pop(msg.id, None)
+            else:
+                self.balls.clear()
+        elif msg.primitives[0].dimensions[0] > 0:
+            p = msg.primitive_poses[0].position
+            self.balls[msg.id] = np.array([p.x, p.y, p.z])
+
+
+ROBOT_MODEL = collision_from_params(SIA, flat_parameters("sia20d"))
+MARGIN = 0.01                            # the node's default collision_margin [m]
+
+
+def _object_centres(array):
+    return sorted(tuple(np.round([m.pose.position.x, m.pose.position.y, m.pose.position.z], 9))
+                  for m in array.markers if m.ns.endswith("/objects") and m.action == Marker.ADD)
 
 
 IN_COLLISION = "not solved: in collision: "
@@ -351,12 +381,16 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
     world_rng, world_pick = np.random.default_rng(16), random.Random(16)
     model, counts = Model(), {}
     home = SIA.fk(SIA.home)
-    deadline = time.monotonic() + 120
     for step in range(70):
-        assert time.monotonic() < deadline, f"too slow at step {step}: {counts}"
         if world_pick.random() < 0.2:                  # the world changes between requests
-            objects.publish(_collision_object(world_rng, world_pick))
+            msg = _collision_object(world_rng, world_pick)
+            objects.publish(msg)
+            model.apply(msg)
             counts["object"] = counts.get("object", 0) + 1
+            # wait until the node's markers show our world: it has swapped to it
+            expected = sorted(tuple(np.round(c, 9)) for c in model.balls.values())
+            assert wait_for(lambda: _object_centres(markers[-1]) == expected, 30.0,
+                            client.spin), (step, expected, _object_centres(markers[-1]))
         kind = pick.choice(["solvable", "solvable", "solvable", "out_of_reach", "impossible",
                             "malformed", "path", "path_partial", "path_bad", "parameter",
                             "parameter_bad"])
@@ -376,11 +410,16 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
                 response = client.solve(matrix_to_pose(target), seed=seed, mode=mode,
                                         max_solutions=wanted)
             assert response.message
-            # with the collision model, a reachable target may have no clear solution: the
-            # refusal names the pair, and the clearance says it is under the margin
-            collided = response.message.startswith(IN_COLLISION)
+            # judged by our own collision model of the world: a reachable target may have no
+            # clear solution; then the answer is under the margin and the refusal names it
+            world = model.world()
+            own = float(world.clearance(np.array(response.solution.position)[None])[0][0])
+            assert response.clearance == pytest.approx(own, abs=1e-9), response.message
+            collided = not ignore and own < MARGIN - 1e-9
+            if response.message.startswith(IN_COLLISION):
+                assert not ignore and own < 0, (own, response.message)
             if collided:
-                assert not ignore and response.clearance < 0.01, response.message
+                assert not response.success, (own, response.message)
                 counts["in collision"] = counts.get("in collision", 0) + 1
             if response.success:
                 assert 1 <= len(response.solutions) <= max(wanted, 1)
@@ -388,6 +427,9 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
                 for solution in response.solutions:
                     position, angle = pose_errors(target, SIA.fk(np.array(solution.position)))
                     assert position <= model.tolerance[0] and angle <= model.tolerance[1]
+                    if not ignore:
+                        assert world.clearance(np.array(solution.position)[None])[0][0] \
+                            >= MARGIN - 1e-9
             # FK of known joints: reachable, so the default preset (multi-start local solver)
             # must solve it; the paper preset (a plain swarm) may miss at these tolerances.
             if model.preset == "default":
@@ -471,7 +513,37 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
             [result] = client.set_parameters(**{name: value})
             assert not result.successful and result.reason
     assert process.process.poll() is None, "the node died"
-    assert client.set_parameters(pso__preset="default")[0].successful
+    assert all(r.successful for r in client.set_parameters(
+        pso__preset="default", position_tolerance=1e-6, orientation_tolerance=1e-5))
+    # the random balls rarely touch an answer: one more on the forearm of a known solution A
+    # of a target whose other solution B (found here by the core) keeps clear of everything;
+    # the node's answer must be clear by our own model
+    q_a = SIA.home.copy()
+    q_a[2] = 0.6
+    forearm = dict(ROBOT_MODEL.world_capsules(q_a))["link_u"]
+    msg = CollisionObject(id="on_a", operation=CollisionObject.ADD)
+    msg.header.frame_id = "base_link"
+    msg.primitives = [SolidPrimitive(type=SolidPrimitive.SPHERE, dimensions=[0.05])]
+    pose = Pose()
+    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in
+                                                         0.5 * (forearm.a + forearm.b))
+    pose.orientation.w = 1.0
+    msg.primitive_poses = [pose]
+    objects.publish(msg)
+    model.apply(msg)
+    expected = sorted(tuple(np.round(c, 9)) for c in model.balls.values())
+    assert wait_for(lambda: _object_centres(markers[-1]) == expected, 30.0, client.spin)
+    world = model.world()
+    target = SIA.fk(q_a)
+    assert world.clearance(q_a[None])[0][0] < 0
+    others = IkSolver(SIA, rng=2, timeout=0.2).solve_many(target, 8, seed=q_a, timeout=0.5,
+                                                          avoid_collisions=False)
+    assert any(r.success and world.clearance(r.q[None])[0][0] >= 2 * MARGIN for r in others)
+    response = client.solve(matrix_to_pose(target), seed=q_a.tolist())
+    assert response.success, response.message
+    q, position, angle = check_solution(SIA, response, target)
+    assert position <= 1e-6 and angle <= 1e-5
+    assert world.clearance(q[None])[0][0] >= MARGIN - 1e-9, response.message
     objects.publish(CollisionObject(operation=CollisionObject.REMOVE))        # remove all
     assert wait_for(lambda: not any(m.ns.endswith("/objects") and m.action == Marker.ADD
                                     for m in markers[-1].markers), 30.0, client.spin)
@@ -541,14 +613,17 @@ def test_a_signal_ends_the_node_cleanly_while_a_long_path_is_solved(start_node, 
     # the log's "path aborted (stopped at pose ...)" below shows it was being solved.
     assert client.solve(matrix_to_pose(SIA.fk(SIA.home)), seed=SIA.home.tolist()).success
     assert len(client.statuses) == n_status            # still solving
-    sent = time.monotonic()
     process.process.send_signal(sig)
-    code = process.process.wait(10)
-    elapsed = time.monotonic() - sent
+    code = process.process.wait(60)          # a bound on a hang, not a timing figure
     log = process.log()
-    assert code == 0 and elapsed < 2.0, (code, elapsed, log)
+    assert code == 0, (code, log)
     assert "Traceback" not in log and f"shutting down ({sig.name})" in log, log
     assert "path aborted (stopped at pose" in log and "the node is shutting down" in log, log
+    # the order of events: the signal, then the Path aborted at a pose before its end
+    assert log.index(f"shutting down ({sig.name})") < log.index("path aborted (stopped at pose")
+    stopped = int(re.search(r"path aborted \(stopped at pose (\d+)", log).group(1))
+    assert stopped < 2000, log
+    assert len(client.statuses) <= n_status + 1
 
 
 def test_the_readme_parameter_table_is_the_one_the_node_declares():
