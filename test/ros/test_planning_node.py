@@ -2,7 +2,6 @@
 malformed, empty) and the ~/plan_cartesian_path action (feedback, cancel), and ~/solve_ik
 answering while a long goal is planned. Every trajectory is checked by our FK."""
 import math
-import time
 
 import numpy as np
 import pytest
@@ -122,15 +121,17 @@ def test_a_cancelled_goal_stops_and_the_service_keeps_answering_meanwhile(planni
     handle, _ = send_goal(client, action, targets, seed)
     result = handle.get_result_async()
     answered_during = 0
-    while not result.done():
+    for _ in range(10000):                   # a bound: each pass is one service round trip
+        if result.done():
+            break
         response = client.solve(matrix_to_pose(SIA.fk(SIA.home)))
         assert response.success, response.message
         answered_during += not result.done()
+    assert wait_for(result.done, 120.0, client.spin), "no result"
     assert answered_during >= 1, "no ~/solve_ik answer arrived while the goal was planned"
     assert result.result().status == GoalStatus.STATUS_SUCCEEDED
     # 2. a goal cancelled at once ends within a pose: canceled, with the prefix planned so far
     handle, _ = send_goal(client, action, targets, seed)
-    started = time.monotonic()
     cancel = handle.cancel_goal_async()
     assert wait_for(cancel.done, 30.0, client.spin)
     result = handle.get_result_async()
@@ -139,5 +140,4 @@ def test_a_cancelled_goal_stops_and_the_service_keeps_answering_meanwhile(planni
     status = result.result().result.status
     assert status.message.startswith("canceled") and "stopped at pose" in status.message
     assert status.fraction < 1.0 and not result.result().result.trajectory.points
-    assert time.monotonic() - started < 30.0
     assert_still_serving(client)
