@@ -392,6 +392,64 @@ def test_a_path_crossing_a_box_goes_around_it_when_a_clear_path_exists(empty):
         assert clearance(row, wall) >= MARGIN - 1e-9
 
 
+def _rotation(axis, angle):
+    """Our own rotation matrix and (x, y, z, w) quaternion of an axis-angle (Rodrigues)."""
+    u = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    k = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+    matrix = np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+    return matrix, (*(math.sin(angle / 2) * u), math.cos(angle / 2))
+
+
+@pytest.mark.parametrize("kind", ["cylinder", "capsule"])
+def test_a_rotated_cylinder_and_capsule_are_drawn_and_measured_as_our_own_capsule(empty, kind):
+    """CYLINDER [height, radius] and CAPSULE [length, radius] at a rotated primitive_pose: the
+    markers and a solve's clearance match our own capsule, the segment of that length along the
+    pose's z axis, centred at its position, of that radius."""
+    world = empty
+    rotation, quaternion = _rotation((1.0, 2.0, -0.5), 1.1)
+    centre = forearm_point(HOME) + (0.0, 0.0, 0.15)              # across the forearm at home
+    length, radius = 0.3, 0.04
+    msg = CollisionObject(id=kind, operation=CollisionObject.ADD)
+    msg.header.frame_id = "base_link"
+    if kind == "cylinder":
+        dims = [0.0, 0.0]
+        dims[SolidPrimitive.CYLINDER_HEIGHT], dims[SolidPrimitive.CYLINDER_RADIUS] = \
+            length, radius
+        msg.primitives = [SolidPrimitive(type=SolidPrimitive.CYLINDER, dimensions=dims)]
+    else:
+        dims = [0.0, 0.0]
+        dims[CollisionObject.CAPSULE_LENGTH], dims[CollisionObject.CAPSULE_RADIUS] = \
+            length, radius
+        msg.primitives = [SolidPrimitive(type=CollisionObject.CAPSULE, dimensions=dims)]
+    msg.primitive_poses = [pose_at(centre, quaternion)]
+    axis = rotation[:, 2]
+    a, b = centre - 0.5 * length * axis, centre + 0.5 * length * axis
+    ours = Element(f"object '{kind}'", WORLD, (Capsule(a, b, radius),))
+    world.publish(msg, expect_objects=3)
+    # the markers: a cylinder from a to b along our axis, a sphere at each end
+    objects = world.objects()
+    [cylinder] = [m for m in objects if m.type == Marker.CYLINDER]
+    spheres = [m for m in objects if m.type == Marker.SPHERE]
+    assert len(spheres) == 2
+    position = lambda m: np.array([m.pose.position.x, m.pose.position.y, m.pose.position.z])  # noqa: E731
+    np.testing.assert_allclose(position(cylinder), centre, atol=1e-9)
+    assert cylinder.scale.z == pytest.approx(length, abs=1e-9)
+    assert cylinder.scale.x == pytest.approx(2 * radius) == cylinder.scale.y
+    o = cylinder.pose.orientation
+    drawn = matrix_from_quaternion((o.w, o.x, o.y, o.z))[:, 2]            # (w, x, y, z)
+    assert abs(float(drawn @ axis)) == pytest.approx(1.0, abs=1e-9)   # along our axis
+    ends = sorted((tuple(position(m)) for m in spheres))
+    np.testing.assert_allclose(ends, sorted((tuple(a), tuple(b))), atol=1e-9)
+    assert all(m.scale.x == pytest.approx(2 * radius) for m in spheres)
+    # a solve's clearance (measured, not enforced): the shape is the closest thing to the arm
+    # at home, and the node's measure of it is ours
+    assert clearance(HOME, ours) < clearance(HOME) - 0.01
+    response = world.solve(HOME_TARGET, seed=HOME, ignore_collisions=True)
+    assert response.success, response.message
+    np.testing.assert_allclose(response.solution.position, HOME, atol=1e-9)
+    assert response.clearance == pytest.approx(clearance(HOME, ours), abs=1e-9)
+
+
 @pytest.mark.parametrize("case, words", [
     ("nan", "primitive_poses[0].position.x is nan"),
     ("inf", "primitive_poses[1].orientation.w is inf"),
