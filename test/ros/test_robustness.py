@@ -244,6 +244,42 @@ def test_valid_runtime_parameters_apply_from_the_next_request(start_node):
     assert_still_serving(client)
 
 
+def test_more_paths_than_the_queue_holds_while_one_is_solved_are_refused_naming_it(start_node):
+    # A long Path keeps the path thread busy (the paper preset, every generation a pose); one
+    # at a time, with a service round trip after each (the Path, published before it, has then
+    # reached the node), 13 short Paths follow: PATH_QUEUE_DEPTH (10) wait, the rest are
+    # refused at once with a status naming the queue; the waiting ones are all solved later.
+    _, client = start_node("pso_ik_queue", "-p", "pso.preset:=paper", "-p", "rng_seed:=1",
+                           "-p", "pso.desired_error:=0.0", "-p", "max_path_poses:=3000",
+                           "-p", "position_tolerance:=0.5", "-p", "orientation_tolerance:=3.2",
+                           "-p", "max_joint_step:=10.0")   # the paper swarm jumps
+    depth = node_module.PATH_QUEUE_DEPTH
+    assert depth == 10
+    home = SIA.fk(SIA.home)
+    n_status = len(client.statuses)
+    client.publisher.publish(path_message(circle_path(home, radius=0.05, points=3000),
+                                          "base_link"))
+    assert client.solve(matrix_to_pose(home), seed=SIA.home.tolist()).success
+    short = line_path(home, (0.0, 0.0, -1.0), length=0.01, points=2)
+    for _ in range(depth + 3):
+        client.publisher.publish(path_message(short, "base_link"))
+        assert client.solve(matrix_to_pose(home), seed=SIA.home.tolist()).success
+    refusal = f"refused: {depth} Paths are already waiting to be solved"
+    assert wait_for(lambda: sum(refusal in m.message for m in client.statuses[n_status:]) >= 3,
+                    60.0, client.spin), [m.message for m in client.statuses[n_status:]]
+    # the race is checked, not assumed: the long Path was still being solved meanwhile
+    first = client.statuses[n_status:][:3]
+    assert all(refusal in m.message and not m.published for m in first), \
+        [m.message for m in client.statuses[n_status:]]
+    # then the long one and the 10 that waited are all answered, none refused
+    assert wait_for(lambda: len(client.statuses) >= n_status + 3 + 1 + depth, 600.0,
+                    client.spin), len(client.statuses) - n_status
+    rest = client.statuses[n_status + 3:]
+    assert len(rest) == 1 + depth
+    assert rest[0].solved == 3000 and rest[0].published, rest[0].message
+    assert all(m.published and m.solved == 2 for m in rest[1:]), [m.message for m in rest]
+
+
 def test_a_parameter_change_during_a_path_never_applies_half_way(start_node):
     # The paper preset with no desired error (all 300 generations a pose) keeps a 1500-pose
     # path busy for seconds; velocity_scaling changes while it is solved, and the whole
