@@ -193,15 +193,18 @@ def test_service_answers_while_a_long_path_is_solved(start_node):
     long_path = circle_path(start, radius=0.1, points=1500)
     n_status = len(client.statuses)
     client.publisher.publish(path_message(long_path, "base_link"))
-    # Ten solves right after the Path; each notes when it was asked (wall clock, as the
-    # node's stamps) and whether the Path's status had arrived when it was answered.
+    # Solves right after the Path, until the Path's status arrives (at most 200): each notes
+    # when it was asked (wall clock, as the node's stamps) and whether the Path's status had
+    # arrived when it was answered.
     answers = []
-    for _ in range(10):
+    for _ in range(200):
         asked = time.time()
         response = client.solve(matrix_to_pose(start), seed=SIA.home.tolist(), timeout=60.0)
         assert response.success, response.message
         check_solution(SIA, response, start)
         answers.append((asked, len(client.statuses) == n_status))
+        if not answers[-1][1]:
+            break
     assert wait_for(lambda: len(client.statuses) > n_status, 300, client.spin), "no PathStatus"
     status = client.statuses[n_status]
     assert status.poses == 1500, status.message
