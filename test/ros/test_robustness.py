@@ -280,6 +280,53 @@ def test_more_paths_than_the_queue_holds_while_one_is_solved_are_refused_naming_
     assert all(m.published and m.solved == 2 for m in rest[1:]), [m.message for m in rest]
 
 
+def test_a_solve_in_progress_keeps_the_world_it_started_with(start_node):
+    # An impossible target runs a paper swarm's whole budget (5 s); 1 s into it a ball around
+    # the arm is added: the answer's clearance is measured in the world the solve started with
+    # (our own model, without the ball), and the next solve sees the ball.
+    _, client = start_node("pso_ik_kept_world", "-p", "timeout:=5.0", "-p", "rng_seed:=3",
+                           "-p", "pso.preset:=paper", "-p", "pso.desired_error:=0.0",
+                           "-p", "pso.max_generations:=100000000")   # until the budget ends
+    objects = client.node.create_publisher(CollisionObject,
+                                           "/pso_ik_kept_world/collision_objects", 10)
+    markers = []
+    client.node.create_subscription(MarkerArray, "/pso_ik_kept_world/collision_markers",
+                                    markers.append, QoSProfile(
+                                        depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    assert wait_for(lambda: objects.get_subscription_count() > 0 and markers, 30.0, client.spin)
+    target = impossible_orientation(np.random.default_rng(4))
+    future = client.client.call_async(SolveIK.Request(target=matrix_to_pose(target)))
+    # no event says a solve has begun: give the request 1 s of the 5 s budget to reach the node
+    wait_for(lambda: False, 1.0, client.spin)
+    assert not future.done()
+    model = Model()
+    msg = CollisionObject(id="dome", operation=CollisionObject.ADD)
+    msg.header.frame_id = "base_link"
+    msg.primitives = [SolidPrimitive(type=SolidPrimitive.SPHERE, dimensions=[0.5])]
+    pose = Pose()
+    pose.position.z, pose.orientation.w = float(SIA.d[0]) + 0.3, 1.0
+    msg.primitive_poses = [pose]
+    objects.publish(msg)
+    model.apply(msg)
+    expected = sorted(tuple(np.round(c, 9)) for c in model.balls.values())
+    assert wait_for(lambda: _object_centres(markers[-1]) == expected, 30.0, client.spin)
+    # (the node may apply the object only after the solve: then too the solve ran in the
+    # world it started with, and the answer below must say so)
+    assert wait_for(future.done, 60.0, client.spin), "no answer from ~/solve_ik"
+    response = future.result()
+    assert not response.success
+    q = np.array(response.solution.position)
+    before = float(ROBOT_MODEL.clearance(q[None])[0][0])
+    after = float(model.world().clearance(q[None])[0][0])
+    assert after < 0 < before or after < before - 0.05, (before, after)   # the ball matters
+    assert response.clearance == pytest.approx(before, abs=1e-9), (before, after)
+    # the next solve measures in the new world
+    home = SIA.fk(SIA.home)
+    response = _solve_ignoring_collisions(client, matrix_to_pose(home), SIA.home.tolist(), "", 0)
+    assert response.clearance == pytest.approx(
+        float(model.world().clearance(SIA.home[None])[0][0]), abs=1e-9)
+
+
 def test_a_parameter_change_during_a_path_never_applies_half_way(start_node):
     # The paper preset with no desired error (all 300 generations a pose) keeps a 1500-pose
     # path busy for seconds; velocity_scaling changes while it is solved, and the whole
@@ -325,12 +372,13 @@ class Model:
         self.max_path_poses = 2000
         self.allow_partial = False
         self.preset = "default"
-        self.balls = {}                  # the world's objects: id -> centre [m] (0.05 m balls)
+        self.balls = {}                  # the world's objects: id -> centre [m]
+        self.radii = {}                  # and id -> radius [m]
 
     def world(self):
         """Our own collision model of the node's world: the robot's, plus the balls."""
         return ROBOT_MODEL.with_obstacles([Element(f"object '{name}'", WORLD,
-                                                   (Capsule.sphere(centre, 0.05),))
+                                                   (Capsule.sphere(centre, self.radii[name]),))
                                            for name, centre in self.balls.items()])
 
     def apply(self, msg):
@@ -343,6 +391,7 @@ class Model:
         elif msg.primitives[0].dimensions[0] > 0:
             p = msg.primitive_poses[0].position
             self.balls[msg.id] = np.array([p.x, p.y, p.z])
+            self.radii[msg.id] = float(msg.primitives[0].dimensions[0])
 
 
 ROBOT_MODEL = collision_from_params(SIA, flat_parameters("sia20d"))
