@@ -327,6 +327,62 @@ def test_a_solve_in_progress_keeps_the_world_it_started_with(start_node):
         float(model.world().clearance(SIA.home[None])[0][0]), abs=1e-9)
 
 
+def test_a_path_in_progress_keeps_the_world_it_started_with(start_node):
+    # A 1500-pose circle keeps the path thread busy for seconds (the paper preset, every
+    # generation a pose); while it is solved (checked: no status yet), a ball is put around
+    # the tool points of its last 300 poses, and the markers show the node has it. The Path
+    # was planned in the empty world it started with: its last points put the tool inside
+    # the ball (our own model). The next Path sees the ball.
+    _, client = start_node("pso_ik_path_world", "-p", "pso.preset:=paper", "-p", "rng_seed:=1",
+                           "-p", "pso.desired_error:=0.0",
+                           "-p", "position_tolerance:=0.5", "-p", "orientation_tolerance:=3.2",
+                           "-p", "max_joint_step:=10.0")   # the paper swarm jumps
+    objects = client.node.create_publisher(CollisionObject,
+                                           "/pso_ik_path_world/collision_objects", 10)
+    markers = []
+    client.node.create_subscription(MarkerArray, "/pso_ik_path_world/collision_markers",
+                                    markers.append, QoSProfile(
+                                        depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    assert wait_for(lambda: objects.get_subscription_count() > 0 and markers, 30.0, client.spin)
+    home = SIA.fk(SIA.home)
+    targets = circle_path(home, radius=0.05, points=1500)
+    n_status, n_traj = len(client.statuses), len(client.trajectories)
+    client.publisher.publish(path_message(targets, "base_link"))
+    assert client.solve(matrix_to_pose(home), seed=SIA.home.tolist()).success
+    tail = targets[1200:, :3, 3]
+    centre = tail.mean(axis=0)
+    radius = float(np.max(np.linalg.norm(tail - centre, axis=1))) + 0.03
+    msg = CollisionObject(id="late", operation=CollisionObject.ADD)
+    msg.header.frame_id = "base_link"
+    msg.primitives = [SolidPrimitive(type=SolidPrimitive.SPHERE, dimensions=[radius])]
+    pose = Pose()
+    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in centre)
+    pose.orientation.w = 1.0
+    msg.primitive_poses = [pose]
+    model = Model()
+    objects.publish(msg)
+    model.apply(msg)
+    expected = sorted(tuple(np.round(c, 9)) for c in model.balls.values())
+    assert wait_for(lambda: _object_centres(markers[-1]) == expected, 30.0, client.spin)
+    assert len(client.statuses) == n_status, "the Path finished first: make it longer"
+    assert wait_for(lambda: len(client.statuses) > n_status, 300, client.spin)
+    status = client.statuses[n_status]
+    assert status.published and status.solved == 1500, status.message
+    assert wait_for(lambda: len(client.trajectories) > n_traj, 60, client.spin)
+    q = np.array([p.positions for p in client.trajectories[n_traj].points])[-1500:]
+    world = model.world()
+    assert world.clearance(q[1200:])[0].min() < 0        # planned in the world it started with
+    assert ROBOT_MODEL.clearance(q)[0].min() >= MARGIN - 1e-9
+    # the next Path: planned in the new world, never through the ball
+    n_status, n_traj = len(client.statuses), len(client.trajectories)
+    status, trajectory = client.send_path(path_message(targets[1200:1210], "base_link"))
+    if trajectory is not None:
+        q = np.array([p.positions for p in trajectory.points])
+        assert world.clearance(q[1:])[0].min() >= MARGIN - 1e-9, status.message
+    else:
+        assert "object 'late'" in status.message, status.message
+
+
 def test_a_parameter_change_during_a_path_never_applies_half_way(start_node):
     # The paper preset with no desired error (all 300 generations a pose) keeps a 1500-pose
     # path busy for seconds; velocity_scaling changes while it is solved, and the whole
