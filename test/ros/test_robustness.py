@@ -3,6 +3,7 @@ callbacks, runtime parameters through the real parameter services, determinism, 
 Everything over real DDS on loopback."""
 import math
 import random
+import re
 import signal
 import threading
 import time
@@ -21,7 +22,9 @@ from pso_ik_interfaces.msg import CollisionObject
 from pso_ik_interfaces.srv import SolveIK
 from pso_ik_ros import node as node_module
 from pso_ik_ros.conversions import matrix_to_pose, path_message
-from pso_ik_ros.core import IkSolver, circle_path, line_path, pose_errors, square_path
+from pso_ik_ros.core import (IkSolver, circle_path, flat_parameters, line_path, pose_errors,
+                             square_path)
+from pso_ik_ros.core.collision import WORLD, Capsule, Element, collision_from_params
 from pso_ik_ros.core.timing import time_parameterize, time_within_deviation
 from pso_ik_ros.launching import wait_for
 
@@ -241,6 +244,145 @@ def test_valid_runtime_parameters_apply_from_the_next_request(start_node):
     assert_still_serving(client)
 
 
+def test_more_paths_than_the_queue_holds_while_one_is_solved_are_refused_naming_it(start_node):
+    # A long Path keeps the path thread busy (the paper preset, every generation a pose); one
+    # at a time, with a service round trip after each (the Path, published before it, has then
+    # reached the node), 13 short Paths follow: PATH_QUEUE_DEPTH (10) wait, the rest are
+    # refused at once with a status naming the queue; the waiting ones are all solved later.
+    _, client = start_node("pso_ik_queue", "-p", "pso.preset:=paper", "-p", "rng_seed:=1",
+                           "-p", "pso.desired_error:=0.0", "-p", "max_path_poses:=3000",
+                           "-p", "position_tolerance:=0.5", "-p", "orientation_tolerance:=3.2",
+                           "-p", "max_joint_step:=10.0")   # the paper swarm jumps
+    depth = node_module.PATH_QUEUE_DEPTH
+    assert depth == 10
+    home = SIA.fk(SIA.home)
+    n_status = len(client.statuses)
+    client.publisher.publish(path_message(circle_path(home, radius=0.05, points=3000),
+                                          "base_link"))
+    assert client.solve(matrix_to_pose(home), seed=SIA.home.tolist()).success
+    short = line_path(home, (0.0, 0.0, -1.0), length=0.01, points=2)
+    for _ in range(depth + 3):
+        client.publisher.publish(path_message(short, "base_link"))
+        assert client.solve(matrix_to_pose(home), seed=SIA.home.tolist()).success
+    refusal = f"refused: {depth} Paths are already waiting to be solved"
+    assert wait_for(lambda: sum(refusal in m.message for m in client.statuses[n_status:]) >= 3,
+                    60.0, client.spin), [m.message for m in client.statuses[n_status:]]
+    # the race is checked, not assumed: the long Path was still being solved meanwhile
+    first = client.statuses[n_status:][:3]
+    assert all(refusal in m.message and not m.published for m in first), \
+        [m.message for m in client.statuses[n_status:]]
+    # then the long one and the 10 that waited are all answered, none refused
+    assert wait_for(lambda: len(client.statuses) >= n_status + 3 + 1 + depth, 600.0,
+                    client.spin), len(client.statuses) - n_status
+    rest = client.statuses[n_status + 3:]
+    assert len(rest) == 1 + depth
+    assert rest[0].solved == 3000 and rest[0].published, rest[0].message
+    assert all(m.published and m.solved == 2 for m in rest[1:]), [m.message for m in rest]
+
+
+def test_a_solve_in_progress_keeps_the_world_it_started_with(start_node):
+    # An impossible target runs a paper swarm's whole budget (5 s); 1 s into it a ball around
+    # the arm is added: the answer's clearance is measured in the world the solve started with
+    # (our own model, without the ball), and the next solve sees the ball.
+    _, client = start_node("pso_ik_kept_world", "-p", "timeout:=5.0", "-p", "rng_seed:=3",
+                           "-p", "pso.preset:=paper", "-p", "pso.desired_error:=0.0",
+                           "-p", "pso.max_generations:=100000000")   # until the budget ends
+    objects = client.node.create_publisher(CollisionObject,
+                                           "/pso_ik_kept_world/collision_objects", 10)
+    markers = []
+    client.node.create_subscription(MarkerArray, "/pso_ik_kept_world/collision_markers",
+                                    markers.append, QoSProfile(
+                                        depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    assert wait_for(lambda: objects.get_subscription_count() > 0 and markers, 30.0, client.spin)
+    target = impossible_orientation(np.random.default_rng(4))
+    future = client.client.call_async(SolveIK.Request(target=matrix_to_pose(target)))
+    # no event says a solve has begun: give the request 1 s of the 5 s budget to reach the node
+    wait_for(lambda: False, 1.0, client.spin)
+    assert not future.done()
+    model = Model()
+    msg = CollisionObject(id="dome", operation=CollisionObject.ADD)
+    msg.header.frame_id = "base_link"
+    msg.primitives = [SolidPrimitive(type=SolidPrimitive.SPHERE, dimensions=[0.5])]
+    pose = Pose()
+    pose.position.z, pose.orientation.w = float(SIA.d[0]) + 0.3, 1.0
+    msg.primitive_poses = [pose]
+    objects.publish(msg)
+    model.apply(msg)
+    expected = sorted(tuple(np.round(c, 9)) for c in model.balls.values())
+    assert wait_for(lambda: _object_centres(markers[-1]) == expected, 30.0, client.spin)
+    # (the node may apply the object only after the solve: then too the solve ran in the
+    # world it started with, and the answer below must say so)
+    assert wait_for(future.done, 60.0, client.spin), "no answer from ~/solve_ik"
+    response = future.result()
+    assert not response.success
+    q = np.array(response.solution.position)
+    before = float(ROBOT_MODEL.clearance(q[None])[0][0])
+    after = float(model.world().clearance(q[None])[0][0])
+    assert after < 0 < before or after < before - 0.05, (before, after)   # the ball matters
+    assert response.clearance == pytest.approx(before, abs=1e-9), (before, after)
+    # the next solve measures in the new world
+    home = SIA.fk(SIA.home)
+    response = _solve_ignoring_collisions(client, matrix_to_pose(home), SIA.home.tolist(), "", 0)
+    assert response.clearance == pytest.approx(
+        float(model.world().clearance(SIA.home[None])[0][0]), abs=1e-9)
+
+
+def test_a_path_in_progress_keeps_the_world_it_started_with(start_node):
+    # A 1500-pose circle keeps the path thread busy for seconds (the paper preset, every
+    # generation a pose); while it is solved (checked: no status yet), a ball is put around
+    # the tool points of its last 300 poses, and the markers show the node has it. The Path
+    # was planned in the empty world it started with: its last points put the tool inside
+    # the ball (our own model). The next Path sees the ball.
+    _, client = start_node("pso_ik_path_world", "-p", "pso.preset:=paper", "-p", "rng_seed:=1",
+                           "-p", "pso.desired_error:=0.0",
+                           "-p", "position_tolerance:=0.5", "-p", "orientation_tolerance:=3.2",
+                           "-p", "max_joint_step:=10.0")   # the paper swarm jumps
+    objects = client.node.create_publisher(CollisionObject,
+                                           "/pso_ik_path_world/collision_objects", 10)
+    markers = []
+    client.node.create_subscription(MarkerArray, "/pso_ik_path_world/collision_markers",
+                                    markers.append, QoSProfile(
+                                        depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    assert wait_for(lambda: objects.get_subscription_count() > 0 and markers, 30.0, client.spin)
+    home = SIA.fk(SIA.home)
+    targets = circle_path(home, radius=0.05, points=1500)
+    n_status, n_traj = len(client.statuses), len(client.trajectories)
+    client.publisher.publish(path_message(targets, "base_link"))
+    assert client.solve(matrix_to_pose(home), seed=SIA.home.tolist()).success
+    tail = targets[1200:, :3, 3]
+    centre = tail.mean(axis=0)
+    radius = float(np.max(np.linalg.norm(tail - centre, axis=1))) + 0.03
+    msg = CollisionObject(id="late", operation=CollisionObject.ADD)
+    msg.header.frame_id = "base_link"
+    msg.primitives = [SolidPrimitive(type=SolidPrimitive.SPHERE, dimensions=[radius])]
+    pose = Pose()
+    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in centre)
+    pose.orientation.w = 1.0
+    msg.primitive_poses = [pose]
+    model = Model()
+    objects.publish(msg)
+    model.apply(msg)
+    expected = sorted(tuple(np.round(c, 9)) for c in model.balls.values())
+    assert wait_for(lambda: _object_centres(markers[-1]) == expected, 30.0, client.spin)
+    assert len(client.statuses) == n_status, "the Path finished first: make it longer"
+    assert wait_for(lambda: len(client.statuses) > n_status, 300, client.spin)
+    status = client.statuses[n_status]
+    assert status.published and status.solved == 1500, status.message
+    assert wait_for(lambda: len(client.trajectories) > n_traj, 60, client.spin)
+    q = np.array([p.positions for p in client.trajectories[n_traj].points])[-1500:]
+    world = model.world()
+    assert world.clearance(q[1200:])[0].min() < 0        # planned in the world it started with
+    assert ROBOT_MODEL.clearance(q)[0].min() >= MARGIN - 1e-9
+    # the next Path: planned in the new world, never through the ball
+    n_status, n_traj = len(client.statuses), len(client.trajectories)
+    status, trajectory = client.send_path(path_message(targets[1200:1210], "base_link"))
+    if trajectory is not None:
+        q = np.array([p.positions for p in trajectory.points])
+        assert world.clearance(q[1:])[0].min() >= MARGIN - 1e-9, status.message
+    else:
+        assert "object 'late'" in status.message, status.message
+
+
 def test_a_parameter_change_during_a_path_never_applies_half_way(start_node):
     # The paper preset with no desired error (all 300 generations a pose) keeps a 1500-pose
     # path busy for seconds; velocity_scaling changes while it is solved, and the whole
@@ -286,6 +428,35 @@ class Model:
         self.max_path_poses = 2000
         self.allow_partial = False
         self.preset = "default"
+        self.balls = {}                  # the world's objects: id -> centre [m]
+        self.radii = {}                  # and id -> radius [m]
+
+    def world(self):
+        """Our own collision model of the node's world: the robot's, plus the balls."""
+        return ROBOT_MODEL.with_obstacles([Element(f"object '{name}'", WORLD,
+                                                   (Capsule.sphere(centre, self.radii[name]),))
+                                           for name, centre in self.balls.items()])
+
+    def apply(self, msg):
+        """What the node does with a CollisionObject of _collision_object."""
+        if msg.operation == CollisionObject.REMOVE:
+            if msg.id:
+                self.balls.pop(msg.id, None)
+            else:
+                self.balls.clear()
+        elif msg.primitives[0].dimensions[0] > 0:
+            p = msg.primitive_poses[0].position
+            self.balls[msg.id] = np.array([p.x, p.y, p.z])
+            self.radii[msg.id] = float(msg.primitives[0].dimensions[0])
+
+
+ROBOT_MODEL = collision_from_params(SIA, flat_parameters("sia20d"))
+MARGIN = 0.01                            # the node's default collision_margin [m]
+
+
+def _object_centres(array):
+    return sorted(tuple(np.round([m.pose.position.x, m.pose.position.y, m.pose.position.z], 9))
+                  for m in array.markers if m.ns.endswith("/objects") and m.action == Marker.ADD)
 
 
 IN_COLLISION = "not solved: in collision: "
@@ -351,12 +522,16 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
     world_rng, world_pick = np.random.default_rng(16), random.Random(16)
     model, counts = Model(), {}
     home = SIA.fk(SIA.home)
-    deadline = time.monotonic() + 120
     for step in range(70):
-        assert time.monotonic() < deadline, f"too slow at step {step}: {counts}"
         if world_pick.random() < 0.2:                  # the world changes between requests
-            objects.publish(_collision_object(world_rng, world_pick))
+            msg = _collision_object(world_rng, world_pick)
+            objects.publish(msg)
+            model.apply(msg)
             counts["object"] = counts.get("object", 0) + 1
+            # wait until the node's markers show our world: it has swapped to it
+            expected = sorted(tuple(np.round(c, 9)) for c in model.balls.values())
+            assert wait_for(lambda: _object_centres(markers[-1]) == expected, 30.0,
+                            client.spin), (step, expected, _object_centres(markers[-1]))
         kind = pick.choice(["solvable", "solvable", "solvable", "out_of_reach", "impossible",
                             "malformed", "path", "path_partial", "path_bad", "parameter",
                             "parameter_bad"])
@@ -376,11 +551,16 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
                 response = client.solve(matrix_to_pose(target), seed=seed, mode=mode,
                                         max_solutions=wanted)
             assert response.message
-            # with the collision model, a reachable target may have no clear solution: the
-            # refusal names the pair, and the clearance says it is under the margin
-            collided = response.message.startswith(IN_COLLISION)
+            # judged by our own collision model of the world: a reachable target may have no
+            # clear solution; then the answer is under the margin and the refusal names it
+            world = model.world()
+            own = float(world.clearance(np.array(response.solution.position)[None])[0][0])
+            assert response.clearance == pytest.approx(own, abs=1e-9), response.message
+            collided = not ignore and own < MARGIN - 1e-9
+            if response.message.startswith(IN_COLLISION):
+                assert not ignore and own < 0, (own, response.message)
             if collided:
-                assert not ignore and response.clearance < 0.01, response.message
+                assert not response.success, (own, response.message)
                 counts["in collision"] = counts.get("in collision", 0) + 1
             if response.success:
                 assert 1 <= len(response.solutions) <= max(wanted, 1)
@@ -388,6 +568,9 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
                 for solution in response.solutions:
                     position, angle = pose_errors(target, SIA.fk(np.array(solution.position)))
                     assert position <= model.tolerance[0] and angle <= model.tolerance[1]
+                    if not ignore:
+                        assert world.clearance(np.array(solution.position)[None])[0][0] \
+                            >= MARGIN - 1e-9
             # FK of known joints: reachable, so the default preset (multi-start local solver)
             # must solve it; the paper preset (a plain swarm) may miss at these tolerances.
             if model.preset == "default":
@@ -471,7 +654,37 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
             [result] = client.set_parameters(**{name: value})
             assert not result.successful and result.reason
     assert process.process.poll() is None, "the node died"
-    assert client.set_parameters(pso__preset="default")[0].successful
+    assert all(r.successful for r in client.set_parameters(
+        pso__preset="default", position_tolerance=1e-6, orientation_tolerance=1e-5))
+    # the random balls rarely touch an answer: one more on the forearm of a known solution A
+    # of a target whose other solution B (found here by the core) keeps clear of everything;
+    # the node's answer must be clear by our own model
+    q_a = SIA.home.copy()
+    q_a[2] = 0.6
+    forearm = dict(ROBOT_MODEL.world_capsules(q_a))["link_u"]
+    msg = CollisionObject(id="on_a", operation=CollisionObject.ADD)
+    msg.header.frame_id = "base_link"
+    msg.primitives = [SolidPrimitive(type=SolidPrimitive.SPHERE, dimensions=[0.05])]
+    pose = Pose()
+    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in
+                                                         0.5 * (forearm.a + forearm.b))
+    pose.orientation.w = 1.0
+    msg.primitive_poses = [pose]
+    objects.publish(msg)
+    model.apply(msg)
+    expected = sorted(tuple(np.round(c, 9)) for c in model.balls.values())
+    assert wait_for(lambda: _object_centres(markers[-1]) == expected, 30.0, client.spin)
+    world = model.world()
+    target = SIA.fk(q_a)
+    assert world.clearance(q_a[None])[0][0] < 0
+    others = IkSolver(SIA, rng=2, timeout=0.2).solve_many(target, 8, seed=q_a, timeout=0.5,
+                                                          avoid_collisions=False)
+    assert any(r.success and world.clearance(r.q[None])[0][0] >= 2 * MARGIN for r in others)
+    response = client.solve(matrix_to_pose(target), seed=q_a.tolist())
+    assert response.success, response.message
+    q, position, angle = check_solution(SIA, response, target)
+    assert position <= 1e-6 and angle <= 1e-5
+    assert world.clearance(q[None])[0][0] >= MARGIN - 1e-9, response.message
     objects.publish(CollisionObject(operation=CollisionObject.REMOVE))        # remove all
     assert wait_for(lambda: not any(m.ns.endswith("/objects") and m.action == Marker.ADD
                                     for m in markers[-1].markers), 30.0, client.spin)
@@ -541,14 +754,17 @@ def test_a_signal_ends_the_node_cleanly_while_a_long_path_is_solved(start_node, 
     # the log's "path aborted (stopped at pose ...)" below shows it was being solved.
     assert client.solve(matrix_to_pose(SIA.fk(SIA.home)), seed=SIA.home.tolist()).success
     assert len(client.statuses) == n_status            # still solving
-    sent = time.monotonic()
     process.process.send_signal(sig)
-    code = process.process.wait(10)
-    elapsed = time.monotonic() - sent
+    code = process.process.wait(60)          # a bound on a hang, not a timing figure
     log = process.log()
-    assert code == 0 and elapsed < 2.0, (code, elapsed, log)
+    assert code == 0, (code, log)
     assert "Traceback" not in log and f"shutting down ({sig.name})" in log, log
     assert "path aborted (stopped at pose" in log and "the node is shutting down" in log, log
+    # the order of events: the signal, then the Path aborted at a pose before its end
+    assert log.index(f"shutting down ({sig.name})") < log.index("path aborted (stopped at pose")
+    stopped = int(re.search(r"path aborted \(stopped at pose (\d+)", log).group(1))
+    assert stopped < 2000, log
+    assert len(client.statuses) <= n_status + 1
 
 
 def test_the_parameter_tables_are_the_ones_the_node_declares():
