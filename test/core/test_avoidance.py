@@ -141,12 +141,17 @@ def test_segment_clearance_takes_the_smallest_sample_of_each_edge(sia):
         assert model.clearance(where[e][None])[0][0] == pytest.approx(lowest[e])
 
 
-def test_a_path_whose_free_plan_crosses_a_box_goes_around_it_or_fails_naming_it(sia):
-    robot, model = sia
+def swing_line(robot):
+    """(home, 30 tool poses from home's to those of home swung to joint_s = 0.8 rad)."""
     start = robot.home.copy()
     end = start.copy()
     end[0] = 0.8
-    targets = line(robot, start, end, 30)
+    return start, line(robot, start, end, 30)
+
+
+def test_a_path_whose_free_plan_crosses_a_box_goes_around_it_or_fails_naming_it(sia):
+    robot, model = sia
+    start, targets = swing_line(robot)
     solver = IkSolver(robot, rng=5, timeout=0.05)
     free = plan_path(solver, targets, seed=start)
     assert free.complete
@@ -229,10 +234,7 @@ def test_a_path_goes_around_a_ball_when_a_clear_path_is_known(sia):
     here) keeps the margin at every point and every 0.02 rad sample: the avoiding planner must
     complete, and its plan is judged by the test's own FK and clearance samples."""
     robot, model = sia
-    start = robot.home.copy()
-    end = start.copy()
-    end[0] = 0.8
-    targets = line(robot, start, end, 30)
+    start, targets = swing_line(robot)
     free_solver = IkSolver(robot, rng=5, timeout=0.05)
     p1 = plan_path(free_solver, targets, seed=start)
     assert p1.complete

@@ -2,6 +2,10 @@
 import numpy as np
 import pytest
 
+from geometry_msgs.msg import Pose
+from shape_msgs.msg import SolidPrimitive
+
+from pso_ik_interfaces.msg import CollisionObject
 from pso_ik_ros.conversions import matrix_to_pose
 from pso_ik_ros.core import load_robot, pose_errors
 
@@ -67,3 +71,31 @@ def joint_samples(q, step=0.02):
         n = max(1, int(np.ceil(np.max(np.abs(b - a)) / step)))
         out.extend(a + (np.arange(1, n + 1)[:, None] / n) * (b - a))
     return np.array(out)
+
+
+# ------------------------------------------------------------------ collision objects
+
+def pose_at(centre, quaternion=(0.0, 0.0, 0.0, 1.0)):
+    pose = Pose()
+    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in centre)
+    (pose.orientation.x, pose.orientation.y, pose.orientation.z,
+     pose.orientation.w) = (float(v) for v in quaternion)
+    return pose
+
+
+def collision_object(object_id, shapes=(), operation=CollisionObject.ADD, frame="base_link"):
+    """A CollisionObject of (type, dimensions, centre) shapes, axis-aligned."""
+    msg = CollisionObject(id=object_id, operation=operation)
+    msg.header.frame_id = frame
+    msg.primitives = [SolidPrimitive(type=kind, dimensions=[float(d) for d in dims])
+                      for kind, dims, _ in shapes]
+    msg.primitive_poses = [pose_at(centre) for _, _, centre in shapes]
+    return msg
+
+
+def sphere(centre, radius):
+    return SolidPrimitive.SPHERE, [radius], centre
+
+
+def box(centre, size):
+    return SolidPrimitive.BOX, list(size), centre

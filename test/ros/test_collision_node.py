@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 import yaml
-from geometry_msgs.msg import Pose
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from shape_msgs.msg import SolidPrimitive
 from visualization_msgs.msg import Marker, MarkerArray
@@ -27,7 +26,8 @@ from pso_ik_ros.launching import wait_for
 from pso_ik_ros.markers import capsule_markers, collision_markers
 from pso_ik_ros.node import resolve_mesh
 
-from checks import SDA, SIA, check_solution, check_trajectory, joint_samples, path_points
+from checks import (SDA, SIA, box, check_solution, check_trajectory, collision_object,
+                    joint_samples, path_points, pose_at, sphere)
 
 MODEL = collision_from_params(SDA, flat_parameters("sda20d"))    # the robot's own, from the core
 HOME = SDA.home
@@ -49,32 +49,6 @@ def forearm_point(q):
 
 
 # ------------------------------------------------------------------ messages and the core's view
-
-def pose_at(centre, quaternion=(0.0, 0.0, 0.0, 1.0)):
-    pose = Pose()
-    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in centre)
-    (pose.orientation.x, pose.orientation.y, pose.orientation.z,
-     pose.orientation.w) = (float(v) for v in quaternion)
-    return pose
-
-
-def collision_object(object_id, shapes=(), operation=CollisionObject.ADD, frame="base_link"):
-    """A CollisionObject of (type, dimensions, centre) shapes, axis-aligned."""
-    msg = CollisionObject(id=object_id, operation=operation)
-    msg.header.frame_id = frame
-    msg.primitives = [SolidPrimitive(type=kind, dimensions=[float(d) for d in dims])
-                      for kind, dims, _ in shapes]
-    msg.primitive_poses = [pose_at(centre) for _, _, centre in shapes]
-    return msg
-
-
-def sphere(centre, radius):
-    return SolidPrimitive.SPHERE, [radius], centre
-
-
-def box(centre, size):
-    return SolidPrimitive.BOX, list(size), centre
-
 
 def core_element(object_id, shapes):
     """The same object as the core sees it: spheres as spheres, boxes by box_capsules."""

@@ -23,7 +23,7 @@ from pso_ik_ros.core import line_path, pose_errors, sample_quintic
 from pso_ik_ros.core.collision import load_collision_model
 from pso_ik_ros.launching import ChildProcess, NodeProcess, ros_environment, wait_for
 
-from checks import SIA, seconds
+from checks import SIA, collision_object, seconds, sphere
 from conftest import IkClient
 
 NAMESPACE = "/loop"
@@ -277,9 +277,6 @@ def test_an_approach_goes_around_an_obstacle_placed_between(loop):
     """The arm reaching out and swung about joint_s; a ball where its forearm is half way along
     the straight joint-space line to the first pose's solution. A way around is known to
     exist (half way, leaning back on joint_l passes behind the ball: checked here)."""
-    from geometry_msgs.msg import Pose
-    from shape_msgs.msg import SolidPrimitive
-
     from pso_ik_interfaces.msg import CollisionObject
     from pso_ik_ros.core.collision import WORLD, Capsule, Element
 
@@ -316,14 +313,7 @@ def test_an_approach_goes_around_an_obstacle_placed_between(loop):
     publisher = ros_node.create_publisher(CollisionObject,
                                           f"{NAMESPACE}/pso_ik/collision_objects", 10)
     assert wait_for(lambda: publisher.get_subscription_count() > 0, 10.0, client.spin)
-    ball = CollisionObject(id="ball", operation=CollisionObject.ADD)
-    ball.header.frame_id = "base_link"
-    ball.primitives = [SolidPrimitive(type=SolidPrimitive.SPHERE, dimensions=[radius])]
-    position = Pose()
-    position.position.x, position.position.y, position.position.z = (float(c) for c in centre)
-    position.orientation.w = 1.0
-    ball.primitive_poses = [position]
-    publisher.publish(ball)
+    publisher.publish(collision_object("ball", [sphere(centre, radius)]))
     wait_for(lambda: False, 0.5, client.spin)
     try:
         answer = plan(client, plan_client, targets)

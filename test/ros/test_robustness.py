@@ -28,7 +28,8 @@ from pso_ik_ros.core.collision import WORLD, Capsule, Element, collision_from_pa
 from pso_ik_ros.core.timing import time_parameterize, time_within_deviation
 from pso_ik_ros.launching import wait_for
 
-from checks import SIA, assert_still_serving, check_solution, check_trajectory, seconds
+from checks import (SIA, assert_still_serving, check_solution, check_trajectory,
+                    collision_object, seconds, sphere)
 from conftest import IkClient
 
 # Out of reach along x, as a new user tried it (the README's home pose moved to x = 3 m).
@@ -280,6 +281,18 @@ def test_more_paths_than_the_queue_holds_while_one_is_solved_are_refused_naming_
     assert all(m.published and m.solved == 2 for m in rest[1:]), [m.message for m in rest]
 
 
+def world_topics(client, name):
+    """(the node's ~/collision_objects publisher, the ~/collision_markers arrays received),
+    both matched."""
+    objects = client.node.create_publisher(CollisionObject, f"/{name}/collision_objects", 10)
+    markers = []
+    client.node.create_subscription(MarkerArray, f"/{name}/collision_markers", markers.append,
+                                    QoSProfile(depth=1,
+                                               durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    assert wait_for(lambda: objects.get_subscription_count() > 0 and markers, 30.0, client.spin)
+    return objects, markers
+
+
 def test_a_solve_in_progress_keeps_the_world_it_started_with(start_node):
     # An impossible target runs a paper swarm's whole budget (5 s); 1 s into it a ball around
     # the arm is added: the answer's clearance is measured in the world the solve started with
@@ -287,13 +300,7 @@ def test_a_solve_in_progress_keeps_the_world_it_started_with(start_node):
     _, client = start_node("pso_ik_kept_world", "-p", "timeout:=5.0", "-p", "rng_seed:=3",
                            "-p", "pso.preset:=paper", "-p", "pso.desired_error:=0.0",
                            "-p", "pso.max_generations:=100000000")   # until the budget ends
-    objects = client.node.create_publisher(CollisionObject,
-                                           "/pso_ik_kept_world/collision_objects", 10)
-    markers = []
-    client.node.create_subscription(MarkerArray, "/pso_ik_kept_world/collision_markers",
-                                    markers.append, QoSProfile(
-                                        depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-    assert wait_for(lambda: objects.get_subscription_count() > 0 and markers, 30.0, client.spin)
+    objects, markers = world_topics(client, "pso_ik_kept_world")
     target = impossible_orientation(np.random.default_rng(4))
     future = client.client.call_async(SolveIK.Request(target=matrix_to_pose(target)))
     # no event says a solve has begun: give the request 1 s of the 5 s budget to reach the node
@@ -337,13 +344,7 @@ def test_a_path_in_progress_keeps_the_world_it_started_with(start_node):
                            "-p", "pso.desired_error:=0.0",
                            "-p", "position_tolerance:=0.5", "-p", "orientation_tolerance:=3.2",
                            "-p", "max_joint_step:=10.0")   # the paper swarm jumps
-    objects = client.node.create_publisher(CollisionObject,
-                                           "/pso_ik_path_world/collision_objects", 10)
-    markers = []
-    client.node.create_subscription(MarkerArray, "/pso_ik_path_world/collision_markers",
-                                    markers.append, QoSProfile(
-                                        depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-    assert wait_for(lambda: objects.get_subscription_count() > 0 and markers, 30.0, client.spin)
+    objects, markers = world_topics(client, "pso_ik_path_world")
     home = SIA.fk(SIA.home)
     targets = circle_path(home, radius=0.05, points=1500)
     n_status, n_traj = len(client.statuses), len(client.trajectories)
@@ -352,13 +353,7 @@ def test_a_path_in_progress_keeps_the_world_it_started_with(start_node):
     tail = targets[1200:, :3, 3]
     centre = tail.mean(axis=0)
     radius = float(np.max(np.linalg.norm(tail - centre, axis=1))) + 0.03
-    msg = CollisionObject(id="late", operation=CollisionObject.ADD)
-    msg.header.frame_id = "base_link"
-    msg.primitives = [SolidPrimitive(type=SolidPrimitive.SPHERE, dimensions=[radius])]
-    pose = Pose()
-    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in centre)
-    pose.orientation.w = 1.0
-    msg.primitive_poses = [pose]
+    msg = collision_object("late", [sphere(centre, radius)])
     model = Model()
     objects.publish(msg)
     model.apply(msg)
