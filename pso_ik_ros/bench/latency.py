@@ -43,15 +43,13 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .common import machine_line
+from .common import (ORIENTATION_TOLERANCE, POSITION_TOLERANCE, ROBOTS, domain_id, load_average,
+                     machine_line, percentiles_ms, tail)
 
-ROBOTS = ("sia20d", "sda20d")
 DEFAULT_DOMAIN_ID = 78
 CALL_TIMEOUT = 10.0             # s: a request unanswered this long is lost
 SPIN_WAIT = 0.05                # s: longest wait of one spin_once (a response ends it at once)
 READY_TIMEOUT = 60.0            # s: a child's service must answer within this after start
-POSITION_TOLERANCE = 1e-6       # m   (the node's default, passed explicitly)
-ORIENTATION_TOLERANCE = 1e-5    # rad (the node's default, passed explicitly)
 TIMEOUT = 0.1                   # s   (the node's default solve budget)
 TIMEOUT_SLACK = 0.005           # s: a failing solve's round trip may exceed the timeout by this
 BEYOND_DISTANCE = 3.0           # m from the base origin, at least 1.5 max_reach
@@ -59,7 +57,6 @@ EDGE_SAMPLES = 20_000           # random configurations from which the hard targ
 EDGE_FRACTION = 0.02            # the farthest fraction of them from the shoulder
 WARMUP = 3                      # uncounted real solves per service and the core before timing
 ECHO_MESSAGE = "solved: echo of the request seed"    # about the length of the node's message
-PERCENTILES = (50, 90, 99)
 
 
 # =============================================================================== echo server
@@ -196,13 +193,6 @@ def hard_targets(robot, count: int, rng, samples: int = EDGE_SAMPLES,
 # =============================================================================== figures
 
 
-def percentiles_ms(values: Sequence[float], qs: Sequence[float] = PERCENTILES) -> list[float]:
-    """Percentiles ``qs`` of ``values`` [s], in ms (numpy.percentile, linear); NaN when empty."""
-    if not len(values):
-        return [math.nan] * len(qs)
-    return [float(v) for v in np.percentile(np.asarray(values, dtype=float) * 1e3, qs)]
-
-
 def _ms(values: Sequence[float]) -> str:
     return " / ".join(f"{v:.2f}" for v in values)
 
@@ -313,14 +303,6 @@ def markdown_table(runs: Sequence[RobotRun], timeout: float) -> str:
     out += [f"| {label} | " + " | ".join(c.get(label, "-") for c in columns) + " |"
             for label in labels]
     return "\n".join(out)
-
-
-def load_average() -> str:
-    """The 1-minute load average (other work on the machine shows in the percentiles)."""
-    try:
-        return f"{os.getloadavg()[0]:.2f}"
-    except OSError:
-        return "unknown"
 
 
 # =============================================================================== client
@@ -598,12 +580,8 @@ def bench_robot(robot_name: str, settings: Settings, bench_node, executor, env: 
             f"{name} {code}" for name, code in codes.items()))
         for name in set(run.died) | set(run.not_ready):
             run.notes.append(f"{robot_name}: {name} log tail:\n"
-                             + _tail(children.by_name()[name].log()))
+                             + tail(children.by_name()[name].log(), 30))
     return run
-
-
-def _tail(text: str, lines: int = 30) -> str:
-    return "\n".join(text.splitlines()[-lines:])
 
 
 # =============================================================================== report
@@ -681,10 +659,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if raw[:1] == ["echo-server"]:
         return run_echo_server(raw[1:])
     args = parse_args(raw)
-    domain = args.domain_id if args.domain_id is not None else \
-        int(os.environ.get("ROS_DOMAIN_ID", DEFAULT_DOMAIN_ID))
+    domain = domain_id(args.domain_id, DEFAULT_DOMAIN_ID)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
     from ..launching import ros_environment
     env = ros_environment(domain)
     settings = Settings(targets=args.targets, hard=args.hard, seed=args.seed,

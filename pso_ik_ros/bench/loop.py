@@ -54,8 +54,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .common import emit, machine_line
-from .latency import load_average, percentiles_ms
+from .common import emit, load_average, machine_line, percentiles_ms
 
 ROBOT = "sia20d"
 NODE_ARGS = ("-p", "rng_seed:=1")             # the node as the issue starts it

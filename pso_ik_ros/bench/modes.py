@@ -25,14 +25,12 @@ import numpy as np
 from ..core import IkSolver, load_robot, urdf_from_robot
 from ..core.modes import SearchParams
 from ..core.targets import random_configurations
-from .common import emit, machine_line
-from .peers import (ORIENTATION_TOLERANCE, POSITION_TOLERANCE, TRAC_IK_EPS, Unavailable,
-                    trac_ik_with)
+from .common import ORIENTATION_TOLERANCE, POSITION_TOLERANCE, ROBOTS, emit, machine_line
+from .peers import TRAC_IK_EPS, Unavailable, trac_ik_with
 from .peers import judge as peers_judge
 
 SEED_OFFSET = 0.5                   # [rad] in every joint, from the known solution
 BUDGETS = (0.005, 0.02)             # [s]
-ROBOTS = ("sia20d", "sda20d")
 OUR_MODES = ("speed", "distance", "manipulability", "limits")
 NO_SWARM = ("distance", "manipulability", "limits")
 TRAC_TYPES = ("Speed", "Distance", "Manip1", "Manip2")

@@ -20,7 +20,7 @@ import numpy as np
 from ..core import IkSolver, PsoParams, load_robot, path_joint_steps, square_path
 from ..core.costs import paper_orientation_error
 from ..core.warmup import warm_up
-from .common import machine_line
+from .common import ROBOTS, SQUARE, machine_line
 
 # The paper's Table 4, 6, 8, 10 "Average" rows: time per trajectory [s], orientation error
 # (the paper's unit, not stated), position error [mm], average generations per pose.
@@ -33,8 +33,6 @@ PAPER_AVERAGES = {
 PAPER_TABLES = {("sia20d", "quaternion"): (3, 4), ("sda20d", "quaternion"): (5, 6),
                 ("sia20d", "matrix"): (7, 8), ("sda20d", "matrix"): (9, 10)}
 # The square's plane: vertical, facing the robot (normal +x), first side along +y, then up +z.
-SQUARE = dict(side=0.25, points_per_side=25, normal=(1.0, 0.0, 0.0),
-              first_direction=(0.0, 1.0, 0.0))
 
 
 @dataclass
@@ -284,7 +282,7 @@ def main(argv=None) -> int:
         PsoParams.preset(args.preset, **overrides)
     except (ValueError, TypeError) as exc:
         parser.error(str(exc))
-    robots = ("sia20d", "sda20d") if args.all else (args.robot,)
+    robots = ROBOTS if args.all else (args.robot,)
     objectives = (("quaternion", "matrix") if args.all and args.preset == "paper"
                   else (args.objective,))
     combos = [(r, o) for r in robots for o in objectives]

@@ -49,13 +49,11 @@ from ..core.local import LocalParams
 from ..core.planner import PlannerParams, plan_path, segment_deviation, track_rows
 from ..core.targets import random_configurations
 from ..core.warmup import warm_up
-from .common import emit, machine_line
+from .common import ORIENTATION_TOLERANCE, POSITION_TOLERANCE, ROBOTS, SQUARE, emit, machine_line
 
-ROBOTS = ("sia20d", "sda20d")
 TRACKERS = ("graph", "previous", "greedy")
 FAMILIES = ("constructed", "circle")
 MAX_JOINT_STEP = 0.5                 # [rad], every tracker's
-POSITION_TOLERANCE, ORIENTATION_TOLERANCE = 1e-6, 1e-5
 BUDGET = 0.05                        # [s] per solve
 CONSTRUCTED_POSES = 80
 CONSTRUCTED_STEP = 0.014             # [rad] the construction's largest joint step
@@ -67,8 +65,7 @@ STEP_RATIO, STEP_MARGIN = 3.0, 0.02  # largest step <= 3 x the construction's + 
 MAX_DEVIATION = 0.5e-3               # [m]
 SQUARE_MS = 0.2                      # [ms per pose] the paper's square, graph
 LONG_POSES, LONG_SECONDS = 2000, 2.0
-LONG_SQUARE = dict(side=0.25, points_per_side=500, normal=(1.0, 0.0, 0.0),
-                   first_direction=(0.0, 1.0, 0.0))
+LONG_SQUARE = dict(SQUARE, points_per_side=500)
 
 # The previous planner's own settings (its PlannerParams defaults)
 B_MAX_JOINT_STEP, B_BRANCHES, B_DISTINCT = 0.5, 8, 0.3

@@ -33,10 +33,9 @@ from ..core import kernels
 from ..core.costs import kernel_objective
 from ..core.pso import run_swarm
 from ..core.targets import random_configurations
-from .common import emit, machine_line
+from .common import ORIENTATION_TOLERANCE, POSITION_TOLERANCE, ROBOTS, SQUARE, emit, machine_line
+from .paper import PAPER_AVERAGES
 
-POSITION_TOLERANCE = 1e-6        # [m] success test for every solver
-ORIENTATION_TOLERANCE = 1e-5     # [rad] geodesic angle
 LIMIT_SLACK = 1e-9               # [rad] joints this far outside our limits still count as inside
 FK_TOLERANCE = 1e-9              # [m, and unitless on rotation entries] peer FK vs ours
 FK_CHECKS = 5                    # random configurations of the FK cross-check
@@ -44,12 +43,9 @@ TRAC_IK_TIMEOUT = 0.005          # [s] TRAC-IK's own default budget per solve
 SOLVERS = ("paper", "default", "trac-ik", "rtb-lm", "ikpy", "pyswarms")
 SLOW_SOLVERS = ("paper", "pyswarms")   # 300 generations a pose: fewer cold targets
 TARGET_SETS = ("random", "tool-down", "square")
-ROBOTS = ("sia20d", "sda20d")
-# The square's plane (as pso-ik-bench): vertical, facing the robot, +y first, then up +z.
-SQUARE = dict(side=0.25, points_per_side=25, normal=(1.0, 0.0, 0.0),
-              first_direction=(0.0, 1.0, 0.0))
 # The paper's time per 100-pose square [s] and mean generations per pose (Tables 4 and 6).
-PAPER_SQUARE = {"sia20d": (39.52, 149), "sda20d": (47.56, 133)}
+PAPER_SQUARE = {r: (PAPER_AVERAGES[(r, "quaternion")][0], PAPER_AVERAGES[(r, "quaternion")][3])
+                for r in ROBOTS}
 
 
 class Unavailable(Exception):

@@ -31,6 +31,7 @@ import tempfile
 import time
 from pathlib import Path as FilePath
 
+from ..common import domain_id, tail
 from .fuzz import run_fuzz
 from .link import NodeLink, PathTraffic, RequestChecker, final_check, pump_requests, solve_home
 from .load import load_requests, run_load
@@ -85,9 +86,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    domain = args.domain_id if args.domain_id is not None else \
-        int(os.environ.get("ROS_DOMAIN_ID", DEFAULT_DOMAIN_ID))
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    domain = domain_id(args.domain_id, DEFAULT_DOMAIN_ID)
 
     import rclpy
 
@@ -110,7 +109,7 @@ def main(argv=None) -> int:
     try:
         link = NodeLink(node, f"/{NODE_NAME}")
         if not link.wait_ready(60.0, alive=lambda: process.process.poll() is None):
-            print(f"the node did not come up; log tail:\n{_tail(process.log())}")
+            print(f"the node did not come up; log tail:\n{tail(process.log(), 40)}")
             return 2
         link.destroy()
         if args.command == "fuzz":
@@ -136,12 +135,10 @@ def main(argv=None) -> int:
                         f"{code}")
     print(report.text())
     if report.failed:
-        print(f"\nnode log tail ({log_path}):\n{_tail(process.log())}")
+        print(f"\nnode log tail ({log_path}):\n{tail(process.log(), 40)}")
     if args.output:
         args.output.write_text(report.markdown())
         print(f"\nwrote {args.output}")
     return 1 if report.failed else 0
 
 
-def _tail(text: str, lines: int = 40) -> str:
-    return "\n".join(text.splitlines()[-lines:])

@@ -7,7 +7,7 @@ import numpy as np
 
 from .link import NodeLink, PathTraffic, RequestChecker, final_check, pump_requests
 from .paths import PathFuzzer
-from .report import TALLY_HEADER, NodeDied, Report, percentiles_ms, tally_rows
+from .report import P50_P99, TALLY_HEADER, NodeDied, Report, percentiles_ms, tally_rows
 from .requests import RequestFuzzer
 from .settings import FUZZ_SETTINGS, NodeSettings, _robot
 
@@ -62,7 +62,7 @@ def run_fuzz(node, namespace: str, process, settings: NodeSettings = FUZZ_SETTIN
     if died:
         report.counts["crashes"] = max(1, report.counts.get("crashes", 0))
     answered = sum(t.answered for t in checker.tallies.values())
-    p50, p99 = percentiles_ms([x for t in checker.tallies.values() for x in t.latencies])
+    p50, p99 = percentiles_ms([x for t in checker.tallies.values() for x in t.latencies], P50_P99)
     n_status = sum(t.answered for t in path_tallies.values())
     n_malformed = sum(c.refusal is not None for c in cases[:traffic.next])
     report.values.update(sent=sum(t.sent for t in checker.tallies.values()), answered=answered,

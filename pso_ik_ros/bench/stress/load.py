@@ -12,7 +12,7 @@ import numpy as np
 
 from .link import NodeLink, RequestChecker, final_check, pump_requests, solve_home
 from .paths import PathCase, check_path, long_path, path_refusal
-from .report import TALLY_HEADER, Report, Tally, percentiles_ms, tally_rows
+from .report import P50_P99, TALLY_HEADER, Report, Tally, percentiles_ms, tally_rows
 from .requests import IkRequest, RequestFuzzer, Workspace, _xyzw
 from .settings import LOAD_SETTINGS, NodeSettings, _robot
 
@@ -217,7 +217,7 @@ def run_load(node, namespace: str, process, settings: NodeSettings = LOAD_SETTIN
         lost_total += lost
         sent = sum(t.sent for t in tallies.values())
         answered = sum(t.answered for t in tallies.values())
-        p50, p99 = percentiles_ms([r[1] for r in records])
+        p50, p99 = percentiles_ms([r[1] for r in records], P50_P99)
         figures += [(f"{name}: requests sent / answered", f"{sent} / {answered}"),
                     (f"{name}: wrong / lost", f"{wrong} / {lost}"),
                     (f"{name}: latency p50 / p99", f"{p50:.1f} / {p99:.1f} ms"),
@@ -257,7 +257,7 @@ def _path_figures(robot, settings, case, info, records, report) -> list:
         report.counts["wrong"] = report.counts.get("wrong", 0) + 1
         report.problem(f"long Path: {'; '.join(problems)}; status: {status.message[:200]!r}")
     during = [lat for sent, lat, _ in records if info["sent"] <= sent <= info["arrival"]]
-    p50, p99 = percentiles_ms(during)
+    p50, p99 = percentiles_ms(during, P50_P99)
     report.values["long_path"] = dict(published=status.published, solved=status.solved,
                                       poses=status.poses, problems=problems,
                                       requests_during=len(during), p99_during_ms=p99)

@@ -7,7 +7,7 @@ import numpy as np
 
 from ...launching import wait_for
 from .link import NodeLink, RequestChecker, final_check, pump_requests
-from .report import NodeDied, Report, Tally, percentiles_ms
+from .report import P50_P99, NodeDied, Report, Tally, percentiles_ms
 from .requests import RequestFuzzer, Workspace, _xyzw
 from .settings import MEMORY_SETTINGS, NodeSettings, _robot
 
@@ -85,7 +85,7 @@ def run_memory(node, namespace: str, process, settings: NodeSettings = MEMORY_SE
         report.counts["crashes"] = max(1, report.counts.get("crashes", 0))
     growth = (after - before) / 1024
     tally = checker.tallies.get("reachable", Tally())
-    p50, p99 = percentiles_ms(tally.latencies)
+    p50, p99 = percentiles_ms(tally.latencies, P50_P99)
     report.figures[0:0] = [
         ("solves counted (answered / sent)", f"{tally.answered} / {tally.sent}"),
         ("solved (success)", f"{tally.solved}"),

@@ -2,19 +2,11 @@
 bench reports (:class:`Report`: key figures, tables, problems, pass or fail)."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
-from typing import Sequence
 
-import numpy as np
+from ..common import percentiles_ms
 
-
-def percentiles_ms(latencies: Sequence[float]) -> tuple[float, float]:
-    """(p50, p99) of latencies [s], in ms; NaN when there are none."""
-    if not len(latencies):
-        return math.nan, math.nan
-    p50, p99 = np.percentile(np.asarray(latencies) * 1e3, [50, 99])
-    return float(p50), float(p99)
+P50_P99 = (50, 99)         # the percentiles a stress table gives
 
 
 @dataclass
@@ -35,7 +27,7 @@ class Tally:
         self.latencies += other.latencies
 
     def row(self, name: str) -> list[str]:
-        p50, p99 = percentiles_ms(self.latencies)
+        p50, p99 = percentiles_ms(self.latencies, P50_P99)
         return [name, str(self.sent), str(self.answered), str(self.solved), str(self.refused),
                 str(self.wrong), str(self.lost), f"{p50:.2f}", f"{p99:.2f}"]
 
