@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Sets up whatever is missing (.venv-core without ROS, .venv with ROS 2 Jazzy + the interface
-# package), then runs ruff and every test: the core's in .venv-core, the node's over real DDS in
-# .venv.
+# package), then runs ruff and every test: the core's and the ROS-free benches' in .venv-core,
+# the node's and the ROS benches' over real DDS in .venv.
 # Usage: scripts/test.sh [pytest args]
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
@@ -17,7 +17,10 @@ echo "== ruff (configuration: ruff.toml)"
 .venv-core/bin/ruff check "$ROOT"
 echo "== compiled kernels"
 .venv-core/bin/python -m pso_ik_ros.core.warmup
-echo "== core tests (.venv-core: no ROS in the import path)"
-.venv-core/bin/python -m pytest test/core "$@"
+echo "== core tests and ROS-free bench tests (.venv-core: no ROS in the import path)"
+.venv-core/bin/python -m pytest test/core test/bench/core "$@"
 echo "== node tests (.venv: real rclpy over Fast DDS on loopback, ROS_DOMAIN_ID=$ROS_DOMAIN_ID)"
 .venv/bin/python -m pytest test/ros "$@"
+# A run of its own: its conftest reuses test/ros's fixtures, and rclpy initialises once a run.
+echo "== ROS bench tests (.venv, the same DDS set-up)"
+.venv/bin/python -m pytest test/bench/ros "$@"
