@@ -34,6 +34,11 @@ def machine_line() -> str:
             f"numpy {np.__version__}")
 
 
+def run_time_line(seconds: float) -> str:
+    """The line that ends a report: ``Run time: <s> s.``"""
+    return f"Run time: {seconds:.0f} s."
+
+
 def load_average() -> str:
     """The 1-minute load average (other work on the machine shows in the percentiles)."""
     try:

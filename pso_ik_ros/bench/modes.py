@@ -25,7 +25,8 @@ import numpy as np
 from ..core import IkSolver, load_robot, urdf_from_robot
 from ..core.modes import SearchParams
 from ..core.targets import random_configurations
-from .common import ORIENTATION_TOLERANCE, POSITION_TOLERANCE, ROBOTS, emit, machine_line
+from .common import (ORIENTATION_TOLERANCE, POSITION_TOLERANCE, ROBOTS, emit, machine_line,
+                     run_time_line)
 from .peers import TRAC_IK_EPS, Unavailable, trac_ik_with
 from .peers import judge as peers_judge
 
@@ -333,7 +334,7 @@ def main(argv=None) -> int:
                  f"{many['full']}/{many['targets']} ({100 * many['full'] / many['targets']:.1f} %)"
                  f" returned {many['count']} solutions within tolerance and 0.5 rad apart; "
                  f"median found {many['median_found']:g}, median time {many['median_ms']:.1f} ms."]
-    text += ["", f"Run time: {time.perf_counter() - started:.0f} s."]
+    text += ["", run_time_line(time.perf_counter() - started)]
     emit("\n".join(text) + "\n", args.output)
     if args.plot:
         plot(rows, Path(args.plot))

@@ -49,7 +49,8 @@ from ..core.local import LocalParams
 from ..core.planner import PlannerParams, plan_path, segment_deviation, track_rows
 from ..core.targets import random_configurations
 from ..core.warmup import warm_up
-from .common import ORIENTATION_TOLERANCE, POSITION_TOLERANCE, ROBOTS, SQUARE, emit, machine_line
+from .common import (ORIENTATION_TOLERANCE, POSITION_TOLERANCE, ROBOTS, SQUARE, emit, machine_line,
+                     run_time_line)
 
 TRACKERS = ("graph", "previous", "greedy")
 FAMILIES = ("constructed", "circle")
@@ -527,7 +528,7 @@ def report(results, command: str, seconds: float, load: str = "") -> str:
             f"A {LONG_POSES}-pose square from `home` (side 0.25 m, 500 poses a side), the graph, "
             "median of 3 plans:", "", long_table(results), "",
             "The graph's cases that missed a target:", "", misses(results), "",
-            f"Run time: {seconds:.0f} s."]
+            run_time_line(seconds)]
     return "\n".join(text) + "\n"
 
 

@@ -33,7 +33,8 @@ from ..core import kernels
 from ..core.costs import kernel_objective
 from ..core.pso import run_swarm
 from ..core.targets import random_configurations
-from .common import ORIENTATION_TOLERANCE, POSITION_TOLERANCE, ROBOTS, SQUARE, emit, machine_line
+from .common import (ORIENTATION_TOLERANCE, POSITION_TOLERANCE, ROBOTS, SQUARE, emit, machine_line,
+                     run_time_line)
 from .paper import PAPER_AVERAGES
 
 LIMIT_SLACK = 1e-9               # [rad] joints this far outside our limits still count as inside
@@ -738,8 +739,7 @@ def main(argv=None) -> int:
         text += ["", "Swarm loop, paper preset (50 particles, all 300 generations): µs per "
                  "generation; the paper's figure is its time per square / (generations x 100).",
                  "", loop_table(loops)]
-    elapsed = time.perf_counter() - started
-    text += ["", f"Run time: {elapsed:.0f} s."]
+    text += ["", run_time_line(time.perf_counter() - started)]
     emit("\n".join(text) + "\n", args.output)
     if args.plot:
         plot(rows, Path(args.plot))
