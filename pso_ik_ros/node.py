@@ -88,6 +88,11 @@ def _emit(log, lines) -> None:
             log.info(text)
 
 
+# how long shutdown waits for a background warm-up stage in progress [s] (a warm cache loads
+# one in well under a second; exiting while it compiles or imports can hang the interpreter)
+WARMUP_JOIN_TIMEOUT = 30.0
+
+
 class PsoIkNode(Node):
     """Serves ``~/solve_ik`` (SolveIK), turns ``~/path`` (nav_msgs/Path) into
     ``~/joint_trajectory`` (trajectory_msgs/JointTrajectory) and ``~/path_status`` (PathStatus).
@@ -133,7 +138,8 @@ class PsoIkNode(Node):
         first = ["solve", "paper"] if config["pso.preset"] == "paper" else ["solve"]
         progress = log.get_child("kernels").info
         warm_up(self.robot, stages=first, progress=progress)      # logs its own summary
-        warming = start_background(self.robot, [s for s in STAGES if s not in first], progress)
+        warming = self._warming = start_background(
+            self.robot, [s for s in STAGES if s not in first], progress, stop=self._stopping)
         self._wait_for_kernels = functools.partial(wait_for_kernels, warming, log, self._stopping)
         self._serving = self._build(config, self.collision)   # builds the start library now
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -166,10 +172,9 @@ class PsoIkNode(Node):
         self._publish_collision_markers()
         self.create_timer(MARKER_PERIOD, self._on_marker_timer)
         log.info(f"serving {self.robot.name} ({self.robot.dof} joints, base frame "
-                 f"'{self.robot.base_frame}'), PSO preset '{config['pso.preset']}', "
-                 f"tolerances {config['position_tolerance']:g} m / "
-                 f"{config['orientation_tolerance']:g} rad, mode {config['mode']} (search "
-                 f"{1e3 * config['search_timeout']:g} ms; Paths: speed)")
+                 f"'{self.robot.base_frame}'), PSO preset '{config['pso.preset']}', tolerances "
+                 f"{config['position_tolerance']:g} m / {config['orientation_tolerance']:g} rad, "
+                 f"mode {config['mode']} (search {1e3 * config['search_timeout']:g} ms)")
 
     def _declare(self, spec):
         # robot.* are filled in from the loaded robot (_show_robot) and refused by
@@ -386,7 +391,8 @@ class PsoIkNode(Node):
         idle = self._in_flight.wait_idle(timeout)
         self._path_thread.join(timeout)
         planning = self._planning.stop(timeout)
-        return idle and planning and not self._path_thread.is_alive()
+        warmed = self._warming.join(WARMUP_JOIN_TIMEOUT)    # the stage loading now, if any
+        return idle and planning and warmed and not self._path_thread.is_alive()
 
 
 def spin(node: Node, executor, stop: threading.Event, period: float = 0.1) -> None:

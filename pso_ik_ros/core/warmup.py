@@ -314,8 +314,9 @@ class Background:
     warmed it, or it was never asked for). ``error``: the first exception a stage raised (it
     is also reported through progress; the other stages still run); ``errors``: by stage."""
 
-    def __init__(self, robot, stages, progress=None, runner=None):
+    def __init__(self, robot, stages, progress=None, runner=None, stop=None):
         self.stages = _check(stages) if runner is None else tuple(stages)
+        self._stop = stop                      # a threading.Event: no further stage once set
         self.errors: dict = {}
         self.result: WarmUp | None = None
         self._progress = progress
@@ -336,6 +337,8 @@ class Background:
         compiled = loaded = 0
         try:
             for stage in self.stages:
+                if self._stop is not None and self._stop.is_set():
+                    break                              # shutting down: the rest is not needed
                 try:
                     outcome = self._runner(stage)
                     if outcome:
@@ -382,9 +385,13 @@ class Background:
         return not self._thread.is_alive()
 
 
-def start_background(robot, stages=None, progress=None) -> Background:
-    """Warm ``stages`` (None: every stage) in a daemon thread; see :class:`Background`."""
-    return Background(robot, STAGES if stages is None else stages, progress)
+def start_background(robot, stages=None, progress=None, stop=None) -> Background:
+    """Warm ``stages`` (None: every stage) in a daemon thread; see :class:`Background`. Once
+    ``stop`` (a threading.Event) is set, no further stage starts: a process that is shutting
+    down joins the thread (:meth:`Background.join`) instead of exiting while it compiles or
+    imports (a daemon thread holding numba's or the import machinery's locks at interpreter
+    exit can hang it)."""
+    return Background(robot, STAGES if stages is None else stages, progress, stop=stop)
 
 
 def main(argv=None) -> int:
