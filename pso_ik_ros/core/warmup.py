@@ -4,8 +4,8 @@ for it.
 
     python -m pso_ik_ros.core.warmup [robot ...] [--stages solve,paths]   # what set-up runs
 
-The cache lives beside :mod:`.kernels` (``__pycache__``, or ``NUMBA_CACHE_DIR``); every process
-of one install shares it, so the tests and CI compile at most once per run.
+The cache lives beside each module of :mod:`.kernels` (``__pycache__``, or ``NUMBA_CACHE_DIR``);
+every process of one install shares it, so the tests and CI compile at most once per run.
 
 The warm-up runs in named stages, in this order (:data:`STAGES`); together they cover every
 kernel signature serving uses:
@@ -83,7 +83,9 @@ class WarmUp:
 
 
 def _dispatchers() -> list:
-    return [value for value in vars(kernels).values() if isinstance(value, CPUDispatcher)]
+    """Every kernel of every module of :mod:`.kernels` (private ones too), once each."""
+    return [value for module in kernels.MODULES for value in vars(module).values()
+            if isinstance(value, CPUDispatcher) and value.__module__ == module.__name__]
 
 
 def compile_counts() -> tuple[int, int]:

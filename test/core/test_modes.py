@@ -365,7 +365,7 @@ def test_the_null_space_step_is_numpy_s_damped_projection(robot):
         g = rng.normal(size=n)
         for m in (6, 3):
             out, a, y = np.empty(n), np.empty((6, 6)), np.empty(6)
-            kernels._null_space(np.ascontiguousarray(jac), m, n, g, a, y, out)
+            kernels.linalg._null_space(np.ascontiguousarray(jac), m, n, g, a, y, out)
             j = jac[:m]
             expected = g - j.T @ np.linalg.solve(j @ j.T + 1e-6 * np.eye(m), j @ g)
             np.testing.assert_allclose(out, expected, rtol=1e-7, atol=1e-10)
@@ -403,7 +403,7 @@ def test_the_search_gradient_matches_finite_differences(robot):
                 q[2] = (robot.lower[2] + 0.05 * span[2]) if i % 2 else \
                     (robot.upper[2] - 0.05 * span[2])
             g = np.empty(n)
-            kernels._gradient(links, prismatic, robot.limits, q, ref, weights, 6, g, scratch)
+            kernels.goals._gradient(links, prismatic, robot.limits, q, ref, weights, 6, g, scratch)
             h = 1e-6
             numeric = np.array([(cost(q + h * e) - cost(q - h * e)) / (2 * h)
                                 for e in np.eye(n)])

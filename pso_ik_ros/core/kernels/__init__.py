@@ -1,0 +1,71 @@
+"""Compiled kernels (numba) for every hot loop: chain FK and Jacobian, pose residuals and costs,
+batched Levenberg-Marquardt with active-set limits and restarts, the swarm, self-motion.
+
+One module per concept, named after the Python side it serves: :mod:`.layout` (every packed
+index), :mod:`.rng`, :mod:`.chain`, :mod:`.pose`, :mod:`.linalg`, :mod:`.lm`, :mod:`.first`,
+:mod:`.collision`, :mod:`.goals`, :mod:`.smoothing`, :mod:`.swarm`. This package re-exports
+their names (``kernels.fk``, ``kernels.C_MAX_ITER``); :data:`MODULES` lists the modules.
+
+Each kernel is the one implementation of its idea: the numpy-level functions in ``chain``,
+``costs``, ``rotations``, ``local``, ``pso`` and ``planner`` call these and keep only set-up.
+All are ``@njit(cache=True, nogil=True)``: compiled once per machine (cached beside each module),
+and they release the GIL, so the node's service and a Path run in parallel on two cores.
+
+Shapes and units (metres, radians; prismatic joint values in metres):
+
+- a chain is ``links`` (n + 1, 3, 4): ``links[0]`` the first joint's frame in the base frame,
+  ``links[i + 1]`` the next joint's frame (for the last joint, the tool) in the moved frame of
+  joint i, every joint frame turned so that the joint moves about / along its z axis; and
+  ``prismatic`` (n,) int64, 1 for a slide. ``limits`` (2, n): lower, upper.
+- a target is a (4, 4) pose; the residual of a pose is (p_d - p [m], rotation vector of
+  R_d R^T [rad]), the orientation part weighted by ``rotation_scale`` [m/rad] in the LM cost.
+- LM state of k rows: ``q`` (k, n); ``tips`` (k, 3, 4); ``jac`` (k, 6, n) geometric Jacobians
+  (v [m/s], omega [rad/s] per unit joint speed); ``err`` (k, 6) weighted residuals; ``scal``
+  (k, 8), see the ``S_*`` columns in :mod:`.layout`. ``cfg`` (C_SIZE,) float64, see ``C_*``.
+- ``rng`` (1,) uint64: the state of a splitmix64 generator owned by the caller.
+"""
+from __future__ import annotations
+
+from .layout import (C_DAMPING, C_MAX_STEP, C_ROT_SCALE, C_POS_TOL, C_ORI_TOL, C_POSITION_ONLY,
+    C_RESTART, C_MAX_ITER, C_SIZE, S_COST, S_DAMPING, S_POSITION, S_ANGLE, S_PRIORITY,
+    S_ITERATIONS, S_SLOW, S_SOLVED, S_SIZE, FIRST, EVERY, FAST, BUDGET_USED, EXHAUSTED,
+    OBJ_QUATERNION, OBJ_MATRIX, OBJ_INVARIANT, OBJ_POSITION, CONV_PAPER, CONV_SHEPPERD, O_STATUS,
+    O_ANSWER, O_STARTED, O_ITERATIONS, O_ROW, O_COST, O_DISTANCE, O_JOINT, O_SIZE, RAN,
+    TARGET_NOT_FINITE, OUT_OF_REACH, SEED_NOT_FINITE, SEED_OUTSIDE, W_DISTANCE, W_MANIPULABILITY,
+    W_LIMITS, W_SIZE, M_INERTIA, M_C1, M_C2, M_MOVE, M_DESCENT_STEPS, M_STEP_MIN, M_STEP_MAX,
+    M_FIRST_ITER, M_SIZE, K_MARGIN, K_WEIGHT, K_SIZE, P_W_STEP, P_W_MIN, P_C1, P_C2, P_SCALAR_R,
+    P_DESIRED, P_MAX_GEN, P_MEMETIC_EVERY, P_MEMETIC_ELITE, P_SIZE, G_GENERATION, G_W, G_COST,
+    G_SOLVED)
+from .rng import uniforms, uniform
+from .chain import LANES, sincos, fk, fk_jacobian, frames
+from .pose import pose_errors, quaternions, rotation_matrices, pose_costs
+from .lm import SLOW_RATIO, SLOW_PENALTY, FAST_SEED_ITERATIONS, lm_init, lm_run
+from .first import nearest_rows, target_distance, check_seed, solve_first, first_batch
+from .collision import capsule_distances, clearances, COLLISION_OFFSET, CLEARANCE_STEP
+from .goals import LIMIT_SOFTNESS, MANIPULABILITY_STEP, objective_values, modes_run
+from .smoothing import self_motion, smooth_path
+from .swarm import swarm_costs, swarm_run
+
+from . import chain, collision, first, goals, layout, linalg, lm, pose, rng, smoothing, swarm
+
+# the kernel modules, in the order they import each other
+MODULES = (layout, rng, linalg, chain, pose, lm, first, collision, goals, smoothing, swarm)
+
+__all__ = ['C_DAMPING', 'C_MAX_STEP', 'C_ROT_SCALE', 'C_POS_TOL', 'C_ORI_TOL', 'C_POSITION_ONLY',
+           'C_RESTART', 'C_MAX_ITER', 'C_SIZE', 'S_COST', 'S_DAMPING', 'S_POSITION', 'S_ANGLE',
+           'S_PRIORITY', 'S_ITERATIONS', 'S_SLOW', 'S_SOLVED', 'S_SIZE', 'FIRST', 'EVERY', 'FAST',
+           'BUDGET_USED', 'EXHAUSTED', 'OBJ_QUATERNION', 'OBJ_MATRIX', 'OBJ_INVARIANT',
+           'OBJ_POSITION', 'CONV_PAPER', 'CONV_SHEPPERD', 'O_STATUS', 'O_ANSWER', 'O_STARTED',
+           'O_ITERATIONS', 'O_ROW', 'O_COST', 'O_DISTANCE', 'O_JOINT', 'O_SIZE', 'RAN',
+           'TARGET_NOT_FINITE', 'OUT_OF_REACH', 'SEED_NOT_FINITE', 'SEED_OUTSIDE', 'W_DISTANCE',
+           'W_MANIPULABILITY', 'W_LIMITS', 'W_SIZE', 'M_INERTIA', 'M_C1', 'M_C2', 'M_MOVE',
+           'M_DESCENT_STEPS', 'M_STEP_MIN', 'M_STEP_MAX', 'M_FIRST_ITER', 'M_SIZE', 'K_MARGIN',
+           'K_WEIGHT', 'K_SIZE', 'P_W_STEP', 'P_W_MIN', 'P_C1', 'P_C2', 'P_SCALAR_R', 'P_DESIRED',
+           'P_MAX_GEN', 'P_MEMETIC_EVERY', 'P_MEMETIC_ELITE', 'P_SIZE', 'G_GENERATION', 'G_W',
+           'G_COST', 'G_SOLVED', 'uniforms', 'uniform', 'LANES', 'sincos', 'fk',
+           'fk_jacobian', 'frames', 'pose_errors', 'quaternions', 'rotation_matrices',
+           'pose_costs', 'SLOW_RATIO', 'SLOW_PENALTY', 'FAST_SEED_ITERATIONS', 'lm_init',
+           'lm_run', 'nearest_rows', 'target_distance', 'check_seed', 'solve_first',
+           'first_batch', 'capsule_distances', 'clearances', 'COLLISION_OFFSET', 'CLEARANCE_STEP',
+           'LIMIT_SOFTNESS', 'MANIPULABILITY_STEP', 'objective_values', 'modes_run',
+           'self_motion', 'smooth_path', 'swarm_costs', 'swarm_run']

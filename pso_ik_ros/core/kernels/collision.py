@@ -1,0 +1,143 @@
+"""Capsule distances, the clearance of configurations (:mod:`..collision`) and the penalty of
+the modes' search."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .chain import _chain, _row_scratch
+from .layout import _JIT, K_MARGIN, K_WEIGHT
+
+# ------------------------------------------------------------------------------- collision
+
+
+@njit(inline="always", **_JIT)
+def _segment_distance(p1, q1, p2, q2):
+    """The distance [m] between segments p1 -> q1 and p2 -> q2 ((3,) each; a point is a
+    segment of zero length): Ericson's closest points (Real-Time Collision Detection 5.1.9)."""
+    d1x, d1y, d1z = q1[0] - p1[0], q1[1] - p1[1], q1[2] - p1[2]
+    d2x, d2y, d2z = q2[0] - p2[0], q2[1] - p2[1], q2[2] - p2[2]
+    rx, ry, rz = p1[0] - p2[0], p1[1] - p2[1], p1[2] - p2[2]
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    s = 0.0
+    t = 0.0
+    if a <= 1e-18 and e <= 1e-18:
+        pass
+    elif a <= 1e-18:
+        t = min(max(f / e, 0.0), 1.0)
+    else:
+        c = d1x * rx + d1y * ry + d1z * rz
+        if e <= 1e-18:
+            s = min(max(-c / a, 0.0), 1.0)
+        else:
+            b = d1x * d2x + d1y * d2y + d1z * d2z
+            denom = a * e - b * b
+            s = min(max((b * f - c * e) / denom, 0.0), 1.0) if denom > 1e-18 * a * e else 0.0
+            t = (b * s + f) / e
+            if t < 0.0:
+                t = 0.0
+                s = min(max(-c / a, 0.0), 1.0)
+            elif t > 1.0:
+                t = 1.0
+                s = min(max((b - c) / a, 0.0), 1.0)
+    x = rx + d1x * s - d2x * t
+    y = ry + d1y * s - d2y * t
+    z = rz + d1z * s - d2z * t
+    return math.sqrt(x * x + y * y + z * z)
+
+
+@njit(**_JIT)
+def capsule_distances(a0, a1, ra, b0, b1, rb, out):
+    """Signed distances [m] of capsule pairs into out (N,): capsule k of a runs a0[k] -> a1[k]
+    ((N, 3) each) with radius ra[k], of b likewise; negative: the depth of the overlap along
+    the closest points' line. Spheres are capsules with a0 == a1."""
+    for k in range(out.shape[0]):
+        out[k] = _segment_distance(a0[k], a1[k], b0[k], b1[k]) - ra[k] - rb[k]
+
+
+@njit(**_JIT)
+def _clearance(links, prismatic, q, collision, t, cs, fr, wa, wb, pose):
+    """(clearance [m], closest pair k or -1) of one configuration q (1, n); see clearances.
+    Scratch: t, cs, fr (_row_scratch), wa, wb (C, 3), pose (12,)."""
+    body, a, b, radius, first, second = collision
+    n = q.shape[1]
+    if first.shape[0] == 0:
+        return np.inf, -1
+    _chain(links, prismatic, q, t, cs, fr)
+    for c in range(a.shape[0]):
+        j = body[c]
+        for e in range(12):
+            if j <= 0:
+                pose[e] = 1.0 if e in (0, 5, 10) else 0.0
+            elif j < n:
+                pose[e] = fr[j, e, 0]
+            else:
+                pose[e] = t[e, 0]
+        for r in range(3):
+            wa[c, r] = pose[4 * r] * a[c, 0] + pose[4 * r + 1] * a[c, 1] \
+                + pose[4 * r + 2] * a[c, 2] + pose[4 * r + 3]
+            wb[c, r] = pose[4 * r] * b[c, 0] + pose[4 * r + 1] * b[c, 1] \
+                + pose[4 * r + 2] * b[c, 2] + pose[4 * r + 3]
+    lowest, which = np.inf, -1
+    for k in range(first.shape[0]):
+        i, j = first[k], second[k]
+        d = _segment_distance(wa[i], wb[i], wa[j], wb[j]) - radius[i] - radius[j]
+        if d < lowest:
+            lowest, which = d, k
+    return lowest, which
+
+
+@njit(**_JIT)
+def _clearance_scratch(n, capsules):
+    t, cs, fr = _row_scratch(n)
+    return t, cs, fr, np.empty((capsules, 3)), np.empty((capsules, 3)), np.empty(12)
+
+
+@njit(**_JIT)
+def clearances(links, prismatic, q, collision, out, closest):
+    """The clearance of every configuration q (P, n) [rad] into out (P,) [m]: the smallest
+    signed distance over the capsule pairs (first[k], second[k]) (K,), and that pair's index
+    k into closest (P,) (-1 with no pairs: out is inf). collision = (body, a, b, radius,
+    first, second): capsule c runs a[c] -> b[c] ((C, 3), in its body's frame) with radius[c];
+    body[c] is 0 for the base and -1 for the world (both fixed), j in 1 .. n - 1 for the body
+    moved by joints 0 .. j - 1 (the frame of joint j before it moves), n for the last one (the
+    tool frame)."""
+    t, cs, fr, wa, wb, pose = _clearance_scratch(q.shape[1], collision[1].shape[0])
+    for p in range(q.shape[0]):
+        out[p], closest[p] = _clearance(links, prismatic, q[p:p + 1], collision, t, cs, fr, wa,
+                                        wb, pose)
+
+
+# cost added to any configuration closer than the margin: a clear one always ranks first
+COLLISION_OFFSET = 1e3
+# joint change of the clearance's finite differences [rad]
+CLEARANCE_STEP = 1e-4
+
+
+@njit(**_JIT)
+def _penalty(links, prismatic, q, collision, cset, cscratch):
+    """(penalty, clearance [m]) of one configuration q (1, n): 0 when clear of the margin,
+    else COLLISION_OFFSET + cset[K_WEIGHT] * (margin - clearance)."""
+    t, cs, fr, wa, wb, pose = cscratch
+    c, _ = _clearance(links, prismatic, q, collision, t, cs, fr, wa, wb, pose)
+    if c >= cset[K_MARGIN]:
+        return 0.0, c
+    return COLLISION_OFFSET + cset[K_WEIGHT] * (cset[K_MARGIN] - c), c
+
+
+@njit(**_JIT)
+def _add_clearance_gradient(links, prismatic, q, collision, cset, cscratch, c, g, probe):
+    """Add to g (n,) the gradient of the penalty's slope term at q (1, n), clearance c, by forward
+    differences (probe: (1, n) scratch)."""
+    t, cs, fr, wa, wb, pose = cscratch
+    n = q.shape[1]
+    for k in range(n):
+        for j in range(n):
+            probe[0, j] = q[0, j]
+        probe[0, k] += CLEARANCE_STEP
+        ck, _ = _clearance(links, prismatic, probe, collision, t, cs, fr, wa, wb, pose)
+        g[k] -= cset[K_WEIGHT] * (ck - c) / CLEARANCE_STEP

@@ -1,0 +1,211 @@
+"""Batched Levenberg-Marquardt with active-set limits, random restarts and best-first
+scheduling (:mod:`..local`)."""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .chain import _chain, _jacobian, _row_scratch, _tip
+from .layout import (BUDGET_USED, C_DAMPING, C_MAX_ITER, C_MAX_STEP, C_ORI_TOL, C_POS_TOL,
+    C_POSITION_ONLY, C_RESTART, C_ROT_SCALE, EVERY, EXHAUSTED, FAST, FIRST, _JIT, S_ANGLE, S_COST,
+    S_DAMPING, S_ITERATIONS, S_POSITION, S_PRIORITY, S_SIZE, S_SLOW, S_SOLVED, _ZERO)
+from .linalg import _chol_solve, _damped_gram
+from .pose import _residual
+from .rng import uniform
+
+# A row whose step cut its cost by less than this factor is slow: its priority grows by
+# SLOW_PENALTY, so rows that converge take the next iterations (best-first scheduling).
+SLOW_RATIO = 0.1
+SLOW_PENALTY = 4.0
+FAST_SEED_ITERATIONS = 8
+
+
+@njit(**_JIT)
+def _evaluate(links, prismatic, target, cfg, q, tips, jac, err, scal, r, scratch):
+    """FK, Jacobian and residual of row r into its state (cost, errors, solved flag)."""
+    t, cs, fr = scratch
+    _chain(links, prismatic, q[r:r + 1], t, cs, fr)
+    _tip(t, _ZERO, tips[r])
+    _jacobian(prismatic, fr, t, _ZERO, jac[r])
+    _score(target, cfg, tips, err, scal, r)
+
+
+@njit(**_JIT)
+def _score(target, cfg, tips, err, scal, r):
+    """Residual, cost and solved flag of row r from its tip."""
+    cost, position, angle = _residual(target, tips[r], cfg[C_ROT_SCALE],
+                                      cfg[C_POSITION_ONLY] > 0.0, err[r])
+    scal[r, S_COST], scal[r, S_POSITION], scal[r, S_ANGLE] = cost, position, angle
+    ok = position <= cfg[C_POS_TOL] and (cfg[C_POSITION_ONLY] > 0.0 or angle <= cfg[C_ORI_TOL])
+    scal[r, S_SOLVED] = 1.0 if ok else 0.0
+
+
+@njit(**_JIT)
+def lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, known):
+    """Start rows first .. first + count: clip q into the limits is the caller's; compute FK and
+    Jacobian (unless ``known``: tips and jac hold them already), residuals, costs; damping
+    cfg[C_DAMPING], priority = cost, no iterations yet."""
+    _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, known,
+             _row_scratch(q.shape[1]))
+
+
+@njit(**_JIT)
+def _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, known,
+             scratch):
+    """:func:`lm_init` with the chain's scratch given (no allocation)."""
+    for r in range(first, first + count):
+        if known:
+            _score(target, cfg, tips, err, scal, r)
+        else:
+            _evaluate(links, prismatic, target, cfg, q, tips, jac, err, scal, r, scratch)
+        scal[r, S_DAMPING] = cfg[C_DAMPING]
+        scal[r, S_PRIORITY] = scal[r, S_COST]
+        scal[r, S_ITERATIONS] = 0.0
+        scal[r, S_SLOW] = 0.0
+
+
+@njit(**_JIT)
+def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, r, w):
+    """One Levenberg-Marquardt step of row r. A joint held at a limit by the descent direction
+    J^T e keeps still (its column goes: an active set). The step is accepted if it lowers the
+    cost (damping / 0.3), else the row stays and damps harder (x 10); with cfg[C_RESTART] a
+    row whose damping passes 1e2 restarts from random joints (TRAC-IK's random restarts).
+    w: scratch (candidate q, tip, jac, err, scal rows at index 0; a, y, step, jw; the chain's)."""
+    wq, wtip, wjac, werr, wscal, a, y, step, jw, scratch = w
+    n = q.shape[1]
+    m = 3 if cfg[C_POSITION_ONLY] > 0.0 else 6
+    lower, upper = limits[0], limits[1]
+    rot = cfg[C_ROT_SCALE]
+    for i in range(m):
+        scale = 1.0 if i < 3 else rot
+        for j in range(n):
+            jw[i, j] = jac[r, i, j] * scale
+    for j in range(n):
+        qj = q[r, j]
+        if qj <= lower[j] or qj >= upper[j]:
+            descent = 0.0
+            for i in range(m):
+                descent += err[r, i] * jw[i, j]
+            if (qj <= lower[j] and descent < 0.0) or (qj >= upper[j] and descent > 0.0):
+                for i in range(m):
+                    jw[i, j] = 0.0
+    _damped_gram(jw, m, n, scal[r, S_DAMPING] * scal[r, S_DAMPING], a)
+    for i in range(m):
+        y[i] = err[r, i]
+    _chol_solve(a, y, m)
+    largest = 0.0
+    for j in range(n):
+        s = 0.0
+        for i in range(m):
+            s += jw[i, j] * y[i]
+        step[j] = s
+        largest = max(largest, abs(s))
+    shrink = cfg[C_MAX_STEP] / largest if largest > cfg[C_MAX_STEP] else 1.0
+    for j in range(n):
+        wq[0, j] = min(max(q[r, j] + step[j] * shrink, lower[j]), upper[j])
+    _evaluate(links, prismatic, target, cfg, wq, wtip, wjac, werr, wscal, _ZERO, scratch)
+    old = scal[r, S_COST]
+    better = wscal[0, S_COST] < old
+    damping = scal[r, S_DAMPING]
+    if better:
+        damping = max(damping * 0.3, 1e-6)
+    else:
+        damping *= 10.0
+        if cfg[C_RESTART] > 0.0 and damping > 1e2:     # a fresh random start, whatever its cost
+            for j in range(n):
+                wq[0, j] = lower[j] + uniform(rng) * (upper[j] - lower[j])
+            _evaluate(links, prismatic, target, cfg, wq, wtip, wjac, werr, wscal, _ZERO, scratch)
+            better = True
+            damping = cfg[C_DAMPING]
+            scal[r, S_SLOW] = -1.0            # counted up to 0 below: a new row
+    if better:
+        q[r] = wq[0]
+        tips[r] = wtip[0]
+        jac[r] = wjac[0]
+        err[r] = werr[0]
+        for c in (S_COST, S_POSITION, S_ANGLE, S_SOLVED):
+            scal[r, c] = wscal[0, c]
+    scal[r, S_DAMPING] = damping
+    scal[r, S_ITERATIONS] += 1.0
+    if scal[r, S_COST] > SLOW_RATIO * old or scal[r, S_SLOW] < 0.0:
+        scal[r, S_SLOW] += 1.0
+    scal[r, S_PRIORITY] = scal[r, S_COST] * SLOW_PENALTY ** scal[r, S_SLOW]
+    return scal[r, S_COST] <= SLOW_RATIO * old
+
+
+@njit(**_JIT)
+def _workspace(n):
+    """Scratch of the LM step (see _lm_iterate), allocated once per kernel call."""
+    return (np.empty((1, n)), np.empty((1, 3, 4)), np.empty((1, 6, n)), np.empty((1, 6)),
+            np.empty((1, S_SIZE)), np.empty((6, 6)), np.empty(6), np.empty(n), np.empty((6, n)),
+            _row_scratch(n))
+
+
+@njit(**_JIT)
+def lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, rows, budget,
+           mode):
+    """Levenberg-Marquardt on rows 0 .. rows - 1 (started by :func:`lm_init`), at most
+    ``budget`` row iterations in this call, each row at most cfg[C_MAX_ITER] in all.
+
+    mode FIRST: best-first, the row of lowest priority (cost, times SLOW_PENALTY for each slow
+    step) steps next; returns the first row inside both tolerances. EVERY: the rows are separate
+    problems (branches of a path), stepped in turn until every one is solved (a solved row stays
+    put); returns 0 when all are. FAST: row 0 alone while each step cuts its cost tenfold (a
+    seed near its solution), FAST_SEED_ITERATIONS at most; returns 0 when it is solved.
+    Otherwise BUDGET_USED (call again) or EXHAUSTED (every row at its cap, or FAST ended)."""
+    return _lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, rows,
+                   budget, mode, _workspace(q.shape[1]))
+
+
+@njit(**_JIT)
+def _lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, rows, budget,
+            mode, w):
+    """:func:`lm_run` with its workspace given (no allocation)."""
+    cap = cfg[C_MAX_ITER]
+    for r in range(rows):
+        if scal[r, S_SOLVED] > 0.0 and mode != EVERY:
+            return r
+    if mode == FAST:
+        for _ in range(min(budget, FAST_SEED_ITERATIONS)):
+            if scal[0, S_ITERATIONS] >= cap:
+                break
+            fast = _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal,
+                               rng, _ZERO, w)
+            if scal[0, S_SOLVED] > 0.0:
+                return 0
+            if not fast:
+                break
+        return EXHAUSTED
+    used = 0
+    turn = 0
+    while used < budget:
+        best = -1
+        if mode == FIRST:
+            lowest = np.inf
+            for r in range(rows):
+                if scal[r, S_ITERATIONS] < cap and scal[r, S_PRIORITY] < lowest:
+                    lowest, best = scal[r, S_PRIORITY], r
+        else:
+            unsolved = False
+            for k in range(rows):
+                r = (turn + k) % rows
+                if scal[r, S_SOLVED] == 0.0:
+                    unsolved = True
+                    if scal[r, S_ITERATIONS] < cap:
+                        best = r
+                        break
+            if not unsolved:
+                return 0
+            turn = best + 1
+        if best < 0:
+            return EXHAUSTED
+        _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, best, w)
+        used += 1
+        if mode == FIRST and scal[best, S_SOLVED] > 0.0:
+            return best
+    if mode == EVERY:
+        for r in range(rows):
+            if scal[r, S_SOLVED] == 0.0:
+                return BUDGET_USED
+        return 0
+    return BUDGET_USED

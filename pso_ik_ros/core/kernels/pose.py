@@ -1,0 +1,164 @@
+"""Pose residuals and errors, quaternions and rotation matrices, the paper's pose costs
+(:mod:`..costs`, :mod:`..rotations`)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .chain import LANES
+from .layout import CONV_PAPER, _JIT, OBJ_INVARIANT, OBJ_MATRIX, OBJ_QUATERNION, _TRUE
+
+# ------------------------------------------------------------------------------- residuals
+
+
+@njit(**_JIT)
+def _residual(target, tip, rot_scale, position_only, err):
+    """Weighted residual of tip (3+, 4) against target (4, 4) into err (6,): p_d - p [m], then
+    rot_scale * the rotation vector of R_d R^T. Returns (cost = |err|^2, position error [m],
+    geodesic angle [rad], exact from 0 to 180 degrees)."""
+    d0 = target[0, 3] - tip[0, 3]
+    d1 = target[1, 3] - tip[1, 3]
+    d2 = target[2, 3] - tip[2, 3]
+    err[0], err[1], err[2] = d0, d1, d2
+    pos2 = d0 * d0 + d1 * d1 + d2 * d2
+    # M = R_d R^T: M[a, b] = sum_j R_d[a, j] R[b, j]; only its skew part and trace are needed
+    m = np.empty((3, 3))
+    for a in range(3):
+        for b in range(3):
+            m[a, b] = (target[a, 0] * tip[b, 0] + target[a, 1] * tip[b, 1]
+                       + target[a, 2] * tip[b, 2])
+    v0 = 0.5 * (m[2, 1] - m[1, 2])
+    v1 = 0.5 * (m[0, 2] - m[2, 0])
+    v2 = 0.5 * (m[1, 0] - m[0, 1])
+    sine = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    angle = math.atan2(sine, 0.5 * (m[0, 0] + m[1, 1] + m[2, 2] - 1.0))
+    if position_only:
+        err[3] = err[4] = err[5] = 0.0
+        return pos2, math.sqrt(pos2), angle
+    scale = rot_scale * (angle / sine if sine > 1e-12 else 1.0)
+    err[3], err[4], err[5] = v0 * scale, v1 * scale, v2 * scale
+    return pos2 + err[3] * err[3] + err[4] * err[4] + err[5] * err[5], math.sqrt(pos2), angle
+
+
+@njit(**_JIT)
+def pose_errors(targets, poses, position, angle):
+    """Position error [m] and geodesic angle [rad] of poses (P, 4, 4) against targets (P, 4, 4)
+    (or one (1, 4, 4) target for every pose), into position (P,) and angle (P,)."""
+    err = np.empty(6)
+    one = targets.shape[0] == 1
+    for p in range(poses.shape[0]):
+        _, position[p], angle[p] = _residual(targets[0] if one else targets[p], poses[p], 1.0,
+                                             _TRUE, err)
+
+
+# ------------------------------------------------------------------------------- quaternions
+
+
+@njit(inline="always", **_JIT)
+def _quaternion(m00, m01, m02, m10, m11, m12, m20, m21, m22, conversion):
+    """Unit quaternion (w, x, y, z) of a rotation given by its entries. CONV_SHEPPERD: exact
+    for every rotation, w >= 0. CONV_PAPER: the paper's eqs. (7)-(9) with eq. (8) corrected,
+    sgn(0) = +1; its signs are arbitrary at 180 degrees."""
+    if conversion == CONV_PAPER:
+        w = 0.5 * math.sqrt(max(m00 + m11 + m22 + 1.0, 0.0))
+        x = 0.5 * math.sqrt(max(m00 - m11 - m22 + 1.0, 0.0))
+        y = 0.5 * math.sqrt(max(m11 - m00 - m22 + 1.0, 0.0))
+        z = 0.5 * math.sqrt(max(m22 - m00 - m11 + 1.0, 0.0))
+        # -0.0 counts as +0: sgn(0) = +1
+        return (w, x if m21 - m12 >= 0.0 else -x, y if m02 - m20 >= 0.0 else -y,
+                z if m10 - m01 >= 0.0 else -z)
+    t0 = 1.0 + m00 + m11 + m22
+    t1 = 1.0 + m00 - m11 - m22
+    t2 = 1.0 - m00 + m11 - m22
+    t3 = 1.0 - m00 - m11 + m22
+    if t0 >= t1 and t0 >= t2 and t0 >= t3:
+        w, x, y, z = t0, m21 - m12, m02 - m20, m10 - m01
+    elif t1 >= t2 and t1 >= t3:
+        w, x, y, z = m21 - m12, t1, m01 + m10, m02 + m20
+    elif t2 >= t3:
+        w, x, y, z = m02 - m20, m01 + m10, t2, m12 + m21
+    else:
+        w, x, y, z = m10 - m01, m02 + m20, m12 + m21, t3
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    if w < 0.0:
+        norm = -norm
+    return w / norm, x / norm, y / norm, z / norm
+
+
+@njit(**_JIT)
+def quaternions(matrices, conversion, out):
+    """Quaternions (P, 4) of rotations (P, 3+, 3+) into out; see _quaternion."""
+    for p in range(matrices.shape[0]):
+        r = matrices[p]
+        out[p, 0], out[p, 1], out[p, 2], out[p, 3] = _quaternion(
+            r[0, 0], r[0, 1], r[0, 2], r[1, 0], r[1, 1], r[1, 2], r[2, 0], r[2, 1], r[2, 2],
+            conversion)
+
+
+@njit(**_JIT)
+def rotation_matrices(q, out):
+    """Rotation matrices (P, 3, 3) of quaternions q (P, 4) (w, x, y, z; normalised here) into
+    out."""
+    for p in range(q.shape[0]):
+        w, x, y, z = q[p, 0], q[p, 1], q[p, 2], q[p, 3]
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
+        w, x, y, z = w / norm, x / norm, y / norm, z / norm
+        r = out[p]
+        r[0, 0], r[0, 1] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z)
+        r[0, 2], r[1, 0] = 2 * (x * z + w * y), 2 * (x * y + w * z)
+        r[1, 1], r[1, 2] = 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+        r[2, 0], r[2, 1] = 2 * (x * z - w * y), 2 * (y * z + w * x)
+        r[2, 2] = 1 - 2 * (x * x + y * y)
+
+
+# ------------------------------------------------------------------------------- costs
+
+
+@njit(**_JIT)
+def _costs(target, t, count, objective, conversion, weight, out):
+    """The swarm's objective of lanes 0 .. count of t (12, P) into out: position error [mm]
+    plus ``weight`` times the orientation term of ``objective`` (the paper's units, eqs.
+    10-14). One pass over the lanes per objective, so it vectorises like the chain."""
+    qd = _quaternion(target[0, 0], target[0, 1], target[0, 2], target[1, 0], target[1, 1],
+                     target[1, 2], target[2, 0], target[2, 1], target[2, 2], conversion)
+    px, py, pz = target[0, 3], target[1, 3], target[2, 3]
+    for p in range(count):
+        d0, d1, d2 = px - t[3, p], py - t[7, p], pz - t[11, p]
+        out[p] = 1000.0 * math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    if objective == OBJ_QUATERNION:
+        for p in range(count):
+            w, x, y, z = _quaternion(t[0, p], t[1, p], t[2, p], t[4, p], t[5, p], t[6, p],
+                                     t[8, p], t[9, p], t[10, p], conversion)
+            e1, e2, e3 = qd[1] - x, qd[2] - y, qd[3] - z
+            out[p] += weight * (abs(qd[0] - w) + math.sqrt(e1 * e1 + e2 * e2 + e3 * e3))
+    elif objective == OBJ_MATRIX:
+        for p in range(count):
+            total = 0.0
+            for e in range(12):
+                if e % 4 != 3:
+                    total += abs(target[e // 4, e % 4] - t[e, p])
+            out[p] += weight * total
+    elif objective == OBJ_INVARIANT:
+        # |R_d - R|_F = 2 sqrt(2) sin(theta / 2): arcsin of it is theta / 2, the distance of
+        # q_d to the nearer of +-q on the unit sphere, full precision near 0
+        for p in range(count):
+            total = 0.0
+            for e in range(12):
+                if e % 4 != 3:
+                    diff = target[e // 4, e % 4] - t[e, p]
+                    total += diff * diff
+            out[p] += weight * math.asin(min(math.sqrt(total) / (2.0 * math.sqrt(2.0)), 1.0))
+
+
+@njit(**_JIT)
+def pose_costs(target, poses, objective, conversion, weight, out):
+    """The objective of poses (P, 3+, 4) against target (4, 4) into out (P,) [paper units]."""
+    t = np.empty((12, LANES))
+    for first in range(0, poses.shape[0], LANES):
+        count = min(LANES, poses.shape[0] - first)
+        for p in range(count):
+            for e in range(12):
+                t[e, p] = poses[first + p, e // 4, e % 4]
+        _costs(target, t, count, objective, conversion, weight, out[first:first + count])
