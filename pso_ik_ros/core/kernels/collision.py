@@ -8,7 +8,7 @@ import numpy as np
 from numba import njit
 
 from .chain import _chain, _row_scratch
-from .layout import _JIT, K_MARGIN, K_WEIGHT
+from .layout import CM_A, _JIT, K_MARGIN, K_WEIGHT
 
 # ------------------------------------------------------------------------------- collision
 
@@ -106,7 +106,7 @@ def clearances(links, prismatic, q, collision, out, closest):
     body[c] is 0 for the base and -1 for the world (both fixed), j in 1 .. n - 1 for the body
     moved by joints 0 .. j - 1 (the frame of joint j before it moves), n for the last one (the
     tool frame)."""
-    t, cs, fr, wa, wb, pose = _clearance_scratch(q.shape[1], collision[1].shape[0])
+    t, cs, fr, wa, wb, pose = _clearance_scratch(q.shape[1], collision[CM_A].shape[0])
     for p in range(q.shape[0]):
         out[p], closest[p] = _clearance(links, prismatic, q[p:p + 1], collision, t, cs, fr, wa,
                                         wb, pose)

@@ -9,7 +9,7 @@ from numba import njit
 
 from .layout import (C_POSITION_ONLY, _FALSE, _FAST, _FIRST, _JIT, O_ANSWER, O_COST, O_DISTANCE,
     O_ITERATIONS, O_JOINT, O_ROW, O_STARTED, O_STATUS, _ONE, OUT_OF_REACH, RAN, S_COST,
-    S_ITERATIONS, SEED_NOT_FINITE, SEED_OUTSIDE, TARGET_NOT_FINITE, _TRUE, _ZERO)
+    S_ITERATIONS, SEED_NOT_FINITE, SEED_OUTSIDE, TARGET_NOT_FINITE, _TRUE, WS_CHAIN, _ZERO)
 from .lm import _lm_init, _lm_run, _workspace
 from .pose import _costs
 from .rng import uniform
@@ -132,7 +132,7 @@ def _first_batch(links, prismatic, limits, target, cfg, seeded, features, librar
     Returns (lm_run's answer, rows started)."""
     first = 0
     w = _workspace(q.shape[1])
-    scratch = w[9]
+    scratch = w[WS_CHAIN]
     if seeded:
         _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, _ZERO, _ONE, _FALSE,
                  scratch)

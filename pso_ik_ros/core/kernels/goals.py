@@ -9,9 +9,9 @@ from numba import njit
 
 from .chain import _chain, _jacobian, _row_scratch
 from .collision import _add_clearance_gradient, _clearance_scratch, _penalty
-from .layout import (C_MAX_ITER, C_POSITION_ONLY, _EVERY, _FALSE, _JIT, M_C1, M_C2,
-    M_DESCENT_STEPS, M_FIRST_ITER, M_INERTIA, M_MOVE, M_STEP_MAX, M_STEP_MIN, _ONE, S_SOLVED,
-    W_DISTANCE, W_LIMITS, W_MANIPULABILITY, _ZERO)
+from .layout import (C_MAX_ITER, C_POSITION_ONLY, CM_A, CM_FIRST, _EVERY, _FALSE, _JIT, M_C1,
+    M_C2, M_DESCENT_STEPS, M_FIRST_ITER, M_INERTIA, M_MOVE, M_STEP_MAX, M_STEP_MIN, MS_BEST,
+    MS_GENERATION, _ONE, S_SOLVED, W_DISTANCE, W_LIMITS, W_MANIPULABILITY, _ZERO)
 from .linalg import _cholesky, _damped_gram, _null_space
 from .lm import _lm_init, _lm_run, _workspace
 from .rng import uniforms
@@ -161,17 +161,17 @@ def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, 
     inertia, c1, c2 = settings[M_INERTIA], settings[M_C1], settings[M_C2]
     descent = int(settings[M_DESCENT_STEPS])
     small, large = settings[M_STEP_MIN], settings[M_STEP_MAX]
-    colliding = collision[4].shape[0] > 0
+    colliding = collision[CM_FIRST].shape[0] > 0
     any_cost = weights[W_DISTANCE] != 0.0 or weights[W_MANIPULABILITY] != 0.0 \
         or weights[W_LIMITS] != 0.0 or colliding
-    cscratch = _clearance_scratch(n, collision[1].shape[0])
+    cscratch = _clearance_scratch(n, collision[CM_A].shape[0])
     probe = np.empty((1, n))
     for _ in range(generations):
-        if state[0] > 0.0 and settings[M_MOVE] > 0.0:
+        if state[MS_GENERATION] > 0.0 and settings[M_MOVE] > 0.0:
             for p in range(p_count):
                 uniforms(rng, r)
                 personal = best_f[p] < np.inf
-                social = state[1] < np.inf
+                social = state[MS_BEST] < np.inf
                 for j in range(n):
                     vj = inertia * v[p, j]
                     if personal:
@@ -182,10 +182,10 @@ def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, 
                     v[p, j] = vj
                     x[p, j] = min(max(x[p, j] + vj, lower[j]), upper[j])
         project = cfg
-        if state[0] == 0.0:
+        if state[MS_GENERATION] == 0.0:
             project = cfg.copy()
             project[C_MAX_ITER] = settings[M_FIRST_ITER]
-        state[0] += 1.0
+        state[MS_GENERATION] += 1.0
         for p in range(p_count):
             mq[p] = x[p]
         _lm_init(links, prismatic, target, project, mq, mtips, mjac, merr, mscal, _ZERO, p_count,
@@ -244,6 +244,6 @@ def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, 
             if f < best_f[p]:
                 best_f[p] = f
                 best_x[p] = x[p]
-            if f < state[1]:
-                state[1] = f
+            if f < state[MS_BEST]:
+                state[MS_BEST] = f
                 global_x[:] = x[p]

@@ -8,22 +8,44 @@ from __future__ import annotations
 import numpy as np
 
 
+# the options of every kernel: cached on disk, the GIL released
 _JIT = dict(cache=True, nogil=True)
 
-# cfg columns (LM settings, float64)
-C_DAMPING, C_MAX_STEP, C_ROT_SCALE, C_POS_TOL, C_ORI_TOL, C_POSITION_ONLY, C_RESTART, \
-    C_MAX_ITER = range(8)
+# cfg columns: LM settings, (C_SIZE,) float64, written by local.lm_config
+C_DAMPING = 0          # a row's damping at its start and after a restart (lambda) [m]
+C_MAX_STEP = 1         # largest joint change of one step [rad or m]; longer steps are shortened
+C_ROT_SCALE = 2        # weight of the orientation residual in the cost [m/rad]
+C_POS_TOL = 3          # position tolerance [m]
+C_ORI_TOL = 4          # orientation tolerance [rad]
+C_POSITION_ONLY = 5    # 1: the position alone (3 residual rows), 0: the pose (6)
+C_RESTART = 6          # 1: a row whose damping passes RESTART_DAMPING restarts at random joints
+C_MAX_ITER = 7         # steps of one row at most, in all
 C_SIZE = 8
-# scal columns (per-row LM state)
-S_COST, S_DAMPING, S_POSITION, S_ANGLE, S_PRIORITY, S_ITERATIONS, S_SLOW, S_SOLVED = range(8)
+# scal columns: per-row LM state, (k, S_SIZE) float64
+S_COST = 0             # the row's cost, the squared weighted residual
+S_DAMPING = 1          # the row's damping now
+S_POSITION = 2         # position error [m]
+S_ANGLE = 3            # orientation error [rad]
+S_PRIORITY = 4         # cost times SLOW_PENALTY ** S_SLOW: the lowest steps next (FIRST)
+S_ITERATIONS = 5       # steps taken
+S_SLOW = 6             # slow steps counted (cost cut by less than SLOW_RATIO); -1: restarted
+S_SOLVED = 7           # 1: inside both tolerances
 S_SIZE = 8
 # lm_run modes
-FIRST, EVERY, FAST = 0, 1, 2
+FIRST = 0              # best-first over the rows; the first row solved answers
+EVERY = 1              # every row its own problem, stepped in turn until each is solved
+FAST = 2               # row 0 alone while each step cuts its cost tenfold
 # lm_run results besides a row index
-BUDGET_USED, EXHAUSTED = -1, -2
+BUDGET_USED = -1       # the call's budget is spent: call again
+EXHAUSTED = -2         # every row at its cap (or FAST ended)
 # objectives of pose_costs / the swarm
-OBJ_QUATERNION, OBJ_MATRIX, OBJ_INVARIANT, OBJ_POSITION = 0, 1, 2, 3
-CONV_PAPER, CONV_SHEPPERD = 0, 1
+OBJ_QUATERNION = 0     # the paper's position and quaternion cost
+OBJ_MATRIX = 1         # position and rotation-matrix difference
+OBJ_INVARIANT = 2      # position and the frame-invariant rotation angle
+OBJ_POSITION = 3       # the position alone
+# quaternion conversions of the quaternion cost
+CONV_PAPER = 0         # the paper's conversion
+CONV_SHEPPERD = 1      # Shepperd's (stable for every rotation)
 # Constants that kernels pass to other kernels, typed as serving passes them (int64, bool): a
 # Python literal (0, False, FIRST) would compile the callee once more for Literal[int](0), and
 # each extra signature of the LM costs seconds of the first start. numpy scalars are not
@@ -33,28 +55,80 @@ _FALSE, _TRUE = np.bool_(False), np.bool_(True)
 _FIRST, _EVERY, _FAST = np.int64(FIRST), np.int64(EVERY), np.int64(FAST)
 
 
-# solve_first: what ``out`` holds, and its status codes
-O_STATUS, O_ANSWER, O_STARTED, O_ITERATIONS, O_ROW, O_COST, O_DISTANCE, O_JOINT = range(8)
+# workspace of the LM step (lm._workspace, a tuple): the candidate row's state (index 0 of
+# each), the step's linear algebra, the chain's scratch
+WS_Q = 0               # candidate joints (1, n)
+WS_TIP = 1             # candidate tip (1, 3, 4)
+WS_JAC = 2             # candidate Jacobian (1, 6, n)
+WS_ERR = 3             # candidate residual (1, 6)
+WS_SCAL = 4            # candidate state (1, S_SIZE)
+WS_GRAM = 5            # J J^T + damping^2 I (6, 6), then its Cholesky factor
+WS_Y = 6               # right-hand side, then solution (6,)
+WS_STEP = 7            # the joint step (n,)
+WS_JW = 8              # the weighted, active-set Jacobian (6, n)
+WS_CHAIN = 9           # chain._row_scratch(n): t, cs, frames
+
+# solve_first's answer ``out`` (O_SIZE,) float64
+O_STATUS = 0           # RAN, or the check that failed (below)
+O_ANSWER = 1           # first_batch's answer: a row index, BUDGET_USED or EXHAUSTED
+O_STARTED = 2          # rows started
+O_ITERATIONS = 3       # LM steps taken
+O_ROW = 4              # the answer's row
+O_COST = 5             # its cost
+O_DISTANCE = 6         # the target's distance from the base origin [m] (NaN: not finite)
+O_JOINT = 7            # SEED_OUTSIDE: the seed's first joint outside its limits
 O_SIZE = 8
-RAN, TARGET_NOT_FINITE, OUT_OF_REACH, SEED_NOT_FINITE, SEED_OUTSIDE = range(5)
+# solve_first's status
+RAN = 0                # the checks passed and the first batch ran
+TARGET_NOT_FINITE = 1  # a NaN or inf in the target
+OUT_OF_REACH = 2       # the target is farther than the reach
+SEED_NOT_FINITE = 3    # a NaN or inf in the seed
+SEED_OUTSIDE = 4       # a seed joint outside its limits (by more than the slack)
 
-# weights of the mode search's terms, (W_SIZE,) float64, each term a cost (lower is better):
-# ||q - ref||_2 [rad], -sqrt(det(J J^T)) (manipulability), -min over joints of the distance to
-# the nearer limit / range (limit margin)
-W_DISTANCE, W_MANIPULABILITY, W_LIMITS = range(3)
+# weights of the mode search's terms, (W_SIZE,) float64, each term a cost (lower is better)
+W_DISTANCE = 0         # ||q - ref||_2 [rad]
+W_MANIPULABILITY = 1   # -sqrt(det(J J^T))
+W_LIMITS = 2           # -min over joints of the distance to the nearer limit / range
 W_SIZE = 3
-# mode search settings (float64), see modes.SearchParams
-M_INERTIA, M_C1, M_C2, M_MOVE, M_DESCENT_STEPS, M_STEP_MIN, M_STEP_MAX, M_FIRST_ITER = range(8)
+# mode search settings, (M_SIZE,) float64, see modes.SearchParams
+M_INERTIA = 0          # the PSO move's inertia
+M_C1 = 1               # its cognitive coefficient
+M_C2 = 2               # its social coefficient
+M_MOVE = 3             # 1: the PSO move from the second generation, 0: none
+M_DESCENT_STEPS = 4    # null-space steps of a particle inside tolerance, per generation
+M_STEP_MIN = 5         # smallest null-space step size
+M_STEP_MAX = 6         # largest null-space step size
+M_FIRST_ITER = 7       # LM steps of the first generation's projection
 M_SIZE = 8
+# modes_run's state (2,) float64
+MS_GENERATION = 0      # generations run
+MS_BEST = 1            # the global best cost (inf: none yet)
 
-# collision settings of modes_run (float64): the margin [m] and the penalty's slope [1/m]
-K_MARGIN, K_WEIGHT = range(2)
+# collision settings of modes_run, (K_SIZE,) float64
+K_MARGIN = 0           # clearance under which a configuration is penalised [m]
+K_WEIGHT = 1           # the penalty's slope [1/m]
 K_SIZE = 2
+# the collision model's kernel arguments (collision.CollisionModel.kernel_args, a tuple)
+CM_BODY = 0            # each capsule's body (C,) int64: 0 the base, -1 the world (see clearances)
+CM_A = 1               # each capsule's first end point in its body's frame (C, 3) [m]
+CM_B = 2               # its second end point (C, 3) [m]
+CM_RADIUS = 3          # its radius (C,) [m]
+CM_FIRST = 4           # the first capsule of each pair to check (K,) int64
+CM_SECOND = 5          # the second one (K,) int64
 
-# pso settings (float64), see PsoParams
-P_W_STEP, P_W_MIN, P_C1, P_C2, P_SCALAR_R, P_DESIRED, P_MAX_GEN, P_MEMETIC_EVERY, \
-    P_MEMETIC_ELITE = range(9)
+# pso settings, (P_SIZE,) float64, see pso.PsoParams
+P_W_STEP = 0           # the inertia's decrease per generation
+P_W_MIN = 1            # the inertia's floor
+P_C1 = 2               # cognitive coefficient
+P_C2 = 3               # social coefficient
+P_SCALAR_R = 4         # 1: one pair r1, r2 per generation, 0: per particle and joint
+P_DESIRED = 5          # the cost that stops the swarm
+P_MAX_GEN = 6          # generations at most, in all
+P_MEMETIC_EVERY = 7    # generations between memetic LM steps (0: none)
+P_MEMETIC_ELITE = 8    # personal bests that take the memetic step
 P_SIZE = 9
-# swarm state (float64): generation, inertia w, global best cost, stop flag (1 goal met by a
-# memetic step)
-G_GENERATION, G_W, G_COST, G_SOLVED = range(4)
+# swarm state (4,) float64
+G_GENERATION = 0       # generations run
+G_W = 1                # the inertia w now
+G_COST = 2             # the global best cost
+G_SOLVED = 3           # 1: a memetic step met the goal

@@ -18,6 +18,12 @@ from .rng import uniform
 SLOW_RATIO = 0.1
 SLOW_PENALTY = 4.0
 FAST_SEED_ITERATIONS = 8
+# the damping of a row after a step: times DAMPING_DOWN (at least DAMPING_MIN) if it lowered
+# the cost, else times DAMPING_UP; past RESTART_DAMPING (with cfg[C_RESTART]) the row restarts
+DAMPING_DOWN = 0.3
+DAMPING_MIN = 1e-6
+DAMPING_UP = 10.0
+RESTART_DAMPING = 1e2
 
 
 @njit(**_JIT)
@@ -68,8 +74,9 @@ def _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, coun
 def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, r, w):
     """One Levenberg-Marquardt step of row r. A joint held at a limit by the descent direction
     J^T e keeps still (its column goes: an active set). The step is accepted if it lowers the
-    cost (damping / 0.3), else the row stays and damps harder (x 10); with cfg[C_RESTART] a
-    row whose damping passes 1e2 restarts from random joints (TRAC-IK's random restarts).
+    cost (damping x DAMPING_DOWN), else the row stays and damps harder (x DAMPING_UP); with
+    cfg[C_RESTART] a row whose damping passes RESTART_DAMPING restarts from random joints
+    (TRAC-IK's random restarts).
     w: scratch (candidate q, tip, jac, err, scal rows at index 0; a, y, step, jw; the chain's)."""
     wq, wtip, wjac, werr, wscal, a, y, step, jw, scratch = w
     n = q.shape[1]
@@ -108,10 +115,10 @@ def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, 
     better = wscal[0, S_COST] < old
     damping = scal[r, S_DAMPING]
     if better:
-        damping = max(damping * 0.3, 1e-6)
+        damping = max(damping * DAMPING_DOWN, DAMPING_MIN)
     else:
-        damping *= 10.0
-        if cfg[C_RESTART] > 0.0 and damping > 1e2:     # a fresh random start, whatever its cost
+        damping *= DAMPING_UP
+        if cfg[C_RESTART] > 0.0 and damping > RESTART_DAMPING:   # a fresh random start, any cost
             for j in range(n):
                 wq[0, j] = lower[j] + uniform(rng) * (upper[j] - lower[j])
             _evaluate(links, prismatic, target, cfg, wq, wtip, wjac, werr, wscal, _ZERO, scratch)
