@@ -10,6 +10,10 @@ Each kernel is the one implementation of its idea: the numpy-level functions in 
 ``costs``, ``rotations``, ``local``, ``pso`` and ``planner`` call these and keep only set-up.
 All are ``@njit(cache=True, nogil=True)``: compiled once per machine (cached beside each module),
 and they release the GIL, so the node's service and a Path run in parallel on two cores.
+numba checks a cached kernel against its own module's file only: after editing a module that
+others call (``layout``, ``linalg``, ``chain``, ``lm``, ...), the callers' cached code is stale
+until their files change too, so delete ``kernels/__pycache__`` (or use a fresh
+``NUMBA_CACHE_DIR``) when changing a kernel's arithmetic.
 
 Shapes and units (metres, radians; prismatic joint values in metres):
 
