@@ -28,7 +28,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- the compiled kernels of pso_ik_ros/core/kernels.py -->
+  <!-- the compiled kernels of pso_ik_ros/core/kernels/ -->
   <exec_depend>python3-numba</exec_depend>
   <!-- toppra (trajectory timing, pso_ik_ros/core/timing.py) is on PyPI only and rosdep has no key
        for it: `pip install toppra` (scripts/setup_ros.sh does; setup.py install_requires names it).

@@ -17,7 +17,7 @@ setup(
     ],
     python_requires=">=3.10",
     # toppra (and its scipy): trajectory timing, imported only inside core/timing.py;
-    # numba: the compiled kernels of core/kernels.py (every hot loop)
+    # numba: the compiled kernels of core/kernels/ (every hot loop)
     install_requires=["setuptools", "numpy", "PyYAML", "matplotlib", "tqdm", "toppra>=0.6.10",
                       "numba>=0.60"],
     extras_require={

@@ -12,7 +12,8 @@ bash scripts/setup_ros.sh
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$((1 + $$ % 100))}
 # Compile the numba kernels once (about 45 s after a fresh clone; a cache load, under 2 s, after
-# that): both venvs and every node the tests start then load them from pso_ik_ros/core/__pycache__.
+# that): both venvs and every node the tests start then load them from
+# pso_ik_ros/core/kernels/__pycache__.
 echo "== ruff (configuration: ruff.toml)"
 .venv-core/bin/ruff check "$ROOT"
 echo "== compiled kernels"

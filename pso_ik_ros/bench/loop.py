@@ -12,7 +12,7 @@ client node in this process, spun in a thread of its own, that stamps what it re
 (``--domain-id``, else the first of a few pid-derived ids on which no other node shows up).
 
 1. **First start** (:func:`first_start`): the node alone; cold runs with ``NUMBA_CACHE_DIR`` a
-   fresh temporary directory (so the shared cache under ``pso_ik_ros/core/__pycache__`` is
+   fresh temporary directory (so the shared cache under ``pso_ik_ros/core/kernels/__pycache__`` is
    never touched), warm runs without it. Timed from just before the process is spawned:
    ``~/solve_ik`` discovered (``service_is_ready``), the first *successful* answer to a
    ``~/solve_ik`` of the home pose (tries of ``SOLVE_TRY`` s each: Fast DDS may drop the first
