@@ -10,10 +10,12 @@ Each kernel is the one implementation of its idea: the numpy-level functions in 
 ``costs``, ``rotations``, ``local``, ``pso`` and ``planner`` call these and keep only set-up.
 All are ``@njit(cache=True, nogil=True)``: compiled once per machine (cached beside each module),
 and they release the GIL, so the node's service and a Path run in parallel on two cores.
-numba checks a cached kernel against its own module's file only: after editing a module that
-others call (``layout``, ``linalg``, ``chain``, ``lm``, ...), the callers' cached code is stale
-until their files change too, so delete ``kernels/__pycache__`` (or use a fresh
-``NUMBA_CACHE_DIR``) when changing a kernel's arithmetic.
+numba checks a cached kernel against its own module's file only: after an edit of a module
+that others call (``layout``, ``linalg``, ``chain``, ``lm``, ...), the callers' cached code
+would be stale. So this package stamps the digest of all its sources beside the cache
+(``__pycache__/kernels-sources.sha256``) and, when the sources differ from the stamp, drops
+every cached kernel before the modules load (:func:`_drop_stale_cache`). With
+``NUMBA_CACHE_DIR`` set, the cache lives there and a fresh directory is the caller's to give.
 
 Shapes and units (metres, radians; prismatic joint values in metres):
 
@@ -29,6 +31,36 @@ Shapes and units (metres, radians; prismatic joint values in metres):
 - ``rng`` (1,) uint64: the state of a splitmix64 generator owned by the caller.
 """
 from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+
+def _drop_stale_cache() -> None:
+    """Remove the cached kernels of this package when its sources changed since they were
+    cached (any module: callers keep a compiled copy of what they call). Quietly does
+    nothing where the cache is not writable or lives in NUMBA_CACHE_DIR."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    here = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for source in sorted(here.glob("*.py")):
+        digest.update(source.name.encode() + b"\0" + source.read_bytes())
+    cache, stamp = here / "__pycache__", here / "__pycache__" / "kernels-sources.sha256"
+    try:
+        if stamp.is_file() and stamp.read_text() == digest.hexdigest():
+            return
+        for pattern in ("*.nbi", "*.nbc"):
+            for entry in cache.glob(pattern):
+                entry.unlink(missing_ok=True)
+        cache.mkdir(exist_ok=True)
+        stamp.write_text(digest.hexdigest())
+    except OSError:
+        pass
+
+
+_drop_stale_cache()
 
 from .layout import (C_DAMPING, C_MAX_STEP, C_ROT_SCALE, C_POS_TOL, C_ORI_TOL, C_POSITION_ONLY,
     C_RESTART, C_MAX_ITER, C_SIZE, S_COST, S_DAMPING, S_POSITION, S_ANGLE, S_PRIORITY,
