@@ -34,6 +34,13 @@ MAX_TIME_FROM_START = 2.0 ** 31 - 1.0
 APPROACH_CHECK_STEP = 0.02
 
 
+def farthest_joint(q: np.ndarray, reference: np.ndarray) -> tuple[int, float]:
+    """The joint where q (n,) differs most from ``reference`` (n,), and by how much [rad]."""
+    gap = np.abs(np.asarray(q, dtype=float) - reference)
+    joint = int(np.argmax(gap))
+    return joint, float(gap[joint])
+
+
 class PathPipeline:
     """Plans and executes Paths for one robot. ``serving()`` gives the snapshot in force;
     ``now()`` a builtin_interfaces/Time; ``wait_for_kernels(stage, what)`` waits for a warm-up
@@ -110,10 +117,9 @@ class PathPipeline:
             return (f"no joint_states within joint_state_timeout = "
                     f"{config['joint_state_timeout']:g} s: the arm's state is unknown (the "
                     f"trajectory was planned from the {now.source} state)")
-        gap = np.abs(np.asarray(planned.trajectory.points[0].positions) - now.q)
-        joint = int(np.argmax(gap))
-        if gap[joint] > config["start_tolerance"]:
-            return (f"the trajectory starts {gap[joint]:.4g} rad from the arm's state in "
+        joint, gap = farthest_joint(np.asarray(planned.trajectory.points[0].positions), now.q)
+        if gap > config["start_tolerance"]:
+            return (f"the trajectory starts {gap:.4g} rad from the arm's state in "
                     f"{self.robot.joint_names[joint]}, more than start_tolerance = "
                     f"{config['start_tolerance']:g} rad (the arm moved since it was planned)")
         return None
@@ -216,12 +222,11 @@ class PathPipeline:
         """The approach segment from the start state to the first pose's solution (n,) [rad],
         or None when they are within start_tolerance. ValueError naming the distance when the
         approach parameter is false, or why no approach was found (ApproachRefused)."""
-        gap = np.abs(first - start)
-        joint = int(np.argmax(gap))
-        if gap[joint] <= config["start_tolerance"]:
+        joint, gap = farthest_joint(first, start)
+        if gap <= config["start_tolerance"]:
             return None
         if not config["approach"]:
-            raise ValueError(f"the first pose's solution is {gap[joint]:.4g} rad from the start "
+            raise ValueError(f"the first pose's solution is {gap:.4g} rad from the start "
                              f"state in {self.robot.joint_names[joint]}, more than "
                              f"start_tolerance = {config['start_tolerance']:g} rad, and approach "
                              "is false (set it true to prepend an approach segment)")

@@ -82,15 +82,20 @@ def circle_path(start: np.ndarray, radius: float = 0.1, points: int = 100,
     return _poses(start, positions)
 
 
+def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The distance [m] of ``points`` (..., 3) from the straight segments ``a`` -> ``b``
+    (..., 3), broadcast against each other (a segment of zero length: its point)."""
+    ab = b - a
+    t = np.clip(np.sum((points - a) * ab, axis=-1)
+                / np.maximum(np.sum(ab * ab, axis=-1), 1e-300), 0.0, 1.0)
+    return np.linalg.norm(points - (a + t[..., None] * ab), axis=-1)
+
+
 def polyline_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
     """The distance [m] of each of ``points`` (M, 3) from the polyline through ``polyline``
     (N, 3) (its segments between consecutive vertices; one vertex: that point)."""
     points, polyline = np.asarray(points, dtype=float), np.asarray(polyline, dtype=float)
     if len(polyline) == 1:
         return np.linalg.norm(points - polyline[0], axis=1)
-    a, b = polyline[:-1], polyline[1:]                              # (S, 3)
-    ab = b - a
-    length2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
-    t = np.clip(np.einsum("msk,sk->ms", points[:, None] - a[None], ab) / length2, 0.0, 1.0)
-    nearest = a[None] + t[..., None] * ab[None]                     # (M, S, 3)
-    return np.min(np.linalg.norm(points[:, None] - nearest, axis=2), axis=1)
+    return np.min(segment_distance(points[:, None], polyline[None, :-1], polyline[None, 1:]),
+                  axis=1)

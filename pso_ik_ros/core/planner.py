@@ -42,6 +42,7 @@ from . import kernels
 from .costs import pose_errors
 from .local import LocalParams, Rows, lm_config, solve_batch
 from .modes import Objectives, SearchParams, distinct_rows, search
+from .paths import segment_distance
 from .solver import IkResult, IkSolver
 from .targets import random_configurations
 
@@ -292,12 +293,8 @@ def segment_deviation(robot, q: np.ndarray, targets: np.ndarray, step: float) ->
     t = np.arange(1, samples + 1) / (samples + 1)                 # (S,)
     points = q[:-1, None, :] + t[None, :, None] * dq[:, None, :]  # (N - 1, S, n)
     tool = robot.fk(points.reshape(-1, robot.dof))[:, :3, 3].reshape(len(dq), samples, 3)
-    a, b = targets[:-1, :3, 3], targets[1:, :3, 3]
-    ab = b - a
-    length2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
-    s = np.clip(np.einsum("isj,ij->is", tool - a[:, None], ab) / length2[:, None], 0.0, 1.0)
-    nearest = a[:, None] + s[..., None] * ab[:, None]
-    return np.max(np.linalg.norm(tool - nearest, axis=2), axis=1)
+    a, b = targets[:-1, None, :3, 3], targets[1:, None, :3, 3]
+    return np.max(segment_distance(tool, a, b), axis=1)
 
 
 def _repair(solver, model, target, q, previous, params) -> np.ndarray | None:

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .paths import segment_distance
+
 METHODS = ("toppra", "spline")
 
 
@@ -169,11 +171,8 @@ def time_within_deviation(q: np.ndarray, tool_positions, max_deviation: float,
         _, pos, _, _ = sample_quintic(q, timed.times, timed.velocities, timed.accelerations,
                                       samples)
         segment = np.repeat(np.arange(len(q) - 1), samples)
-        a, b = targets[segment], targets[segment + 1]
-        ab, tool = b - a, tool_positions(pos)
-        t = np.clip(np.einsum("ij,ij->i", tool - a, ab)
-                    / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0.0, 1.0)
-        distance = np.linalg.norm(tool - (a + t[:, None] * ab), axis=1)
+        distance = segment_distance(tool_positions(pos), targets[segment],
+                                    targets[segment + 1])
         worst = np.zeros(len(q) - 1)
         np.maximum.at(worst, segment, distance)
         bad = [int(s) for s in np.flatnonzero(worst > max_deviation)
