@@ -102,18 +102,23 @@ class TrajectoryExecution:
     def execute(self, trajectory: JointTrajectory, *,
                 feedback: Callable[[FollowJointTrajectory.Feedback], None] | None = None,
                 cancelled: Callable[[], bool] = lambda: False,
-                server_timeout: float = 2.0) -> ExecutionResult:
+                server_timeout: float = 2.0,
+                before_send: Callable[[], ExecutionResult | None] | None = None
+                ) -> ExecutionResult:
         """Send ``trajectory`` and block until the controller's result (never raises on what the
         controller does). ``feedback(msg)`` gets each FollowJointTrajectory.Feedback (from the
         executor's thread); ``cancelled()`` is asked every 20 ms, and once true the goal is
-        canceled and the controller's answer awaited (``answer_timeout``)."""
+        canceled and the controller's answer awaited (``answer_timeout``). ``before_send()``,
+        asked once the server is there: a result that stops the goal from being sent (e.g. the
+        arm is not where the trajectory starts), or None to send it."""
         try:
-            return self._execute(trajectory, feedback, cancelled, server_timeout)
+            return self._execute(trajectory, feedback, cancelled, server_timeout, before_send)
         except Exception as exc:  # noqa: BLE001 - rclpy errors become a result, never raise
             return ExecutionResult(False, NOT_SENT, f"trajectory not executed: "
                                    f"{type(exc).__name__}: {exc}", "not_sent")
 
-    def _execute(self, trajectory, feedback, cancelled, server_timeout) -> ExecutionResult:
+    def _execute(self, trajectory, feedback, cancelled, server_timeout,
+                 before_send) -> ExecutionResult:
         deadline = time.monotonic() + server_timeout
         while not self._client.server_is_ready():
             if cancelled():
@@ -125,6 +130,9 @@ class TrajectoryExecution:
                     f"no FollowJointTrajectory action server on '{self.action_name}' (is a "
                     "controller running? see controller_action)", "no_server")
             time.sleep(_POLL)
+        refused = None if before_send is None else before_send()
+        if refused is not None:
+            return refused
 
         goal_id = UUID(uuid=list(uuid.uuid4().bytes))
         on_feedback = None if feedback is None else self._feedback_relay(feedback)

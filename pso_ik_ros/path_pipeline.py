@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import threading
-import time
 from typing import Callable
 
 import numpy as np
@@ -22,7 +21,7 @@ from .core import IkSolver, velocity_limited_times
 from .core.approach import Approach, plan_approach
 from .core.planner import PlanAborted, PlannerParams, plan_path
 from .core.timing import TimedPath, time_from_stamps, time_within_deviation
-from .execution import NOT_SENT_START
+from .execution import NOT_SENT_START, ExecutionResult
 from .markers import path_markers
 from .params import NodeConfig
 from .robot_state import FROM_JOINT_STATES, RobotState, Start
@@ -87,18 +86,16 @@ class PathPipeline:
         (``cancelled()`` true cancels its goal); fills status.executed and execution_*."""
         log = self._log
         config = self._serving().config
-        execution = self.execution
-        deadline = time.monotonic() + config["controller_timeout"]
-        while not execution.server_ready() and time.monotonic() < deadline and not cancelled():
-            time.sleep(0.02)
-        problem = self._start_problem(planned, config) if execution.server_ready() else None
-        if problem is not None:
-            status.executed, status.execution_error_code = False, NOT_SENT_START
-            status.execution_message = f"not executed: {problem}"
-            log.error(f"path {status.execution_message}")
-            return
-        outcome = execution.execute(planned.trajectory, feedback=feedback, cancelled=cancelled,
-                                    server_timeout=max(0.0, deadline - time.monotonic()))
+
+        def start_checked():
+            problem = self._start_problem(planned, config)
+            return None if problem is None else ExecutionResult(
+                False, NOT_SENT_START, f"not executed: {problem}", "not_sent")
+
+        outcome = self.execution.execute(planned.trajectory, feedback=feedback,
+                                         cancelled=cancelled,
+                                         server_timeout=config["controller_timeout"],
+                                         before_send=start_checked)
         status.executed = outcome.executed
         status.execution_error_code = outcome.error_code
         status.execution_message = outcome.message
