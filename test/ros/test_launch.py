@@ -172,6 +172,7 @@ def test_ros2_launch_with_its_defaults_closes_the_loop(ros_node, tmp_path):
         assert response.seed_source == "joint_states", launch.log()
         assert "robot_state_publisher is not installed" in launch.log()
         assert wait_for(action.server_is_ready, 30.0, spin)
+        assert wait_for(lambda: states, 30.0, spin), "no joint_states reached the test"
         start = states[-1].copy()
         targets = line_path(robot.fk(start), (0.0, 1.0, 0.0), length=0.05, points=10)
         goal = action.send_goal_async(PlanCartesianPath.Goal(
