@@ -103,7 +103,7 @@ class PathPipeline:
             self.state.trajectory_ended_at(planned.last)
             log.info(f"path executed: {outcome.message}")
         else:
-            log.error(f"path not executed: {outcome.message}")
+            log.error(f"path not executed: {outcome.message.removeprefix('not executed: ')}")
 
     def _start_problem(self, planned: Planned, config: NodeConfig) -> str | None:
         """Why a planned trajectory must not be sent to the controller, or None: the arm's

@@ -4,11 +4,13 @@ serving, ~/collision_markers, ignore_collisions and the parameters avoid_collisi
 collision_margin. Every answer is checked with the core's own collision model, built here from
 config/sda20d.yaml and the objects' shapes (not from the node's conversion code)."""
 import math
+import time
 
 import numpy as np
 import pytest
 import yaml
 from rclpy.qos import DurabilityPolicy, QoSProfile
+from sensor_msgs.msg import JointState
 from shape_msgs.msg import SolidPrimitive
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -163,6 +165,39 @@ def empty(world):
         assert result.successful, result.reason
     yield world
     world.clear()
+
+
+class JointStates:
+    """Publishes joint_states q (the SDA20D's joints) on the node's topic from this process, as
+    a robot driver would, while the block runs (the node takes a state older than
+    joint_state_timeout, 1 s, as gone: the next test is not affected)."""
+
+    def __init__(self, world, q):
+        self.world, self.q = world, np.asarray(q, dtype=float)
+
+    def __enter__(self):
+        node = self.world.client.node
+        self.publisher = node.create_publisher(JointState, "/joint_states", 10)
+        self.sent = 0
+        self.timer = node.create_timer(0.02, self._publish)
+        # matched, then ten messages out: the node has the state before the block's request
+        assert wait_for(lambda: self.publisher.get_subscription_count() > 0 and self.sent >= 10,
+                        30.0, self.world.client.spin), "the node never subscribed joint_states"
+        return self
+
+    def _publish(self):
+        if self.publisher.get_subscription_count() > 0:
+            self.publisher.publish(JointState(name=list(SDA.joint_names),
+                                              position=[float(v) for v in self.q]))
+            self.sent += 1
+
+    def __exit__(self, *exc):
+        node = self.world.client.node
+        node.destroy_timer(self.timer)
+        node.destroy_publisher(self.publisher)
+        end = time.monotonic() + 1.5                 # past the node's joint_state_timeout
+        while time.monotonic() < end:
+            self.world.client.spin()
 
 
 def assert_solved(response, target, *objects, margin=MARGIN):
@@ -539,15 +574,28 @@ def test_a_mixed_sequence_on_one_long_lived_node(empty):
     shapes = [sphere(forearm_point(HOME), 0.05)]
     ball = core_element("ball", shapes)
     world.publish(collision_object("ball", shapes), expect_objects=1)
-    # the topic Path starts where the arm is taken to be (point 0, which may be in collision
-    # now): the rest planned clear of the ball, or not published
-    targets = line_path(HOME_TARGET, (0.0, 1.0, 0.0), length=0.05, points=6)
-    status, trajectory = client.send_path(path_message(targets, "base_link"))
-    if trajectory is not None:
-        for row in (p.positions for p in trajectory.points[1:]):
-            assert clearance(row, ball) >= MARGIN - 1e-9
-    else:
-        assert not status.published and status.message, status.message
+    # the topic Path starts where the arm is (joint_states): from HOME, inside the ball, it is
+    # refused naming the ball; from a solution known clear of it, a one-pose Path is published
+    # (that solution is already on the pose: no approach) and every point is clear
+    clear = clear_solutions(HOME_TARGET, HOME, ball)
+    assert clear, "no clear solution of the home pose"
+    targets = [HOME_TARGET]
+    with JointStates(world, HOME):
+        status, trajectory = client.send_path(path_message(targets, "base_link"))
+    assert status.seed_source == "joint_states", status.seed_source
+    assert trajectory is None and not status.published, status.message
+    assert "start in collision" in status.message and "object 'ball'" in status.message, \
+        status.message
+    with JointStates(world, clear[0]):
+        status, trajectory = client.send_path(path_message(targets, "base_link"))
+    assert status.seed_source == "joint_states" and status.published, status.message
+    check_trajectory(SDA, trajectory, targets)
+    rows = np.array([p.positions for p in trajectory.points])
+    np.testing.assert_allclose(rows[0], clear[0], atol=1e-9)       # point 0: the state
+    for row in joint_samples(rows):
+        assert clearance(row, ball) >= 0.0
+    for row in rows[1:]:
+        assert clearance(row, ball) >= MARGIN - 1e-9
     [result] = client.set_parameters(collision_margin=0.02)
     assert result.successful, result.reason
     assert clear_solutions(HOME_TARGET, HOME, ball, margin=0.03), "no 3 cm clear solution"

@@ -21,6 +21,7 @@ from pso_ik_interfaces.srv import PlanPath, SolveIK
 from pso_ik_ros.conversions import matrix_to_pose, path_message
 from pso_ik_ros.core import line_path, pose_errors, sample_quintic
 from pso_ik_ros.core.collision import load_collision_model
+from pso_ik_ros.execution import NOT_SENT_START
 from pso_ik_ros.launching import ChildProcess, NodeProcess, ros_environment, wait_for
 
 from checks import SIA, collision_object, seconds, sphere
@@ -450,6 +451,40 @@ def test_after_a_cancel_the_next_path_starts_where_the_arm_stopped(cell):
     check_path_part(answer.trajectory, back)
     wait_for(lambda: False, 0.3, client.spin)
     assert np.max(np.abs(received[-1] - q[-1])) <= 1e-4
+
+
+def test_with_a_controller_but_no_joint_states_nothing_is_sent(cell, ros_node, tmp_path):
+    """A node that reaches the cell's controller but hears no joint_states (its own namespace
+    has none): the Path is planned and published from mid-range, not sent (the arm's state is
+    unknown: NOT_SENT_START, named), and the arm does not move."""
+    _, cell_client, _, _, received = cell
+    process = NodeProcess(["-r", "__ns:=/blind", "-p", "rng_seed:=5", "-p",
+                           "controller_action:=/cell/joint_trajectory_controller/"
+                           "follow_joint_trajectory"],
+                          env=ros_environment(), log_path=str(tmp_path / "node.log"))
+    try:
+        client = IkClient(ros_node, "/blind/pso_ik")
+        assert client.ready(), f"node did not come up:\n{process.log()}"
+        plan_client = ros_node.create_client(PlanPath, "/blind/pso_ik/plan_path")
+        assert wait_for(plan_client.service_is_ready, 30.0, client.spin)
+        before = len(received)
+        assert wait_for(lambda: len(received) > before, 10.0, client.spin)
+        still = received[-1].copy()
+        targets = line_path(SIA.fk(SIA.home), (0.0, 1.0, 0.0), length=0.02, points=5)
+        answer = plan(client, plan_client, targets, execute=True)
+        status = answer.status
+        assert status.published and status.seed_source == "mid-range", status.message
+        assert not status.executed and status.execution_error_code == NOT_SENT_START
+        assert status.execution_message.startswith("not executed: no joint_states within "
+                                                    "joint_state_timeout"), \
+            status.execution_message
+        count = len(received)
+        assert wait_for(lambda: len(received) > count + 10, 10.0, client.spin)
+        assert max(np.max(np.abs(r - still)) for r in received[before:]) == 0.0   # not moved
+        assert "path not executed: no joint_states within joint_state_timeout" in process.log()
+        ros_node.destroy_client(plan_client)
+    finally:
+        process.stop()
 
 
 def test_without_a_controller_execute_is_refused_by_name_and_solving_goes_on(loop):
