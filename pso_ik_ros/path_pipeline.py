@@ -155,6 +155,7 @@ class PathPipeline:
         params = PlannerParams(max_joint_step=config["max_joint_step"],
                                max_cartesian_deviation=config["max_cartesian_deviation"])
         waited = self._wait_for_kernels("paths", "a Path")
+        log.info(f"path: planning {len(target_array)} poses from the {start.source} state")
         try:
             plan = plan_path(solver, target_array, seed, params, stop=stop, progress=progress)
         except PlanAborted as exc:

@@ -118,7 +118,7 @@ class PlanningServer:
             status.message = f"refused: {exc}"
             self.log.error(f"path {status.message}")
             return None, status
-        self.log.debug(f"plan_path: {len(path.poses)} poses from the {start.source} state"
+        self.log.debug(f"plan_path: {len(path.poses)} poses"
                        f"{', then execute' if request.execute else ''}")
         with self._in_flight:
             planned = pipeline.plan_message(path, status, serving.config,

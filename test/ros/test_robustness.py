@@ -336,20 +336,22 @@ def test_a_solve_in_progress_keeps_the_world_it_started_with(start_node):
 
 def test_a_path_in_progress_keeps_the_world_it_started_with(start_node):
     # A 1500-pose circle keeps the path thread busy for seconds (the paper preset, every
-    # generation a pose); while it is solved (checked: no status yet), a ball is put around
+    # generation a pose); while it is solved (checked: by the node's log), a ball is put around
     # the tool points of its last 300 poses, and the markers show the node has it. The Path
     # was planned in the empty world it started with: its last points put the tool inside
     # the ball (our own model). The next Path sees the ball.
-    _, client = start_node("pso_ik_path_world", "-p", "pso.preset:=paper", "-p", "rng_seed:=1",
-                           "-p", "pso.desired_error:=0.0",
-                           "-p", "position_tolerance:=0.5", "-p", "orientation_tolerance:=3.2",
-                           "-p", "max_joint_step:=10.0")   # the paper swarm jumps
+    process, client = start_node("pso_ik_path_world", "-p", "pso.preset:=paper",
+                                 "-p", "rng_seed:=1", "-p", "pso.desired_error:=0.0",
+                                 "-p", "position_tolerance:=0.5",
+                                 "-p", "orientation_tolerance:=3.2",
+                                 "-p", "max_joint_step:=10.0")   # the paper swarm jumps
     objects, markers = world_topics(client, "pso_ik_path_world")
     home = SIA.fk(SIA.home)
     targets = circle_path(home, radius=0.05, points=1500)
     n_status, n_traj = len(client.statuses), len(client.trajectories)
     client.publisher.publish(path_message(targets, "base_link"))
-    assert client.solve(matrix_to_pose(home), seed=SIA.home.tolist()).success
+    planning = "path: planning 1500 poses"
+    assert wait_for(lambda: planning in process.log(), 120, client.spin), process.log()
     tail = targets[1200:, :3, 3]
     centre = tail.mean(axis=0)
     radius = float(np.max(np.linalg.norm(tail - centre, axis=1))) + 0.03
@@ -359,10 +361,13 @@ def test_a_path_in_progress_keeps_the_world_it_started_with(start_node):
     model.apply(msg)
     expected = sorted(tuple(np.round(c, 9)) for c in model.balls.values())
     assert wait_for(lambda: _object_centres(markers[-1]) == expected, 30.0, client.spin)
-    assert len(client.statuses) == n_status, "the Path finished first: make it longer"
     assert wait_for(lambda: len(client.statuses) > n_status, 300, client.spin)
     status = client.statuses[n_status]
     assert status.published and status.solved == 1500, status.message
+    # the order of events in the node's own log: the Path taken, the ball added, the Path's end
+    log = process.log()
+    added = log.index("collision object 'late' added", log.index(planning))
+    assert added < log.index("path: solved 1500 of 1500", added), log
     assert wait_for(lambda: len(client.trajectories) > n_traj, 60, client.spin)
     q = np.array([p.positions for p in client.trajectories[n_traj].points])[-1500:]
     world = model.world()
@@ -370,32 +375,35 @@ def test_a_path_in_progress_keeps_the_world_it_started_with(start_node):
     assert ROBOT_MODEL.clearance(q)[0].min() >= MARGIN - 1e-9
     # the next Path: planned in the new world, never through the ball
     n_status, n_traj = len(client.statuses), len(client.trajectories)
+    # (its tool points are inside the ball: no clear path exists, the refusal must name it)
     status, trajectory = client.send_path(path_message(targets[1200:1210], "base_link"))
-    if trajectory is not None:
-        q = np.array([p.positions for p in trajectory.points])
-        assert world.clearance(q[1:])[0].min() >= MARGIN - 1e-9, status.message
-    else:
-        assert "object 'late'" in status.message, status.message
+    assert trajectory is None and not status.published, status.message
+    assert "object 'late'" in status.message, status.message
 
 
 def test_a_parameter_change_during_a_path_never_applies_half_way(start_node):
     # The paper preset with no desired error (all 300 generations a pose) keeps a 1500-pose
     # path busy for seconds; velocity_scaling changes while it is solved, and the whole
     # trajectory is still timed with the value it started with.
-    _, client = start_node("pso_ik_torn", "-p", "pso.preset:=paper", "-p", "rng_seed:=1",
-                           "-p", "pso.desired_error:=0.0",
-                           "-p", "position_tolerance:=0.5", "-p", "orientation_tolerance:=3.2",
-                           "-p", "max_joint_step:=10.0")   # the paper swarm jumps
+    process, client = start_node("pso_ik_torn", "-p", "pso.preset:=paper",
+                                 "-p", "rng_seed:=1", "-p", "pso.desired_error:=0.0",
+                                 "-p", "position_tolerance:=0.5",
+                                 "-p", "orientation_tolerance:=3.2",
+                                 "-p", "max_joint_step:=10.0")   # the paper swarm jumps
     targets = circle_path(SIA.fk(SIA.home), radius=0.05, points=1500)
     n_status, n_traj = len(client.statuses), len(client.trajectories)
     client.publisher.publish(path_message(targets, "base_link"))
-    # One service round trip: the Path, published before it, has reached the node by now.
-    assert client.solve(matrix_to_pose(SIA.fk(SIA.home)), seed=SIA.home.tolist()).success
+    planning = "path: planning 1500 poses"
+    assert wait_for(lambda: planning in process.log(), 120, client.spin), process.log()
     asked = time.time()
     assert all(r.successful for r in client.set_parameters(velocity_scaling=0.25,
                                                            position_tolerance=1e-9))
-    assert len(client.statuses) == n_status, "the Path finished first: make it longer"
     assert wait_for(lambda: len(client.statuses) > n_status, 300, client.spin)
+    # the order of events in the node's own log: the Path taken, the change applied, then the
+    # Path's end (so the change did land while it was being solved)
+    log = process.log()
+    changed = log.index("parameters set: ", log.index(planning))
+    assert changed < log.index("path: solved 1500 of 1500", changed), log
     status = client.statuses[n_status]
     # The status stamp is taken when the path thread takes the Path: before the change.
     began = status.header.stamp.sec + 1e-9 * status.header.stamp.nanosec
@@ -745,10 +753,10 @@ def test_a_signal_ends_the_node_cleanly_while_a_long_path_is_solved(start_node, 
                                  "-p", "max_joint_step:=10.0")   # the paper swarm jumps
     n_status = len(client.statuses)
     client.publisher.publish(path_message(circle_path(SIA.fk(SIA.home), 0.05, 2000), ""))
-    # One service round trip: the Path, published before it, has reached the node by now;
-    # the log's "path aborted (stopped at pose ...)" below shows it was being solved.
-    assert client.solve(matrix_to_pose(SIA.fk(SIA.home)), seed=SIA.home.tolist()).success
-    assert len(client.statuses) == n_status            # still solving
+    # the node's log says it took the Path; "path aborted (stopped at pose ...)" below shows
+    # it was still being solved when the signal came
+    assert wait_for(lambda: "path: planning 2000 poses" in process.log(), 120, client.spin), \
+        process.log()
     process.process.send_signal(sig)
     code = process.process.wait(60)          # a bound on a hang, not a timing figure
     log = process.log()
