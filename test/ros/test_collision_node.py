@@ -302,7 +302,9 @@ def test_a_sphere_on_the_forearm_is_avoided_when_a_clear_solution_exists(empty):
     # 4. the robot's markers show where it is (joint_states, else the last trajectory's end,
     #    else mid-range): a solve is not a motion, they do not move to its answer
     point = capsule_at("arm_right_link_e", q).a
-    wait_for(lambda: False, 1.0, world.client.spin)          # five marker periods
+    # an array published after the answer (a probe object added) shows the robot where it is
+    world.publish(collision_object("probe", [sphere((3.0, 3.0, 3.0), 0.01)]),
+                  expect_objects=len(world.objects()) + 1)
     assert not any(np.allclose([m.pose.position.x, m.pose.position.y, m.pose.position.z],
                                point, atol=1e-9) for m in world.robot())
 

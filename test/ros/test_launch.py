@@ -182,9 +182,9 @@ def test_ros2_launch_with_its_defaults_closes_the_loop(ros_node, tmp_path):
         assert wait_for(result.done, 60.0, spin), launch.log()
         status = result.result().result.status
         assert status.executed and status.execution_error_code == 0, status.execution_message
-        wait_for(lambda: False, 0.3, spin)
         last = np.array(result.result().result.trajectory.points[-1].positions)
-        assert np.max(np.abs(states[-1] - last)) <= 1e-4
+        assert wait_for(lambda: np.max(np.abs(states[-1] - last)) <= 1e-4, 30.0, spin), \
+            states[-1] - last
         assert np.max(np.abs(states[-1] - start)) > 1e-2                 # it moved
         assert launch.interrupt() is not None, launch.log()
     finally:

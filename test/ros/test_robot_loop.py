@@ -45,10 +45,13 @@ class States:
         self.names = list(SIA.joint_names)
         random.Random(4).shuffle(self.names)
         self.extra = True                   # a joint that is not in the chain, ignored
+        self.sent = 0                       # messages the node's subscription was matched for
 
     def _publish(self):
         if self.q is None:
             return
+        if self.publisher.get_subscription_count() > 0:
+            self.sent += 1
         index = [SIA.joint_names.index(n) for n in self.names]
         msg = JointState(name=self.names + (["gripper_finger"] if self.extra else []),
                          position=[float(self.q[i]) for i in index]
@@ -89,9 +92,11 @@ def random_clear_state(rng, near=None, spread=None):
 
 
 def publish_state(client, states, q):
-    """Publish q on joint_states and let the node receive it."""
+    """Publish q on joint_states until ten messages have gone out to the node's subscription
+    (the answers' seed_source then shows whether the node took it)."""
     states.q = np.array(q, dtype=float)
-    wait_for(lambda: False, 0.3, client.spin)
+    sent = states.sent
+    assert wait_for(lambda: states.sent >= sent + 10, 30.0, client.spin), "joint_states unheard"
 
 
 def solve(client, target, **fields):
@@ -166,8 +171,12 @@ def test_a_stale_state_falls_back_and_the_answer_says_so(loop):
     publish_state(client, states, SIA.home)
     assert solve(client, SIA.fk(SIA.home)).seed_source == "joint_states"
     states.q = None                                    # the driver stops publishing
-    wait_for(lambda: False, STATE_TIMEOUT + 0.5, client.spin)
-    response = solve(client, SIA.fk(SIA.home))
+    # solves until the node takes the state as stale (joint_state_timeout), bounded
+    answers = []
+    assert wait_for(lambda: answers.append(solve(client, SIA.fk(SIA.home)))
+                    or answers[-1].seed_source != "joint_states", 10 * STATE_TIMEOUT,
+                    client.spin), "the state never went stale"
+    response = answers[-1]
     assert response.success, response.message
     assert response.seed_source in ("last trajectory", "mid-range")
 
@@ -176,10 +185,13 @@ def test_a_state_missing_a_chain_joint_is_not_used_and_is_logged_by_name(loop):
     process, client, _, _, states = loop
     states.names = [n for n in SIA.joint_names if n != "joint_e"]
     states.q = SIA.home.copy()
-    wait_for(lambda: False, STATE_TIMEOUT + 0.5, client.spin)
     try:
-        assert solve(client, SIA.fk(SIA.home)).seed_source != "joint_states"
-        assert "lacks joint 'joint_e'" in process.log()
+        # until the node has said so (the log names the joint), then past any earlier state
+        assert wait_for(lambda: "lacks joint 'joint_e'" in process.log(), 30.0, client.spin)
+        answers = []
+        assert wait_for(lambda: answers.append(solve(client, SIA.fk(SIA.home)))
+                        or answers[-1].seed_source != "joint_states", 10 * STATE_TIMEOUT,
+                        client.spin), "a state without joint_e was used"
     finally:
         states.names = list(SIA.joint_names)
         random.Random(4).shuffle(states.names)
@@ -281,7 +293,7 @@ def test_an_approach_goes_around_an_obstacle_placed_between(loop):
     from pso_ik_interfaces.msg import CollisionObject
     from pso_ik_ros.core.collision import WORLD, Capsule, Element
 
-    _, client, plan_client, _, states = loop
+    process, client, plan_client, _, states = loop
     ros_node = client.node
     reach = np.array([0.0, 0.7, 0.0, 0.9, 0.0, 0.6, 0.0])
     state, first = reach.copy(), reach.copy()
@@ -314,8 +326,10 @@ def test_an_approach_goes_around_an_obstacle_placed_between(loop):
     publisher = ros_node.create_publisher(CollisionObject,
                                           f"{NAMESPACE}/pso_ik/collision_objects", 10)
     assert wait_for(lambda: publisher.get_subscription_count() > 0, 10.0, client.spin)
+    added = process.log().count("collision object 'ball' added")
     publisher.publish(collision_object("ball", [sphere(centre, radius)]))
-    wait_for(lambda: False, 0.5, client.spin)
+    assert wait_for(lambda: process.log().count("collision object 'ball' added") > added, 30.0,
+                    client.spin), process.log()
     try:
         answer = plan(client, plan_client, targets)
         status, trajectory = answer.status, answer.trajectory
@@ -329,8 +343,10 @@ def test_an_approach_goes_around_an_obstacle_placed_between(loop):
         assert world.clearance(pos)[0].min() >= MARGIN - 1e-3
         assert "around an obstacle" in status.message
     finally:
+        removed = process.log().count("collision object 'ball' removed")
         publisher.publish(CollisionObject(id="ball", operation=CollisionObject.REMOVE))
-        wait_for(lambda: False, 0.3, client.spin)
+        assert wait_for(lambda: process.log().count("collision object 'ball' removed")
+                        > removed, 30.0, client.spin), process.log()
         ros_node.destroy_publisher(publisher)
 
 
@@ -375,6 +391,21 @@ def cell(ros_node, tmp_path_factory):
     controller.stop()
 
 
+def settled(client, received, count=10):
+    """The arm's state once the controller's last ``count`` joint_states are all the same
+    (bounded wait)."""
+    start = len(received)
+    assert wait_for(lambda: len(received) >= start + count and all(
+        np.array_equal(r, received[-1]) for r in received[-count:]), 30.0, client.spin), \
+        "the arm never came to rest"
+    return received[-1].copy()
+
+
+def arrives(client, received, q, tolerance=1e-4):
+    """True once the controller's joint_states are within tolerance [rad] of q (bounded)."""
+    return wait_for(lambda: np.max(np.abs(received[-1] - q)) <= tolerance, 30.0, client.spin)
+
+
 def test_execute_moves_the_arm_to_the_last_point(cell):
     _, client, plan_client, _, received = cell
     start = received[-1].copy()
@@ -384,9 +415,8 @@ def test_execute_moves_the_arm_to_the_last_point(cell):
     status = answer.status
     assert status.executed and status.execution_error_code == 0, status.execution_message
     assert status.seed_source == "joint_states"
-    wait_for(lambda: False, 0.3, client.spin)
     last = np.array(answer.trajectory.points[-1].positions)
-    assert np.max(np.abs(received[-1] - last)) <= 1e-4
+    assert arrives(client, received, last), received[-1] - last
     assert np.array_equal(np.array(answer.trajectory.points[0].positions), start) or \
         np.max(np.abs(np.array(answer.trajectory.points[0].positions) - start)) < 1e-12
 
@@ -402,17 +432,18 @@ def test_cancelling_the_goal_stops_the_arm_short_of_the_last_point(cell):
                                   feedback_callback=lambda f: feedback.append(f.feedback))
     assert wait_for(goal.done, 30.0, client.spin) and goal.result().accepted
     handle = goal.result()
-    assert wait_for(lambda: any(f.stage == "executing" for f in feedback), 60.0, client.spin)
-    wait_for(lambda: False, 1.0, client.spin)
+    # the arm is on its way (the controller's own feedback says it moved), then the cancel
+    assert wait_for(lambda: any(f.stage == "executing" and np.max(np.abs(
+        np.array(f.actual.positions) - start)) > 1e-3 for f in feedback), 60.0, client.spin)
     cancel = handle.cancel_goal_async()
     assert wait_for(cancel.done, 10.0, client.spin)
     result = handle.get_result_async()
     assert wait_for(result.done, 30.0, client.spin)
     assert result.result().status == GoalStatus.STATUS_CANCELED
-    wait_for(lambda: False, 0.3, client.spin)
-    first = received[-1].copy()
-    wait_for(lambda: False, 0.5, client.spin)
-    assert np.max(np.abs(received[-1] - first)) < 1e-9             # stopped
+    first = settled(client, received)
+    count = len(received)
+    assert wait_for(lambda: len(received) >= count + 25, 30.0, client.spin)
+    assert np.max(np.abs(np.array(received[count:]) - first)) < 1e-9   # stopped, and stays
     last = np.array(result.result().result.trajectory.points[-1].positions)
     assert np.max(np.abs(received[-1] - last)) > 1e-3               # short of the end
     executing = [f for f in feedback if f.stage == "executing"]
@@ -431,14 +462,13 @@ def test_after_a_cancel_the_next_path_starts_where_the_arm_stopped(cell):
         path=path_message(out, "base_link", stamps=stamps), execute=True),
         feedback_callback=lambda f: None)
     assert wait_for(goal.done, 30.0, client.spin) and goal.result().accepted
-    wait_for(lambda: False, 2.0, client.spin)
+    assert wait_for(lambda: np.max(np.abs(received[-1] - home)) > 1e-3, 60.0, client.spin)
     handle = goal.result()
     cancel = handle.cancel_goal_async()
     assert wait_for(cancel.done, 10.0, client.spin)
     result = handle.get_result_async()
     assert wait_for(result.done, 30.0, client.spin)
-    wait_for(lambda: False, 0.3, client.spin)
-    stopped = received[-1].copy()
+    stopped = settled(client, received)
     assert np.max(np.abs(stopped - home)) > 1e-3                    # it had moved
     response = solve(client, SIA.fk(stopped))                       # a solve between
     assert response.success and response.seed_source == "joint_states", response.message
@@ -449,8 +479,7 @@ def test_after_a_cancel_the_next_path_starts_where_the_arm_stopped(cell):
     q, t, _, _ = trajectory_arrays(answer.trajectory)
     assert np.max(np.abs(q[0] - stopped)) < 1e-6 and t[0] == 0.0     # from where it stopped
     check_path_part(answer.trajectory, back)
-    wait_for(lambda: False, 0.3, client.spin)
-    assert np.max(np.abs(received[-1] - q[-1])) <= 1e-4
+    assert arrives(client, received, q[-1]), received[-1] - q[-1]
 
 
 def test_with_a_controller_but_no_joint_states_nothing_is_sent(cell, ros_node, tmp_path):
