@@ -1,15 +1,21 @@
 """Compare trajectory timings on our IK paths: toppra, ruckig, our own numpy spline.
 
-    .venv-core/bin/pip install ruckig && .venv-core/bin/python scripts/compare_timing.py
+    .venv-core/bin/pip install ruckig==0.19.4
+    .venv-core/bin/python scripts/compare_timing.py --output docs/timing-comparison.md
 
-Prints the markdown table of docs/timing.md. Every timing is checked the way the controller
-replays it: the quintic Hermite spline through the points with their velocities and
-accelerations, sampled at 256 instants per segment.
+Prints the markdown page docs/timing.md quotes (``--output`` writes it, its command on the first
+line). Every timing is checked the way the controller replays it: the quintic Hermite spline
+through the points with their velocities and accelerations, sampled at 256 instants per segment.
 """
+import argparse
+import shlex
+import sys
 import time
+from importlib.metadata import version
 
 import numpy as np
 
+from pso_ik_ros.bench.common import emit, machine_line, run_time_line
 from pso_ik_ros.core import IkSolver, circle_path, line_path, load_robot, square_path
 from pso_ik_ros.core.timing import sample_quintic, time_parameterize
 
@@ -42,7 +48,20 @@ def check(q, times, vel, acc, vmax, amax):
     return np.max(np.abs(v) / vmax), np.max(np.abs(a) / amax)
 
 
+DESCRIPTION = """SIA20D, limits `robot.max_velocity` and `robot.max_acceleration` of
+`config/sia20d.yaml`; joint paths from `IkSolver(load_robot("sia20d"), rng=0).solve` of each pose
+of `square_path`, `circle_path`, `line_path` (default sizes, from `robot.fk(robot.home)`), seeded
+with the previous answer (`robot.home` for the first). Peaks are measured on the quintic Hermite
+spline through the points with their velocities and accelerations (what
+joint_trajectory_controller interpolates), 256 samples per segment. Run time: one call after a
+warm-up (imports)."""
+
+
 def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--output", default="", help="also write the report here")
+    args = parser.parse_args()
+    started = time.perf_counter()
     robot = load_robot("sia20d")
     vmax, amax = robot.max_velocity, robot.max_acceleration
     solver = IkSolver(robot, rng=0)
@@ -50,7 +69,11 @@ def main():
     rows = []
     for name, path in (("square", square_path(start)), ("circle", circle_path(start)),
                        ("line", line_path(start))):
-        q = np.array([r.q for r in solver.solve_path(path, seed=robot.home)])
+        q, previous = [], robot.home     # greedy tracking: each pose seeded with the last
+        for target in path:
+            previous = solver.solve(target, seed=previous).q
+            q.append(previous)
+        q = np.array(q)
         zero = np.zeros_like(q)
         for method in ("toppra", "spline"):
             time_parameterize(q, vmax, amax, method=method)                # warm (imports)
@@ -72,12 +95,16 @@ def main():
             stretch = max(1.0, vr, np.sqrt(ar))
             rows.append((name, len(q), label + " + quintic stretch", times[-1] * stretch, run,
                          vr / stretch, ar / stretch**2))
-    print("| path | points | method | duration [s] | run time [ms] | peak v / v_max | "
-          "peak a / a_max |")
-    print("|---|---|---|---|---|---|---|")
+    command = " ".join(["python scripts/compare_timing.py", *map(shlex.quote, sys.argv[1:])])
+    text = [f"`{command}`", "", f"{machine_line()}; toppra {version('toppra')}, ruckig "
+            f"{version('ruckig')}", "", DESCRIPTION, "",
+            "| path | points | method | duration [s] | run time [ms] | peak v / v_max | "
+            "peak a / a_max |", "|---|---|---|---|---|---|---|"]
     for name, n, method, duration, run, vr, ar in rows:
-        print(f"| {name} | {n} | {method} | {duration:.3f} | {run * 1e3:.1f} | {vr:.4f} | "
-              f"{ar:.4f} |")
+        text.append(f"| {name} | {n} | {method} | {duration:.3f} | {run * 1e3:.1f} | {vr:.4f} | "
+                    f"{ar:.4f} |")
+    text += ["", run_time_line(time.perf_counter() - started)]
+    emit("\n".join(text) + "\n", args.output)
 
 
 if __name__ == "__main__":
