@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Time the first start of the kernels in fresh processes, each with its own NUMBA_CACHE_DIR
-(the shared cache beside the package is never touched), and print a markdown table:
+(the shared cache beside the package is never touched), and print a markdown table (the page
+``--output`` writes, its command on the first line, as the benches' pages):
 
-    .venv-core/bin/python scripts/cold_start.py [--robot sda20d] > docs/cold-start.md
+    .venv-core/bin/python scripts/cold_start.py --robot sda20d --output docs/cold-start.md
 
 (a) cold cache, stage "solve" alone, then one default solve (IkSolver with the default preset
     and a collision model, as the node's ``~/solve_ik``): process start to the first answer;
@@ -14,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -59,10 +61,13 @@ def run(robot: str, stages: str, cache: str) -> dict:
 
 
 def main() -> int:
+    from pso_ik_ros.bench.common import emit, machine_line, run_time_line
     from pso_ik_ros.core.warmup import STAGES
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robot", default="sda20d")
+    parser.add_argument("--output", default="", help="also write the report here")
     args = parser.parse_args()
+    started = time.perf_counter()
     every = ",".join(STAGES)
     rows = []
     with tempfile.TemporaryDirectory() as solve_cache, \
@@ -71,20 +76,25 @@ def main() -> int:
         rows.append(("cold", "all", run(args.robot, every, all_cache)))
         rows.append(("warm", "solve", run(args.robot, "solve", all_cache)))
         rows.append(("warm", "all", run(args.robot, every, all_cache)))
-    print(f"Robot {args.robot}, {os.cpu_count()} cores; one fresh process per row, "
-          f"NUMBA_CACHE_DIR a new temporary directory for the cold rows.\n")
-    print("| cache | stages warmed | " + " | ".join(f"{s} [s] (signatures)" for s in STAGES)
-          + " | first default solve answered [s from process start] | compiled in that solve "
-          "| process [s] |")
-    print("|---|---|" + "---|" * len(STAGES) + "---|---|---|")
+    command = " ".join(["python scripts/cold_start.py", *map(shlex.quote, sys.argv[1:])])
+    text = [f"`{command}`", "", machine_line(), "",
+            f"Robot {args.robot}, {os.cpu_count()} cores; one fresh process per row, "
+            "NUMBA_CACHE_DIR a new temporary directory for the cold rows.", "",
+            "| cache | stages warmed | " + " | ".join(f"{s} [s] (signatures)" for s in STAGES)
+            + " | first default solve answered [s from process start] | compiled in that solve "
+            "| process [s] |",
+            "|---|---|" + "---|" * len(STAGES) + "---|---|---|"]
     for cache, which, r in rows:
         cells = [f"{r['stages'][s][0]:.1f} ({r['stages'][s][1]})" if s in r["stages"] else "-"
                  for s in STAGES]
-        print(f"| {cache} | {which} | " + " | ".join(cells)
-              + f" | {r['first_solve']:.1f} | {r['compiled_in_solve']} | {r['process']:.1f} |")
-    print(f"\nimports and robot loading: {rows[0][2]['imported']:.1f} s (cold), "
-          f"{rows[2][2]['imported']:.1f} s (warm). \"first default solve answered\" includes the "
-          "stages of its row; with every stage, the solve comes after all of them.")
+        text.append(f"| {cache} | {which} | " + " | ".join(cells)
+                    + f" | {r['first_solve']:.1f} | {r['compiled_in_solve']} | "
+                    f"{r['process']:.1f} |")
+    text += ["", f"imports and robot loading: {rows[0][2]['imported']:.1f} s (cold), "
+             f"{rows[2][2]['imported']:.1f} s (warm). \"first default solve answered\" includes "
+             "the stages of its row; with every stage, the solve comes after all of them.", "",
+             run_time_line(time.perf_counter() - started)]
+    emit("\n".join(text) + "\n", args.output)
     return 0
 
 
