@@ -1,6 +1,17 @@
 #!/usr/bin/env bash
-# Regenerates every table and figure under docs/ (about 17 minutes on 2 cores). Run it on a quiet
-# machine: the times are wall-clock.
+# Regenerates every generated page under docs/ (each one's first line is the command that wrote
+# it) and every figure: the paper's tables and sweeps, peers, modes, paths, collision distances,
+# avoidance, the robot in the loop, latency, stress, the first start, trajectory timing, and the
+# parameter tables. Not docs/demo-output.md: that is the demo's output on a fresh clone, captured
+# from CI (`CI=true bash .ci/run`). Run it on a quiet machine: the times are wall-clock.
+#
+# Time: the pages record 365 s (about 6 minutes) of it, the sum of peers.md's, modes.md's and
+# paths.md's "Run time" lines (60 + 100 + 18 s), the stress pages' wall times (17 + 43 + 13 s),
+# cold-start.md's four processes (74 s) and the per-run times of results-*.md and sweep/ (40 s).
+# On top of that, unmeasured: setting up the three venvs on a first run and compiling the kernels
+# once (45 s in docs/demo-output.md), and the pages that record no run time: loop.md, latency.md,
+# latency-timeout.md, avoidance.md, collision-distances.md, timing-comparison.md,
+# random-poses-*.md, the plots, and the start-up of every node the ROS benches launch.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
 cd "$ROOT"
@@ -23,19 +34,37 @@ done
 $B --robot sia20d --preset paper --runs 5 --seed 100 --set inertia_min=0.0 --no-progress --output docs/sweep/reading-w-floor-0.md > /dev/null
 $B --robot sia20d --preset paper --runs 5 --seed 100 --set inertia_min=0.4 --no-progress --output docs/sweep/reading-w-floor-0.4.md > /dev/null
 $B --robot sia20d --preset paper --runs 5 --seed 100 --set random_coefficients=scalar --no-progress --output docs/sweep/reading-scalar-r.md > /dev/null
+# Cartesian paths: the planner against greedy tracking.
+$B paths --no-progress --output docs/paths.md
+# The first start: kernels compiled in fresh processes, each with its own empty numba cache.
+.venv-core/bin/python scripts/cold_start.py --robot sda20d --output docs/cold-start.md > /dev/null
+# Trajectory timing: toppra against ruckig (the version docs/timing.md describes) and our spline.
+.venv-core/bin/pip install -q ruckig==0.19.4
+.venv-core/bin/python scripts/compare_timing.py --output docs/timing-comparison.md > /dev/null
 # Against the peers (TRAC-IK, Robotics Toolbox ik_LM, ikpy, pyswarms) on the same targets, in one run.
 bash scripts/setup_peers.sh
 .venv-peers/bin/pso-ik-bench peers --no-progress --output docs/peers.md --plot docs/figures/peers.png
-# Redundancy modes against TRAC-IK's solve types, same targets, seeds and budgets (about 2 min).
+# Redundancy modes against TRAC-IK's solve types, same targets, seeds and budgets.
 .venv-peers/bin/pso-ik-bench modes --no-progress --output docs/modes.md --plot docs/figures/modes.png
-# Cartesian paths: the planner against greedy tracking.
-$B paths --no-progress --output docs/paths.md
 # Our capsule distances against coal on the same primitives.
 .venv-peers/bin/pso-ik-bench collision --output docs/collision-distances.md
-# Collision avoidance off against on: 500 targets a row, paths around a box, and 200 requests
-# through the node over DDS (the ROS venv).
+# Through the node over DDS (the ROS venv), on loopback, in a domain of this run's own.
 bash scripts/setup_ros.sh
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$((1 + $$ % 100))}
+# Collision avoidance off against on: 500 targets a row, paths around a box, 200 requests.
 .venv/bin/pso-ik-bench avoidance --node 200 --output docs/avoidance.md
+# First start, Path to controller and tracking, with the mock controller.
 .venv/bin/pso-ik-bench loop --output docs/loop.md
+# SolveIK round trips against an rclpy echo server; then a 10 ms timeout against its floor.
+.venv/bin/pso-ik-latency --robot all --output docs/latency.md > /dev/null
+.venv/bin/pso-ik-latency --robot all --targets 50 --hard 20 --timeout 0.01 --path-poses 0 --output docs/latency-timeout.md > /dev/null
+# Fuzzed input, load and memory (each starts its own node, exits non-zero on a crash or a lost
+# or wrong answer).
+.venv/bin/pso-ik-stress --seed 0 --output docs/stress-fuzz.md fuzz --requests 10000 --paths 500
+.venv/bin/pso-ik-stress --seed 0 --output docs/stress-load.md load --clients 4 --requests 500 --path-poses 2000
+.venv/bin/pso-ik-stress --seed 0 --output docs/stress-memory.md memory --solves 10000
+# The parameter tables (docs/parameters.md and README.md's) from pso_ik_ros/params.py.
+.venv/bin/python -m pso_ik_ros.params --update
 # What ~/collision_markers holds, drawn offline (the SDA20D at home, a table and a ball).
 .venv/bin/python scripts/render_collision_markers.py docs/figures/collision_markers.png
