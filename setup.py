@@ -22,7 +22,7 @@ setup(
                       "numba>=0.60"],
     extras_require={
         "test": ["pytest"],
-        # pso-ik-bench peers (pso_ik_ros/bench/peers.py): the solvers we compare with; versions
+        # pso-ik-bench peers (pso_ik_ros/bench/peers/): the solvers we compare with; versions
         # measured
         "peers": ["pytracik>=0.0.3", "roboticstoolbox-python>=1.5.0", "ikpy>=4.2.1",
                   "pyswarms>=1.3.0",

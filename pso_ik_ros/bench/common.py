@@ -1,13 +1,16 @@
 """What several benchmarks share: the robots, the success tolerances, the paper's square, the
-line that names the machine a table was measured on, percentiles, the ROS domain, and how a
-report is printed and written."""
+line that names the machine a table was measured on, percentiles, medians and timings, the ROS
+domain, the command-line lists, progress, and how a report is printed and written."""
 from __future__ import annotations
 
 import math
 import os
 import platform
+import statistics
+import sys
+import time
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
@@ -54,6 +57,22 @@ def percentiles_ms(values: Sequence[float], qs: Sequence[float] = PERCENTILES) -
     return [float(v) for v in np.percentile(np.asarray(values, dtype=float) * 1e3, qs)]
 
 
+def finite_median(values: Iterable[float | None]) -> float:
+    """The median of the finite values (None and NaN left out); NaN when none is left."""
+    values = [v for v in values if v is not None and np.isfinite(v)]
+    return float(np.median(values)) if values else math.nan
+
+
+def median_time(function: Callable[[], object], repeats: int) -> float:
+    """The median wall time (time.perf_counter) of ``repeats`` calls of ``function`` [s]."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
 def domain_id(requested: int | None, default: int) -> int:
     """The ROS domain of a run: ``requested``, else the environment's ROS_DOMAIN_ID, else
     ``default``; set in this process's environment for the nodes and children it starts."""
@@ -66,6 +85,29 @@ def domain_id(requested: int | None, default: int) -> int:
 def tail(text: str, lines: int) -> str:
     """The last ``lines`` lines of a log."""
     return "\n".join(text.splitlines()[-lines:])
+
+
+def progress(text: str) -> None:
+    """One progress line on stderr, ``[HH:MM:SS] text`` (the report goes to stdout)."""
+    print(f"[{time.strftime('%H:%M:%S')}] {text}", file=sys.stderr, flush=True)
+
+
+def progress_bar(iterable: Iterable, desc: str, unit: str, show: bool = True) -> Iterable:
+    """``iterable`` behind a tqdm bar on stderr when ``show``, else as it is."""
+    if not show:
+        return iterable
+    from tqdm import tqdm
+    return tqdm(iterable, desc=desc, unit=unit, file=sys.stderr)
+
+
+def names(parser, what: str, text: str, known: Sequence[str], required: bool = False) -> list:
+    """The comma-separated names in ``text``; ``parser.error`` when one is not in ``known``
+    (or, ``required``, when there is none)."""
+    chosen = [name for name in text.split(",") if name]
+    unknown = [name for name in chosen if name not in known]
+    if unknown or (required and not chosen):
+        parser.error(f"unknown {what} {', '.join(unknown)}; choose from {', '.join(known)}")
+    return chosen
 
 
 def emit(report: str, output: str) -> None:

@@ -44,7 +44,7 @@ def test_our_solver_on_three_targets_gives_one_row_per_solver_robot_and_set(tmp_
         robots=["sia20d"], solvers=["default", "urdf-moved", "missing", "mute"], targets=3,
         slow_targets=1, square_poses=3, seed=0,
         factories={"urdf-moved": urdf_adaptor(move_second_joint),
-                   "missing": lambda *args: peers._import("no_such_ik_module", "no-such-ik"),
+                   "missing": lambda *args: peers.import_peer("no_such_ik_module", "no-such-ik"),
                    "mute": urdf_adaptor()})           # our FK, never an answer
     assert [(r.solver, r.targets) for r in rows] == [
         (s, t) for t in peers.TARGET_SETS for s in ("default", "urdf-moved", "missing", "mute")]
@@ -101,7 +101,7 @@ def test_the_module_imports_without_the_peers():
     for module in ("pytracik", "roboticstoolbox", "ikpy", "pyswarms"):
         if importlib.util.find_spec(module) is None:
             with pytest.raises(peers.Unavailable):
-                peers._import(module, module)
+                peers.import_peer(module, module)
 
 
 def dh_fk(q, d, alpha):
