@@ -25,7 +25,7 @@ def test_a_small_loop_run_reports_every_figure(tmp_path):
     starts, result, used, notes = loop.measure(settings, domain, str(tmp_path))
     assert used == domain
     assert not loop.failed(starts, result), (result.problem, [s.problem for s in starts])
-    text = loop.report(starts, result, settings, "pso-ik-bench loop --cold 0 --warm 1",
+    text = loop.markdown(starts, result, settings, "pso-ik-bench loop --cold 0 --warm 1",
                        domain, ("0", "0"), "today", notes)
     output = tmp_path / "loop.md"
     output.write_text(text)
