@@ -40,7 +40,7 @@ def test_small_run_over_real_dds(tmp_path):
     text = output.read_text()
     assert text in run.stdout                       # --output writes what is printed
     # the report's PASS means only: no response lost, no process died, every server ready
-    # (bench.latency._failed); the figures are checked row by row below
+    # (bench.latency.failed); the figures are checked row by row below
     nothing_lost_none_died_all_ready = "Result: **PASS**" in text
     assert nothing_lost_none_died_all_ready and "Machine: " in text
     assert f"--targets {TARGETS}" in text and f"ROS_DOMAIN_ID={domain}" in text
