@@ -11,10 +11,10 @@ import sys
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if argv and argv[0] == "peers":              # pso-ik-bench peers ...: bench/peers.py
+    if argv and argv[0] == "peers":              # pso-ik-bench peers ...: bench/peers/
         from . import peers
         return peers.main(argv[1:])
-    if argv and argv[0] == "paths":              # pso-ik-bench paths ...: bench/paths.py
+    if argv and argv[0] == "paths":              # pso-ik-bench paths ...: bench/paths/
         from . import paths
         return paths.main(argv[1:])
     if argv and argv[0] == "collision":          # pso-ik-bench collision: bench/collision.py
@@ -26,7 +26,7 @@ def main(argv=None) -> int:
     if argv and argv[0] == "modes":              # pso-ik-bench modes ...: bench/modes.py
         from . import modes
         return modes.main(argv[1:])
-    if argv and argv[0] == "loop":               # pso-ik-bench loop ...: bench/loop.py
+    if argv and argv[0] == "loop":               # pso-ik-bench loop ...: bench/loop/
         from . import loop
         return loop.main(argv[1:])
     from . import paper
