@@ -40,3 +40,8 @@ def test_median_time_is_the_median_of_the_calls(monkeypatch):
         clock[0] += next(durations)
     monkeypatch.setattr(common.time, "perf_counter", lambda: clock[0])
     assert common.median_time(call, 5) == 3.0
+
+
+def test_tail_keeps_the_last_lines():
+    assert common.tail("a\nb\nc\n", 2) == "b\nc"
+    assert common.tail("a", 5) == "a"
