@@ -23,6 +23,7 @@ def test_a_small_run_reports_every_table(tmp_path):
         for tracker in TRACKERS:
             row = [line for line in lines if line.startswith(f"| sda20d | {family} | {tracker} |")]
             assert len(row) == 1 and row[0].count("|") == 11, row
+            assert row[0].split("|")[4].strip().endswith("/1"), row     # completed, of 1 case
     assert "| sda20d | constructed: graph completes 100 % |" in text
     assert "| sda20d | circle: graph's largest step <= greedy's (+ 1e-9 rad) |" in text
     cell = r" [0-9.]+( \(incomplete\))? \|"
