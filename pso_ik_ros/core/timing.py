@@ -136,7 +136,7 @@ def time_parameterize(q: np.ndarray, max_velocity: np.ndarray, max_acceleration:
 
     # Guard: the controller's quintic between the points must keep the limits, not only the grid.
     # (toppra's acceleration next to the rest states at the ends is what the quintic misses
-    # most: about 17 % of stretch on our paths, docs/timing.md)
+    # most)
     v_ratio, a_ratio = _peak_ratios(q, times, vel, acc, vlim, alim)
     # (a margin of 1e-4 covers what the samples miss between them)
     stretch = max(1.0, v_ratio * (1 + 1e-4), np.sqrt(a_ratio * (1 + 1e-4)))

@@ -106,7 +106,9 @@ def markdown(runs: Sequence[RobotRun], settings: Settings, domain: int, command:
     notes = [n for run in runs for n in run.notes]
     out += [*(f"- {n}" if "\n" not in n else f"- {n.splitlines()[0]}\n\n```\n"
               + "\n".join(n.splitlines()[1:]) + "\n```" for n in notes), ""]
-    out += ["Result: **" + ("FAIL" if failed else "PASS") + "**"]
+    out += ["Result: **" + ("FAIL" if failed else "PASS") + "** (PASS: no response lost, no "
+            "process died, every server ready; the timeout rows above say met or NOT met on "
+            "their own)"]
     return "\n".join(out) + "\n"
 
 
