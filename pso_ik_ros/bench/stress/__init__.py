@@ -38,7 +38,7 @@ from .load import load_requests, run_load
 from .memory import rss_kib, run_memory
 from .paths import PathCase, PathFuzzer, check_path, check_trajectory, long_path, path_refusal
 from .report import NodeDied, Report, Tally, percentiles_ms, tally_rows
-from .requests import (IkRequest, RequestFuzzer, Workspace, _xyzw, check_response,
+from .requests import (IkRequest, RequestFuzzer, Workspace, quaternion_xyzw, check_response,
                        quaternion_refusal, request_refusal, target_matrix)
 from .settings import (DEFAULT_DOMAIN_ID, FUZZ_SETTINGS, LOAD_SETTINGS, MEMORY_SETTINGS,
                        NODE_NAME, ROBOT, NodeSettings)
@@ -47,7 +47,7 @@ __all__ = ["main", "run_fuzz", "run_load", "run_memory", "NodeLink", "PathTraffi
            "RequestChecker", "final_check", "pump_requests", "solve_home", "load_requests",
            "rss_kib", "PathCase", "PathFuzzer", "check_path", "check_trajectory", "long_path",
            "path_refusal", "NodeDied", "Report", "Tally", "percentiles_ms", "tally_rows",
-           "IkRequest", "RequestFuzzer", "Workspace", "_xyzw", "check_response",
+           "IkRequest", "RequestFuzzer", "Workspace", "quaternion_xyzw", "check_response",
            "quaternion_refusal", "request_refusal", "target_matrix", "DEFAULT_DOMAIN_ID",
            "FUZZ_SETTINGS", "LOAD_SETTINGS", "MEMORY_SETTINGS", "NODE_NAME", "ROBOT",
            "NodeSettings"]

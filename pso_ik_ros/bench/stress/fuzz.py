@@ -9,7 +9,7 @@ from .link import NodeLink, PathTraffic, RequestChecker, final_check, pump_reque
 from .paths import PathFuzzer
 from .report import P50_P99, TALLY_HEADER, NodeDied, Report, percentiles_ms, tally_rows
 from .requests import RequestFuzzer
-from .settings import FUZZ_SETTINGS, NodeSettings, _robot
+from .settings import FUZZ_SETTINGS, NodeSettings, stress_robot
 
 
 def run_fuzz(node, namespace: str, process, settings: NodeSettings = FUZZ_SETTINGS, *,
@@ -17,7 +17,7 @@ def run_fuzz(node, namespace: str, process, settings: NodeSettings = FUZZ_SETTIN
              progress=None) -> Report:
     """``requests`` fuzzed SolveIK requests and ``paths`` malformed Paths (plus one valid Path
     per ten malformed ones), interleaved, on a node already started with ``settings``."""
-    robot = _robot()
+    robot = stress_robot()
     rng = np.random.default_rng(seed)
     req_rng, path_rng = rng.spawn(2)
     fuzzer = RequestFuzzer(robot, settings, req_rng)

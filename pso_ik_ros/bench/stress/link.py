@@ -8,7 +8,7 @@ from typing import Callable, Iterable
 
 from .paths import PathCase, check_path
 from .report import NodeDied, Report, Tally
-from .requests import IkRequest, _xyzw, check_response
+from .requests import IkRequest, quaternion_xyzw, check_response
 from .settings import REFUSED
 
 
@@ -287,7 +287,7 @@ def final_check(link: NodeLink, process, robot, settings, report: Report) -> Non
         if response is None:
             answer = "no answer within 30 s"
         else:
-            request = IkRequest("final", tuple(target[:3, 3]), _xyzw(target),
+            request = IkRequest("final", tuple(target[:3, 3]), quaternion_xyzw(target),
                                 list(robot.home), None, target)
             problems = check_response(robot, settings, request, response)
             answer = "solved, checked by FK" if response.success and not problems else \

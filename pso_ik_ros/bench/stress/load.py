@@ -13,8 +13,8 @@ import numpy as np
 from .link import NodeLink, RequestChecker, final_check, pump_requests, solve_home
 from .paths import PathCase, check_path, long_path, path_refusal
 from .report import P50_P99, TALLY_HEADER, Report, Tally, percentiles_ms, tally_rows
-from .requests import IkRequest, RequestFuzzer, Workspace, _xyzw
-from .settings import LOAD_SETTINGS, NodeSettings, _robot
+from .requests import IkRequest, RequestFuzzer, Workspace, quaternion_xyzw
+from .settings import LOAD_SETTINGS, NodeSettings, stress_robot
 
 
 @dataclass
@@ -46,7 +46,7 @@ def load_requests(robot, settings, rng, n: int, client: int) -> list[IkRequest]:
             target, category = space.beyond_reach(rng, 1.05, 3.0), "beyond_reach"
         else:
             target, category = space.impossible(rng), "impossible"
-        request = fuzzer.make(category, target[:3, 3], _xyzw(target), [])
+        request = fuzzer.make(category, target[:3, 3], quaternion_xyzw(target), [])
         request.ident = client * 1_000_000 + i
         out.append(request)
     return out
@@ -76,7 +76,7 @@ def _load_client(job: LoadJob, ready, go, results) -> None:
         ready.put(job.index)
         if not go.wait(120):
             raise RuntimeError("no start signal")
-        robot = _robot()
+        robot = stress_robot()
         requests = load_requests(robot, job.settings, np.random.default_rng(job.seed),
                                  job.requests, job.index)
         checker = RequestChecker(robot, job.settings, None)
@@ -124,7 +124,7 @@ def _load_phase(link: NodeLink, process, settings, *, clients, requests, seed, w
     if path_case is not None:
         # A Path starts from the node's last solution: make it the home pose, where the long
         # Path starts, so that its outcome does not depend on the clients' last request.
-        if solve_home(link, _robot()) is None:
+        if solve_home(link, stress_robot()) is None:
             report.problem("no answer to the home solve before the long Path")
         link.path_pub.publish(path_case.msg)
         path_info = {"sent": time.monotonic()}
@@ -187,7 +187,7 @@ def run_load(node, namespace: str, process, settings: NodeSettings = LOAD_SETTIN
     """Phase 1: ``clients`` processes x ``requests`` mixed requests. Phase 2: the same while a
     ``path_poses`` Path (published just before the clients start) is solved by the node."""
     from ...conversions import path_message
-    robot = _robot()
+    robot = stress_robot()
     link = NodeLink(node, namespace)
     link.wait_ready(60.0)
     report = Report(f"LOAD: {clients} client processes x {requests} requests"

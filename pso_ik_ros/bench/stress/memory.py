@@ -8,8 +8,8 @@ import numpy as np
 from ...launching import wait_for
 from .link import NodeLink, RequestChecker, final_check, pump_requests
 from .report import P50_P99, NodeDied, Report, Tally, percentiles_ms
-from .requests import RequestFuzzer, Workspace, _xyzw
-from .settings import MEMORY_SETTINGS, NodeSettings, _robot
+from .requests import RequestFuzzer, Workspace, quaternion_xyzw
+from .settings import MEMORY_SETTINGS, NodeSettings, stress_robot
 
 
 # the node's last warm-up line, logged when its background stages are loaded (logger
@@ -31,7 +31,7 @@ def run_memory(node, namespace: str, process, settings: NodeSettings = MEMORY_SE
                max_growth_mib: float = 5.0, samples: int = 10, progress=None) -> Report:
     """RSS of the node before and after ``solves`` solves of reachable targets (after
     ``warmup`` solves that are not counted); growth above ``max_growth_mib`` fails."""
-    robot = _robot()
+    robot = stress_robot()
     link = NodeLink(node, namespace)
     link.wait_ready(60.0)
     pid = process.process.pid
@@ -46,7 +46,7 @@ def run_memory(node, namespace: str, process, settings: NodeSettings = MEMORY_SE
     def reachable(n, category):
         for _ in range(n):
             target, _ = space.reachable(rng)
-            yield fuzzer.make(category, target[:3, 3], _xyzw(target), [])
+            yield fuzzer.make(category, target[:3, 3], quaternion_xyzw(target), [])
 
     checker = RequestChecker(robot, settings, report)
     alive = lambda: process.process.poll() is None  # noqa: E731

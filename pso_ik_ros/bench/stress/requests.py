@@ -88,7 +88,8 @@ def _random_unit_quaternion(rng) -> np.ndarray:
     return q / np.linalg.norm(q)
 
 
-def _xyzw(matrix) -> tuple:
+def quaternion_xyzw(matrix) -> tuple:
+    """The rotation of a pose (4, 4) as a unit quaternion (x, y, z, w), geometry_msgs' order."""
     from ...core import quaternion_from_matrix
     w, x, y, z = quaternion_from_matrix(matrix)
     return (float(x), float(y), float(z), float(w))
@@ -219,7 +220,7 @@ class RequestFuzzer:
         seed: list = []
         if category == "reachable":
             target, q = space.reachable(rng)
-            position, orientation = target[:3, 3], _xyzw(target)
+            position, orientation = target[:3, 3], quaternion_xyzw(target)
             kind = rng.integers(3)
             seed = [] if kind == 0 else list(q) if kind == 1 else self.valid_seed()
         elif category == "near_workspace":
@@ -236,7 +237,7 @@ class RequestFuzzer:
             seed = self.valid_seed()
         elif category == "beyond_reach":
             target = space.beyond_reach(rng, 1.01, 1e6)
-            position, orientation = target[:3, 3], _xyzw(target)
+            position, orientation = target[:3, 3], quaternion_xyzw(target)
             seed = self.valid_seed()
         elif category == "huge_position":
             position = [rng.choice(HUGE) if rng.random() < 0.6 else self.any_float()
@@ -246,7 +247,7 @@ class RequestFuzzer:
             seed = self.valid_seed()
         elif category == "non_finite_target":
             target, _ = space.reachable(rng)
-            values = [*target[:3, 3], *_xyzw(target)]
+            values = [*target[:3, 3], *quaternion_xyzw(target)]
             for i in rng.choice(7, size=rng.integers(1, 4), replace=False):
                 values[i] = float(rng.choice([math.nan, math.inf, -math.inf]))
             position, orientation = values[:3], values[3:]
@@ -257,11 +258,11 @@ class RequestFuzzer:
             scale = float(rng.choice([0.0, -0.0, 5e-324, 1e-300, 1e-10, 1e-5, 0.5, 0.9, 0.949,
                                       0.951, 0.99, 1.0, 1.01, 1.049, 1.051, 1.5, 2.0, 1e10,
                                       1e154, 1e200, 1e308]))
-            orientation = tuple(scale * v for v in _xyzw(target))
+            orientation = tuple(scale * v for v in quaternion_xyzw(target))
             seed = self.valid_seed()
         elif category == "seed":
             target, _ = space.reachable(rng)
-            position, orientation = target[:3, 3], _xyzw(target)
+            position, orientation = target[:3, 3], quaternion_xyzw(target)
             seed = self.any_seed()
         else:                                           # arbitrary
             position = [self.any_float() for _ in range(3)]

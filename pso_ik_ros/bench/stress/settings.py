@@ -48,6 +48,7 @@ LOAD_SETTINGS = NodeSettings()       # the node as shipped (default preset)
 MEMORY_SETTINGS = NodeSettings()
 
 
-def _robot():
+def stress_robot():
+    """The robot every stress run drives (:data:`ROBOT`), loaded for the runs' own checks."""
     from ...core import load_robot
     return load_robot(ROBOT)

@@ -84,7 +84,7 @@ def test_the_response_check_catches_wrong_answers():
     fuzzer = stress.RequestFuzzer(SIA, stress.FUZZ_SETTINGS, np.random.default_rng(0))
     q = np.radians([20, 30, -10, 60, 15, -40, 5])
     target = SIA.fk(q)
-    request = fuzzer.make("reachable", target[:3, 3], stress._xyzw(target), [])
+    request = fuzzer.make("reachable", target[:3, 3], stress.quaternion_xyzw(target), [])
     def check(response, request=request):
         return stress.check_response(SIA, stress.FUZZ_SETTINGS, request, response)
 
@@ -100,7 +100,7 @@ def test_the_response_check_catches_wrong_answers():
     outside[3] = 3.0
     assert check(fake_response(False, "not solved", outside, 1.0, 1.0))   # outside the limits
     assert check(fake_response(False, "internal error: boom"))
-    bad = fuzzer.make("seed", target[:3, 3], stress._xyzw(target), [0.0] * 3)
+    bad = fuzzer.make("seed", target[:3, 3], stress.quaternion_xyzw(target), [0.0] * 3)
     def check_bad(response):
         return check(response, bad)
 
