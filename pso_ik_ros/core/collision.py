@@ -269,7 +269,7 @@ NO_COLLISION = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.ze
 
 def _urdf_shape(geometry, resolve, where: str, warnings: list) -> list[Capsule]:
     """The capsules of one URDF <geometry>, in its element's frame (before its <origin>)."""
-    from .urdf import _numbers
+    from .urdf import parse_numbers
     shape = next(iter(geometry), None)
     if shape is None:
         return []
@@ -279,11 +279,11 @@ def _urdf_shape(geometry, resolve, where: str, warnings: list) -> list[Capsule]:
         return [cylinder_capsule(float(shape.get("radius", "0")),
                                  float(shape.get("length", "0")))]
     if shape.tag == "box":
-        return box_capsules(_numbers(shape.get("size"), 3, (0, 0, 0), f"{where} box size",
+        return box_capsules(parse_numbers(shape.get("size"), 3, (0, 0, 0), f"{where} box size",
                                      "URDF"))
     if shape.tag == "mesh":
         filename = shape.get("filename", "")
-        scale = _numbers(shape.get("scale"), 3, (1, 1, 1), f"{where} mesh scale", "URDF")
+        scale = parse_numbers(shape.get("scale"), 3, (1, 1, 1), f"{where} mesh scale", "URDF")
         data = resolve(filename) if resolve is not None else None
         if data is None:
             warnings.append(f"{where}: mesh {filename!r} cannot be resolved; the link goes "
@@ -309,9 +309,9 @@ def collision_from_urdf(urdf_xml, robot, base_link: str, tip_link: str, resolve=
     Links fixed to a chain link (a gripper on the flange) join that link's body."""
     import xml.etree.ElementTree as ET
 
-    from .urdf import _joints_down_to, _origin
+    from .urdf import chain_joints, origin_transform
     root = ET.fromstring(urdf_xml)
-    path = _joints_down_to(root, base_link, tip_link, "URDF")
+    path = chain_joints(root, base_link, tip_link, "URDF")
     # each chain link's body, and its frame at q = 0 (the URDF's own convention)
     body, frame, moving = {base_link: 0}, {base_link: np.eye(4)}, 0
     for joint in path:
@@ -319,7 +319,7 @@ def collision_from_urdf(urdf_xml, robot, base_link: str, tip_link: str, resolve=
         if joint.get("type") != "fixed":
             moving += 1
         body[child] = moving
-        frame[child] = frame[parent] @ _origin(joint, "URDF")
+        frame[child] = frame[parent] @ origin_transform(joint, "URDF")
     # links hanging off the chain by fixed joints ride on their parent's body
     children = {}
     for joint in root.findall("joint"):
@@ -332,7 +332,7 @@ def collision_from_urdf(urdf_xml, robot, base_link: str, tip_link: str, resolve=
             if child in body or joint.get("type") != "fixed":
                 continue
             body[child] = body[link]
-            frame[child] = frame[link] @ _origin(joint, "URDF")
+            frame[child] = frame[link] @ origin_transform(joint, "URDF")
             stack.append(child)
     model = CollisionModel(robot, [])
     poses = model.body_poses(np.zeros(robot.dof))
@@ -350,7 +350,7 @@ def collision_from_urdf(urdf_xml, robot, base_link: str, tip_link: str, resolve=
                 continue
             where = f"link {name!r} <collision> {k}"
             shapes = _urdf_shape(geometry, resolve, where, warnings)
-            capsules += transformed(shapes, to_body @ _origin(collision, "URDF"))
+            capsules += transformed(shapes, to_body @ origin_transform(collision, "URDF"))
         if capsules:
             elements.append(Element(name, body[name], tuple(capsules)))
     names = {e.name for e in elements}
@@ -421,12 +421,12 @@ def collision_from_params(robot, params, source: str = "parameters") -> Collisio
     - ``robot.collision.disabled_pairs``: element names, two by two.
 
     :class:`.robot.ConfigError` names the field that is wrong."""
-    from .robot import ConfigError, _flatten, _FieldReader
-    flat = _flatten(params)
+    from .robot import ConfigError, flatten_parameters, FieldReader
+    flat = flatten_parameters(params)
     prefix = "robot.collision."
     if not any(key.startswith(prefix) for key in flat):
         return None
-    get = _FieldReader(flat, source)
+    get = FieldReader(flat, source)
     elements = []
     for name in get.names(prefix + "elements"):
         body = flat.get(f"{prefix}{name}.body")
@@ -462,10 +462,10 @@ def load_collision_model(robot, name_or_path):
     from pathlib import Path
 
     from .loading import read_ros_parameters, robot_file
-    from .robot import _flatten
+    from .robot import flatten_parameters
     params = read_ros_parameters(robot_file(name_or_path))
     if "robot_description" not in params:
-        return collision_from_params(robot, _flatten(params), str(name_or_path)), []
+        return collision_from_params(robot, flatten_parameters(params), str(name_or_path)), []
 
     def resolve(filename: str):
         path = filename[len("file://"):] if filename.startswith("file://") else filename

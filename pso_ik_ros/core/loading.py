@@ -9,7 +9,7 @@ import sysconfig
 from pathlib import Path
 from typing import Any
 
-from .robot import ConfigError, Robot, _flatten, robot_from_params
+from .robot import ConfigError, Robot, flatten_parameters, robot_from_params
 from .urdf import robot_from_description
 
 BUILTIN_ROBOTS = ("sia20d", "sda20d")
@@ -57,7 +57,7 @@ def load_robot(name_or_path: str | os.PathLike) -> Robot:
 
 def flat_parameters(name_or_path: str | os.PathLike) -> dict[str, Any]:
     """A robot file's parameters as ROS names them (``robot.dh.d``: [...], ...)."""
-    return _flatten(read_ros_parameters(robot_file(name_or_path)))
+    return flatten_parameters(read_ros_parameters(robot_file(name_or_path)))
 
 
 def read_ros_parameters(path: str | os.PathLike) -> dict[str, Any]:

@@ -146,8 +146,8 @@ class DHRobot(Robot):
 def robot_from_params(params: Mapping[str, Any], source: str = "parameters") -> DHRobot:
     """Build a :class:`DHRobot` from a nested ``robot`` mapping (params file) or from flat dotted
     ROS parameter names (``robot.dh.d``...), as the node has them."""
-    flat = _flatten(params)
-    get = _FieldReader(flat, source)
+    flat = flatten_parameters(params)
+    get = FieldReader(flat, source)
     names = get.names("robot.joint_names")
     n = len(names)
     max_acceleration = get.vector("robot.max_acceleration", n, default=None)
@@ -199,19 +199,22 @@ def _tool_transform(xyz, rpy) -> np.ndarray | None:
     return tool
 
 
-def _flatten(params: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+def flatten_parameters(params: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested parameters (a params file's ``robot: {dh: {d: [...]}}``) as ROS names them, flat
+    and dotted (``robot.dh.d``: [...]); flat ones come back as they are."""
     out: dict[str, Any] = {}
     for key, value in params.items():
         name = f"{prefix}{key}"
         if isinstance(value, Mapping):
-            out.update(_flatten(value, name + "."))
+            out.update(flatten_parameters(value, name + "."))
         else:
             out[name] = value
     return out
 
 
-class _FieldReader:
-    """Reads typed fields from flat parameters; every error names the field."""
+class FieldReader:
+    """Reads typed fields from flat parameters (:func:`flatten_parameters`); every error is a
+    :class:`ConfigError` naming ``source`` and the field."""
 
     _MISSING = object()
 
@@ -227,12 +230,14 @@ class _FieldReader:
         return value
 
     def string(self, key: str, default: Any = _MISSING) -> str:
+        """A non-empty string (``default`` when the field is absent)."""
         value = self._raw(key, default)
         if not isinstance(value, str) or not value:
             raise ConfigError(f"{self.source}: {key} must be a non-empty string, got {value!r}")
         return value
 
     def names(self, key: str) -> list[str]:
+        """A non-empty list of distinct non-empty names."""
         value = self._raw(key, self._MISSING)
         if (not isinstance(value, Sequence) or isinstance(value, str) or not value
                 or not all(isinstance(v, str) and v for v in value)):
@@ -244,6 +249,8 @@ class _FieldReader:
 
     def vector(self, key: str, n: int, default: Any = _MISSING,
                what: str = "one per robot.joint_names") -> np.ndarray | None:
+        """``n`` finite numbers as an array (``default`` when absent; ``what`` says what the
+        count means in the error)."""
         value = self._raw(key, default)
         if value is None or isinstance(value, np.ndarray):
             return value

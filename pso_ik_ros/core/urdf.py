@@ -15,7 +15,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .chain import PRISMATIC, REVOLUTE, Chain
-from .robot import ConfigError, Robot, _FieldReader, _flatten
+from .robot import ConfigError, FieldReader, Robot, flatten_parameters
 from .rotations import matrix_from_rpy, rpy_from_matrix
 
 # A continuous joint has no limits in URDF; the solver needs a box, and one turn covers every
@@ -54,14 +54,14 @@ def robot_from_urdf(urdf_xml: str | bytes, base_link: str, tip_link: str, *,
         if link not in links:
             raise ConfigError(f"{source}: {role} {link!r} is not a link of the URDF (links: "
                               f"{', '.join(str(x) for x in links)})")
-    path = _joints_down_to(root, base_link, tip_link, source)
+    path = chain_joints(root, base_link, tip_link, source)
 
     joint_names, kinds, axes, lower, upper, velocity, after = [], [], [], [], [], [], []
     # fixed: the product of fixed joints since the last moving one
     base, fixed = None, np.eye(4)
     for joint in path:
         jname, jtype = joint.get("name"), joint.get("type")
-        origin = fixed @ _origin(joint, source)
+        origin = fixed @ origin_transform(joint, source)
         if jtype == "fixed":
             fixed = origin
             continue
@@ -102,13 +102,15 @@ def robot_from_urdf(urdf_xml: str | bytes, base_link: str, tip_link: str, *,
 def robot_from_description(params: Mapping[str, Any], source: str = "parameters") -> Robot:
     """A Robot from ROS parameters ``robot_description`` (the URDF text), ``base_link`` and
     ``tip_link`` (nested or flat mapping, as a params file or the node has them)."""
-    get = _FieldReader(_flatten(params), source)
+    get = FieldReader(flatten_parameters(params), source)
     return robot_from_urdf(get.string("robot_description"), get.string("base_link"),
                            get.string("tip_link"), source=f"{source}: robot_description")
 
 
-def _joints_down_to(root: ET.Element, base_link: str, tip_link: str, source: str) -> list:
-    """The joint elements from base_link down to tip_link, in order."""
+def chain_joints(root: ET.Element, base_link: str, tip_link: str, source: str) -> list:
+    """The <joint> elements of a URDF's root from base_link down to tip_link, in order;
+    ConfigError (naming ``source``) when a joint lacks its links or the tip is not below the
+    base."""
     parent_joint: dict[str, ET.Element] = {}
     for joint in root.findall("joint"):
         name = joint.get("name")
@@ -135,7 +137,10 @@ def _joints_down_to(root: ET.Element, base_link: str, tip_link: str, source: str
     return path[::-1]
 
 
-def _numbers(text: str | None, count: int, default: tuple, what: str, source: str) -> np.ndarray:
+def parse_numbers(text: str | None, count: int, default: tuple, what: str,
+                  source: str) -> np.ndarray:
+    """``count`` finite numbers from a URDF attribute's text (``default`` when it is absent);
+    ConfigError naming ``source`` and ``what`` otherwise."""
     if text is None:
         return np.array(default, dtype=float)
     parts = text.split()
@@ -149,22 +154,23 @@ def _numbers(text: str | None, count: int, default: tuple, what: str, source: st
     return np.array(values)
 
 
-def _origin(joint: ET.Element, source: str) -> np.ndarray:
-    """The joint's <origin> as a (4, 4) transform [m]; identity when absent."""
+def origin_transform(joint: ET.Element, source: str) -> np.ndarray:
+    """The <origin> of a <joint> (or of a link's <collision>) as a (4, 4) transform [m];
+    identity when absent."""
     element = joint.find("origin")
     get = (lambda key: None) if element is None else element.get
     what = f"joint {joint.get('name')!r} <origin"
     transform = np.eye(4)
-    transform[:3, :3] = matrix_from_rpy(*_numbers(get("rpy"), 3, (0, 0, 0), what + " rpy>",
-                                                  source))
-    transform[:3, 3] = _numbers(get("xyz"), 3, (0, 0, 0), what + " xyz>", source)
+    transform[:3, :3] = matrix_from_rpy(*parse_numbers(get("rpy"), 3, (0, 0, 0),
+                                                       what + " rpy>", source))
+    transform[:3, 3] = parse_numbers(get("xyz"), 3, (0, 0, 0), what + " xyz>", source)
     return transform
 
 
 def _axis(joint: ET.Element, source: str) -> np.ndarray:
     element = joint.find("axis")
     text = None if element is None else element.get("xyz")
-    axis = _numbers(text, 3, (1, 0, 0), f"joint {joint.get('name')!r} <axis xyz>", source)
+    axis = parse_numbers(text, 3, (1, 0, 0), f"joint {joint.get('name')!r} <axis xyz>", source)
     length = float(np.linalg.norm(axis))
     if length < 1e-9:
         raise ConfigError(f"{source}: joint {joint.get('name')!r} has a zero <axis xyz={text!r}>")
@@ -178,8 +184,8 @@ def _limits(joint: ET.Element, jtype: str, source: str) -> tuple[float, float, f
     get = (lambda key: None) if limit is None else limit.get
     velocity = None
     if get("velocity") is not None:
-        velocity = float(_numbers(get("velocity"), 1, (), f"joint {name!r} <limit velocity>",
-                                  source)[0])
+        velocity = float(parse_numbers(get("velocity"), 1, (),
+                                       f"joint {name!r} <limit velocity>", source)[0])
         if velocity < 0:
             raise ConfigError(f"{source}: joint {name!r} <limit velocity={velocity}> is negative")
         velocity = velocity or None                  # 0: not given (the URDF writer's placeholder)
@@ -188,7 +194,7 @@ def _limits(joint: ET.Element, jtype: str, source: str) -> tuple[float, float, f
     if get("lower") is None or get("upper") is None:
         raise ConfigError(f"{source}: {jtype} joint {name!r} has no limits: it needs "
                           f"<limit lower=... upper=...> (or type continuous)")
-    lower, upper = (float(_numbers(get(k), 1, (), f"joint {name!r} <limit {k}>", source)[0])
+    lower, upper = (float(parse_numbers(get(k), 1, (), f"joint {name!r} <limit {k}>", source)[0])
                     for k in ("lower", "upper"))
     if lower > upper:
         raise ConfigError(f"{source}: joint {name!r} has lower limit {lower} > upper limit "
