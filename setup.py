@@ -39,7 +39,7 @@ setup(
         "console_scripts": [
             "pso-ik-bench = pso_ik_ros.bench.cli:main",
             "pso-ik-urdf = pso_ik_ros.urdf_cli:main",
-            "pso-ik-collision-matrix = pso_ik_ros.core.collision:main",
+            "pso-ik-collision-matrix = pso_ik_ros.collision_cli:main",
             "pso_ik_node = pso_ik_ros.node:main",
             "pso_ik_demo = pso_ik_ros.demo:main",
             "mock_joint_trajectory_controller = pso_ik_ros.mock_controller:main",

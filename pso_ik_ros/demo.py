@@ -212,7 +212,7 @@ def ball_on_the_forearm(robot, params_file, node, client, spin) -> bool:
     from shape_msgs.msg import SolidPrimitive
 
     from .conversions import matrix_to_pose
-    from .core.collision import load_collision_model
+    from .core.collision_sources import load_collision_model
     from .launching import wait_for
     model, _ = load_collision_model(robot, params_file)
     if model is None or robot.home is None:

@@ -20,7 +20,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_msgs.msg import String
 
 from .core import ConfigError, robot_from_params, robot_from_urdf
-from .core.collision import CollisionModel, collision_from_params, collision_from_urdf, \
+from .core.collision import CollisionModel
+from .core.collision_sources import collision_from_params, collision_from_urdf, \
     srdf_disabled_pairs
 from .core.loading import flat_parameters
 from .params import BY_NAME

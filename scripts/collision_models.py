@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from pso_ik_ros.core import load_robot
-from pso_ik_ros.core.collision import (Capsule, CollisionModel, Element, collision_from_urdf,
-                                       srdf_disabled_pairs, transformed)
+from pso_ik_ros.core.collision import Capsule, CollisionModel, Element, transformed
+from pso_ik_ros.core.collision_sources import collision_from_urdf, srdf_disabled_pairs
 from pso_ik_ros.core.urdf import robot_from_urdf
 
 SIA_SIGNS = np.array([1, 1, 1, -1, -1, -1, 1.0])   # URDF joint = sign * DH joint

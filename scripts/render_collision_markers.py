@@ -21,7 +21,8 @@ from visualization_msgs.msg import Marker
 from pso_ik_interfaces.msg import CollisionObject
 from pso_ik_ros.conversions import collision_object_capsules
 from pso_ik_ros.core import flat_parameters, load_robot, matrix_from_quaternion
-from pso_ik_ros.core.collision import WORLD, Element, collision_from_params
+from pso_ik_ros.core.collision import WORLD, Element
+from pso_ik_ros.core.collision_sources import collision_from_params
 from pso_ik_ros.markers import collision_markers
 from pso_ik_ros.world import object_element_name
 

@@ -28,7 +28,8 @@ import time
 import numpy as np
 
 from ..core import IkSolver, load_robot
-from ..core.collision import WORLD, Element, box_capsules, collision_from_params, transformed
+from ..core.collision import WORLD, Element, box_capsules, transformed
+from ..core.collision_sources import collision_from_params
 from ..core.loading import flat_parameters
 from ..core.planner import plan_path, segment_clearance
 from ..core.targets import random_configurations

@@ -1,19 +1,19 @@
-"""Collision geometry of a robot, ROS-free: each link a set of capsules (a segment with a
-radius; a sphere is a capsule whose segment has zero length) in its own frame.
+"""Collision geometry of a robot and its model, ROS-free: each link a set of capsules (a
+segment with a radius; a sphere is a capsule whose segment has zero length) in its own frame.
 
 The solver (:class:`.solver.IkSolver`) and the planner keep their answers at least a margin
 clear of every checked pair; world obstacles (``body`` WORLD) join a model through
 :meth:`CollisionModel.with_obstacles`.
 
-- From URDF ``<collision>``: ``sphere``; ``cylinder`` (a capsule along its axis, as long as the
-  cylinder, which it contains); ``box`` (capsules along its longest axis, side by side, that
-  cover it); ``mesh`` (STL, ASCII or binary, read with numpy: the bounding capsule along the
-  principal axis of its vertices).
+- Shapes as capsules: a sphere; a cylinder (a capsule along its axis, as long as the cylinder,
+  which it contains); a box (capsules along its longest axis, side by side, that cover it); a
+  point cloud such as a mesh's vertices (the bounding capsule along its principal axis).
+- Where a robot's geometry comes from (URDF, STL, SRDF, ``robot.collision`` parameters, a robot
+  file) is :mod:`.collision_sources`'s.
 - Units: metres.
 """
 from __future__ import annotations
 
-import struct
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,25 +83,6 @@ def box_capsule_count(size) -> int:
     _, u, w = sorted((float(v) for v in size), reverse=True)
     nu, nw = _box_grid(u, w)
     return nu * nw
-
-
-def read_stl(data: bytes) -> np.ndarray:
-    """The triangles' vertices (3 T, 3) [file units] of an STL file, ASCII or binary; ValueError
-    when it is neither."""
-    if data[:5].lower() == b"solid" and b"facet" in data[:1024]:
-        words = data.split()
-        vertices = [words[i + 1:i + 4] for i, w in enumerate(words) if w == b"vertex"]
-        if not vertices:
-            raise ValueError("ASCII STL without vertices")
-        return np.array(vertices, dtype=float)
-    if len(data) < 84:
-        raise ValueError(f"not an STL file ({len(data)} bytes)")
-    (count,) = struct.unpack_from("<I", data, 80)
-    if len(data) < 84 + 50 * count:
-        raise ValueError(f"binary STL: {count} triangles announced, {len(data)} bytes")
-    records = np.frombuffer(data, dtype=np.dtype([("normal", "<f4", 3), ("v", "<f4", (3, 3)),
-                                                  ("attr", "<u2")]), count=count, offset=84)
-    return records["v"].reshape(-1, 3).astype(float)
 
 
 def bounding_capsule(points: np.ndarray) -> Capsule:
@@ -267,106 +248,6 @@ NO_COLLISION = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.ze
                 np.zeros(0, np.int64), np.zeros(0, np.int64))
 
 
-def _urdf_shape(geometry, resolve, where: str, warnings: list) -> list[Capsule]:
-    """The capsules of one URDF <geometry>, in its element's frame (before its <origin>)."""
-    from .urdf import parse_numbers
-    shape = next(iter(geometry), None)
-    if shape is None:
-        return []
-    if shape.tag == "sphere":
-        return [Capsule.sphere(np.zeros(3), float(shape.get("radius", "0")))]
-    if shape.tag == "cylinder":
-        return [cylinder_capsule(float(shape.get("radius", "0")),
-                                 float(shape.get("length", "0")))]
-    if shape.tag == "box":
-        return box_capsules(parse_numbers(shape.get("size"), 3, (0, 0, 0), f"{where} box size",
-                                     "URDF"))
-    if shape.tag == "mesh":
-        filename = shape.get("filename", "")
-        scale = parse_numbers(shape.get("scale"), 3, (1, 1, 1), f"{where} mesh scale", "URDF")
-        data = resolve(filename) if resolve is not None else None
-        if data is None:
-            warnings.append(f"{where}: mesh {filename!r} cannot be resolved; the link goes "
-                            f"without this geometry")
-            return []
-        try:
-            vertices = read_stl(data) * scale
-        except ValueError as exc:
-            warnings.append(f"{where}: mesh {filename!r} is not a readable STL ({exc}); the "
-                            f"link goes without this geometry")
-            return []
-        return [bounding_capsule(vertices)]
-    warnings.append(f"{where}: <{shape.tag}> is not a URDF geometry; skipped")
-    return []
-
-
-def collision_from_urdf(urdf_xml, robot, base_link: str, tip_link: str, resolve=None,
-                        disabled=()) -> tuple[CollisionModel, list[str]]:
-    """The collision model of the chain base_link -> tip_link of a URDF, for ``robot`` (the
-    same chain, :func:`.urdf.robot_from_urdf`), and the warnings met (meshes that cannot be
-    resolved or read: those links go without that geometry). ``resolve(filename)`` returns a
-    mesh file's bytes, or None (``package://`` paths need the caller's package lookup).
-    Links fixed to a chain link (a gripper on the flange) join that link's body."""
-    import xml.etree.ElementTree as ET
-
-    from .urdf import chain_joints, origin_transform
-    root = ET.fromstring(urdf_xml)
-    path = chain_joints(root, base_link, tip_link, "URDF")
-    # each chain link's body, and its frame at q = 0 (the URDF's own convention)
-    body, frame, moving = {base_link: 0}, {base_link: np.eye(4)}, 0
-    for joint in path:
-        parent, child = joint.find("parent").get("link"), joint.find("child").get("link")
-        if joint.get("type") != "fixed":
-            moving += 1
-        body[child] = moving
-        frame[child] = frame[parent] @ origin_transform(joint, "URDF")
-    # links hanging off the chain by fixed joints ride on their parent's body
-    children = {}
-    for joint in root.findall("joint"):
-        children.setdefault(joint.find("parent").get("link"), []).append(joint)
-    stack = list(body)
-    while stack:
-        link = stack.pop()
-        for joint in children.get(link, []):
-            child = joint.find("child").get("link")
-            if child in body or joint.get("type") != "fixed":
-                continue
-            body[child] = body[link]
-            frame[child] = frame[link] @ origin_transform(joint, "URDF")
-            stack.append(child)
-    model = CollisionModel(robot, [])
-    poses = model.body_poses(np.zeros(robot.dof))
-    warnings, elements = [], []
-    for element in root.findall("link"):
-        name = element.get("name")
-        if name not in body:
-            continue
-        # URDF link frame -> its body's frame, constant: compare them at q = 0
-        to_body = np.linalg.inv(poses[body[name]]) @ frame[name]
-        capsules = []
-        for k, collision in enumerate(element.findall("collision")):
-            geometry = collision.find("geometry")
-            if geometry is None:
-                continue
-            where = f"link {name!r} <collision> {k}"
-            shapes = _urdf_shape(geometry, resolve, where, warnings)
-            capsules += transformed(shapes, to_body @ origin_transform(collision, "URDF"))
-        if capsules:
-            elements.append(Element(name, body[name], tuple(capsules)))
-    names = {e.name for e in elements}
-    kept = [pair for pair in disabled if set(pair) <= names]
-    return CollisionModel(robot, elements, kept), warnings
-
-
-def srdf_disabled_pairs(srdf_xml: str) -> list[tuple[str, str]]:
-    """The link pairs of an SRDF's ``<disable_collisions link1= link2=/>`` (MoveIt's
-    ``robot_description_semantic``)."""
-    import xml.etree.ElementTree as ET
-    root = ET.fromstring(srdf_xml)
-    return [(e.get("link1"), e.get("link2")) for e in root.iter("disable_collisions")
-            if e.get("link1") and e.get("link2")]
-
-
 def collision_matrix(model: CollisionModel, samples: int = 1000, seed: int = 0,
                      home=None) -> dict[str, list[tuple[str, str]]]:
     """Which checked element pairs are in contact at ``home`` (default mid-range), in every
@@ -407,106 +288,3 @@ def _pair_contacts(model: CollisionModel, q: np.ndarray, names) -> np.ndarray:
     hit = np.zeros(len(names), bool)
     np.logical_or.at(hit, np.array(owner, dtype=int), out < 0.0)
     return hit
-
-
-def collision_from_params(robot, params, source: str = "parameters") -> CollisionModel | None:
-    """The collision model of a DH robot from its ``robot.collision`` parameters (nested or
-    flat, as a params file or the node has them), or None when there are none:
-
-    - ``robot.collision.elements``: element names;
-    - ``robot.collision.<name>.body``: 0 for the base (fixed), j for the body moved by joints
-      0 .. j - 1 (the frame of joint j before it moves; n: the tool frame);
-    - ``robot.collision.<name>.capsules``: 7 numbers a capsule, ax ay az bx by bz radius [m],
-      in that body's frame (a == b: a sphere);
-    - ``robot.collision.disabled_pairs``: element names, two by two.
-
-    :class:`.robot.ConfigError` names the field that is wrong."""
-    from .robot import ConfigError, flatten_parameters, FieldReader
-    flat = flatten_parameters(params)
-    prefix = "robot.collision."
-    if not any(key.startswith(prefix) for key in flat):
-        return None
-    get = FieldReader(flat, source)
-    elements = []
-    for name in get.names(prefix + "elements"):
-        body = flat.get(f"{prefix}{name}.body")
-        if isinstance(body, bool) or not isinstance(body, int) or not 0 <= body <= robot.dof:
-            raise ConfigError(f"{source}: {prefix}{name}.body must be an integer 0 .. "
-                              f"{robot.dof}, got {body!r}")
-        values = flat.get(f"{prefix}{name}.capsules")
-        if not isinstance(values, (list, tuple)) or not values or len(values) % 7:
-            raise ConfigError(f"{source}: {prefix}{name}.capsules must hold 7 numbers a capsule "
-                              f"(ax ay az bx by bz radius [m]), got {values!r}")
-        numbers = get.vector(f"{prefix}{name}.capsules", len(values),
-                             what="7 a capsule").reshape(-1, 7)
-        if np.any(numbers[:, 6] < 0):
-            raise ConfigError(f"{source}: {prefix}{name}.capsules has a negative radius")
-        elements.append(Element(name, body, tuple(Capsule(row[:3], row[3:6], float(row[6]))
-                                                  for row in numbers)))
-    pairs = flat.get(prefix + "disabled_pairs", [])
-    if not isinstance(pairs, (list, tuple)) or len(pairs) % 2:
-        raise ConfigError(f"{source}: {prefix}disabled_pairs must hold element names two by "
-                          f"two, got {pairs!r}")
-    try:
-        return CollisionModel(robot, elements, list(zip(pairs[::2], pairs[1::2])))
-    except ValueError as exc:
-        raise ConfigError(f"{source}: robot.collision: {exc}") from exc
-
-
-def load_collision_model(robot, name_or_path):
-    """The robot's own collision model from the same file :func:`.loading.load_robot` reads: the
-    ``robot.collision`` section of a DH file, or a URDF's ``<collision>`` elements (meshes by
-    absolute or ``file://`` path; the SRDF of ``robot_description_semantic``, if any), with the
-    warnings met. (None, []) when the file has no geometry."""
-    import os
-    from pathlib import Path
-
-    from .loading import read_ros_parameters, robot_file
-    from .robot import flatten_parameters
-    params = read_ros_parameters(robot_file(name_or_path))
-    if "robot_description" not in params:
-        return collision_from_params(robot, flatten_parameters(params), str(name_or_path)), []
-
-    def resolve(filename: str):
-        path = filename[len("file://"):] if filename.startswith("file://") else filename
-        try:
-            return Path(path).read_bytes() if os.path.isabs(path) else None
-        except OSError:
-            return None
-    srdf = params.get("robot_description_semantic") or ""
-    model, warnings = collision_from_urdf(params["robot_description"], robot,
-                                          params["base_link"], params["tip_link"], resolve,
-                                          srdf_disabled_pairs(srdf) if srdf else ())
-    return (model if model.elements else None), warnings
-
-
-def main(argv=None) -> int:
-    """pso-ik-collision-matrix ROBOT [--samples N] [--seed S]: the element pairs of a robot's
-    collision model (a built-in name or a params file) in contact at home, always or never over
-    random configurations, and a ``disabled_pairs`` line for the pairs always or never in
-    contact, as MoveIt Setup Assistant suggests them."""
-    import argparse
-    import sys
-
-    from .loading import load_robot
-    parser = argparse.ArgumentParser(prog="pso-ik-collision-matrix",
-                                     description=main.__doc__.split("\n")[0])
-    parser.add_argument("robot", help="sia20d, sda20d or a params file")
-    parser.add_argument("--samples", type=int, default=1000)
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
-    robot = load_robot(args.robot)
-    model, warnings = load_collision_model(robot, args.robot)
-    for warning in warnings:
-        print(f"warning: {warning}", file=sys.stderr)
-    if model is None:
-        print(f"{args.robot}: no collision geometry", file=sys.stderr)
-        return 1
-    matrix = collision_matrix(model, args.samples, args.seed, robot.home)
-    print(f"# {args.robot}: {len(model.elements)} elements, {len(model.pairs)} pairs checked, "
-          f"{args.samples} random configurations (seed {args.seed})")
-    for what, pairs in matrix.items():
-        print(f"{what}: " + (", ".join(f"{a}-{b}" for a, b in pairs) or "none"))
-    suggested = matrix["always"] + matrix["never"]
-    print("disabled_pairs: [" + ", ".join(f"{a}, {b}" for a, b in suggested) + "]")
-    return 0

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from pso_ik_ros.core.approach import ApproachRefused, plan_approach
-from pso_ik_ros.core.collision import WORLD, Capsule, Element, load_collision_model
+from pso_ik_ros.core.collision import WORLD, Capsule, Element
+from pso_ik_ros.core.collision_sources import load_collision_model
 from pso_ik_ros.core.loading import load_robot
 from pso_ik_ros.core.timing import sample_quintic
 

@@ -5,8 +5,8 @@ import pytest
 
 from pso_ik_ros.bench.avoidance import line
 from pso_ik_ros.core import IkSolver, load_robot
-from pso_ik_ros.core.collision import (WORLD, Capsule, Element, box_capsules,
-                                       collision_from_params, transformed)
+from pso_ik_ros.core.collision import WORLD, Capsule, Element, box_capsules, transformed
+from pso_ik_ros.core.collision_sources import collision_from_params
 from pso_ik_ros.core.loading import flat_parameters
 from pso_ik_ros.core.planner import PlannerParams, plan_path, segment_clearance
 from pso_ik_ros.core.targets import random_configurations
@@ -291,7 +291,7 @@ def test_a_path_whose_last_tool_point_is_inside_a_ball_fails_at_that_pose_naming
 
 
 def test_the_collision_matrix_command_lists_pairs_and_suggests_disabled_ones(capsys):
-    from pso_ik_ros.core.collision import main
+    from pso_ik_ros.collision_cli import main
     assert main(["sda20d", "--samples", "200"]) == 0
     out = capsys.readouterr().out
     assert "57 pairs checked" in out

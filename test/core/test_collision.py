@@ -7,7 +7,8 @@ import pytest
 
 from pso_ik_ros.core import kernels
 from pso_ik_ros.core.collision import (Capsule, bounding_capsule, box_capsules,
-                                       cylinder_capsule, read_stl, transformed)
+                                       cylinder_capsule, transformed)
+from pso_ik_ros.core.collision_sources import read_stl
 
 
 def _brute(a0, a1, b0, b1, samples=801):
@@ -215,7 +216,7 @@ def test_a_configuration_through_the_obstacle_is_named_with_its_depth():
 
 import xml.etree.ElementTree as ET  # noqa: E402
 
-from pso_ik_ros.core.collision import collision_from_urdf, srdf_disabled_pairs  # noqa: E402
+from pso_ik_ros.core.collision_sources import collision_from_urdf, srdf_disabled_pairs  # noqa: E402
 from pso_ik_ros.core.rotations import axis_angle_matrix, matrix_from_rpy  # noqa: E402
 from pso_ik_ros.core.urdf import robot_from_urdf, urdf_from_robot  # noqa: E402
 
@@ -330,7 +331,7 @@ def test_the_collision_matrix_lists_pairs_in_contact_always_never_and_at_home():
 
 def test_a_dh_robots_collision_section_is_read_and_bad_fields_are_named():
     from pso_ik_ros.core import ConfigError
-    from pso_ik_ros.core.collision import collision_from_params
+    from pso_ik_ros.core.collision_sources import collision_from_params
     params = {"robot": {"collision": {
         "elements": ["table", "forearm", "wrist"],
         "table": {"body": 0, "capsules": [0.0, 0.0, -0.05, 0.0, 0.0, -0.05, 0.3]},
@@ -353,3 +354,4 @@ def test_a_dh_robots_collision_section_is_read_and_bad_fields_are_named():
     bad["robot"]["collision"]["disabled_pairs"] = ["a", "ghost"]
     with pytest.raises(ConfigError, match="unknown element 'ghost'"):
         collision_from_params(SIA, bad)
+

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from pso_ik_ros.core import IkSolver, kernels, load_robot, warmup
-from pso_ik_ros.core.collision import collision_from_params
+from pso_ik_ros.core.collision_sources import collision_from_params
 from pso_ik_ros.core.loading import flat_parameters
 from pso_ik_ros.core.modes import MODES
 from pso_ik_ros.core.planner import plan_path
@@ -63,7 +63,7 @@ def test_stage_solve_alone_is_all_a_default_solve_needs():
     code = (
         "import numpy as np\n"
         "from pso_ik_ros.core import IkSolver, load_robot, warmup\n"
-        "from pso_ik_ros.core.collision import collision_from_params\n"
+        "from pso_ik_ros.core.collision_sources import collision_from_params\n"
         "from pso_ik_ros.core.loading import flat_parameters\n"
         "robot = load_robot('sda20d')\n"
         "model = collision_from_params(robot, flat_parameters('sda20d'))\n"

@@ -17,9 +17,9 @@ from pso_ik_interfaces.srv import PlanPath, SolveIK
 from pso_ik_ros.conversions import matrix_to_pose, path_message
 from pso_ik_ros.core import (IkSolver, flat_parameters, line_path, matrix_from_quaternion,
                              robot_from_urdf)
-from pso_ik_ros.core.collision import (WORLD, Capsule, Element, box_capsules,
-                                       collision_from_params, collision_from_urdf,
-                                       srdf_disabled_pairs, transformed)
+from pso_ik_ros.core.collision import WORLD, Capsule, Element, box_capsules, transformed
+from pso_ik_ros.core.collision_sources import (collision_from_params, collision_from_urdf,
+                                               srdf_disabled_pairs)
 from pso_ik_ros.core.loading import builtin_config_path
 from pso_ik_ros.core.planner import plan_path
 from pso_ik_ros.launching import wait_for

@@ -20,7 +20,7 @@ from pso_ik_interfaces.action import PlanCartesianPath
 from pso_ik_interfaces.srv import PlanPath, SolveIK
 from pso_ik_ros.conversions import matrix_to_pose, path_message
 from pso_ik_ros.core import line_path, pose_errors, sample_quintic
-from pso_ik_ros.core.collision import load_collision_model
+from pso_ik_ros.core.collision_sources import load_collision_model
 from pso_ik_ros.launching import ChildProcess, NodeProcess, ros_environment, wait_for
 
 from checks import SIA, collision_object, seconds, sphere

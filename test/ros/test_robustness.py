@@ -24,7 +24,8 @@ from pso_ik_ros import node as node_module
 from pso_ik_ros.conversions import matrix_to_pose, path_message
 from pso_ik_ros.core import (IkSolver, circle_path, flat_parameters, line_path, pose_errors,
                              square_path)
-from pso_ik_ros.core.collision import WORLD, Capsule, Element, collision_from_params
+from pso_ik_ros.core.collision import WORLD, Capsule, Element
+from pso_ik_ros.core.collision_sources import collision_from_params
 from pso_ik_ros.core.timing import time_parameterize, time_within_deviation
 from pso_ik_ros.launching import wait_for
 
