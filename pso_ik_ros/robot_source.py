@@ -10,16 +10,16 @@ the Node API: declaring robot.collision.<element>.* and waiting for the robot_de
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 from typing import Callable, NamedTuple
 
 import numpy as np
 import rclpy
+from ament_index_python.packages import get_package_share_directory
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from std_msgs.msg import String
 
-from .core import ConfigError, robot_from_params, robot_from_urdf
+from .core import ConfigError, collision_sources, robot_from_params, robot_from_urdf
 from .core.collision import CollisionModel
 from .core.collision_sources import collision_from_params, collision_from_urdf, \
     srdf_disabled_pairs
@@ -57,28 +57,12 @@ class LoadedRobot(NamedTuple):
     log: list                              # (severity, text): "info" or "warning"
 
 
-def resolve_mesh(filename: str) -> bytes | None:
-    """A URDF mesh's bytes: ``package://pkg/path`` through the ament index (the package's share
-    directory), ``file://`` and absolute paths as they are; None when it cannot be found or
-    read (the link then goes without that geometry, with a warning)."""
-    if filename.startswith("package://"):
-        package, _, relative = filename[len("package://"):].partition("/")
-        try:
-            from ament_index_python.packages import get_package_share_directory
-            path = os.path.join(get_package_share_directory(package), relative)
-        except (LookupError, OSError, ValueError):  # unknown package, no AMENT_PREFIX_PATH
-            return None
-    elif filename.startswith("file://"):
-        path = filename[len("file://"):]
-    elif os.path.isabs(filename):
-        path = filename
-    else:
-        return None
-    try:
-        with open(path, "rb") as f:
-            return f.read()
-    except OSError:
-        return None
+def resolve_mesh(filename: str) -> bytes:
+    """A URDF mesh's bytes by the core's resolver
+    (:func:`.core.collision_sources.resolve_mesh`) with ``package://`` looked up in the ament
+    index (the package's share directory); its MeshNotFound says why a mesh cannot be found
+    (the link then goes without that geometry, with a warning)."""
+    return collision_sources.resolve_mesh(filename, get_package_share_directory)
 
 
 def load_robot(values: dict, declare: Callable[[str, str, str], object],

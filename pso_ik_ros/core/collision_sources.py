@@ -1,8 +1,9 @@
 """Where a robot's collision model (:mod:`.collision`) comes from, ROS-free:
 
 - a URDF's ``<collision>`` elements (:func:`collision_from_urdf`): ``sphere``, ``cylinder``,
-  ``box``, and ``mesh``: an STL file (ASCII or binary, :func:`read_stl`) whose bytes the
-  caller's resolver gives;
+  ``box``, and ``mesh``: an STL file (ASCII or binary, :func:`read_stl`) found by
+  :func:`resolve_mesh` (``package://``, ``file://`` and absolute paths; the package lookup is
+  the caller's: the node passes the ament index's);
 - an SRDF's ``<disable_collisions>`` (:func:`srdf_disabled_pairs`);
 - a DH robot's ``robot.collision`` parameters (:func:`collision_from_params`);
 - a robot file of either kind, the one :func:`.loading.load_robot` reads
@@ -15,6 +16,8 @@ from __future__ import annotations
 import os
 import struct
 import xml.etree.ElementTree as ET
+from typing import Callable
+
 import numpy as np
 
 from .collision import (Capsule, CollisionModel, Element, bounding_capsule, box_capsules,
@@ -43,6 +46,40 @@ def read_stl(data: bytes) -> np.ndarray:
     return records["v"].reshape(-1, 3).astype(float)
 
 
+class MeshNotFound(LookupError):
+    """A URDF mesh file that cannot be found or read; the message says why."""
+
+
+def resolve_mesh(filename: str, find_package: Callable[[str], str] | None = None) -> bytes:
+    """The bytes of a URDF mesh file: ``package://<package>/<path>`` under
+    ``find_package(package)`` (that package's share directory; the node passes the ament
+    index's lookup, None knows no package), ``file://<path>`` and absolute paths as they are.
+
+    Raises :class:`MeshNotFound` saying why: no package lookup, an unknown package (the
+    lookup's LookupError, OSError or ValueError), a relative path, a file that cannot be read.
+    """
+    if filename.startswith("package://"):
+        package, _, relative = filename[len("package://"):].partition("/")
+        if find_package is None:
+            raise MeshNotFound(f"no package lookup was given to find package {package!r}")
+        try:
+            path = os.path.join(find_package(package), relative)
+        except (LookupError, OSError, ValueError) as exc:  # unknown package, no AMENT_PREFIX_PATH
+            reason = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+            raise MeshNotFound(f"the package lookup failed for {package!r}: {reason}") from exc
+    elif filename.startswith("file://"):
+        path = filename[len("file://"):]
+    elif os.path.isabs(filename):
+        path = filename
+    else:
+        raise MeshNotFound("not a package://, file:// or absolute path")
+    try:
+        with open(path, "rb") as f:
+            return f.read()
+    except OSError as exc:
+        raise MeshNotFound(f"{path}: {exc.strerror or exc}") from exc
+
+
 def _urdf_shape(geometry, resolve, where: str, warnings: list) -> list[Capsule]:
     """The capsules of one URDF <geometry>, in its element's frame (before its <origin>)."""
     shape = next(iter(geometry), None)
@@ -59,10 +96,14 @@ def _urdf_shape(geometry, resolve, where: str, warnings: list) -> list[Capsule]:
     if shape.tag == "mesh":
         filename = shape.get("filename", "")
         scale = parse_numbers(shape.get("scale"), 3, (1, 1, 1), f"{where} mesh scale", "URDF")
-        data = resolve(filename) if resolve is not None else None
+        why = ""
+        try:
+            data = resolve(filename) if resolve is not None else None
+        except MeshNotFound as exc:
+            data, why = None, f" ({exc})"
         if data is None:
             warnings.append(f"{where}: mesh {filename!r} cannot be resolved; the link goes "
-                            f"without this geometry")
+                            f"without this geometry{why}")
             return []
         try:
             vertices = read_stl(data) * scale
@@ -80,7 +121,8 @@ def collision_from_urdf(urdf_xml, robot, base_link: str, tip_link: str, resolve=
     """The collision model of the chain base_link -> tip_link of a URDF, for ``robot`` (the
     same chain, :func:`.urdf.robot_from_urdf`), and the warnings met (meshes that cannot be
     resolved or read: those links go without that geometry). ``resolve(filename)`` returns a
-    mesh file's bytes, or None (``package://`` paths need the caller's package lookup).
+    mesh file's bytes, or None, or raises :class:`MeshNotFound` saying why
+    (:func:`resolve_mesh` with the caller's package lookup); None reads no mesh.
     Links fixed to a chain link (a gripper on the flange) join that link's body."""
     root = ET.fromstring(urdf_xml)
     path = chain_joints(root, base_link, tip_link, "URDF")
@@ -181,25 +223,18 @@ def collision_from_params(robot, params, source: str = "parameters") -> Collisio
         raise ConfigError(f"{source}: robot.collision: {exc}") from exc
 
 
-def load_collision_model(robot, name_or_path):
+def load_collision_model(robot, name_or_path, find_package: Callable[[str], str] | None = None):
     """The robot's own collision model from the same file :func:`.loading.load_robot` reads: the
     ``robot.collision`` section of a DH file, or a URDF's ``<collision>`` elements (meshes by
-    absolute or ``file://`` path; the SRDF of ``robot_description_semantic``, if any), with the
+    :func:`resolve_mesh`: absolute or ``file://`` paths, ``package://`` ones through
+    ``find_package`` if given; the SRDF of ``robot_description_semantic``, if any), with the
     warnings met. (None, []) when the file has no geometry."""
-    from pathlib import Path
-
     params = read_ros_parameters(robot_file(name_or_path))
     if "robot_description" not in params:
         return collision_from_params(robot, flatten_parameters(params), str(name_or_path)), []
-
-    def resolve(filename: str):
-        path = filename[len("file://"):] if filename.startswith("file://") else filename
-        try:
-            return Path(path).read_bytes() if os.path.isabs(path) else None
-        except OSError:
-            return None
     srdf = params.get("robot_description_semantic") or ""
     model, warnings = collision_from_urdf(params["robot_description"], robot,
-                                          params["base_link"], params["tip_link"], resolve,
+                                          params["base_link"], params["tip_link"],
+                                          lambda filename: resolve_mesh(filename, find_package),
                                           srdf_disabled_pairs(srdf) if srdf else ())
     return (model if model.elements else None), warnings

@@ -355,3 +355,87 @@ def test_a_dh_robots_collision_section_is_read_and_bad_fields_are_named():
     with pytest.raises(ConfigError, match="unknown element 'ghost'"):
         collision_from_params(SIA, bad)
 
+
+# ------------------------------------------------------------------------------ meshes by name
+
+from pso_ik_ros.core.collision_sources import (MeshNotFound, load_collision_model,  # noqa: E402
+                                               resolve_mesh)
+
+
+def _stl_points(data):
+    """The vertices (3 T, 3) of a binary STL, read here with struct (not with read_stl)."""
+    (count,) = struct.unpack_from("<I", data, 80)
+    return np.array([struct.unpack_from("<9f", data, 84 + 50 * k + 12)
+                     for k in range(count)]).reshape(-1, 3)
+
+
+def _segment_distance(points, a, b):
+    """Each point's distance (P,) [m] from the segment a -> b, by numpy."""
+    ab = b - a
+    t = np.clip((points - a) @ ab / (ab @ ab), 0.0, 1.0)
+    return np.linalg.norm(points - (a + t[:, None] * ab), axis=1)
+
+
+def _package(tmp_path, name, files):
+    """A package's share directory holding ``files`` {relative path: bytes}, and a package
+    lookup that knows only it (name -> share directory, KeyError otherwise: as the ament
+    index's get_package_share_directory does)."""
+    share = tmp_path / "share" / name
+    for relative, data in files.items():
+        (share / relative).parent.mkdir(parents=True, exist_ok=True)
+        (share / relative).write_bytes(data)
+    return {name: str(share)}.__getitem__
+
+
+def test_the_mesh_resolver_reads_package_file_and_absolute_names_and_says_why_it_cannot(
+        tmp_path):
+    data = _binary_stl(_rod())
+    find = _package(tmp_path, "gripper", {"meshes/finger.stl": data})
+    path = tmp_path / "share" / "gripper" / "meshes" / "finger.stl"
+    assert resolve_mesh("package://gripper/meshes/finger.stl", find) == data
+    assert resolve_mesh(f"file://{path}") == data and resolve_mesh(str(path)) == data
+    for filename, lookup, why in [
+            ("package://gripper/meshes/finger.stl", None, "no package lookup .* 'gripper'"),
+            ("package://missing/finger.stl", find, "lookup failed for 'missing'"),
+            ("package://gripper/meshes/thumb.stl", find, "thumb.stl: No such file"),
+            ("meshes/finger.stl", find, "not a package://, file:// or absolute path"),
+            (f"file://{tmp_path}/nothing.stl", find, "nothing.stl: No such file")]:
+        with pytest.raises(MeshNotFound, match=why):
+            resolve_mesh(filename, lookup)
+
+
+def test_a_package_mesh_of_a_robot_file_becomes_the_capsule_that_holds_its_points(tmp_path):
+    """A URDF params file whose base link's <collision> is a package:// STL in millimetres, of
+    a package this test makes findable: load_collision_model with that lookup gives a capsule
+    that holds every point of the STL (as this test reads and places them) and is as thin as
+    the rod they are; a mesh of a package the lookup does not know is named, with why."""
+    import yaml
+    data = _binary_stl(_rod(length=300.0, radius=30.0))                      # millimetres
+    find = _package(tmp_path, "pso_ik_test_meshes", {"meshes/rod.stl": data})
+    urdf = urdf_from_robot(SIA).replace(f'<link name="{SIA.base_frame}" />', f'''<link
+    name="{SIA.base_frame}"><collision><origin xyz="0.5 0 0.2" rpy="0 0 1.5707963267948966"/>
+    <geometry><mesh filename="package://pso_ik_test_meshes/meshes/rod.stl"
+    scale="0.001 0.001 0.001"/></geometry></collision></link>''').replace(
+        '<link name="sia20d_link_3">', '''<link name="sia20d_link_3"><collision><geometry>
+    <mesh filename="package://pso_ik_unknown/meshes/link3.stl"/></geometry></collision>''')
+    path = tmp_path / "robot.yaml"
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": {
+        "robot_description": urdf, "base_link": SIA.base_frame, "tip_link": SIA.tool_frame}}}))
+    robot = robot_from_urdf(urdf, SIA.base_frame, SIA.tool_frame)
+    model, warnings = load_collision_model(robot, path, find_package=find)
+    assert len(warnings) == 1 and "'package://pso_ik_unknown/meshes/link3.stl' cannot be " \
+        "resolved" in warnings[0] and "lookup failed for 'pso_ik_unknown'" in warnings[0]
+    [element] = model.elements
+    assert (element.name, element.body) == (SIA.base_frame, 0)
+    [(name, capsule)] = model.world_capsules(SIA.mid)
+    quarter_turn = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # rpy 0 0 pi/2
+    points = 0.001 * _stl_points(data) @ quarter_turn.T + (0.5, 0.0, 0.2)
+    assert np.all(_segment_distance(points, capsule.a, capsule.b) <= capsule.radius + 1e-9)
+    assert capsule.radius == pytest.approx(0.030, rel=1e-3)                   # the rod's
+    rod_axis = quarter_turn @ (0.0, -np.sin(0.7), np.cos(0.7))               # _rod's tilt
+    axis = capsule.b - capsule.a
+    assert np.linalg.norm(axis) <= 0.3 + 1e-9                          # no longer than the rod
+    assert abs(abs(axis @ rod_axis) / np.linalg.norm(axis) - 1.0) < 1e-6
+    # without a package lookup, neither mesh is found: no geometry, and the warning says why
+    none, warnings = load_collision_model(robot, path)
+    assert none is None and len(warnings) == 2 and "no package lookup" in warnings[0]
