@@ -2,11 +2,8 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
-import threading
 import time
-import weakref
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -14,11 +11,11 @@ import numpy as np
 
 from . import kernels
 from .costs import kernel_cost_fn, kernel_objective, pose_errors
+from .library import NO_LIBRARY, START_ROTATION_WEIGHT, start_library
 from .local import LocalParams, Rows, lm_config, solve_batch
 from .modes import Objectives, SearchParams, search
 from .pso import PsoParams, run_swarm
 from .robot import Robot
-from .targets import random_configurations
 
 
 @dataclass(frozen=True)
@@ -108,7 +105,7 @@ class IkSolver:
         # (one solver per thread, as its rng): a solve from cold caches pays for every lookup
         rows, k = Rows(max(p.starts, 1), robot.dof), max(p.starts, 1)
         cfg = self._batch_cfg if p.starts else self._local_cfg
-        library = self._library or _NO_LIBRARY
+        library = self._library or NO_LIBRARY
         self._batch = (k, cfg, rows, np.empty(kernels.O_SIZE))
         self._batch_head = (*robot.kernel_args, robot.limits)
         self._batch_middle = (robot.max_reach + position_tolerance, cfg,
@@ -425,7 +422,7 @@ class IkSolver:
     def starts(self, target: np.ndarray, count: int) -> np.ndarray:
         """``count`` cold starts (count, n) [rad] for ``target`` (4, 4): the library's nearest
         configurations (random ones without a library), as the solver's first batch takes them."""
-        library = self._library or _NO_LIBRARY
+        library = self._library or NO_LIBRARY
         rows = Rows(count, self.robot.dof)
         cfg = self._batch_cfg.copy()
         cfg[kernels.C_MAX_ITER] = 0                     # start the rows, step none
@@ -454,33 +451,6 @@ class IkSolver:
                         reason=reason, clearance=clearance)
 
 
-# m^2 per unit of 3 - trace(R_t^T R) (4 at half a turn) when choosing library starts
-START_ROTATION_WEIGHT = 0.3
-_LIBRARIES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
-_LIBRARY_LOCK = threading.Lock()
-
-
-@dataclass(frozen=True)
-class StartLibrary:
-    """Configurations q (size, n) [rad] sampled once per robot, with their tool poses
-    (size, 3, 4) (the top rows), pose features (size, 13) and Jacobians (size, 6, n): a cold solve
-    starts from
-    the rows nearest its target without computing them."""
-
-    q: np.ndarray
-    tips: np.ndarray
-    features: np.ndarray             # (size, 13): position, flattened rotation, |position|^2
-    jacobians: np.ndarray
-
-    @functools.cached_property
-    def features_by_column(self) -> np.ndarray:
-        """(13, size): the features as the kernels' nearest-row search reads them."""
-        return np.ascontiguousarray(self.features.T, dtype=np.float32)
-
-
-# no library: the first batch draws random starts
-_NO_LIBRARY = StartLibrary(np.zeros((0, 1)), np.zeros((0, 3, 4)), np.zeros((0, 13), np.float32),
-                           np.zeros((0, 6, 1)))
 # row iterations of one kernel call when a deadline is checked between calls (about 0.1 ms)
 LM_CHUNK = 64
 # rounds of restarting the first batch's colliding rows before the penalised swarm takes over
@@ -488,24 +458,6 @@ COLLISION_RESTARTS = 4
 # how an IkResult's reason starts when the pose was reached but not clear of collisions
 IN_COLLISION, TOO_CLOSE = "in collision", "closer than the margin"
 COLLISION_REASONS = (IN_COLLISION, TOO_CLOSE)
-
-
-def start_library(robot: Robot, size: int) -> StartLibrary:
-    """The robot's library of ``size`` starts, drawn once (fixed seed, so solves repeat) and
-    shared read-only by every solver of that robot, in any thread."""
-    with _LIBRARY_LOCK:
-        cached = _LIBRARIES.get(robot, {}).get(size)
-        if cached is None:
-            rng = np.random.default_rng(20210903)
-            q = random_configurations(robot, size, rng)
-            tips, jacobians = robot.fk_and_jacobian(q)
-            position = tips[:, :3, 3]
-            features = np.concatenate([position, tips[:, :3, :3].reshape(size, 9),
-                                       np.einsum("ij,ij->i", position, position)[:, None]], 1)
-            cached = StartLibrary(q, np.ascontiguousarray(tips[:, :3]), features,
-                                  np.ascontiguousarray(jacobians))
-            _LIBRARIES.setdefault(robot, {})[size] = cached
-        return cached
 
 
 def path_joint_steps(results: Sequence[IkResult]) -> np.ndarray:
