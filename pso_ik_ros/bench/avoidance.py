@@ -83,9 +83,8 @@ def run(name: str, scene: str, count: int, seed: int) -> str:
     rows = []
     for avoid in (False, True):
         results, solver = answers[avoid], solvers[avoid]
-        pose_ok = np.array([r.position_error <= solver.position_tolerance
-                            and r.orientation_error <= solver.orientation_tolerance
-                            for r in results])
+        pose_ok = solver.tolerances.met(np.array([r.position_error for r in results]),
+                                        np.array([r.orientation_error for r in results]))
         success = np.array([r.success for r in results])
         clear = model.clearance(np.array([r.q for r in results]))[0]
         rows.append(row(name, scene, avoid, success, pose_ok, clear, times[avoid]))

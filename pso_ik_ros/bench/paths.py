@@ -88,9 +88,8 @@ def _previous_track(solver, targets, start_q, start_index, direction, local):
     current = np.array(start_q, dtype=float)
     i = start_index + direction
     while 0 <= i < poses and alive.any():
-        q, ok = track_rows(robot, targets[i], current[alive], local, solver.position_tolerance,
-                           solver.orientation_tolerance, limit_gain=B_LIMIT_GAIN,
-                           position_only=solver.position_only)
+        q, ok = track_rows(robot, targets[i], current[alive], local, solver.tolerances,
+                           limit_gain=B_LIMIT_GAIN)
         ok &= np.max(np.abs(q - current[alive]), axis=1) <= B_MAX_JOINT_STEP
         index = np.flatnonzero(alive)
         current[index[ok]] = q[ok]
@@ -109,8 +108,7 @@ def _previous_solutions(solver, target, rng) -> np.ndarray:
     if solver.params.starts:
         starts = np.concatenate([solver.starts(target, solver.params.starts), starts])
     q, ok = track_rows(robot, target, starts, LocalParams(max_iterations=30, max_step=0.5),
-                       solver.position_tolerance, solver.orientation_tolerance, limit_gain=0.0,
-                       position_only=solver.position_only)
+                       solver.tolerances, limit_gain=0.0)
     kept = []
     for row in q[ok]:
         if all(np.max(np.abs(row - other)) >= B_DISTINCT for other in kept):

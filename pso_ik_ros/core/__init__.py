@@ -21,6 +21,7 @@ from .solver import IkResult, IkSolver, path_joint_steps
 from .planner import PathPlan, PlanAborted, PlannerParams, plan_path
 from .approach import Approach, ApproachRefused, plan_approach
 from .targets import random_targets, tool_down_targets
+from .tolerances import Tolerances
 from .timing import (TimedPath, peak_velocity_ratio, sample_quintic, time_from_stamps,
                      time_parameterize, velocity_limited_times)
 from .urdf import robot_from_description, robot_from_urdf, urdf_from_robot
@@ -37,4 +38,5 @@ __all__ = [
     "SearchParams", "PathPlan", "PlanAborted", "PlannerParams", "plan_path",
     "make_distance_cost", "make_limits_cost", "make_manipulability_cost",
     "Approach", "ApproachRefused", "plan_approach",
+    "Tolerances",
 ]

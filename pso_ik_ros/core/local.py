@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernels
+from .tolerances import Tolerances
 
 
 @dataclass(frozen=True)
@@ -30,16 +31,16 @@ class LocalParams:
                              "rotation_scale > 0")
 
 
-def lm_config(params: LocalParams, position_tolerance: float, orientation_tolerance: float,
-              position_only: bool = False, restart: bool = False) -> np.ndarray:
-    """The kernels' LM settings (kernels.C_SIZE,) from LocalParams and the solution test."""
+def lm_config(params: LocalParams, tolerances: Tolerances, restart: bool = False) -> np.ndarray:
+    """The kernels' LM settings (kernels.C_SIZE,) from LocalParams and the solution test
+    (``restart``: a row that stalls restarts from random joints)."""
     cfg = np.empty(kernels.C_SIZE)
     cfg[kernels.C_DAMPING] = params.damping
     cfg[kernels.C_MAX_STEP] = params.max_step
     cfg[kernels.C_ROT_SCALE] = params.rotation_scale
-    cfg[kernels.C_POS_TOL] = position_tolerance
-    cfg[kernels.C_ORI_TOL] = orientation_tolerance
-    cfg[kernels.C_POSITION_ONLY] = float(position_only)
+    cfg[kernels.C_POS_TOL] = tolerances.position
+    cfg[kernels.C_ORI_TOL] = tolerances.orientation
+    cfg[kernels.C_POSITION_ONLY] = float(tolerances.position_only)
     cfg[kernels.C_RESTART] = float(restart)
     cfg[kernels.C_MAX_ITER] = params.max_iterations
     return cfg
@@ -114,14 +115,13 @@ class BatchOutcome:
 
 
 def solve_batch(robot, target: np.ndarray, q0: np.ndarray, params: LocalParams,
-                position_tolerance: float, orientation_tolerance: float, *,
-                rng: np.ndarray | None = None, position_only: bool = False,
+                tolerances: Tolerances, *, rng: np.ndarray | None = None,
                 deadline: float | None = None, clock=None, every_row: bool = False
                 ) -> BatchOutcome:
     """Levenberg-Marquardt on k starts q0 (k, n) [rad] (compiled: :func:`.kernels.lm_run`).
     Each row keeps its own damping; a row whose step made it worse stays and damps harder. With
     ``rng`` (a (1,) uint64 generator state), a row that stalls restarts from random joints.
-    Rows step best-first and the first row inside both tolerances ends it, unless
+    Rows step best-first and the first row inside ``tolerances`` ends it, unless
     ``every_row``: the rows are separate problems (branches of a path), each stepped until it
     is inside tolerance, and ``solved`` says which are. Each row takes ``max_iterations`` steps
     at most; ``deadline`` (``clock()`` seconds) ends it earlier."""
@@ -130,8 +130,7 @@ def solve_batch(robot, target: np.ndarray, q0: np.ndarray, params: LocalParams,
     rows = Rows(k, n)
     np.clip(q0, robot.lower, robot.upper, out=rows.q)
     target = np.ascontiguousarray(target, dtype=float)
-    cfg = lm_config(params, position_tolerance, orientation_tolerance, position_only,
-                    restart=rng is not None)
+    cfg = lm_config(params, tolerances, restart=rng is not None)
     rows.init(robot, target, cfg, 0, k)
     answer = rows.run(robot, target, cfg, NO_RESTARTS.copy() if rng is None else rng, k,
                       kernels.EVERY if every_row else kernels.FIRST, deadline, clock)

@@ -191,14 +191,13 @@ def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives
     if p > near + 1:
         x[near + 1:] = solver.starts(target, p - near - 1)
     target = np.ascontiguousarray(target, dtype=float)
-    tolerances = (solver.position_tolerance, solver.orientation_tolerance,
-                  solver.position_only)
+    tolerances = solver.tolerances
     local = solver.local
     cfg = lm_config(dataclasses.replace(local, max_iterations=params.projection_iterations),
-                    *tolerances)
+                    tolerances)
     descent_cfg = lm_config(dataclasses.replace(local,
                                                 max_iterations=params.descent_iterations),
-                            *tolerances)
+                            tolerances)
     settings = np.empty(kernels.M_SIZE)
     settings[kernels.M_INERTIA] = params.inertia
     settings[kernels.M_C1], settings[kernels.M_C2] = params.c1, params.c2

@@ -45,6 +45,7 @@ from .modes import Objectives, SearchParams, distinct_rows, search
 from .paths import segment_distance
 from .solver import IkResult, IkSolver
 from .targets import random_configurations
+from .tolerances import Tolerances
 
 
 @dataclass(frozen=True)
@@ -142,16 +143,14 @@ class PathPlan:
 
 
 def track_rows(robot, target: np.ndarray, q_prev: np.ndarray, local: LocalParams,
-               position_tolerance: float, orientation_tolerance: float, *,
-               limit_gain: float = 0.02, position_only: bool = False):
+               tolerances: Tolerances, *, limit_gain: float = 0.02):
     """Move every row of q_prev (B, n) [rad] to ``target`` (4, 4): first a self-motion step
     away from the joint limits, then batched Levenberg-Marquardt, each row on its own.
     Returns (q (B, n), success (B,))."""
     q = np.clip(np.array(q_prev, dtype=float, ndmin=2), robot.lower, robot.upper)
     if limit_gain > 0:
-        q = self_motion(robot, q, limit_gain, position_only)
-    out = solve_batch(robot, target, q, local, position_tolerance, orientation_tolerance,
-                      position_only=position_only, every_row=True)
+        q = self_motion(robot, q, limit_gain, tolerances.position_only)
+    out = solve_batch(robot, target, q, local, tolerances, every_row=True)
     return out.rows, out.solved
 
 
@@ -204,8 +203,7 @@ def _track(solver, targets, start_q, start_index, direction, params, local, stop
     # one LM state for the whole track, the kernels called directly: a pose costs little more
     # than its LM steps (solve_batch per pose spent most of its time setting up)
     rows = Rows(count, robot.dof)
-    cfg = lm_config(local, solver.position_tolerance, solver.orientation_tolerance,
-                    solver.position_only)
+    cfg = lm_config(local, solver.tolerances)
     links, prismatic = robot.kernel_args
     budget = count * local.max_iterations + 1
     no_restarts = np.zeros(1, np.uint64)
@@ -218,7 +216,8 @@ def _track(solver, targets, start_q, start_index, direction, params, local, stop
         k = len(index)
         rows.q[:k] = current[index]
         if params.limit_gain > 0:
-            rows.q[:k] = self_motion(robot, rows.q[:k], params.limit_gain, solver.position_only)
+            rows.q[:k] = self_motion(robot, rows.q[:k], params.limit_gain,
+                                     solver.tolerances.position_only)
         target = targets[i]
         kernels.lm_init(links, prismatic, target, cfg, rows.q, rows.tips, rows.jac, rows.err,
                         rows.scal, 0, k, False)
@@ -363,9 +362,8 @@ def _anchor(solver, target, seed, params) -> np.ndarray:
         starts = random_configurations(robot, 2 * count, solver.rng)
         if solver.params.starts:
             starts = np.concatenate([solver.starts(target, solver.params.starts), starts])
-        q, ok = track_rows(robot, target, starts, FAR_START_STEPS, solver.position_tolerance,
-                           solver.orientation_tolerance, limit_gain=0.0,
-                           position_only=solver.position_only)
+        q, ok = track_rows(robot, target, starts, FAR_START_STEPS, solver.tolerances,
+                           limit_gain=0.0)
         model = solver.collision_checks()
         if model is not None and ok.any():
             ok[ok] = model.clearance(q[ok])[0] >= solver.collision_margin
@@ -518,8 +516,7 @@ def _smooth(solver, targets, q, weights, seed, params) -> int:
     if not params.smoothing_sweeps or len(q) < 2:
         return 0
     robot = solver.robot
-    cfg = lm_config(LocalParams(max_iterations=6, max_step=0.2), solver.position_tolerance,
-                    solver.orientation_tolerance, solver.position_only)
+    cfg = lm_config(LocalParams(max_iterations=6, max_step=0.2), solver.tolerances)
     links, prismatic = robot.kernel_args
     return kernels.smooth_path(links, prismatic, robot.limits, np.ascontiguousarray(targets), cfg,
                                q, weights, np.ascontiguousarray(seed, dtype=float),
@@ -567,9 +564,7 @@ def _plan(solver, targets, q, poses, tried, started, reason, deviation) -> PathP
     q = np.asarray(q, dtype=float).reshape(-1, solver.robot.dof)
     solved = len(q)
     position, angle = pose_errors(targets[:solved], solver.robot.fk(q).reshape(solved, 4, 4))
-    ok = position <= solver.position_tolerance
-    if not solver.position_only:
-        ok &= angle <= solver.orientation_tolerance
+    ok = solver.tolerances.met(position, angle)
     elapsed = time.perf_counter() - started
     results = tuple(IkResult(q=q[i], success=bool(ok[i]), position_error=float(position[i]),
                              orientation_error=float(angle[i]), cost=float("nan"), generations=0,

@@ -16,6 +16,7 @@ from .local import LocalParams, Rows, lm_config, solve_batch
 from .modes import Objectives, SearchParams, search
 from .pso import PsoParams, run_swarm
 from .robot import Robot
+from .tolerances import Tolerances
 
 
 @dataclass(frozen=True)
@@ -50,17 +51,17 @@ class IkResult:
 class IkSolver:
     """PSO inverse kinematics for one robot.
 
-    ``position_tolerance`` [m] and ``orientation_tolerance`` [rad] decide ``success``; they are
-    a solution test separate from the cost (default 1 um and 1e-5 rad, TRAC-IK's 1e-5 order; the
-    paper preset still stops by its own desired error). ``rng``: seed or
-    ``numpy.random.Generator``. ``timeout`` [s]: the time budget of one solve (None: none);
-    the best found so far is returned when it runs out, ``success`` saying whether it meets the
-    tolerances. ``position_only``: ignore the orientation (a symmetric tool), in the search and
-    in the success test. ``search``: the settings of the modes' search over the solution set.
-    ``collision``: a :class:`.collision.CollisionModel` (None: geometry is ignored); with it
-    every answer keeps ``collision_margin`` [m] of clearance (a solve's ``avoid_collisions``
-    false skips that). Both are attributes the caller may replace between solves (new world
-    obstacles: :meth:`.collision.CollisionModel.with_obstacles`).
+    ``position_tolerance`` [m], ``orientation_tolerance`` [rad] and ``position_only`` (ignore
+    the orientation: a symmetric tool, in the search and in the test) make the solver's
+    :attr:`tolerances`, the solution test that decides ``success``, separate from the cost
+    (default 1 um and 1e-5 rad, TRAC-IK's 1e-5 order; the paper preset still stops by its own
+    desired error). ``rng``: seed or ``numpy.random.Generator``. ``timeout`` [s]: the time
+    budget of one solve (None: none); the best found so far is returned when it runs out,
+    ``success`` saying whether it meets the tolerances. ``search``: the settings of the modes'
+    search over the solution set. ``collision``: a :class:`.collision.CollisionModel` (None:
+    geometry is ignored); with it every answer keeps ``collision_margin`` [m] of clearance (a
+    solve's ``avoid_collisions`` false skips that). Both are attributes the caller may replace
+    between solves (new world obstacles: :meth:`.collision.CollisionModel.with_obstacles`).
     """
 
     def __init__(self, robot: Robot, params: PsoParams | None = None, rng=None, *,
@@ -68,8 +69,7 @@ class IkSolver:
                  orientation_tolerance: float = 1e-5, timeout: float | None = None,
                  position_only: bool = False, search: SearchParams | None = None,
                  collision=None, collision_margin: float = 0.01):
-        if not (position_tolerance > 0 and orientation_tolerance > 0):
-            raise ValueError("IkSolver: tolerances must be > 0 (metres, radians)")
+        self._tolerances = Tolerances(position_tolerance, orientation_tolerance, position_only)
         if timeout is not None and not timeout > 0:
             raise ValueError("IkSolver: timeout must be > 0 s, or None")
         if not (math.isfinite(collision_margin) and collision_margin >= 0):
@@ -84,23 +84,20 @@ class IkSolver:
         # the kernels' own generator (restarts, r1 and r2), seeded from rng: solves repeat;
         # public, for the searches that share the solver's stream (modes.search)
         self.kernel_rng = np.array([self.rng.integers(2 ** 63)], dtype=np.uint64)
-        self.position_tolerance = position_tolerance
-        self.orientation_tolerance = orientation_tolerance
         self.timeout = timeout
-        self.position_only = position_only
         # the robot's start library, built once per robot (not in a solve) and kept at hand
         p = self.params
         self._library = (start_library(robot, p.start_library)
                          if p.starts and p.start_library >= p.starts else None)
         # the kernels' settings, fixed for the solver's life (make a new solver to change them)
-        tolerances = (position_tolerance, orientation_tolerance, position_only)
+        tolerances = self._tolerances
         batch = (dataclasses.replace(self.local, max_iterations=p.start_iterations,
                                      max_step=p.start_max_step) if p.starts else self.local)
-        self._batch_cfg = lm_config(batch, *tolerances, restart=p.starts > 0)
-        self._local_cfg = lm_config(self.local, *tolerances)
+        self._batch_cfg = lm_config(batch, tolerances, restart=p.starts > 0)
+        self._local_cfg = lm_config(self.local, tolerances)
         self._memetic_cfg = lm_config(dataclasses.replace(self.local,
                                                           max_iterations=p.memetic_iterations),
-                                      *tolerances)
+                                      tolerances)
         # the first batch's kernel arguments and state, gathered once and reused by every solve
         # (one solver per thread, as its rng): a solve from cold caches pays for every lookup
         rows, k = Rows(max(p.starts, 1), robot.dof), max(p.starts, 1)
@@ -108,7 +105,7 @@ class IkSolver:
         library = self._library or NO_LIBRARY
         self._batch = (k, cfg, rows, np.empty(kernels.O_SIZE))
         self._batch_head = (*robot.kernel_args, robot.limits)
-        self._batch_middle = (robot.max_reach + position_tolerance, cfg,
+        self._batch_middle = (robot.max_reach + tolerances.position, cfg,
                               library.features_by_column, library.q, library.tips,
                               library.jacobians, START_ROTATION_WEIGHT, rows.q, rows.tips,
                               rows.jac, rows.err, rows.scal, self.kernel_rng)
@@ -116,9 +113,15 @@ class IkSolver:
         self._no_seed = np.zeros(robot.dof)
         self._batch_started = 0
         self._clear_out, self._clear_pair = np.empty(1), np.empty(1, np.int64)
-        objective = "position" if position_only else p.objective
+        objective = "position" if tolerances.position_only else p.objective
         weight = p.matrix_weight if p.objective == "matrix" else p.quaternion_weight
         self._objective = (*kernel_objective(objective, p.quaternion_conversion), weight)
+
+    @property
+    def tolerances(self) -> Tolerances:
+        """The solution test of every answer (fixed for the solver's life: the kernels'
+        settings are built from it)."""
+        return self._tolerances
 
     def check_seed(self, seed) -> np.ndarray | None:
         """The seed as a (n,) float array inside the limits, or None; ValueError saying what is
@@ -191,7 +194,7 @@ class IkSolver:
                  else self._clear_first(target, seed, budget, model, start))
         robot, name = self.robot, objectives.name
         ref = robot.mid if seed is None else self.check_seed(seed)
-        cost = objectives.cost_fn(robot, ref, self.position_only)
+        cost = objectives.cost_fn(robot, ref, self.tolerances.position_only)
         if not first.success or (count == 1 and not objectives.searches):
             return [dataclasses.replace(first, mode=name, objective=cost(first.q),
                                         solve_time=time.perf_counter() - start)]
@@ -323,7 +326,7 @@ class IkSolver:
             if math.isnan(distance):
                 raise ValueError("target must be a finite (4, 4) homogeneous transform")
             seed = self.check_seed(seed)
-            if distance > robot.max_reach + self.position_tolerance:
+            if distance > robot.max_reach + self.tolerances.position:
                 return self._out_of_reach(target, seed, distance, start)
         generations = 0
 
@@ -341,17 +344,16 @@ class IkSolver:
             if out_of_time():
                 break
             outcome = run_swarm(robot, target, params, self.rng, self.kernel_rng, seed,
-                                deadline, time.perf_counter, memetic, self.position_only)
+                                deadline, time.perf_counter, memetic,
+                                self.tolerances.position_only)
             generations += outcome.generations
             reason = ("desired error reached" if outcome.cost < params.desired_error
                       else "a memetic step met the tolerances" if outcome.solved
                       else "maximum generations reached")
             q = outcome.q
             if params.refine:
-                polish = solve_batch(robot, target, q[None], self.local,
-                                     self.position_tolerance, self.orientation_tolerance,
-                                     position_only=self.position_only, deadline=deadline,
-                                     clock=time.perf_counter)
+                polish = solve_batch(robot, target, q[None], self.local, self.tolerances,
+                                     deadline=deadline, clock=time.perf_counter)
                 q = polish.q
                 reason += ", then local solver"
             if attempt:
@@ -439,8 +441,7 @@ class IkSolver:
         """The IkResult of joints q (with its clearance when a collision model is given)."""
         pose = self.robot.fk(q)
         position, angle = pose_errors(target, pose)
-        success = bool(position <= self.position_tolerance and
-                       (self.position_only or angle <= self.orientation_tolerance))
+        success = self.tolerances.met(position, angle)
         clearance = math.inf
         if model is not None:
             clearance = self._clearance(model, q)

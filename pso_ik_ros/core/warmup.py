@@ -147,6 +147,7 @@ def _stage_solve(robot) -> None:
     from .rotations import (matrix_from_quaternion, quaternion_from_matrix,
                             quaternion_from_matrix_paper)
     from .solver import IkSolver
+    from .tolerances import Tolerances
     mid, batch, poses, target = _scene(robot)
     robot.fk(mid)
     robot.frames(batch)
@@ -165,7 +166,7 @@ def _stage_solve(robot) -> None:
     solver.check_seed(mid)
     # the restart path of a colliding answer: a batch's clearances, rows started and stepped
     model.clearance(batch)
-    solve_batch(robot, target, batch, LocalParams(), 1e-6, 1e-5,
+    solve_batch(robot, target, batch, LocalParams(), Tolerances(),
                 rng=np.array([1], dtype=np.uint64), deadline=time.perf_counter() + 1.0,
                 clock=time.perf_counter)
 
@@ -177,7 +178,8 @@ def _stage_paths(robot) -> None:
     from .solver import IkSolver
     from .timing import time_parameterize
     mid, batch, poses, target = _scene(robot)
-    track_rows(robot, target, batch, IkSolver(robot, rng=0).local, 1e-6, 1e-5)
+    solver = IkSolver(robot, rng=0)
+    track_rows(robot, target, batch, solver.local, solver.tolerances)
     plan = plan_path(IkSolver(robot, rng=0), np.stack([poses[0], poses[0]]), seed=mid)
     avoid = IkSolver(robot, rng=0, timeout=0.01, collision=_collision(robot, target),
                      search=SearchParams(max_generations=2))

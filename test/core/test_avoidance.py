@@ -75,8 +75,8 @@ def test_with_avoidance_no_answer_collides_over_500_sda20d_targets(sda):
     rates, colliding = {}, {}
     for avoid in (False, True):
         results = [solver.solve(t, avoid_collisions=avoid) for t in targets]
-        pose_ok = np.array([r.position_error <= solver.position_tolerance
-                            and r.orientation_error <= solver.orientation_tolerance
+        pose_ok = np.array([r.position_error <= solver.tolerances.position
+                            and r.orientation_error <= solver.tolerances.orientation
                             for r in results])
         success = np.array([r.success for r in results])
         clear = model.clearance(np.array([r.q for r in results]))[0]
@@ -99,7 +99,7 @@ def test_a_target_inside_an_obstacle_fails_naming_the_pair(sia):
     solver = IkSolver(robot, rng=3, timeout=0.05, collision=model.with_obstacles([block]))
     result = solver.solve(target)
     assert not result.success
-    assert result.position_error <= solver.position_tolerance    # the pose was reached
+    assert result.position_error <= solver.tolerances.position   # the pose was reached
     assert "block" in result.reason and "inside" in result.reason
     assert result.clearance < 0
 

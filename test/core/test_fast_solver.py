@@ -10,6 +10,7 @@ from pso_ik_ros.core import (IkSolver, PsoParams, load_robot, pose_errors, rando
 from pso_ik_ros.core import kernels
 from pso_ik_ros.core.local import LocalParams, Rows, lm_config, solve_batch
 from pso_ik_ros.core.pso import run_swarm
+from pso_ik_ros.core.tolerances import Tolerances
 from pso_ik_ros.core.rotations import rotation_angle, quaternion_from_matrix
 
 
@@ -20,7 +21,7 @@ def robot(request):
 
 def test_defaults_are_one_micrometre_and_1e_5_rad(robot):
     solver = IkSolver(robot)
-    assert (solver.position_tolerance, solver.orientation_tolerance) == (1e-6, 1e-5)
+    assert solver.tolerances == Tolerances(position=1e-6, orientation=1e-5, position_only=False)
 
 
 def test_cold_solves_of_random_targets_meet_one_micrometre(robot):
@@ -46,7 +47,8 @@ def test_residuals_match_pose_errors_up_to_half_a_turn(robot):
     target[:3, :3] = target[:3, :3] @ np.diag([1.0, -1.0, -1.0])      # half a turn away
     rows = Rows(len(q), robot.dof)
     rows.q[:] = q
-    rows.init(robot, target, lm_config(LocalParams(rotation_scale=1.0), 1e-6, 1e-5), 0, len(q))
+    cfg = lm_config(LocalParams(rotation_scale=1.0), Tolerances(1e-6, 1e-5))
+    rows.init(robot, target, cfg, 0, len(q))
     tips = robot.fk(q)
     for i, tip in enumerate(tips):
         p, a = pose_errors(target, tip)
@@ -64,7 +66,7 @@ def test_batched_local_solver_stops_at_the_first_row_in_tolerance(robot):
     q_true = robot.mid + 0.3
     target = robot.fk(q_true)
     starts = np.stack([robot.lower + 0.05, q_true + 1e-3, robot.upper - 0.05])
-    out = solve_batch(robot, target, starts, LocalParams(), 1e-6, 1e-5)
+    out = solve_batch(robot, target, starts, LocalParams(), Tolerances(1e-6, 1e-5))
     assert out.success and out.rows.shape == starts.shape
     assert np.allclose(out.q, q_true, atol=1e-3)         # the row started next to it
     assert out.iterations <= 5
@@ -73,7 +75,7 @@ def test_batched_local_solver_stops_at_the_first_row_in_tolerance(robot):
 def test_the_memetic_step_runs_every_few_generations_and_stops_the_swarm_when_solved(robot):
     target = robot.fk(robot.mid + 0.2)
     params = PsoParams.preset("default", memetic_every=5, memetic_elite=3, desired_error=0.0)
-    memetic = lm_config(LocalParams(max_iterations=3), 1e-6, 1e-5)
+    memetic = lm_config(LocalParams(max_iterations=3), Tolerances(1e-6, 1e-5))
     kernel_rng = np.array([7], dtype=np.uint64)
     out = run_swarm(robot, target, params, np.random.default_rng(0), kernel_rng,
                     memetic=memetic)

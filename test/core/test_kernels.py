@@ -8,6 +8,7 @@ from numba import njit
 
 from pso_ik_ros.core import IkSolver, kernels, load_robot
 from pso_ik_ros.core.local import LocalParams, Rows, lm_config
+from pso_ik_ros.core.tolerances import Tolerances
 from pso_ik_ros.core.warmup import warm_up
 
 
@@ -49,7 +50,7 @@ def test_best_first_steps_the_row_next_to_its_solution_and_leaves_the_others():
     target = robot.fk(q_true)
     rows = Rows(4, robot.dof)
     rows.q[:] = [robot.lower + 0.05, robot.upper - 0.05, q_true + 1e-3, robot.mid]
-    cfg = lm_config(LocalParams(), 1e-6, 1e-5)
+    cfg = lm_config(LocalParams(), Tolerances(1e-6, 1e-5))
     rows.init(robot, target, cfg, 0, 4)
     answer = rows.run(robot, target, cfg, np.zeros(1, np.uint64), 4, kernels.FIRST)
     assert answer == 2

@@ -90,10 +90,11 @@ def assert_solution(solver, target, result):
     assert np.all(q >= robot.lower) and np.all(q <= robot.upper), q
     pose = robot.fk(q)
     position, angle = pose_errors(target, pose)
-    assert np.linalg.norm(pose[:3, 3] - target[:3, 3]) <= solver.position_tolerance
-    assert position <= solver.position_tolerance
-    if not solver.position_only:
-        assert angle <= solver.orientation_tolerance
+    tolerances = solver.tolerances
+    assert np.linalg.norm(pose[:3, 3] - target[:3, 3]) <= tolerances.position
+    assert position <= tolerances.position
+    if not tolerances.position_only:
+        assert angle <= tolerances.orientation
     assert result.position_error == pytest.approx(position, rel=1e-9, abs=1e-15)
     assert result.orientation_error == pytest.approx(angle, rel=1e-9, abs=1e-15)
 

@@ -17,6 +17,7 @@ from pso_ik_ros.core.local import LocalParams
 from pso_ik_ros.core.planner import (BURST_MARGIN, BURST_RATIO, PathPlan, PlanAborted,
                                      PlannerParams, _ladder, _smooth, _track, plan_path,
                                      segment_deviation, self_motion, track_rows)
+from pso_ik_ros.core.tolerances import Tolerances
 
 SIA = load_robot("sia20d")
 SDA = load_robot("sda20d")
@@ -177,6 +178,21 @@ def test_a_path_whose_seed_branch_fails_is_completed_on_another(trial):
     check_plan(plan, targets)
     assert plan.branches_tried > 1
     assert np.abs(plan.q[0] - seed).max() > 0.3             # it left the seed's branch
+
+
+@pytest.mark.parametrize("position_only", [False, True])
+def test_a_plan_is_judged_by_the_solver_s_tolerances(position_only):
+    # loose tolerances: tracking stops inside them, so the answers show which test is in force
+    solver = IkSolver(SIA, rng=0, position_tolerance=1e-3, orientation_tolerance=1e-2,
+                      position_only=position_only)
+    targets = line_path(SIA.fk(SIA.home), (0.0, 1.0, 0.0), length=0.1, points=11)
+    plan = plan_path(solver, targets, seed=SIA.home)
+    assert plan.complete and all(r.success for r in plan.results), plan.reason
+    position, angle = pose_errors(targets, SIA.fk(plan.q))
+    assert np.all(position <= 1e-3) and np.any(position > 1e-6)
+    np.testing.assert_allclose([r.position_error for r in plan.results], position, atol=1e-12)
+    if not position_only:
+        assert np.all(angle <= 1e-2)
 
 
 def test_no_jitter_on_a_straight_line_and_the_square():
@@ -413,7 +429,7 @@ def jittery_path(points=30, noise=0.03, trial=3):
     noisy = q_true + rng.normal(size=q_true.shape) * noise
     q = np.empty_like(q_true)
     for i in range(points):
-        rows, ok = track_rows(SIA, targets[i], noisy[i], LocalParams(), 1e-6, 1e-5,
+        rows, ok = track_rows(SIA, targets[i], noisy[i], LocalParams(), Tolerances(),
                               limit_gain=0.0)
         assert ok[0]
         q[i] = rows[0]
@@ -639,8 +655,8 @@ def test_self_motion_moves_a_joint_away_from_its_limit_and_not_the_tool():
     target = SIA.fk(q0)
     target[:3, 3] += (0.0, 0.002, 0.0)                    # the next pose, 2 mm on
     local = LocalParams()
-    plain, ok0 = track_rows(SIA, target, q0[None], local, 1e-6, 1e-5, limit_gain=0.0)
-    pulled, ok1 = track_rows(SIA, target, q0[None], local, 1e-6, 1e-5, limit_gain=0.05)
+    plain, ok0 = track_rows(SIA, target, q0[None], local, Tolerances(), limit_gain=0.0)
+    pulled, ok1 = track_rows(SIA, target, q0[None], local, Tolerances(), limit_gain=0.05)
     assert ok0[0] and ok1[0]                              # both reach the pose
     assert SIA.upper[2] - pulled[0, 2] > SIA.upper[2] - plain[0, 2] + 0.003
     position, angle = pose_errors(target, SIA.fk(pulled[0]))
@@ -657,13 +673,13 @@ def test_self_motion_moves_a_joint_away_from_its_limit_and_not_the_tool():
 def test_track_rows_moves_every_row_on_its_own():
     q_true, targets = constructed_path(SIA, 8, points=3)
     rows = np.stack([q_true[0], q_true[0] + 0.01, q_true[0] - 0.01])
-    q, ok = track_rows(SIA, targets[1], rows, LocalParams(), 1e-6, 1e-5, limit_gain=0.0)
+    q, ok = track_rows(SIA, targets[1], rows, LocalParams(), Tolerances(), limit_gain=0.0)
     assert q.shape == (3, SIA.dof) and ok.shape == (3,) and np.all(ok)
     check_poses(SIA, q, np.repeat(targets[1][None], 3, axis=0))
     assert len({tuple(np.round(row, 9)) for row in q}) == 3        # each its own solution
     # rows outside the limits are clipped in first
     outside = q_true[0].copy()
     outside[0] = SIA.upper[0] + 1.0
-    q, ok = track_rows(SIA, targets[0], outside[None], LocalParams(), 1e-6, 1e-5,
+    q, ok = track_rows(SIA, targets[0], outside[None], LocalParams(), Tolerances(),
                        limit_gain=0.0)
     assert np.all(SIA.within_limits(q))

@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from pso_ik_ros.core import (IkResult, IkSolver, PsoParams, circle_path, line_path, load_robot,
-                             path_joint_steps, plan_path, square_path)
+from pso_ik_ros.core import (IkResult, IkSolver, PsoParams, Tolerances, circle_path, line_path,
+                             load_robot, path_joint_steps, plan_path, pose_errors, square_path)
 from pso_ik_ros.core import kernels
 from pso_ik_ros.core.chain import Chain
-from pso_ik_ros.core.local import Rows
+from pso_ik_ros.core.local import LocalParams, Rows, lm_config
 from pso_ik_ros.core.pso import pso_settings, run_swarm
 from pso_ik_ros.core.robot import Robot
 
@@ -204,6 +204,60 @@ def test_solver_arguments_are_checked():
         IkSolver(load_robot("sia20d"), position_tolerance=0.0)
     params = dataclasses.replace(PsoParams.preset("default"), swarm_size=10)
     assert IkSolver(load_robot("sia20d"), params).params.swarm_size == 10
+
+
+def test_tolerances_are_the_one_success_test_on_floats_and_arrays():
+    tol = Tolerances(position=1e-3, orientation=1e-2)
+    assert tol.met(1e-3, 1e-2) is True                   # the bounds are inside
+    assert tol.met(1.1e-3, 0.0) is False and tol.met(0.0, 1.1e-2) is False
+    assert tol.met(math.nan, 0.0) is False and tol.met(0.0, math.nan) is False
+    position = np.array([[0.0, 2e-3], [5e-4, 1e-3]])
+    angle = np.array([[0.5, 0.0], [1e-2, 2e-2]])
+    np.testing.assert_array_equal(tol.met(position, angle), [[False, False], [True, False]])
+    free = Tolerances(position=1e-3, orientation=1e-2, position_only=True)
+    assert free.met(1e-3, math.pi) is True and free.met(2e-3, 0.0) is False
+    np.testing.assert_array_equal(free.met(position, angle), [[True, False], [True, True]])
+    for bad in ({"position": 0.0}, {"orientation": -1.0}, {"position": math.nan}):
+        with pytest.raises(ValueError, match="tolerances must be > 0"):
+            Tolerances(**bad)
+
+
+@pytest.mark.parametrize("position_only", [False, True])
+def test_the_kernels_apply_the_same_test_as_tolerances(position_only):
+    # every LM row's solved flag (written by the kernels from lm_config) is Tolerances.met of
+    # that row's errors, for rows on both sides of each bound
+    robot = load_robot("sia20d")
+    q0 = robot.mid + 0.2
+    target = robot.fk(q0)
+    tol = Tolerances(position=2e-4, orientation=3e-3, position_only=position_only)
+    rng = np.random.default_rng(4)
+    q = q0 + rng.normal(size=(200, robot.dof)) * np.geomspace(1e-6, 1e-2, 200)[:, None]
+    q[100:, :-1] = q0[:-1]                   # the tool's roll alone: the position stays
+    rows = Rows(len(q), robot.dof)
+    rows.q[:] = np.clip(q, robot.lower, robot.upper)
+    rows.init(robot, target, lm_config(LocalParams(), tol), 0, len(q))
+    position, angle = rows.scal[:, kernels.S_POSITION], rows.scal[:, kernels.S_ANGLE]
+    solved = rows.scal[:, kernels.S_SOLVED] > 0.0
+    assert 0 < solved.sum() < len(q)
+    assert np.any((position <= tol.position) & (angle > tol.orientation))   # a case that splits
+    np.testing.assert_array_equal(solved, tol.met(position, angle))
+
+
+def test_the_solver_holds_its_tolerances_and_judges_success_by_them():
+    robot = load_robot("sia20d")
+    solver = IkSolver(robot, rng=0, position_tolerance=2e-4, orientation_tolerance=3e-3,
+                      position_only=True)
+    assert solver.tolerances == Tolerances(2e-4, 3e-3, True)
+    with pytest.raises(AttributeError):
+        solver.tolerances = Tolerances()          # fixed: the kernels' settings come from it
+    target = robot.fk(robot.mid + 0.2)
+    target[:3, :3] = target[:3, :3] @ np.diag([1.0, -1.0, -1.0])     # half a turn away
+    result = solver.solve(target, seed=robot.mid)
+    position, angle = pose_errors(target, robot.fk(result.q))
+    # position only: the orientation stays wherever the position's solution leaves it
+    assert result.success and position <= 2e-4 and angle > 3e-3
+    strict = IkSolver(robot, position_tolerance=2e-4, orientation_tolerance=3e-3)
+    assert not strict.tolerances.met(result.position_error, result.orientation_error)
 
 
 def test_core_runs_with_rclpy_absent():

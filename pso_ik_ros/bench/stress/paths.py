@@ -242,8 +242,7 @@ def check_trajectory(robot, settings: NodeSettings, trajectory, targets) -> list
     q = q[len(q) - len(targets):]                          # the poses' points
     errors = np.array([pose_errors(t, p) for t, p in zip(targets, robot.fk(q))], dtype=float)
     position, angle = errors[:, 0], errors[:, 1]
-    bad = np.flatnonzero((position > settings.position_tolerance)
-                         | (angle > settings.orientation_tolerance))
+    bad = np.flatnonzero(~settings.tolerances.met(position, angle))
     if bad.size:
         i = int(bad[0])
         problems.append(f"trajectory point {i} misses its pose by {position[i]:.3g} m, "

@@ -342,8 +342,7 @@ def check_response(robot, settings: NodeSettings, request: IkRequest, response) 
             from ...core import pose_errors
             with np.errstate(all="ignore"):    # a target 1e308 m away: an infinite error
                 position, angle = (float(v) for v in pose_errors(request.target, robot.fk(q)))
-            within = (position <= settings.position_tolerance
-                      and angle <= settings.orientation_tolerance)
+            within = settings.tolerances.met(position, angle)
             if response.success and not within:
                 problems.append(f"success=true but FK errors {position:.3g} m, {angle:.3g} rad")
             blocked = (message.startswith("not solved: ")

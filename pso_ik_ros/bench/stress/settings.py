@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ...core.tolerances import Tolerances
+
 
 ROBOT = "sia20d"
 NODE_NAME = "pso_ik_stress"
@@ -26,6 +28,11 @@ class NodeSettings:
     max_path_poses: int = 2000
     rng_seed: int = 0
     extra: tuple[str, ...] = ()             # further "name:=value" parameters (solver settings)
+
+    @property
+    def tolerances(self) -> Tolerances:
+        """The node's solution test, as its solver holds it."""
+        return Tolerances(self.position_tolerance, self.orientation_tolerance)
 
     def parameters(self) -> list[str]:
         """``-p name:=value`` arguments for the node."""
