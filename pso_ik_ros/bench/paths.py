@@ -46,7 +46,8 @@ import numpy as np
 
 from ..core import IkSolver, circle_path, load_robot, pose_errors, square_path
 from ..core.local import LocalParams
-from ..core.planner import PlannerParams, plan_path, segment_deviation, track_rows
+from ..core.planner import PlannerParams, plan_path, segment_deviation
+from ..core.tracking import track_rows
 from ..core.targets import random_configurations
 from ..core.warmup import warm_up
 from .common import (ORIENTATION_TOLERANCE, POSITION_TOLERANCE, ROBOTS, SQUARE, emit, machine_line,

@@ -3,7 +3,8 @@
 Not in the paper. The default preset uses it on the seed and many library starts in one batch
 (every solve), on the swarm's best particles (the memetic step, pick_ik's gradient-then-memetic)
 and to polish each swarm's best; the planner tracks a path's branches with it. The arithmetic
-is one compiled kernel (:func:`.kernels.lm_run`); this module holds its settings and state.
+is one compiled kernel (:func:`.kernels.lm_run`); this module holds its settings
+(:func:`lm_config`), its state and the one way to run it (:meth:`Rows.run`).
 """
 from __future__ import annotations
 
@@ -46,40 +47,61 @@ def lm_config(params: LocalParams, tolerances: Tolerances, restart: bool = False
     return cfg
 
 
+# a generator state for runs that never restart (the kernel draws only to restart a row)
+NO_RESTARTS = np.zeros(1, np.uint64)
+# row iterations of one kernel call when a deadline is checked between calls (about 0.1 ms)
+LM_CHUNK = 64
+
+
 class Rows:
     """The state of k Levenberg-Marquardt rows for the kernels: q (k, n) [rad], tips (k, 3, 4)
     [m], jac (k, 6, n), err (k, 6) weighted residuals, scal (k, kernels.S_SIZE)."""
 
-    __slots__ = ("q", "tips", "jac", "err", "scal")
+    __slots__ = ("q", "tips", "jac", "err", "scal", "_robot", "_chain")
 
     def __init__(self, k: int, n: int):
         self.q, self.tips = np.empty((k, n)), np.empty((k, 3, 4))
         self.jac, self.err = np.empty((k, 6, n)), np.empty((k, 6))
         self.scal = np.empty((k, kernels.S_SIZE))
+        self._robot = self._chain = None
+
+    def _bind(self, robot) -> None:
+        """Look up ``robot``'s (links, prismatic, limits) for the kernels once per robot, not
+        per call: a tracked pose costs little more than its LM steps."""
+        self._robot, self._chain = robot, (*robot.kernel_args, robot.limits)
 
     def init(self, robot, target, cfg, first: int, count: int, known: bool = False) -> None:
         """FK, Jacobians and residuals of rows first .. first + count (``known``: tips and jac
         are filled in already)."""
-        links, prismatic = robot.kernel_args
+        if robot is not self._robot:
+            self._bind(robot)
+        links, prismatic, _ = self._chain
         kernels.lm_init(links, prismatic, target, cfg, self.q, self.tips, self.jac, self.err,
                         self.scal, first, count, known)
 
-    def run(self, robot, target, cfg, rng, rows: int, mode: int, deadline=None, clock=None,
-            chunk: int = 64) -> int:
-        """kernels.lm_run over rows 0 .. rows - 1 until it ends, in chunks of ``chunk`` row
-        iterations when there is a ``deadline`` (``clock()`` seconds) to check between them.
-        Returns the kernel's answer (a row index, or kernels.EXHAUSTED / BUDGET_USED when the
-        deadline came first)."""
-        links, prismatic = robot.kernel_args
+    def run(self, robot, target, cfg, rng, rows: int, mode: int, deadline=None,
+            clock=None) -> int:
+        """kernels.lm_run over rows 0 .. rows - 1 (started by :meth:`init`) until it ends, in
+        chunks of LM_CHUNK row iterations when there is a ``deadline`` (``clock()`` seconds)
+        to check between them. ``mode``: kernels.FIRST, EVERY or FAST (see the kernel);
+        ``rng``: the (1,) uint64 generator state of the restarts, or None when ``cfg`` has
+        none. Returns the kernel's answer (a row index, or kernels.EXHAUSTED / BUDGET_USED
+        when the deadline came first)."""
+        if rng is None:
+            if cfg[kernels.C_RESTART] > 0.0:
+                raise ValueError("Rows.run: restarts need a generator state (rng)")
+            rng = NO_RESTARTS                    # never drawn from without restarts
+        if robot is not self._robot:
+            self._bind(robot)
+        links, prismatic, limits = self._chain
         budget = rows * int(cfg[kernels.C_MAX_ITER]) + 1
         if deadline is None:
-            return kernels.lm_run(links, prismatic, robot.limits, target, cfg, self.q,
-                                  self.tips, self.jac, self.err, self.scal, rng, rows, budget,
-                                  mode)
+            return kernels.lm_run(links, prismatic, limits, target, cfg, self.q, self.tips,
+                                  self.jac, self.err, self.scal, rng, rows, budget, mode)
         while True:
-            answer = kernels.lm_run(links, prismatic, robot.limits, target, cfg, self.q,
+            answer = kernels.lm_run(links, prismatic, limits, target, cfg, self.q,
                                     self.tips, self.jac, self.err, self.scal, rng, rows,
-                                    min(chunk, budget), mode)
+                                    min(LM_CHUNK, budget), mode)
             if answer != kernels.BUDGET_USED or clock() > deadline:
                 return answer
 
@@ -93,9 +115,6 @@ class Rows:
         tip[:3] = self.tips[i]
         tip[3, 3] = 1.0
         return tip
-
-
-NO_RESTARTS = np.zeros(1, np.uint64)        # a generator state for solves that never restart
 
 
 @dataclass(frozen=True)
@@ -132,8 +151,8 @@ def solve_batch(robot, target: np.ndarray, q0: np.ndarray, params: LocalParams,
     target = np.ascontiguousarray(target, dtype=float)
     cfg = lm_config(params, tolerances, restart=rng is not None)
     rows.init(robot, target, cfg, 0, k)
-    answer = rows.run(robot, target, cfg, NO_RESTARTS.copy() if rng is None else rng, k,
-                      kernels.EVERY if every_row else kernels.FIRST, deadline, clock)
+    answer = rows.run(robot, target, cfg, rng, k, kernels.EVERY if every_row else kernels.FIRST,
+                      deadline, clock)
     solved = rows.scal[:, kernels.S_SOLVED] > 0.0
     i = answer if answer >= 0 and not every_row else rows.best(k)
     if every_row and solved.any() and not solved[i]:

@@ -5,7 +5,7 @@ ROS-Industrial Descartes' ladder graph over fast, diverse IK:
 
 1. a rung of distinct solutions of the first pose (:meth:`.IkSolver.solve_many`, the one
    nearest the seed first), tracked all at once pose by pose (one batched Levenberg-Marquardt
-   per pose): every tracked solution is a node of its pose's rung;
+   per pose, :class:`.tracking.Tracker`): every tracked solution is a node of its pose's rung;
 2. edges join consecutive rungs wherever every joint step is within ``max_joint_step``;
    dynamic programming finds the path of least cost, the sum of squared joint steps weighted
    by joint plus the distance of the first point from the seed (the robot's current
@@ -32,7 +32,7 @@ paper's elitism). Units: metres, radians.
 """
 from __future__ import annotations
 
-import dataclasses
+import functools
 import time
 from dataclasses import dataclass
 
@@ -40,12 +40,12 @@ import numpy as np
 
 from . import kernels
 from .costs import pose_errors
-from .local import LocalParams, Rows, lm_config, solve_batch
+from .local import LocalParams, lm_config
 from .modes import Objectives, SearchParams, distinct_rows, search
 from .paths import segment_distance
 from .solver import IkResult, IkSolver
 from .targets import random_configurations
-from .tolerances import Tolerances
+from .tracking import PlanAborted, Tracker, track_rows
 
 
 @dataclass(frozen=True)
@@ -142,32 +142,6 @@ class PathPlan:
         return self.first_failed_index < 0
 
 
-def track_rows(robot, target: np.ndarray, q_prev: np.ndarray, local: LocalParams,
-               tolerances: Tolerances, *, limit_gain: float = 0.02):
-    """Move every row of q_prev (B, n) [rad] to ``target`` (4, 4): first a self-motion step
-    away from the joint limits, then batched Levenberg-Marquardt, each row on its own.
-    Returns (q (B, n), success (B,))."""
-    q = np.clip(np.array(q_prev, dtype=float, ndmin=2), robot.lower, robot.upper)
-    if limit_gain > 0:
-        q = self_motion(robot, q, limit_gain, tolerances.position_only)
-    out = solve_batch(robot, target, q, local, tolerances, every_row=True)
-    return out.rows, out.solved
-
-
-def self_motion(robot, q: np.ndarray, gain: float, position_only: bool = False) -> np.ndarray:
-    """One null-space step (I - J^+ J) for rows q (B, n) [rad] (compiled:
-    :func:`.kernels.self_motion`): joints in the outer 20 % of their range are pulled towards
-    mid-range, harder the closer they are to a limit (``gain``: the pull at the limit, as a
-    fraction of the range); the tool does not move to first order, and joints in the middle of
-    their range feel nothing, so an ordinary path has no jitter. Returns a new array."""
-    out = np.array(q, dtype=float, ndmin=2, order="C")
-    links, prismatic = robot.kernel_args
-    kernels.self_motion(links, prismatic, robot.limits, out, float(gain), bool(position_only))
-    return out
-
-
-
-
 # the pull away from the limits of the extra pulled branches (the previous planner's)
 GREEDY_PULL = 0.02
 # the LM settings that bring a rung's far starts to its pose
@@ -180,72 +154,6 @@ REPAIR_SEARCH = SearchParams(particles=6, max_generations=3)
 # rounds of dropping bad edges and searching again (3 for straying edges alone; colliding
 # edges get more, since a detour may need several)
 DEVIATION_ROUNDS, COLLISION_ROUNDS = 3, 6
-
-
-class PlanAborted(RuntimeError):
-    """``stop()`` asked the planner to end (a cancelled goal, or the node shutting down)."""
-
-
-def _track(solver, targets, start_q, start_index, direction, params, local, stop=None,
-           progress=None, blocked=None):
-    """Track branches (B, n), solved at pose ``start_index``, pose by pose in ``direction``
-    (+1 / -1), all in one batched LM per pose. Returns q (B, poses, n), NaN where a branch had
-    failed (a pose missed, a step over ``max_joint_step``, or closer than the solver's
-    collision margin), and the index each branch failed at (poses, or -1, when it reached the
-    end). ``blocked`` (dict): gets pose -> what a colliding branch hit there."""
-    robot, count = solver.robot, len(start_q)
-    poses = len(targets)
-    q_all = np.full((count, poses, robot.dof), np.nan)
-    q_all[:, start_index] = start_q
-    alive = np.ones(count, bool)
-    failed_at = np.full(count, poses if direction > 0 else -1)
-    current = np.array(start_q, dtype=float)
-    # one LM state for the whole track, the kernels called directly: a pose costs little more
-    # than its LM steps (solve_batch per pose spent most of its time setting up)
-    rows = Rows(count, robot.dof)
-    cfg = lm_config(local, solver.tolerances)
-    links, prismatic = robot.kernel_args
-    budget = count * local.max_iterations + 1
-    no_restarts = np.zeros(1, np.uint64)
-    model = solver.collision_checks()
-    i = start_index + direction
-    while 0 <= i < poses and alive.any():
-        if stop is not None and stop():
-            raise PlanAborted(f"stopped at pose {i} of {poses}")
-        index = np.flatnonzero(alive)
-        k = len(index)
-        rows.q[:k] = current[index]
-        if params.limit_gain > 0:
-            rows.q[:k] = self_motion(robot, rows.q[:k], params.limit_gain,
-                                     solver.tolerances.position_only)
-        target = targets[i]
-        kernels.lm_init(links, prismatic, target, cfg, rows.q, rows.tips, rows.jac, rows.err,
-                        rows.scal, 0, k, False)
-        kernels.lm_run(links, prismatic, robot.limits, target, cfg, rows.q, rows.tips,
-                       rows.jac, rows.err, rows.scal, no_restarts, k, budget, kernels.EVERY)
-        q = rows.q[:k]
-        ok = (rows.scal[:k, kernels.S_SOLVED] > 0.0) & (
-            np.max(np.abs(q - current[index]), axis=1) <= params.max_joint_step)
-        if model is not None and ok.any():
-            clear = np.full(k, np.inf)
-            clear[ok] = model.clearance(q[ok])[0]
-            hit = ok & (clear < solver.collision_margin)
-            if hit.any() and blocked is not None and i not in blocked:
-                blocked[i] = model.describe(q[np.argmax(hit)], solver.collision_margin)
-            for r in np.flatnonzero(hit)[:params.collision_repairs]:
-                repaired = _repair(solver, model, target, q[r], current[index[r]], params)
-                if repaired is not None:
-                    q[r] = repaired
-                    hit[r] = False
-            ok &= ~hit
-        current[index[ok]] = q[ok]
-        q_all[index[ok], i] = q[ok]
-        failed_at[index[~ok]] = i
-        alive[index[~ok]] = False
-        if progress is not None and direction > 0 and ok.any():
-            progress(i + 1)
-        i += direction
-    return q_all, failed_at
 
 
 def _ladder(layers, seed, params, weights, forbidden):
@@ -296,7 +204,7 @@ def segment_deviation(robot, q: np.ndarray, targets: np.ndarray, step: float) ->
     return np.max(segment_distance(tool, a, b), axis=1)
 
 
-def _repair(solver, model, target, q, previous, params) -> np.ndarray | None:
+def _repair(solver, model, params, target, q, previous) -> np.ndarray | None:
     """A clear solution of ``target`` near ``previous`` (n,) [rad] for a tracked one q (n,)
     that came too close: the swarm over the solution set in distance mode from q and the
     previous point, with the collision penalty (its null-space steps move the arm away), a few
@@ -400,7 +308,10 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
     local = LocalParams(max_iterations=params.iterations, max_step=min(0.2, params.max_joint_step))
     layers = [[] for _ in range(poses)]
     model, margin = solver.collision_checks(), solver.collision_margin
-    blocked: dict = {}                   # pose -> what a branch tracked there collided with
+    tracker = Tracker(robot, targets, local, solver.tolerances, params.max_joint_step,
+                      model=model, margin=margin, repairs=params.collision_repairs,
+                      repair=functools.partial(_repair, solver, model, params), stop=stop)
+    blocked = tracker.blocked            # pose -> what a branch tracked there collided with
     reported = [0]
 
     def report(done):
@@ -408,9 +319,8 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
             reported[0] = done
             progress(done)
 
-    def track(start_q, index, direction, settings=params, report=None):
-        return _track(solver, targets, start_q, index, direction, settings, local, stop, report,
-                      blocked)[0]
+    def track(start_q, index, direction, limit_gain=params.limit_gain, report=None):
+        return tracker.track(start_q, index, direction, limit_gain, report)[0]
 
     def add(q_all):
         for branch in q_all:
@@ -431,8 +341,7 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
         own = [first.q] if first.success else []
         if own:
             add(track(np.array(own), 0, +1))
-        pulled = dataclasses.replace(params, limit_gain=GREEDY_PULL)
-        add(track(np.array(own + [rung[0]]), 0, +1, pulled))
+        add(track(np.array(own + [rung[0]]), 0, +1, GREEDY_PULL))
     anchors, forbidden, rounds = 0, {}, 0
     while True:
         stacked = [np.array(layer).reshape(-1, robot.dof) for layer in layers]

@@ -12,7 +12,7 @@ import numpy as np
 from . import kernels
 from .costs import kernel_cost_fn, kernel_objective, pose_errors
 from .library import NO_LIBRARY, START_ROTATION_WEIGHT, start_library
-from .local import LocalParams, Rows, lm_config, solve_batch
+from .local import LM_CHUNK, LocalParams, Rows, lm_config, solve_batch
 from .modes import Objectives, SearchParams, search
 from .pso import PsoParams, run_swarm
 from .robot import Robot
@@ -295,7 +295,7 @@ class IkSolver:
                     rows.q[r] = self.rng.uniform(robot.lower, robot.upper)
                     rows.init(robot, target, cfg, int(r), 1)
             answer = rows.run(robot, target, cfg, self.kernel_rng, k, kernels.FIRST, deadline,
-                              time.perf_counter, LM_CHUNK)
+                              time.perf_counter)
             if answer < 0 and answer != kernels.BUDGET_USED:
                 return None                              # every row at its cap
         return None
@@ -404,7 +404,7 @@ class IkSolver:
         self._batch_started = started
         if answer == kernels.BUDGET_USED and time.perf_counter() < deadline:
             answer = rows.run(robot, target, cfg, self.kernel_rng, k, kernels.FIRST, deadline,
-                              time.perf_counter, LM_CHUNK)
+                              time.perf_counter)
             i = answer if answer >= 0 else rows.best(k)
             iterations = int(rows.scal[:k, kernels.S_ITERATIONS].sum())
             cost = self._cost(target, rows.tip(i))
@@ -452,8 +452,6 @@ class IkSolver:
                         reason=reason, clearance=clearance)
 
 
-# row iterations of one kernel call when a deadline is checked between calls (about 0.1 ms)
-LM_CHUNK = 64
 # rounds of restarting the first batch's colliding rows before the penalised swarm takes over
 COLLISION_RESTARTS = 4
 # how an IkResult's reason starts when the pose was reached but not clear of collisions

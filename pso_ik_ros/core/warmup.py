@@ -174,9 +174,10 @@ def _stage_solve(robot) -> None:
 def _stage_paths(robot) -> None:
     """A Path with collision checks and its timing (toppra)."""
     from .modes import SearchParams
-    from .planner import plan_path, track_rows
+    from .planner import plan_path
     from .solver import IkSolver
     from .timing import time_parameterize
+    from .tracking import track_rows
     mid, batch, poses, target = _scene(robot)
     solver = IkSolver(robot, rng=0)
     track_rows(robot, target, batch, solver.local, solver.tolerances)

@@ -8,7 +8,7 @@ import pytest
 from pso_ik_ros.core import (IkSolver, PsoParams, load_robot, pose_errors, random_targets,
                              tool_down_targets)
 from pso_ik_ros.core import kernels
-from pso_ik_ros.core.local import LocalParams, Rows, lm_config, solve_batch
+from pso_ik_ros.core.local import LM_CHUNK, NO_RESTARTS, LocalParams, Rows, lm_config, solve_batch
 from pso_ik_ros.core.pso import run_swarm
 from pso_ik_ros.core.tolerances import Tolerances
 from pso_ik_ros.core.rotations import rotation_angle, quaternion_from_matrix
@@ -70,6 +70,49 @@ def test_batched_local_solver_stops_at_the_first_row_in_tolerance(robot):
     assert out.success and out.rows.shape == starts.shape
     assert np.allclose(out.q, q_true, atol=1e-3)         # the row started next to it
     assert out.iterations <= 5
+
+
+def test_rows_follow_the_robot_they_are_given(robot):
+    # the same rows for a second robot of as many joints (another tool): its own chain
+    tool = np.eye(4)
+    tool[:3, 3] = (0.0, 0.05, 0.2)
+    longer = dataclasses.replace(robot, tool=tool)
+    q = np.stack([robot.mid + 0.2, robot.mid - 0.1])
+    cfg = lm_config(LocalParams(), Tolerances())
+    rows = Rows(2, robot.dof)
+    for arm in (robot, longer, robot):
+        rows.q[:] = q
+        rows.init(arm, arm.fk(q[0]), cfg, 0, 2)
+        np.testing.assert_allclose(rows.tips, arm.fk(q)[:, :3], atol=1e-12)
+        assert rows.scal[0, kernels.S_SOLVED] > 0.0
+        target = arm.fk(q[1] + 0.01)
+        rows.init(arm, target, cfg, 0, 2)
+        row = rows.run(arm, target, cfg, None, 2, kernels.FIRST)
+        assert row == 1                                  # the row next to it
+        position, angle = pose_errors(target, arm.fk(rows.q[row]))
+        assert Tolerances().met(position, angle)
+
+
+def test_one_runner_runs_in_chunks_of_lm_chunk_until_the_deadline(robot):
+    target = robot.fk(robot.mid + 0.2)
+    target[:3, 3] += 3.0 * robot.max_reach                  # out of reach: never solved
+    cfg = lm_config(LocalParams(max_iterations=10_000), Tolerances(), restart=True)
+    for chunks in (1, 3):
+        rows = Rows(4, robot.dof)
+        rows.q[:] = np.linspace(robot.lower + 0.1, robot.upper - 0.1, 4)
+        rows.init(robot, target, cfg, 0, 4)
+        calls = iter(range(10))          # clock() reads 0, 1, 2 ...: past it at call `chunks`
+        answer = rows.run(robot, target, cfg, np.array([5], np.uint64), 4, kernels.FIRST,
+                          deadline=chunks - 1.5, clock=lambda: next(calls))
+        assert answer == kernels.BUDGET_USED
+        assert rows.scal[:, kernels.S_ITERATIONS].sum() == chunks * LM_CHUNK
+    # restarts draw from a generator state: none given is refused, not a shared one
+    with pytest.raises(ValueError, match="generator state"):
+        rows.run(robot, target, cfg, None, 4, kernels.FIRST)
+    still = lm_config(LocalParams(max_iterations=50), Tolerances())
+    rows.init(robot, target, still, 0, 4)
+    assert rows.run(robot, target, still, None, 4, kernels.FIRST) == kernels.EXHAUSTED
+    assert rows.scal[:, kernels.S_ITERATIONS].sum() == 200 and NO_RESTARTS[0] == 0
 
 
 def test_the_memetic_step_runs_every_few_generations_and_stops_the_swarm_when_solved(robot):

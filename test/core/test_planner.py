@@ -11,13 +11,18 @@ import re
 import numpy as np
 import pytest
 
+from pso_ik_ros.bench.avoidance import line
 from pso_ik_ros.core import (IkSolver, PsoParams, line_path, load_robot, pose_errors,
                              square_path)
+from pso_ik_ros.core import planner
+from pso_ik_ros.core.collision import WORLD, Capsule, Element, collision_from_params
+from pso_ik_ros.core.loading import flat_parameters
 from pso_ik_ros.core.local import LocalParams
 from pso_ik_ros.core.planner import (BURST_MARGIN, BURST_RATIO, PathPlan, PlanAborted,
-                                     PlannerParams, _ladder, _smooth, _track, plan_path,
-                                     segment_deviation, self_motion, track_rows)
+                                     PlannerParams, _ladder, _smooth, plan_path,
+                                     segment_deviation)
 from pso_ik_ros.core.tolerances import Tolerances
+from pso_ik_ros.core.tracking import Tracker, self_motion, track_rows
 
 SIA = load_robot("sia20d")
 SDA = load_robot("sda20d")
@@ -26,6 +31,12 @@ BENT = np.radians([0, 30, 0, 60, 0, 40, 0])             # an ordinary SIA20D con
 
 
 # ------------------------------------------------------------------------------- helpers
+
+
+def track(solver, targets, start_q, start_index, direction, params, local):
+    """A branch tracked as the planner tracks it (no collision model)."""
+    tracker = Tracker(solver.robot, targets, local, solver.tolerances, params.max_joint_step)
+    return tracker.track(start_q, start_index, direction, params.limit_gain)
 
 
 def constructed_path(robot, trial, points=None, step=0.014):
@@ -168,7 +179,7 @@ def test_a_path_whose_seed_branch_fails_is_completed_on_another(trial):
     seed = None
     for q in branches:
         if np.abs(q - q_true[0]).max() > 0.3:
-            tracked, failed = _track(solver, targets, q[None], 0, +1, params, local)
+            tracked, failed = track(solver, targets, q[None], 0, +1, params, local)
             if failed[0] < len(targets):
                 seed = q
                 break
@@ -635,18 +646,100 @@ def test_track_follows_a_path_both_ways_and_marks_where_a_branch_fails():
     q_true, targets = constructed_path(SIA, 5, points=30)
     params = PlannerParams()
     local = LocalParams(max_iterations=params.iterations, max_step=0.2)
-    q_all, failed = _track(solver, targets, q_true[-1][None], len(targets) - 1, -1, params, local)
+    q_all, failed = track(solver, targets, q_true[-1][None], len(targets) - 1, -1, params, local)
     assert q_all.shape == (1, 30, SIA.dof) and failed[0] == -1    # back to the start
     check_poses(SIA, q_all[0], targets)
-    q_all, failed = _track(solver, targets, q_true[:1], 0, +1, params, local)
+    q_all, failed = track(solver, targets, q_true[:1], 0, +1, params, local)
     assert failed[0] == 30
     check_poses(SIA, q_all[0], targets)
     # a pose out of reach: the branch ends there, NaN from it on
     broken = targets.copy()
     broken[12, :3, 3] += (4.0, 0.0, 0.0)
-    q_all, failed = _track(solver, broken, q_true[:1], 0, +1, params, local)
+    q_all, failed = track(solver, broken, q_true[:1], 0, +1, params, local)
     assert failed[0] == 12
     assert np.all(np.isnan(q_all[0, 12:])) and np.all(np.isfinite(q_all[0, :12]))
+
+
+def test_a_tracked_branch_ends_at_a_step_over_max_joint_step():
+    q_true, targets = constructed_path(SIA, 5, points=10)
+    local = LocalParams(max_iterations=40, max_step=0.2)
+    free = Tracker(SIA, targets, local, Tolerances(), max_joint_step=0.5)
+    q_all, failed = free.track(q_true[:1], 0, +1)
+    assert failed[0] == 10 and np.all(np.isfinite(q_all))
+    tight = Tracker(SIA, targets, local, Tolerances(), max_joint_step=1e-4)  # the tool moves
+    q_all, failed = tight.track(q_true[:1], 0, +1)
+    assert failed[0] == 1 and np.all(np.isnan(q_all[0, 1:]))
+
+
+class Wall:
+    """A stand-in collision model: configurations with joint 0 above ``at`` [rad] collide."""
+
+    def __init__(self, at):
+        self.at = at
+
+    def clearance(self, q):
+        return np.where(q[:, 0] > self.at, -1.0, 1.0), None
+
+    def describe(self, q, margin):
+        return f"the wall at {self.at} rad"
+
+
+def test_a_colliding_branch_is_repaired_up_to_repairs_per_pose_and_the_rest_end():
+    q_true = np.radians([0, 30, 0, 60, 0, 40, 0]) + np.linspace(0.0, 0.2, 10)[:, None]
+    targets = SIA.fk(q_true)
+    wall = Wall(0.5 * (q_true[4, 0] + q_true[5, 0]))        # from pose 5 on
+    calls = []
+
+    def repair(target, q, previous):          # says each colliding solution is clear
+        calls.append((target, previous.copy()))
+        return q
+
+    tracker = Tracker(SIA, targets, LocalParams(max_iterations=40, max_step=0.2), Tolerances(),
+                      0.5, model=wall, margin=0.01, repairs=1, repair=repair)
+    q_all, failed = tracker.track(np.stack([q_true[0], q_true[0]]), 0, +1)
+    assert list(failed) == [10, 5]                       # one repaired at every pose, one ends
+    assert np.all(np.isfinite(q_all[0])) and np.all(np.isnan(q_all[1, 5:]))
+    check_poses(SIA, q_all[0], targets)
+    assert tracker.blocked == {i: f"the wall at {wall.at} rad" for i in range(5, 10)}
+    assert len(calls) == 5
+    for i, (target, previous) in zip(range(5, 10), calls):
+        np.testing.assert_array_equal(target, targets[i])
+        np.testing.assert_array_equal(previous, q_all[0, i - 1])
+
+
+def test_the_planner_hands_branches_that_come_too_close_to_the_repair(monkeypatch):
+    # a small ball by the wrist of a swing's free plan: tracked branches come too close there,
+    # and the penalised search (planner._repair) moves them clear
+    start = SIA.home.copy()
+    end = start.copy()
+    end[0] = 0.8
+    targets = line(SIA, start, end, 30)
+    free = plan_path(IkSolver(SIA, rng=5), targets, seed=start)
+    model = collision_from_params(SIA, flat_parameters("sia20d"))
+    wrist = dict(model.world_capsules(free.q[15]))["link_r"]
+    world = model.with_obstacles(
+        [Element("ball", WORLD, (Capsule.sphere(wrist.b + (0.0, 0.0, 0.06), 0.02),))])
+    repaired, original = [], planner._repair
+
+    def spy(solver, model, params, target, q, previous):
+        clear = original(solver, model, params, target, q, previous)
+        repaired.append(clear is not None)
+        if clear is not None:                       # the repair's contract, checked here
+            assert world.clearance(clear[None])[0][0] >= solver.collision_margin
+            assert np.abs(clear - previous).max() <= params.max_joint_step
+            check_poses(SIA, clear[None], target[None])
+        return clear
+
+    monkeypatch.setattr(planner, "_repair", spy)
+    fixed = PlannerParams(anchors=0, anchor_timeout=100.0, repair_timeout=100.0)  # by count
+    plan = plan_path(IkSolver(SIA, rng=5, collision=world), targets, seed=start, params=fixed)
+    assert plan.complete, plan.reason
+    assert sum(repaired) > 0                        # repairs ran, and some moved a branch clear
+    assert world.clearance(plan.q)[0].min() >= 0.01
+    repaired.clear()
+    none = PlannerParams(anchors=0, anchor_timeout=100.0, collision_repairs=0)
+    plan_path(IkSolver(SIA, rng=5, collision=world), targets, seed=start, params=none)
+    assert not repaired
 
 
 def test_self_motion_moves_a_joint_away_from_its_limit_and_not_the_tool():

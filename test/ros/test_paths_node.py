@@ -8,7 +8,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from pso_ik_ros.conversions import matrix_to_pose, path_message
 from pso_ik_ros.core import IkSolver
-from pso_ik_ros.core.planner import PlannerParams, _track
+from pso_ik_ros.core.planner import PlannerParams
+from pso_ik_ros.core.tracking import Tracker
 from pso_ik_ros.core.local import LocalParams
 from pso_ik_ros.launching import wait_for
 
@@ -33,7 +34,9 @@ def test_a_path_from_another_branch_completes_and_draws_its_markers(ros_node, st
     starts = [r.q for r in solver.solve_many(targets[0], 8, distinct=0.3, timeout=None)]
     fails = []
     for seed in starts:
-        _, failed = _track(solver, targets, seed[None], 0, +1, PlannerParams(), LocalParams())
+        tracker = Tracker(SIA, targets, LocalParams(), solver.tolerances,
+                          PlannerParams().max_joint_step)
+        _, failed = tracker.track(seed[None], 0, +1)
         fails.append(failed[0] < len(targets))
     assert any(fails), "no start whose own branch fails"
     seed = starts[fails.index(True)]                       # greedy tracking from it fails
