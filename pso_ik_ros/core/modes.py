@@ -29,7 +29,8 @@ import numpy as np
 from . import kernels
 from .costs import JOINT_TERMS, make_joint_cost
 from .collision import NO_COLLISION
-from .local import Rows, lm_config
+from .local import LocalParams, Rows, lm_config
+from .tolerances import Tolerances
 
 TERMS = tuple(JOINT_TERMS)
 # the penalty's slope below the collision margin [cost / m], on top of kernels.COLLISION_OFFSET
@@ -166,33 +167,34 @@ def distinct_rows(q: np.ndarray, count: int, spacing: float) -> np.ndarray:
     return np.array(taken, dtype=int)
 
 
-def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives,
-           ref: np.ndarray, deadline: float | None, params: SearchParams,
-           count: int = 1, spacing: float = 0.0, generations: int | None = None,
-           collision=None, margin: float = 0.0) -> Candidates:
+def search(robot, target: np.ndarray, first: np.ndarray, objectives: Objectives,
+           ref: np.ndarray, deadline: float | None, params: SearchParams, *,
+           local: LocalParams, tolerances: Tolerances, rng: np.random.Generator,
+           kernel_rng: np.ndarray, starts, count: int = 1, spacing: float = 0.0,
+           generations: int | None = None, collision=None, margin: float = 0.0) -> Candidates:
     """Search the solution set of ``target`` (4, 4) [m] from the first solution ``first`` (n,)
     for the lowest weighted cost of ``objectives`` (``ref`` (n,): the distance's reference)
     until ``deadline`` (perf_counter seconds; None: ``params.max_generations``): a generation
-    starts only if one as long as the last still ends before it. The swarm
-    starts at ``first``, ``ref`` and the solver's cold starts (:meth:`.IkSolver.starts`).
+    starts only if one as long as the last still ends before it. The swarm starts at
+    ``first``, around ``ref`` (drawn from ``rng``) and at cold starts, ``starts(target, count)``
+    -> (count, n) (:meth:`.IkSolver.starts`); every particle is projected onto the set within
+    ``tolerances`` by Levenberg-Marquardt with ``local``'s settings; ``kernel_rng``: the
+    kernels' (1,) uint64 generator state. :meth:`.IkSolver.search_solutions` passes a solver's.
     With no cost (``speed``) it ends once ``count`` solutions ``spacing`` apart are found.
     ``generations``: exactly that many (the deadline still ends it first, if it comes first).
     ``collision``: a :class:`.collision.CollisionModel`; then a candidate must be ``margin``
     [m] clear, and the swarm's cost carries a penalty below it (:func:`.kernels.modes_run`)."""
-    robot = solver.robot
     p, n = params.particles, robot.dof
     x = np.empty((p, n))
     x[0] = first
     near = min(p - 1, round(params.near_ref * p))
     if near:
         x[1] = ref
-        noise = solver.rng.normal(0.0, params.ref_spread, (near - 1, n))
+        noise = rng.normal(0.0, params.ref_spread, (near - 1, n))
         x[2:near + 1] = np.clip(ref + noise, robot.lower, robot.upper)
     if p > near + 1:
-        x[near + 1:] = solver.starts(target, p - near - 1)
+        x[near + 1:] = starts(target, p - near - 1)
     target = np.ascontiguousarray(target, dtype=float)
-    tolerances = solver.tolerances
-    local = solver.local
     cfg = lm_config(dataclasses.replace(local, max_iterations=params.projection_iterations),
                     tolerances)
     descent_cfg = lm_config(dataclasses.replace(local,
@@ -227,7 +229,7 @@ def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives
         began = time.perf_counter()
         kernels.modes_run(links, prismatic, robot.limits, target, cfg, descent_cfg, weights,
                           ref, settings, vmax, x, v, best_x, best_f, global_x, state, step,
-                          f_now, solver.kernel_rng, 1, rows.q, rows.tips, rows.jac, rows.err,
+                          f_now, kernel_rng, 1, rows.q, rows.tips, rows.jac, rows.err,
                           rows.scal, one.q, one.tips, one.jac, one.err, one.scal, pack, cset,
                           clear_now)
         last = time.perf_counter() - began

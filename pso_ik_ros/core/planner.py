@@ -41,10 +41,11 @@ import numpy as np
 from . import kernels
 from .costs import pose_errors
 from .local import LocalParams, lm_config
-from .modes import Objectives, SearchParams, distinct_rows, search
+from .modes import Objectives, SearchParams, distinct_rows
 from .paths import segment_distance
 from .solver import IkResult, IkSolver
 from .targets import random_configurations
+from .tolerances import Tolerances
 from .tracking import PlanAborted, Tracker, track_rows
 
 
@@ -209,9 +210,11 @@ def _repair(solver, model, params, target, q, previous) -> np.ndarray | None:
     that came too close: the swarm over the solution set in distance mode from q and the
     previous point, with the collision penalty (its null-space steps move the arm away), a few
     generations; None unless one is found within max_joint_step of ``previous``."""
-    found = search(solver, target, q, REPAIR_OBJECTIVES, previous,
-                   time.perf_counter() + params.repair_timeout, REPAIR_SEARCH, 1, 0.0,
-                   REPAIR_SEARCH.max_generations, model, solver.collision_margin)
+    found = solver.search_solutions(target, q, REPAIR_OBJECTIVES, previous,
+                                    time.perf_counter() + params.repair_timeout,
+                                    params=REPAIR_SEARCH,
+                                    generations=REPAIR_SEARCH.max_generations, model=model,
+                                    margin=solver.collision_margin)
     for candidate in found.q:
         if np.max(np.abs(candidate - previous)) <= params.max_joint_step:
             return candidate
@@ -360,12 +363,12 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
             why = "no solution of the first pose"
             if 0 in blocked:
                 why += f" clear of collisions by {1e3 * margin:g} mm ({blocked[0]})"
-            return _plan(solver, targets, np.zeros((0, robot.dof)), poses, tried, started,
-                         why, 0.0)
+            return _plan(robot, solver.tolerances, targets, np.zeros((0, robot.dof)), poses,
+                         tried, started, why, 0.0)
         # 4. smoothing along the chosen branch, every pose kept
         q = np.array([stacked[i][k] for i, k in enumerate(path)])
         rough = q.copy()
-        _smooth(solver, targets[:reached], q, weights, seed, params)
+        _smooth(robot, solver.tolerances, targets[:reached], q, weights, seed, params)
         if model is not None:            # a smoothed point that lost its margin goes back
             lost = model.clearance(q)[0] < margin
             q[lost] = rough[lost]
@@ -407,8 +410,8 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
             what = (f"the tool strays {1e3 * deviation[cut - 1]:.3g} mm from the segment "
                     f"between poses {cut - 1} and {cut} (max_cartesian_deviation "
                     f"{1e3 * params.max_cartesian_deviation:g} mm)")
-        return _plan(solver, targets, q[:cut], poses, tried, started, f"{how}; {what}",
-                     float(np.max(deviation[:cut - 1], initial=0.0)))
+        return _plan(robot, solver.tolerances, targets, q[:cut], poses, tried, started,
+                     f"{how}; {what}", float(np.max(deviation[:cut - 1], initial=0.0)))
     report(reached)
     if reached < poses:
         how += (f"; no path goes on past pose {reached - 1}: pose {reached} is not solved "
@@ -416,16 +419,16 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
         if reached in blocked:
             how += (f" clear of collisions by {1e3 * margin:g} mm (a branch there: "
                     f"{blocked[reached]})")
-    return _plan(solver, targets, q, poses, tried, started, how,
+    return _plan(robot, solver.tolerances, targets, q, poses, tried, started, how,
                  float(np.max(deviation, initial=0.0)))
 
 
-def _smooth(solver, targets, q, weights, seed, params) -> int:
-    """The null-space smoothing pass (:func:`.kernels.smooth_path`) on q (N, n), in place."""
+def _smooth(robot, tolerances: Tolerances, targets, q, weights, seed, params) -> int:
+    """The null-space smoothing pass (:func:`.kernels.smooth_path`) on q (N, n), in place,
+    every pose kept within ``tolerances``."""
     if not params.smoothing_sweeps or len(q) < 2:
         return 0
-    robot = solver.robot
-    cfg = lm_config(LocalParams(max_iterations=6, max_step=0.2), solver.tolerances)
+    cfg = lm_config(LocalParams(max_iterations=6, max_step=0.2), tolerances)
     links, prismatic = robot.kernel_args
     return kernels.smooth_path(links, prismatic, robot.limits, np.ascontiguousarray(targets), cfg,
                                q, weights, np.ascontiguousarray(seed, dtype=float),
@@ -463,17 +466,19 @@ def _greedy(solver, targets, seed, params, started, stop, progress) -> PathPlan:
             cut, words = first_crossing
             why, q = f"; {words}", q[:cut]
     deviation = segment_deviation(solver.robot, q, targets[:len(q)], params.deviation_step)
-    return _plan(solver, targets, q, len(targets), 1, started,
+    return _plan(solver.robot, solver.tolerances, targets, q, len(targets), 1, started,
                  "greedy, each pose from the previous one" + why,
                  float(np.max(deviation, initial=0.0)))
 
 
-def _plan(solver, targets, q, poses, tried, started, reason, deviation) -> PathPlan:
-    """The PathPlan of the solved prefix q (M, n)."""
-    q = np.asarray(q, dtype=float).reshape(-1, solver.robot.dof)
+def _plan(robot, tolerances: Tolerances, targets, q, poses, tried, started, reason,
+          deviation) -> PathPlan:
+    """The PathPlan of the solved prefix q (M, n), each result's ``success`` by
+    ``tolerances``."""
+    q = np.asarray(q, dtype=float).reshape(-1, robot.dof)
     solved = len(q)
-    position, angle = pose_errors(targets[:solved], solver.robot.fk(q).reshape(solved, 4, 4))
-    ok = solver.tolerances.met(position, angle)
+    position, angle = pose_errors(targets[:solved], robot.fk(q).reshape(solved, 4, 4))
+    ok = tolerances.met(position, angle)
     elapsed = time.perf_counter() - started
     results = tuple(IkResult(q=q[i], success=bool(ok[i]), position_error=float(position[i]),
                              orientation_error=float(angle[i]), cost=float("nan"), generations=0,
@@ -484,4 +489,4 @@ def _plan(solver, targets, q, poses, tried, started, reason, deviation) -> PathP
                     first_failed_index=-1 if solved == poses else solved, joint_steps=steps,
                     joint_length=length, branches_tried=tried,
                     solve_time=time.perf_counter() - started, reason=reason,
-                    max_deviation=deviation, dof=solver.robot.dof)
+                    max_deviation=deviation, dof=robot.dof)

@@ -13,7 +13,7 @@ from . import kernels
 from .costs import kernel_cost_fn, kernel_objective, pose_errors
 from .library import NO_LIBRARY, START_ROTATION_WEIGHT, start_library
 from .local import LM_CHUNK, LocalParams, Rows, lm_config, solve_batch
-from .modes import Objectives, SearchParams, search
+from .modes import Candidates, Objectives, SearchParams, search
 from .pso import PsoParams, run_swarm
 from .robot import Robot
 from .tolerances import Tolerances
@@ -199,8 +199,9 @@ class IkSolver:
             return [dataclasses.replace(first, mode=name, objective=cost(first.q),
                                         solve_time=time.perf_counter() - start)]
         target = np.array(target, dtype=float, order="C")
-        found = search(self, target, first.q, objectives, ref, deadline, self.search, count,
-                       distinct, generations, model, self.collision_margin)
+        found = self.search_solutions(target, first.q, objectives, ref, deadline, count=count,
+                                      spacing=distinct, generations=generations, model=model,
+                                      margin=self.collision_margin)
         chosen = found.distinct(count, distinct)
         if not len(chosen):                  # no time left to search: the first solution
             return [dataclasses.replace(first, mode=name, objective=cost(first.q),
@@ -215,6 +216,21 @@ class IkSolver:
                    for i in chosen]
         elapsed = time.perf_counter() - start
         return [dataclasses.replace(r, solve_time=elapsed) for r in results]
+
+    def search_solutions(self, target: np.ndarray, first: np.ndarray, objectives: Objectives,
+                         ref: np.ndarray, deadline: float | None, *,
+                         params: SearchParams | None = None, count: int = 1,
+                         spacing: float = 0.0, generations: int | None = None, model=None,
+                         margin: float = 0.0) -> Candidates:
+        """The swarm over the solution set of ``target`` from the solution ``first``
+        (:func:`.modes.search`, which says what every argument does) with this solver's robot,
+        tolerances, local settings, generators and cold starts; ``params`` None: the solver's
+        ``search``; ``model``: a collision model, each candidate ``margin`` [m] clear of it."""
+        return search(self.robot, target, first, objectives, ref, deadline,
+                      self.search if params is None else params, local=self.local,
+                      tolerances=self.tolerances, rng=self.rng, kernel_rng=self.kernel_rng,
+                      starts=self.starts, count=count, spacing=spacing, generations=generations,
+                      collision=model, margin=margin)
 
     def collision_checks(self, avoid_collisions: bool = True):
         """The collision model a solve (or a plan) checks, or None: none given, avoidance off,
@@ -254,9 +270,9 @@ class IkSolver:
             reason += "a restarted row is clear"
         else:
             ref = self.robot.mid if seed is None else self.check_seed(seed)
-            found = search(self, np.ascontiguousarray(target, dtype=float), first.q,
-                           Objectives(), ref, deadline, self.search, 1, 0.0, None, model,
-                           margin)
+            found = self.search_solutions(np.ascontiguousarray(target, dtype=float), first.q,
+                                          Objectives(), ref, deadline, model=model,
+                                          margin=margin)
             if len(found.q):
                 q = found.q[0].copy()
                 reason += (f"the swarm over the solution set found a clear one in "

@@ -9,8 +9,10 @@ import pytest
 from pso_ik_ros.core import IkSolver, kernels, load_robot, pose_errors
 from pso_ik_ros.core.costs import (JOINT_TERMS, make_distance_cost, make_joint_cost,
                                    make_limits_cost, make_manipulability_cost)
-from pso_ik_ros.core.modes import MODES, Objectives, SearchParams
+from pso_ik_ros.core.local import LocalParams
+from pso_ik_ros.core.modes import MODES, Objectives, SearchParams, search
 from pso_ik_ros.core.targets import random_configurations
+from pso_ik_ros.core.tolerances import Tolerances
 
 SEARCHING = ("distance", "manipulability", "limits")
 SEED_OFFSET = 0.5                   # [rad] every joint of the seed this far from the solution
@@ -164,6 +166,43 @@ def test_a_search_without_a_timeout_repeats(robot):
         b = IkSolver(robot, rng=9).solve(targets[0], seed=seeds[0], timeout=None, mode=mode)
         np.testing.assert_array_equal(a.q, b.q)
         assert a.objective == b.objective and a.reason == b.reason
+
+
+def test_the_search_takes_its_settings_not_a_solver(sia):
+    # the values alone: a robot, tolerances, local settings, generators and a source of starts
+    q_true, targets, seeds = cases(sia, count=1, rng=45)
+    loose = Tolerances(position=1e-3, orientation=1e-2)
+    drawn = []
+
+    def starts(target, count):
+        drawn.append(count)
+        return random_configurations(sia, count, np.random.default_rng(3))
+
+    def run():
+        return search(sia, targets[0], q_true[0], MODES["distance"], seeds[0], None,
+                      SearchParams(max_generations=4), local=LocalParams(), tolerances=loose,
+                      rng=np.random.default_rng(1), kernel_rng=np.array([2], np.uint64),
+                      starts=starts)
+
+    found = run()
+    assert len(found.q) and found.generations == 4 and drawn == [SearchParams().particles - 4]
+    position, angle = pose_errors(targets[0], sia.fk(found.q))
+    assert np.all(position <= loose.position) and np.all(angle <= loose.orientation)
+    assert np.any(position > 1e-6)                 # inside the loose test, not the default one
+    again = run()                                  # the same generators: the same answers
+    np.testing.assert_array_equal(found.q, again.q)
+    np.testing.assert_array_equal(found.cost, again.cost)
+    # a solver passes its own (IkSolver.search_solutions): its tolerances, not the defaults
+    solver = IkSolver(sia, rng=0, position_tolerance=1e-3, orientation_tolerance=1e-2)
+    candidates = solver.search_solutions(targets[0], q_true[0], MODES["distance"], seeds[0],
+                                         None, params=SearchParams(max_generations=4))
+    position, angle = pose_errors(targets[0], sia.fk(candidates.q))
+    assert solver.tolerances.met(position, angle).all() and np.any(position > 1e-6)
+    # and its answers are judged by them
+    results = solver.solve_many(targets[0], 3, seed=seeds[0], mode="distance", generations=4,
+                                distinct=0.0)
+    assert all(r.success for r in results)
+    assert max(r.position_error for r in results) > 1e-6
 
 
 def test_without_a_seed_the_distance_is_measured_from_mid_range(sia):

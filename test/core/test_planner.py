@@ -462,7 +462,7 @@ def test_smoothing_keeps_every_pose_and_lowers_the_squared_steps(seed_weight):
     seed = q0[0] + 0.2                                       # the robot somewhere near
     weights = np.ones(SIA.dof)
     q = q0.copy()
-    moves = _smooth(solver, targets, q, weights, seed, params)
+    moves = _smooth(SIA, solver.tolerances, targets, q, weights, seed, params)
     assert moves > 0
     check_poses(SIA, q, targets)                            # no pose moved off its target
     assert np.abs(np.diff(q, axis=0)).max() <= params.max_joint_step
@@ -475,7 +475,7 @@ def test_smoothing_keeps_every_pose_and_lowers_the_squared_steps(seed_weight):
         assert squared_steps(q) < 0.5 * squared_steps(q0)    # and the jitter mostly goes
     # no sweeps: nothing moves
     still = q0.copy()
-    assert _smooth(solver, targets, still, weights, seed,
+    assert _smooth(SIA, solver.tolerances, targets, still, weights, seed,
                    PlannerParams(smoothing_sweeps=0)) == 0
     np.testing.assert_array_equal(still, q0)
 
@@ -487,7 +487,7 @@ def test_smoothing_with_joint_weights_and_a_tight_max_joint_step():
     steps0 = np.abs(np.diff(q0, axis=0)).max()
     params = PlannerParams(seed_weight=0.0, max_joint_step=steps0)
     q = q0.copy()
-    _smooth(solver, targets, q, weights, q0[0], params)
+    _smooth(SIA, solver.tolerances, targets, q, weights, q0[0], params)
     check_poses(SIA, q, targets)
     assert np.abs(np.diff(q, axis=0)).max() <= steps0 + 1e-12
     assert squared_steps(q, weights) <= squared_steps(q0, weights)
