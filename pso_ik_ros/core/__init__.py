@@ -1,4 +1,5 @@
-"""ROS-independent PSO inverse kinematics (numpy only; PyYAML to read robot files).
+"""ROS-independent PSO inverse kinematics (numpy, and numba for the compiled kernels; PyYAML to
+read robot files).
 
 from pso_ik_ros.core import load_robot, IkSolver, PsoParams
 robot = load_robot("sia20d")

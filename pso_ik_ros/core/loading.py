@@ -62,7 +62,7 @@ def flat_parameters(name_or_path: str | os.PathLike) -> dict[str, Any]:
 
 def read_ros_parameters(path: str | os.PathLike) -> dict[str, Any]:
     """The ``ros__parameters`` mapping of a ROS 2 params file with one node entry (or ``/**``)."""
-    import yaml  # only needed to read files; the model itself is numpy only
+    import yaml  # only needed to read files; the model itself does not use it
 
     try:
         data = yaml.safe_load(Path(path).read_text())

@@ -143,7 +143,7 @@ class PathPlan:
         return self.first_failed_index < 0
 
 
-# the pull away from the limits of the extra pulled branches (the previous planner's)
+# the pull away from the joint limits (limit_gain) of the extra pulled branches
 GREEDY_PULL = 0.02
 # the LM settings that bring a rung's far starts to its pose
 FAR_START_STEPS = LocalParams(max_iterations=30, max_step=0.5)
@@ -284,12 +284,12 @@ def _anchor(solver, target, seed, params) -> np.ndarray:
 
 
 def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None = None,
-              rng=None, stop=None, progress=None) -> PathPlan:
+              stop=None, progress=None) -> PathPlan:
     """Joints for every pose of ``targets`` (N, 4, 4) [m], starting near ``seed`` (n,) [rad]
     (the robot's current configuration; None: mid-range), in the solver's tolerances; see the
     module docstring. ``stop()``: checked before every pose, raises :class:`PlanAborted` when
-    true. ``progress(poses)``: called as poses are planned. ``rng`` is accepted for older
-    callers and not used: the solver's own generator draws everything."""
+    true. ``progress(poses)``: called as poses are planned. The solver's own generators draw
+    everything: a plan repeats for a given solver rng."""
     started = time.perf_counter()
     params = params or PlannerParams()
     targets = np.asarray(targets, dtype=float)

@@ -6,8 +6,10 @@ index), :mod:`.rng`, :mod:`.chain`, :mod:`.pose`, :mod:`.linalg`, :mod:`.lm`, :m
 :mod:`.collision`, :mod:`.goals`, :mod:`.smoothing`, :mod:`.swarm`. This package re-exports
 their names (``kernels.fk``, ``kernels.C_MAX_ITER``); :data:`MODULES` lists the modules.
 
-Each kernel is the one implementation of its idea: the numpy-level functions in ``chain``,
-``costs``, ``rotations``, ``local``, ``pso`` and ``planner`` call these and keep only set-up.
+Each kernel is the one implementation of its idea: the modules of :mod:`..core` that call
+them (``chain``, ``costs``, ``rotations``, ``collision``, ``local``, ``solver``, ``pso``,
+``modes``, ``tracking``, ``planner``) keep only set-up; ``lm_init`` and ``lm_run`` are called
+from Python only by ``local.Rows``, the one Levenberg-Marquardt runner.
 All are ``@njit(cache=True, nogil=True)``: compiled once per machine (cached beside each module),
 and they release the GIL, so the node's service and a Path run in parallel on two cores.
 numba checks a cached kernel against its own module's file only: after an edit of a module
