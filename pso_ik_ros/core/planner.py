@@ -5,7 +5,7 @@ ROS-Industrial Descartes' ladder graph over fast, diverse IK:
 
 1. a rung of distinct solutions of the first pose (:meth:`.IkSolver.solve_many`, the one
    nearest the seed first), tracked all at once pose by pose (one batched Levenberg-Marquardt
-   per pose): every tracked solution is a node of its pose's rung;
+   per pose, :class:`.tracking.Tracker`): every tracked solution is a node of its pose's rung;
 2. edges join consecutive rungs wherever every joint step is within ``max_joint_step``;
    dynamic programming finds the path of least cost, the sum of squared joint steps weighted
    by joint plus the distance of the first point from the seed (the robot's current
@@ -32,7 +32,7 @@ paper's elitism). Units: metres, radians.
 """
 from __future__ import annotations
 
-import dataclasses
+import functools
 import time
 from dataclasses import dataclass
 
@@ -40,11 +40,13 @@ import numpy as np
 
 from . import kernels
 from .costs import pose_errors
-from .local import LocalParams, Rows, lm_config, solve_batch
-from .modes import Objectives, SearchParams, distinct_rows, search
+from .local import LocalParams, lm_config
+from .modes import Objectives, SearchParams, distinct_rows
 from .paths import segment_distance
 from .solver import IkResult, IkSolver
 from .targets import random_configurations
+from .tolerances import Tolerances
+from .tracking import PlanAborted, Tracker, track_rows
 
 
 @dataclass(frozen=True)
@@ -141,35 +143,7 @@ class PathPlan:
         return self.first_failed_index < 0
 
 
-def track_rows(robot, target: np.ndarray, q_prev: np.ndarray, local: LocalParams,
-               position_tolerance: float, orientation_tolerance: float, *,
-               limit_gain: float = 0.02, position_only: bool = False):
-    """Move every row of q_prev (B, n) [rad] to ``target`` (4, 4): first a self-motion step
-    away from the joint limits, then batched Levenberg-Marquardt, each row on its own.
-    Returns (q (B, n), success (B,))."""
-    q = np.clip(np.array(q_prev, dtype=float, ndmin=2), robot.lower, robot.upper)
-    if limit_gain > 0:
-        q = self_motion(robot, q, limit_gain, position_only)
-    out = solve_batch(robot, target, q, local, position_tolerance, orientation_tolerance,
-                      position_only=position_only, every_row=True)
-    return out.rows, out.solved
-
-
-def self_motion(robot, q: np.ndarray, gain: float, position_only: bool = False) -> np.ndarray:
-    """One null-space step (I - J^+ J) for rows q (B, n) [rad] (compiled:
-    :func:`.kernels.self_motion`): joints in the outer 20 % of their range are pulled towards
-    mid-range, harder the closer they are to a limit (``gain``: the pull at the limit, as a
-    fraction of the range); the tool does not move to first order, and joints in the middle of
-    their range feel nothing, so an ordinary path has no jitter. Returns a new array."""
-    out = np.array(q, dtype=float, ndmin=2, order="C")
-    links, prismatic = robot.kernel_args
-    kernels.self_motion(links, prismatic, robot.limits, out, float(gain), bool(position_only))
-    return out
-
-
-
-
-# the pull away from the limits of the extra pulled branches (the previous planner's)
+# the pull away from the joint limits (limit_gain) of the extra pulled branches
 GREEDY_PULL = 0.02
 # the LM settings that bring a rung's far starts to its pose
 FAR_START_STEPS = LocalParams(max_iterations=30, max_step=0.5)
@@ -181,72 +155,6 @@ REPAIR_SEARCH = SearchParams(particles=6, max_generations=3)
 # rounds of dropping bad edges and searching again (3 for straying edges alone; colliding
 # edges get more, since a detour may need several)
 DEVIATION_ROUNDS, COLLISION_ROUNDS = 3, 6
-
-
-class PlanAborted(RuntimeError):
-    """``stop()`` asked the planner to end (a cancelled goal, or the node shutting down)."""
-
-
-def _track(solver, targets, start_q, start_index, direction, params, local, stop=None,
-           progress=None, blocked=None):
-    """Track branches (B, n), solved at pose ``start_index``, pose by pose in ``direction``
-    (+1 / -1), all in one batched LM per pose. Returns q (B, poses, n), NaN where a branch had
-    failed (a pose missed, a step over ``max_joint_step``, or closer than the solver's
-    collision margin), and the index each branch failed at (poses, or -1, when it reached the
-    end). ``blocked`` (dict): gets pose -> what a colliding branch hit there."""
-    robot, count = solver.robot, len(start_q)
-    poses = len(targets)
-    q_all = np.full((count, poses, robot.dof), np.nan)
-    q_all[:, start_index] = start_q
-    alive = np.ones(count, bool)
-    failed_at = np.full(count, poses if direction > 0 else -1)
-    current = np.array(start_q, dtype=float)
-    # one LM state for the whole track, the kernels called directly: a pose costs little more
-    # than its LM steps (solve_batch per pose spent most of its time setting up)
-    rows = Rows(count, robot.dof)
-    cfg = lm_config(local, solver.position_tolerance, solver.orientation_tolerance,
-                    solver.position_only)
-    links, prismatic = robot.kernel_args
-    budget = count * local.max_iterations + 1
-    no_restarts = np.zeros(1, np.uint64)
-    model = solver.collision_checks()
-    i = start_index + direction
-    while 0 <= i < poses and alive.any():
-        if stop is not None and stop():
-            raise PlanAborted(f"stopped at pose {i} of {poses}")
-        index = np.flatnonzero(alive)
-        k = len(index)
-        rows.q[:k] = current[index]
-        if params.limit_gain > 0:
-            rows.q[:k] = self_motion(robot, rows.q[:k], params.limit_gain, solver.position_only)
-        target = targets[i]
-        kernels.lm_init(links, prismatic, target, cfg, rows.q, rows.tips, rows.jac, rows.err,
-                        rows.scal, 0, k, False)
-        kernels.lm_run(links, prismatic, robot.limits, target, cfg, rows.q, rows.tips,
-                       rows.jac, rows.err, rows.scal, no_restarts, k, budget, kernels.EVERY)
-        q = rows.q[:k]
-        ok = (rows.scal[:k, kernels.S_SOLVED] > 0.0) & (
-            np.max(np.abs(q - current[index]), axis=1) <= params.max_joint_step)
-        if model is not None and ok.any():
-            clear = np.full(k, np.inf)
-            clear[ok] = model.clearance(q[ok])[0]
-            hit = ok & (clear < solver.collision_margin)
-            if hit.any() and blocked is not None and i not in blocked:
-                blocked[i] = model.describe(q[np.argmax(hit)], solver.collision_margin)
-            for r in np.flatnonzero(hit)[:params.collision_repairs]:
-                repaired = _repair(solver, model, target, q[r], current[index[r]], params)
-                if repaired is not None:
-                    q[r] = repaired
-                    hit[r] = False
-            ok &= ~hit
-        current[index[ok]] = q[ok]
-        q_all[index[ok], i] = q[ok]
-        failed_at[index[~ok]] = i
-        alive[index[~ok]] = False
-        if progress is not None and direction > 0 and ok.any():
-            progress(i + 1)
-        i += direction
-    return q_all, failed_at
 
 
 def _ladder(layers, seed, params, weights, forbidden):
@@ -297,14 +205,16 @@ def segment_deviation(robot, q: np.ndarray, targets: np.ndarray, step: float) ->
     return np.max(segment_distance(tool, a, b), axis=1)
 
 
-def _repair(solver, model, target, q, previous, params) -> np.ndarray | None:
+def _repair(solver, model, params, target, q, previous) -> np.ndarray | None:
     """A clear solution of ``target`` near ``previous`` (n,) [rad] for a tracked one q (n,)
     that came too close: the swarm over the solution set in distance mode from q and the
     previous point, with the collision penalty (its null-space steps move the arm away), a few
     generations; None unless one is found within max_joint_step of ``previous``."""
-    found = search(solver, target, q, REPAIR_OBJECTIVES, previous,
-                   time.perf_counter() + params.repair_timeout, REPAIR_SEARCH, 1, 0.0,
-                   REPAIR_SEARCH.max_generations, model, solver.collision_margin)
+    found = solver.search_solutions(target, q, REPAIR_OBJECTIVES, previous,
+                                    time.perf_counter() + params.repair_timeout,
+                                    params=REPAIR_SEARCH,
+                                    generations=REPAIR_SEARCH.max_generations, model=model,
+                                    margin=solver.collision_margin)
     for candidate in found.q:
         if np.max(np.abs(candidate - previous)) <= params.max_joint_step:
             return candidate
@@ -363,9 +273,8 @@ def _anchor(solver, target, seed, params) -> np.ndarray:
         starts = random_configurations(robot, 2 * count, solver.rng)
         if solver.params.starts:
             starts = np.concatenate([solver.starts(target, solver.params.starts), starts])
-        q, ok = track_rows(robot, target, starts, FAR_START_STEPS, solver.position_tolerance,
-                           solver.orientation_tolerance, limit_gain=0.0,
-                           position_only=solver.position_only)
+        q, ok = track_rows(robot, target, starts, FAR_START_STEPS, solver.tolerances,
+                           limit_gain=0.0)
         model = solver.collision_checks()
         if model is not None and ok.any():
             ok[ok] = model.clearance(q[ok])[0] >= solver.collision_margin
@@ -375,12 +284,12 @@ def _anchor(solver, target, seed, params) -> np.ndarray:
 
 
 def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None = None,
-              rng=None, stop=None, progress=None) -> PathPlan:
+              stop=None, progress=None) -> PathPlan:
     """Joints for every pose of ``targets`` (N, 4, 4) [m], starting near ``seed`` (n,) [rad]
     (the robot's current configuration; None: mid-range), in the solver's tolerances; see the
     module docstring. ``stop()``: checked before every pose, raises :class:`PlanAborted` when
-    true. ``progress(poses)``: called as poses are planned. ``rng`` is accepted for older
-    callers and not used: the solver's own generator draws everything."""
+    true. ``progress(poses)``: called as poses are planned. The solver's own generators draw
+    everything: a plan repeats for a given solver rng."""
     started = time.perf_counter()
     params = params or PlannerParams()
     targets = np.asarray(targets, dtype=float)
@@ -402,7 +311,10 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
     local = LocalParams(max_iterations=params.iterations, max_step=min(0.2, params.max_joint_step))
     layers = [[] for _ in range(poses)]
     model, margin = solver.collision_checks(), solver.collision_margin
-    blocked: dict = {}                   # pose -> what a branch tracked there collided with
+    tracker = Tracker(robot, targets, local, solver.tolerances, params.max_joint_step,
+                      model=model, margin=margin, repairs=params.collision_repairs,
+                      repair=functools.partial(_repair, solver, model, params), stop=stop)
+    blocked = tracker.blocked            # pose -> what a branch tracked there collided with
     reported = [0]
 
     def report(done):
@@ -410,9 +322,8 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
             reported[0] = done
             progress(done)
 
-    def track(start_q, index, direction, settings=params, report=None):
-        return _track(solver, targets, start_q, index, direction, settings, local, stop, report,
-                      blocked)[0]
+    def track(start_q, index, direction, limit_gain=params.limit_gain, report=None):
+        return tracker.track(start_q, index, direction, limit_gain, report)[0]
 
     def add(q_all):
         for branch in q_all:
@@ -433,8 +344,7 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
         own = [first.q] if first.success else []
         if own:
             add(track(np.array(own), 0, +1))
-        pulled = dataclasses.replace(params, limit_gain=GREEDY_PULL)
-        add(track(np.array(own + [rung[0]]), 0, +1, pulled))
+        add(track(np.array(own + [rung[0]]), 0, +1, GREEDY_PULL))
     anchors, forbidden, rounds = 0, {}, 0
     while True:
         stacked = [np.array(layer).reshape(-1, robot.dof) for layer in layers]
@@ -453,12 +363,12 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
             why = "no solution of the first pose"
             if 0 in blocked:
                 why += f" clear of collisions by {1e3 * margin:g} mm ({blocked[0]})"
-            return _plan(solver, targets, np.zeros((0, robot.dof)), poses, tried, started,
-                         why, 0.0)
+            return _plan(robot, solver.tolerances, targets, np.zeros((0, robot.dof)), poses,
+                         tried, started, why, 0.0)
         # 4. smoothing along the chosen branch, every pose kept
         q = np.array([stacked[i][k] for i, k in enumerate(path)])
         rough = q.copy()
-        _smooth(solver, targets[:reached], q, weights, seed, params)
+        _smooth(robot, solver.tolerances, targets[:reached], q, weights, seed, params)
         if model is not None:            # a smoothed point that lost its margin goes back
             lost = model.clearance(q)[0] < margin
             q[lost] = rough[lost]
@@ -500,8 +410,8 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
             what = (f"the tool strays {1e3 * deviation[cut - 1]:.3g} mm from the segment "
                     f"between poses {cut - 1} and {cut} (max_cartesian_deviation "
                     f"{1e3 * params.max_cartesian_deviation:g} mm)")
-        return _plan(solver, targets, q[:cut], poses, tried, started, f"{how}; {what}",
-                     float(np.max(deviation[:cut - 1], initial=0.0)))
+        return _plan(robot, solver.tolerances, targets, q[:cut], poses, tried, started,
+                     f"{how}; {what}", float(np.max(deviation[:cut - 1], initial=0.0)))
     report(reached)
     if reached < poses:
         how += (f"; no path goes on past pose {reached - 1}: pose {reached} is not solved "
@@ -509,17 +419,16 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
         if reached in blocked:
             how += (f" clear of collisions by {1e3 * margin:g} mm (a branch there: "
                     f"{blocked[reached]})")
-    return _plan(solver, targets, q, poses, tried, started, how,
+    return _plan(robot, solver.tolerances, targets, q, poses, tried, started, how,
                  float(np.max(deviation, initial=0.0)))
 
 
-def _smooth(solver, targets, q, weights, seed, params) -> int:
-    """The null-space smoothing pass (:func:`.kernels.smooth_path`) on q (N, n), in place."""
+def _smooth(robot, tolerances: Tolerances, targets, q, weights, seed, params) -> int:
+    """The null-space smoothing pass (:func:`.kernels.smooth_path`) on q (N, n), in place,
+    every pose kept within ``tolerances``."""
     if not params.smoothing_sweeps or len(q) < 2:
         return 0
-    robot = solver.robot
-    cfg = lm_config(LocalParams(max_iterations=6, max_step=0.2), solver.position_tolerance,
-                    solver.orientation_tolerance, solver.position_only)
+    cfg = lm_config(LocalParams(max_iterations=6, max_step=0.2), tolerances)
     links, prismatic = robot.kernel_args
     return kernels.smooth_path(links, prismatic, robot.limits, np.ascontiguousarray(targets), cfg,
                                q, weights, np.ascontiguousarray(seed, dtype=float),
@@ -557,19 +466,19 @@ def _greedy(solver, targets, seed, params, started, stop, progress) -> PathPlan:
             cut, words = first_crossing
             why, q = f"; {words}", q[:cut]
     deviation = segment_deviation(solver.robot, q, targets[:len(q)], params.deviation_step)
-    return _plan(solver, targets, q, len(targets), 1, started,
+    return _plan(solver.robot, solver.tolerances, targets, q, len(targets), 1, started,
                  "greedy, each pose from the previous one" + why,
                  float(np.max(deviation, initial=0.0)))
 
 
-def _plan(solver, targets, q, poses, tried, started, reason, deviation) -> PathPlan:
-    """The PathPlan of the solved prefix q (M, n)."""
-    q = np.asarray(q, dtype=float).reshape(-1, solver.robot.dof)
+def _plan(robot, tolerances: Tolerances, targets, q, poses, tried, started, reason,
+          deviation) -> PathPlan:
+    """The PathPlan of the solved prefix q (M, n), each result's ``success`` by
+    ``tolerances``."""
+    q = np.asarray(q, dtype=float).reshape(-1, robot.dof)
     solved = len(q)
-    position, angle = pose_errors(targets[:solved], solver.robot.fk(q).reshape(solved, 4, 4))
-    ok = position <= solver.position_tolerance
-    if not solver.position_only:
-        ok &= angle <= solver.orientation_tolerance
+    position, angle = pose_errors(targets[:solved], robot.fk(q).reshape(solved, 4, 4))
+    ok = tolerances.met(position, angle)
     elapsed = time.perf_counter() - started
     results = tuple(IkResult(q=q[i], success=bool(ok[i]), position_error=float(position[i]),
                              orientation_error=float(angle[i]), cost=float("nan"), generations=0,
@@ -580,4 +489,4 @@ def _plan(solver, targets, q, poses, tried, started, reason, deviation) -> PathP
                     first_failed_index=-1 if solved == poses else solved, joint_steps=steps,
                     joint_length=length, branches_tried=tried,
                     solve_time=time.perf_counter() - started, reason=reason,
-                    max_deviation=deviation, dof=solver.robot.dof)
+                    max_deviation=deviation, dof=robot.dof)

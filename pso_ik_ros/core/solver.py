@@ -2,11 +2,8 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
-import threading
 import time
-import weakref
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -14,11 +11,12 @@ import numpy as np
 
 from . import kernels
 from .costs import kernel_cost_fn, kernel_objective, pose_errors
-from .local import LocalParams, Rows, lm_config, solve_batch
-from .modes import Objectives, SearchParams, search
+from .library import NO_LIBRARY, START_ROTATION_WEIGHT, start_library
+from .local import LM_CHUNK, LocalParams, Rows, lm_config, solve_batch
+from .modes import Candidates, Objectives, SearchParams, search
 from .pso import PsoParams, run_swarm
 from .robot import Robot
-from .targets import random_configurations
+from .tolerances import Tolerances
 
 
 @dataclass(frozen=True)
@@ -53,17 +51,17 @@ class IkResult:
 class IkSolver:
     """PSO inverse kinematics for one robot.
 
-    ``position_tolerance`` [m] and ``orientation_tolerance`` [rad] decide ``success``; they are
-    a solution test separate from the cost (default 1 um and 1e-5 rad, TRAC-IK's 1e-5 order; the
-    paper preset still stops by its own desired error). ``rng``: seed or
-    ``numpy.random.Generator``. ``timeout`` [s]: the time budget of one solve (None: none);
-    the best found so far is returned when it runs out, ``success`` saying whether it meets the
-    tolerances. ``position_only``: ignore the orientation (a symmetric tool), in the search and
-    in the success test. ``search``: the settings of the modes' search over the solution set.
-    ``collision``: a :class:`.collision.CollisionModel` (None: geometry is ignored); with it
-    every answer keeps ``collision_margin`` [m] of clearance (a solve's ``avoid_collisions``
-    false skips that). Both are attributes the caller may replace between solves (new world
-    obstacles: :meth:`.collision.CollisionModel.with_obstacles`).
+    ``position_tolerance`` [m], ``orientation_tolerance`` [rad] and ``position_only`` (ignore
+    the orientation: a symmetric tool, in the search and in the test) make the solver's
+    :attr:`tolerances`, the solution test that decides ``success``, separate from the cost
+    (default 1 um and 1e-5 rad, TRAC-IK's 1e-5 order; the paper preset still stops by its own
+    desired error). ``rng``: seed or ``numpy.random.Generator``. ``timeout`` [s]: the time
+    budget of one solve (None: none); the best found so far is returned when it runs out,
+    ``success`` saying whether it meets the tolerances. ``search``: the settings of the modes'
+    search over the solution set. ``collision``: a :class:`.collision.CollisionModel` (None:
+    geometry is ignored); with it every answer keeps ``collision_margin`` [m] of clearance (a
+    solve's ``avoid_collisions`` false skips that). Both are attributes the caller may replace
+    between solves (new world obstacles: :meth:`.collision.CollisionModel.with_obstacles`).
     """
 
     def __init__(self, robot: Robot, params: PsoParams | None = None, rng=None, *,
@@ -71,8 +69,7 @@ class IkSolver:
                  orientation_tolerance: float = 1e-5, timeout: float | None = None,
                  position_only: bool = False, search: SearchParams | None = None,
                  collision=None, collision_margin: float = 0.01):
-        if not (position_tolerance > 0 and orientation_tolerance > 0):
-            raise ValueError("IkSolver: tolerances must be > 0 (metres, radians)")
+        self._tolerances = Tolerances(position_tolerance, orientation_tolerance, position_only)
         if timeout is not None and not timeout > 0:
             raise ValueError("IkSolver: timeout must be > 0 s, or None")
         if not (math.isfinite(collision_margin) and collision_margin >= 0):
@@ -87,31 +84,28 @@ class IkSolver:
         # the kernels' own generator (restarts, r1 and r2), seeded from rng: solves repeat;
         # public, for the searches that share the solver's stream (modes.search)
         self.kernel_rng = np.array([self.rng.integers(2 ** 63)], dtype=np.uint64)
-        self.position_tolerance = position_tolerance
-        self.orientation_tolerance = orientation_tolerance
         self.timeout = timeout
-        self.position_only = position_only
         # the robot's start library, built once per robot (not in a solve) and kept at hand
         p = self.params
         self._library = (start_library(robot, p.start_library)
                          if p.starts and p.start_library >= p.starts else None)
         # the kernels' settings, fixed for the solver's life (make a new solver to change them)
-        tolerances = (position_tolerance, orientation_tolerance, position_only)
+        tolerances = self._tolerances
         batch = (dataclasses.replace(self.local, max_iterations=p.start_iterations,
                                      max_step=p.start_max_step) if p.starts else self.local)
-        self._batch_cfg = lm_config(batch, *tolerances, restart=p.starts > 0)
-        self._local_cfg = lm_config(self.local, *tolerances)
+        self._batch_cfg = lm_config(batch, tolerances, restart=p.starts > 0)
+        self._local_cfg = lm_config(self.local, tolerances)
         self._memetic_cfg = lm_config(dataclasses.replace(self.local,
                                                           max_iterations=p.memetic_iterations),
-                                      *tolerances)
+                                      tolerances)
         # the first batch's kernel arguments and state, gathered once and reused by every solve
         # (one solver per thread, as its rng): a solve from cold caches pays for every lookup
         rows, k = Rows(max(p.starts, 1), robot.dof), max(p.starts, 1)
         cfg = self._batch_cfg if p.starts else self._local_cfg
-        library = self._library or _NO_LIBRARY
+        library = self._library or NO_LIBRARY
         self._batch = (k, cfg, rows, np.empty(kernels.O_SIZE))
         self._batch_head = (*robot.kernel_args, robot.limits)
-        self._batch_middle = (robot.max_reach + position_tolerance, cfg,
+        self._batch_middle = (robot.max_reach + tolerances.position, cfg,
                               library.features_by_column, library.q, library.tips,
                               library.jacobians, START_ROTATION_WEIGHT, rows.q, rows.tips,
                               rows.jac, rows.err, rows.scal, self.kernel_rng)
@@ -119,9 +113,15 @@ class IkSolver:
         self._no_seed = np.zeros(robot.dof)
         self._batch_started = 0
         self._clear_out, self._clear_pair = np.empty(1), np.empty(1, np.int64)
-        objective = "position" if position_only else p.objective
+        objective = "position" if tolerances.position_only else p.objective
         weight = p.matrix_weight if p.objective == "matrix" else p.quaternion_weight
         self._objective = (*kernel_objective(objective, p.quaternion_conversion), weight)
+
+    @property
+    def tolerances(self) -> Tolerances:
+        """The solution test of every answer (fixed for the solver's life: the kernels'
+        settings are built from it)."""
+        return self._tolerances
 
     def check_seed(self, seed) -> np.ndarray | None:
         """The seed as a (n,) float array inside the limits, or None; ValueError saying what is
@@ -194,13 +194,14 @@ class IkSolver:
                  else self._clear_first(target, seed, budget, model, start))
         robot, name = self.robot, objectives.name
         ref = robot.mid if seed is None else self.check_seed(seed)
-        cost = objectives.cost_fn(robot, ref, self.position_only)
+        cost = objectives.cost_fn(robot, ref, self.tolerances.position_only)
         if not first.success or (count == 1 and not objectives.searches):
             return [dataclasses.replace(first, mode=name, objective=cost(first.q),
                                         solve_time=time.perf_counter() - start)]
         target = np.array(target, dtype=float, order="C")
-        found = search(self, target, first.q, objectives, ref, deadline, self.search, count,
-                       distinct, generations, model, self.collision_margin)
+        found = self.search_solutions(target, first.q, objectives, ref, deadline, count=count,
+                                      spacing=distinct, generations=generations, model=model,
+                                      margin=self.collision_margin)
         chosen = found.distinct(count, distinct)
         if not len(chosen):                  # no time left to search: the first solution
             return [dataclasses.replace(first, mode=name, objective=cost(first.q),
@@ -215,6 +216,21 @@ class IkSolver:
                    for i in chosen]
         elapsed = time.perf_counter() - start
         return [dataclasses.replace(r, solve_time=elapsed) for r in results]
+
+    def search_solutions(self, target: np.ndarray, first: np.ndarray, objectives: Objectives,
+                         ref: np.ndarray, deadline: float | None, *,
+                         params: SearchParams | None = None, count: int = 1,
+                         spacing: float = 0.0, generations: int | None = None, model=None,
+                         margin: float = 0.0) -> Candidates:
+        """The swarm over the solution set of ``target`` from the solution ``first``
+        (:func:`.modes.search`, which says what every argument does) with this solver's robot,
+        tolerances, local settings, generators and cold starts; ``params`` None: the solver's
+        ``search``; ``model``: a collision model, each candidate ``margin`` [m] clear of it."""
+        return search(self.robot, target, first, objectives, ref, deadline,
+                      self.search if params is None else params, local=self.local,
+                      tolerances=self.tolerances, rng=self.rng, kernel_rng=self.kernel_rng,
+                      starts=self.starts, count=count, spacing=spacing, generations=generations,
+                      collision=model, margin=margin)
 
     def collision_checks(self, avoid_collisions: bool = True):
         """The collision model a solve (or a plan) checks, or None: none given, avoidance off,
@@ -254,9 +270,9 @@ class IkSolver:
             reason += "a restarted row is clear"
         else:
             ref = self.robot.mid if seed is None else self.check_seed(seed)
-            found = search(self, np.ascontiguousarray(target, dtype=float), first.q,
-                           Objectives(), ref, deadline, self.search, 1, 0.0, None, model,
-                           margin)
+            found = self.search_solutions(np.ascontiguousarray(target, dtype=float), first.q,
+                                          Objectives(), ref, deadline, model=model,
+                                          margin=margin)
             if len(found.q):
                 q = found.q[0].copy()
                 reason += (f"the swarm over the solution set found a clear one in "
@@ -295,7 +311,7 @@ class IkSolver:
                     rows.q[r] = self.rng.uniform(robot.lower, robot.upper)
                     rows.init(robot, target, cfg, int(r), 1)
             answer = rows.run(robot, target, cfg, self.kernel_rng, k, kernels.FIRST, deadline,
-                              time.perf_counter, LM_CHUNK)
+                              time.perf_counter)
             if answer < 0 and answer != kernels.BUDGET_USED:
                 return None                              # every row at its cap
         return None
@@ -326,7 +342,7 @@ class IkSolver:
             if math.isnan(distance):
                 raise ValueError("target must be a finite (4, 4) homogeneous transform")
             seed = self.check_seed(seed)
-            if distance > robot.max_reach + self.position_tolerance:
+            if distance > robot.max_reach + self.tolerances.position:
                 return self._out_of_reach(target, seed, distance, start)
         generations = 0
 
@@ -344,17 +360,16 @@ class IkSolver:
             if out_of_time():
                 break
             outcome = run_swarm(robot, target, params, self.rng, self.kernel_rng, seed,
-                                deadline, time.perf_counter, memetic, self.position_only)
+                                deadline, time.perf_counter, memetic,
+                                self.tolerances.position_only)
             generations += outcome.generations
             reason = ("desired error reached" if outcome.cost < params.desired_error
                       else "a memetic step met the tolerances" if outcome.solved
                       else "maximum generations reached")
             q = outcome.q
             if params.refine:
-                polish = solve_batch(robot, target, q[None], self.local,
-                                     self.position_tolerance, self.orientation_tolerance,
-                                     position_only=self.position_only, deadline=deadline,
-                                     clock=time.perf_counter)
+                polish = solve_batch(robot, target, q[None], self.local, self.tolerances,
+                                     deadline=deadline, clock=time.perf_counter)
                 q = polish.q
                 reason += ", then local solver"
             if attempt:
@@ -405,7 +420,7 @@ class IkSolver:
         self._batch_started = started
         if answer == kernels.BUDGET_USED and time.perf_counter() < deadline:
             answer = rows.run(robot, target, cfg, self.kernel_rng, k, kernels.FIRST, deadline,
-                              time.perf_counter, LM_CHUNK)
+                              time.perf_counter)
             i = answer if answer >= 0 else rows.best(k)
             iterations = int(rows.scal[:k, kernels.S_ITERATIONS].sum())
             cost = self._cost(target, rows.tip(i))
@@ -425,7 +440,7 @@ class IkSolver:
     def starts(self, target: np.ndarray, count: int) -> np.ndarray:
         """``count`` cold starts (count, n) [rad] for ``target`` (4, 4): the library's nearest
         configurations (random ones without a library), as the solver's first batch takes them."""
-        library = self._library or _NO_LIBRARY
+        library = self._library or NO_LIBRARY
         rows = Rows(count, self.robot.dof)
         cfg = self._batch_cfg.copy()
         cfg[kernels.C_MAX_ITER] = 0                     # start the rows, step none
@@ -442,8 +457,7 @@ class IkSolver:
         """The IkResult of joints q (with its clearance when a collision model is given)."""
         pose = self.robot.fk(q)
         position, angle = pose_errors(target, pose)
-        success = bool(position <= self.position_tolerance and
-                       (self.position_only or angle <= self.orientation_tolerance))
+        success = self.tolerances.met(position, angle)
         clearance = math.inf
         if model is not None:
             clearance = self._clearance(model, q)
@@ -454,58 +468,11 @@ class IkSolver:
                         reason=reason, clearance=clearance)
 
 
-# m^2 per unit of 3 - trace(R_t^T R) (4 at half a turn) when choosing library starts
-START_ROTATION_WEIGHT = 0.3
-_LIBRARIES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
-_LIBRARY_LOCK = threading.Lock()
-
-
-@dataclass(frozen=True)
-class StartLibrary:
-    """Configurations q (size, n) [rad] sampled once per robot, with their tool poses
-    (size, 3, 4) (the top rows), pose features (size, 13) and Jacobians (size, 6, n): a cold solve
-    starts from
-    the rows nearest its target without computing them."""
-
-    q: np.ndarray
-    tips: np.ndarray
-    features: np.ndarray             # (size, 13): position, flattened rotation, |position|^2
-    jacobians: np.ndarray
-
-    @functools.cached_property
-    def features_by_column(self) -> np.ndarray:
-        """(13, size): the features as the kernels' nearest-row search reads them."""
-        return np.ascontiguousarray(self.features.T, dtype=np.float32)
-
-
-# no library: the first batch draws random starts
-_NO_LIBRARY = StartLibrary(np.zeros((0, 1)), np.zeros((0, 3, 4)), np.zeros((0, 13), np.float32),
-                           np.zeros((0, 6, 1)))
-# row iterations of one kernel call when a deadline is checked between calls (about 0.1 ms)
-LM_CHUNK = 64
 # rounds of restarting the first batch's colliding rows before the penalised swarm takes over
 COLLISION_RESTARTS = 4
 # how an IkResult's reason starts when the pose was reached but not clear of collisions
 IN_COLLISION, TOO_CLOSE = "in collision", "closer than the margin"
 COLLISION_REASONS = (IN_COLLISION, TOO_CLOSE)
-
-
-def start_library(robot: Robot, size: int) -> StartLibrary:
-    """The robot's library of ``size`` starts, drawn once (fixed seed, so solves repeat) and
-    shared read-only by every solver of that robot, in any thread."""
-    with _LIBRARY_LOCK:
-        cached = _LIBRARIES.get(robot, {}).get(size)
-        if cached is None:
-            rng = np.random.default_rng(20210903)
-            q = random_configurations(robot, size, rng)
-            tips, jacobians = robot.fk_and_jacobian(q)
-            position = tips[:, :3, 3]
-            features = np.concatenate([position, tips[:, :3, :3].reshape(size, 9),
-                                       np.einsum("ij,ij->i", position, position)[:, None]], 1)
-            cached = StartLibrary(q, np.ascontiguousarray(tips[:, :3]), features,
-                                  np.ascontiguousarray(jacobians))
-            _LIBRARIES.setdefault(robot, {})[size] = cached
-        return cached
 
 
 def path_joint_steps(results: Sequence[IkResult]) -> np.ndarray:

@@ -147,6 +147,7 @@ def _stage_solve(robot) -> None:
     from .rotations import (matrix_from_quaternion, quaternion_from_matrix,
                             quaternion_from_matrix_paper)
     from .solver import IkSolver
+    from .tolerances import Tolerances
     mid, batch, poses, target = _scene(robot)
     robot.fk(mid)
     robot.frames(batch)
@@ -165,7 +166,7 @@ def _stage_solve(robot) -> None:
     solver.check_seed(mid)
     # the restart path of a colliding answer: a batch's clearances, rows started and stepped
     model.clearance(batch)
-    solve_batch(robot, target, batch, LocalParams(), 1e-6, 1e-5,
+    solve_batch(robot, target, batch, LocalParams(), Tolerances(),
                 rng=np.array([1], dtype=np.uint64), deadline=time.perf_counter() + 1.0,
                 clock=time.perf_counter)
 
@@ -173,11 +174,13 @@ def _stage_solve(robot) -> None:
 def _stage_paths(robot) -> None:
     """A Path with collision checks and its timing (toppra)."""
     from .modes import SearchParams
-    from .planner import plan_path, track_rows
+    from .planner import plan_path
     from .solver import IkSolver
     from .timing import time_parameterize
+    from .tracking import track_rows
     mid, batch, poses, target = _scene(robot)
-    track_rows(robot, target, batch, IkSolver(robot, rng=0).local, 1e-6, 1e-5)
+    solver = IkSolver(robot, rng=0)
+    track_rows(robot, target, batch, solver.local, solver.tolerances)
     plan = plan_path(IkSolver(robot, rng=0), np.stack([poses[0], poses[0]]), seed=mid)
     avoid = IkSolver(robot, rng=0, timeout=0.01, collision=_collision(robot, target),
                      search=SearchParams(max_generations=2))

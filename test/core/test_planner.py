@@ -11,12 +11,18 @@ import re
 import numpy as np
 import pytest
 
+from pso_ik_ros.bench.avoidance import line
 from pso_ik_ros.core import (IkSolver, PsoParams, line_path, load_robot, pose_errors,
                              square_path)
+from pso_ik_ros.core import planner
+from pso_ik_ros.core.collision import WORLD, Capsule, Element, collision_from_params
+from pso_ik_ros.core.loading import flat_parameters
 from pso_ik_ros.core.local import LocalParams
 from pso_ik_ros.core.planner import (BURST_MARGIN, BURST_RATIO, PathPlan, PlanAborted,
-                                     PlannerParams, _ladder, _smooth, _track, plan_path,
-                                     segment_deviation, self_motion, track_rows)
+                                     PlannerParams, _ladder, _smooth, plan_path,
+                                     segment_deviation)
+from pso_ik_ros.core.tolerances import Tolerances
+from pso_ik_ros.core.tracking import Tracker, self_motion, track_rows
 
 SIA = load_robot("sia20d")
 SDA = load_robot("sda20d")
@@ -25,6 +31,12 @@ BENT = np.radians([0, 30, 0, 60, 0, 40, 0])             # an ordinary SIA20D con
 
 
 # ------------------------------------------------------------------------------- helpers
+
+
+def track(solver, targets, start_q, start_index, direction, params, local):
+    """A branch tracked as the planner tracks it (no collision model)."""
+    tracker = Tracker(solver.robot, targets, local, solver.tolerances, params.max_joint_step)
+    return tracker.track(start_q, start_index, direction, params.limit_gain)
 
 
 def constructed_path(robot, trial, points=None, step=0.014):
@@ -167,7 +179,7 @@ def test_a_path_whose_seed_branch_fails_is_completed_on_another(trial):
     seed = None
     for q in branches:
         if np.abs(q - q_true[0]).max() > 0.3:
-            tracked, failed = _track(solver, targets, q[None], 0, +1, params, local)
+            tracked, failed = track(solver, targets, q[None], 0, +1, params, local)
             if failed[0] < len(targets):
                 seed = q
                 break
@@ -177,6 +189,21 @@ def test_a_path_whose_seed_branch_fails_is_completed_on_another(trial):
     check_plan(plan, targets)
     assert plan.branches_tried > 1
     assert np.abs(plan.q[0] - seed).max() > 0.3             # it left the seed's branch
+
+
+@pytest.mark.parametrize("position_only", [False, True])
+def test_a_plan_is_judged_by_the_solver_s_tolerances(position_only):
+    # loose tolerances: tracking stops inside them, so the answers show which test is in force
+    solver = IkSolver(SIA, rng=0, position_tolerance=1e-3, orientation_tolerance=1e-2,
+                      position_only=position_only)
+    targets = line_path(SIA.fk(SIA.home), (0.0, 1.0, 0.0), length=0.1, points=11)
+    plan = plan_path(solver, targets, seed=SIA.home)
+    assert plan.complete and all(r.success for r in plan.results), plan.reason
+    position, angle = pose_errors(targets, SIA.fk(plan.q))
+    assert np.all(position <= 1e-3) and np.any(position > 1e-6)
+    np.testing.assert_allclose([r.position_error for r in plan.results], position, atol=1e-12)
+    if not position_only:
+        assert np.all(angle <= 1e-2)
 
 
 def test_no_jitter_on_a_straight_line_and_the_square():
@@ -413,7 +440,7 @@ def jittery_path(points=30, noise=0.03, trial=3):
     noisy = q_true + rng.normal(size=q_true.shape) * noise
     q = np.empty_like(q_true)
     for i in range(points):
-        rows, ok = track_rows(SIA, targets[i], noisy[i], LocalParams(), 1e-6, 1e-5,
+        rows, ok = track_rows(SIA, targets[i], noisy[i], LocalParams(), Tolerances(),
                               limit_gain=0.0)
         assert ok[0]
         q[i] = rows[0]
@@ -435,7 +462,7 @@ def test_smoothing_keeps_every_pose_and_lowers_the_squared_steps(seed_weight):
     seed = q0[0] + 0.2                                       # the robot somewhere near
     weights = np.ones(SIA.dof)
     q = q0.copy()
-    moves = _smooth(solver, targets, q, weights, seed, params)
+    moves = _smooth(SIA, solver.tolerances, targets, q, weights, seed, params)
     assert moves > 0
     check_poses(SIA, q, targets)                            # no pose moved off its target
     assert np.abs(np.diff(q, axis=0)).max() <= params.max_joint_step
@@ -448,7 +475,7 @@ def test_smoothing_keeps_every_pose_and_lowers_the_squared_steps(seed_weight):
         assert squared_steps(q) < 0.5 * squared_steps(q0)    # and the jitter mostly goes
     # no sweeps: nothing moves
     still = q0.copy()
-    assert _smooth(solver, targets, still, weights, seed,
+    assert _smooth(SIA, solver.tolerances, targets, still, weights, seed,
                    PlannerParams(smoothing_sweeps=0)) == 0
     np.testing.assert_array_equal(still, q0)
 
@@ -460,7 +487,7 @@ def test_smoothing_with_joint_weights_and_a_tight_max_joint_step():
     steps0 = np.abs(np.diff(q0, axis=0)).max()
     params = PlannerParams(seed_weight=0.0, max_joint_step=steps0)
     q = q0.copy()
-    _smooth(solver, targets, q, weights, q0[0], params)
+    _smooth(SIA, solver.tolerances, targets, q, weights, q0[0], params)
     check_poses(SIA, q, targets)
     assert np.abs(np.diff(q, axis=0)).max() <= steps0 + 1e-12
     assert squared_steps(q, weights) <= squared_steps(q0, weights)
@@ -619,18 +646,100 @@ def test_track_follows_a_path_both_ways_and_marks_where_a_branch_fails():
     q_true, targets = constructed_path(SIA, 5, points=30)
     params = PlannerParams()
     local = LocalParams(max_iterations=params.iterations, max_step=0.2)
-    q_all, failed = _track(solver, targets, q_true[-1][None], len(targets) - 1, -1, params, local)
+    q_all, failed = track(solver, targets, q_true[-1][None], len(targets) - 1, -1, params, local)
     assert q_all.shape == (1, 30, SIA.dof) and failed[0] == -1    # back to the start
     check_poses(SIA, q_all[0], targets)
-    q_all, failed = _track(solver, targets, q_true[:1], 0, +1, params, local)
+    q_all, failed = track(solver, targets, q_true[:1], 0, +1, params, local)
     assert failed[0] == 30
     check_poses(SIA, q_all[0], targets)
     # a pose out of reach: the branch ends there, NaN from it on
     broken = targets.copy()
     broken[12, :3, 3] += (4.0, 0.0, 0.0)
-    q_all, failed = _track(solver, broken, q_true[:1], 0, +1, params, local)
+    q_all, failed = track(solver, broken, q_true[:1], 0, +1, params, local)
     assert failed[0] == 12
     assert np.all(np.isnan(q_all[0, 12:])) and np.all(np.isfinite(q_all[0, :12]))
+
+
+def test_a_tracked_branch_ends_at_a_step_over_max_joint_step():
+    q_true, targets = constructed_path(SIA, 5, points=10)
+    local = LocalParams(max_iterations=40, max_step=0.2)
+    free = Tracker(SIA, targets, local, Tolerances(), max_joint_step=0.5)
+    q_all, failed = free.track(q_true[:1], 0, +1)
+    assert failed[0] == 10 and np.all(np.isfinite(q_all))
+    tight = Tracker(SIA, targets, local, Tolerances(), max_joint_step=1e-4)  # the tool moves
+    q_all, failed = tight.track(q_true[:1], 0, +1)
+    assert failed[0] == 1 and np.all(np.isnan(q_all[0, 1:]))
+
+
+class Wall:
+    """A stand-in collision model: configurations with joint 0 above ``at`` [rad] collide."""
+
+    def __init__(self, at):
+        self.at = at
+
+    def clearance(self, q):
+        return np.where(q[:, 0] > self.at, -1.0, 1.0), None
+
+    def describe(self, q, margin):
+        return f"the wall at {self.at} rad"
+
+
+def test_a_colliding_branch_is_repaired_up_to_repairs_per_pose_and_the_rest_end():
+    q_true = np.radians([0, 30, 0, 60, 0, 40, 0]) + np.linspace(0.0, 0.2, 10)[:, None]
+    targets = SIA.fk(q_true)
+    wall = Wall(0.5 * (q_true[4, 0] + q_true[5, 0]))        # from pose 5 on
+    calls = []
+
+    def repair(target, q, previous):          # says each colliding solution is clear
+        calls.append((target, previous.copy()))
+        return q
+
+    tracker = Tracker(SIA, targets, LocalParams(max_iterations=40, max_step=0.2), Tolerances(),
+                      0.5, model=wall, margin=0.01, repairs=1, repair=repair)
+    q_all, failed = tracker.track(np.stack([q_true[0], q_true[0]]), 0, +1)
+    assert list(failed) == [10, 5]                       # one repaired at every pose, one ends
+    assert np.all(np.isfinite(q_all[0])) and np.all(np.isnan(q_all[1, 5:]))
+    check_poses(SIA, q_all[0], targets)
+    assert tracker.blocked == {i: f"the wall at {wall.at} rad" for i in range(5, 10)}
+    assert len(calls) == 5
+    for i, (target, previous) in zip(range(5, 10), calls):
+        np.testing.assert_array_equal(target, targets[i])
+        np.testing.assert_array_equal(previous, q_all[0, i - 1])
+
+
+def test_the_planner_hands_branches_that_come_too_close_to_the_repair(monkeypatch):
+    # a small ball by the wrist of a swing's free plan: tracked branches come too close there,
+    # and the penalised search (planner._repair) moves them clear
+    start = SIA.home.copy()
+    end = start.copy()
+    end[0] = 0.8
+    targets = line(SIA, start, end, 30)
+    free = plan_path(IkSolver(SIA, rng=5), targets, seed=start)
+    model = collision_from_params(SIA, flat_parameters("sia20d"))
+    wrist = dict(model.world_capsules(free.q[15]))["link_r"]
+    world = model.with_obstacles(
+        [Element("ball", WORLD, (Capsule.sphere(wrist.b + (0.0, 0.0, 0.06), 0.02),))])
+    repaired, original = [], planner._repair
+
+    def spy(solver, model, params, target, q, previous):
+        clear = original(solver, model, params, target, q, previous)
+        repaired.append(clear is not None)
+        if clear is not None:                       # the repair's contract, checked here
+            assert world.clearance(clear[None])[0][0] >= solver.collision_margin
+            assert np.abs(clear - previous).max() <= params.max_joint_step
+            check_poses(SIA, clear[None], target[None])
+        return clear
+
+    monkeypatch.setattr(planner, "_repair", spy)
+    fixed = PlannerParams(anchors=0, anchor_timeout=100.0, repair_timeout=100.0)  # by count
+    plan = plan_path(IkSolver(SIA, rng=5, collision=world), targets, seed=start, params=fixed)
+    assert plan.complete, plan.reason
+    assert sum(repaired) > 0                        # repairs ran, and some moved a branch clear
+    assert world.clearance(plan.q)[0].min() >= 0.01
+    repaired.clear()
+    none = PlannerParams(anchors=0, anchor_timeout=100.0, collision_repairs=0)
+    plan_path(IkSolver(SIA, rng=5, collision=world), targets, seed=start, params=none)
+    assert not repaired
 
 
 def test_self_motion_moves_a_joint_away_from_its_limit_and_not_the_tool():
@@ -639,8 +748,8 @@ def test_self_motion_moves_a_joint_away_from_its_limit_and_not_the_tool():
     target = SIA.fk(q0)
     target[:3, 3] += (0.0, 0.002, 0.0)                    # the next pose, 2 mm on
     local = LocalParams()
-    plain, ok0 = track_rows(SIA, target, q0[None], local, 1e-6, 1e-5, limit_gain=0.0)
-    pulled, ok1 = track_rows(SIA, target, q0[None], local, 1e-6, 1e-5, limit_gain=0.05)
+    plain, ok0 = track_rows(SIA, target, q0[None], local, Tolerances(), limit_gain=0.0)
+    pulled, ok1 = track_rows(SIA, target, q0[None], local, Tolerances(), limit_gain=0.05)
     assert ok0[0] and ok1[0]                              # both reach the pose
     assert SIA.upper[2] - pulled[0, 2] > SIA.upper[2] - plain[0, 2] + 0.003
     position, angle = pose_errors(target, SIA.fk(pulled[0]))
@@ -657,13 +766,13 @@ def test_self_motion_moves_a_joint_away_from_its_limit_and_not_the_tool():
 def test_track_rows_moves_every_row_on_its_own():
     q_true, targets = constructed_path(SIA, 8, points=3)
     rows = np.stack([q_true[0], q_true[0] + 0.01, q_true[0] - 0.01])
-    q, ok = track_rows(SIA, targets[1], rows, LocalParams(), 1e-6, 1e-5, limit_gain=0.0)
+    q, ok = track_rows(SIA, targets[1], rows, LocalParams(), Tolerances(), limit_gain=0.0)
     assert q.shape == (3, SIA.dof) and ok.shape == (3,) and np.all(ok)
     check_poses(SIA, q, np.repeat(targets[1][None], 3, axis=0))
     assert len({tuple(np.round(row, 9)) for row in q}) == 3        # each its own solution
     # rows outside the limits are clipped in first
     outside = q_true[0].copy()
     outside[0] = SIA.upper[0] + 1.0
-    q, ok = track_rows(SIA, targets[0], outside[None], LocalParams(), 1e-6, 1e-5,
+    q, ok = track_rows(SIA, targets[0], outside[None], LocalParams(), Tolerances(),
                        limit_gain=0.0)
     assert np.all(SIA.within_limits(q))
