@@ -15,7 +15,8 @@ from pso_ik_ros.bench.avoidance import line
 from pso_ik_ros.core import (IkSolver, PsoParams, line_path, load_robot, pose_errors,
                              square_path)
 from pso_ik_ros.core import planner
-from pso_ik_ros.core.collision import WORLD, Capsule, Element, collision_from_params
+from pso_ik_ros.core.collision import WORLD, Capsule, Element
+from pso_ik_ros.core.collision_sources import collision_from_params
 from pso_ik_ros.core.loading import flat_parameters
 from pso_ik_ros.core.local import LocalParams
 from pso_ik_ros.core.planner import (BURST_MARGIN, BURST_RATIO, PathPlan, PlanAborted,
