@@ -98,16 +98,16 @@ def make_cost_fn(target: np.ndarray, objective: str, *, quaternion_weight: float
 
 
 # Joint-space terms of the redundancy-resolution modes (pick_ik's goals), by name: the column of
-# each one's weight in the kernels' weight vector. Every term is a cost, lower is better.
-JOINT_TERMS = {"distance": kernels.W_DISTANCE, "manipulability": kernels.W_MANIPULABILITY,
-               "limits": kernels.W_LIMITS}
+# each one's weight in the kernels' weight vector, its entry in kernels.GOALS. Every term is a
+# cost, lower is better.
+JOINT_TERMS = {goal.name: column for column, goal in enumerate(kernels.GOALS)}
 
 
 def make_joint_cost(robot, weights: np.ndarray, ref, position_only: bool = False) -> CostFn:
-    """The weighted sum of the joint terms (weights (kernels.W_SIZE,), see JOINT_TERMS):
+    """The weighted sum of the joint terms (weights (len(kernels.GOALS),), see JOINT_TERMS):
     joints (B, n) or (n,) [rad] -> costs (B,) or a float; ``ref`` (n,): the distance's
     reference; ``position_only``: the manipulability of the 3 position rows of J. The
-    arithmetic is the search's own (:func:`.kernels.objective_values`)."""
+    arithmetic is the search's own (:func:`.kernels.goal_costs`)."""
     links, prismatic = robot.kernel_args
     weights = np.ascontiguousarray(weights, dtype=float)
     ref = np.ascontiguousarray(robot.mid if ref is None else ref, dtype=float)
@@ -116,15 +116,15 @@ def make_joint_cost(robot, weights: np.ndarray, ref, position_only: bool = False
         q = np.asarray(q, dtype=float)
         rows = np.ascontiguousarray(q.reshape(-1, robot.dof))
         out = np.empty(len(rows))
-        kernels.objective_values(links, prismatic, robot.limits, rows, ref, weights,
-                                 bool(position_only), out)
+        kernels.goal_costs(links, prismatic, robot.limits, rows, ref, weights,
+                           bool(position_only), out)
         return float(out[0]) if q.ndim == 1 else out
 
     return cost
 
 
 def _term(name: str, robot, ref=None, position_only: bool = False) -> CostFn:
-    weights = np.zeros(kernels.W_SIZE)
+    weights = np.zeros(len(kernels.GOALS))
     weights[JOINT_TERMS[name]] = 1.0
     return make_joint_cost(robot, weights, ref, position_only)
 

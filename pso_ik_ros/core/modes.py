@@ -69,8 +69,8 @@ class Objectives:
 
     @property
     def weights(self) -> np.ndarray:
-        """(kernels.W_SIZE,) float64, the kernels' order."""
-        out = np.zeros(kernels.W_SIZE)
+        """(len(kernels.GOALS),) float64, the kernels' order."""
+        out = np.zeros(len(kernels.GOALS))
         for name, column in JOINT_TERMS.items():
             out[column] = getattr(self, name)
         return out

@@ -52,7 +52,7 @@ STAGES = ("solve", "paths", "modes", "swarm", "paper")
 # how long it compiles on a 2-core machine [s] (docs/cold-start.md), for the first-start line
 STAGE_KERNELS = {"solve": ("solve_first", "clearances", "lm_run"),
                  "paths": ("smooth_path", "self_motion"),
-                 "modes": ("modes_run", "objective_values"),
+                 "modes": ("modes_run", "goal_costs"),
                  "swarm": ("swarm_run", "swarm_costs"),
                  "paper": ("target_distance",)}
 STAGE_SECONDS = {"solve": 30, "paths": 12, "modes": 2, "swarm": 4, "paper": 1}

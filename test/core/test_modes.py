@@ -1,6 +1,7 @@
 """Redundancy-resolution modes: every mode's answer is a solution and reports its own cost, the
 search never returns worse than the first solution, custom weights, solve_many, the kernels'
-joint terms against numpy, the null-space step and the settings' checks."""
+joint terms against numpy, their weighted sum and its gradient over the goals' table (GOALS),
+the null-space step and the settings' checks."""
 import math
 
 import numpy as np
@@ -211,7 +212,7 @@ def test_custom_objectives_report_the_weighted_sum_of_the_terms(robot):
 
 def test_objectives_weights_and_names():
     weights = Objectives(distance=1.0, manipulability=2.0, limits=3.0).weights
-    assert weights.shape == (kernels.W_SIZE,)
+    assert weights.shape == (len(kernels.GOALS),)
     for value, term in zip((1.0, 2.0, 3.0), ("distance", "manipulability", "limits")):
         assert weights[JOINT_TERMS[term]] == value
     for name, objectives in MODES.items():
@@ -332,18 +333,56 @@ def test_joint_terms_match_numpy(robot):
     distance = np.linalg.norm(q - ref, axis=1)
     np.testing.assert_allclose(make_distance_cost(robot, ref)(q), distance, rtol=1e-12)
     # the weighted sum, straight from the kernel, in the weights' own columns
-    weights = np.zeros(kernels.W_SIZE)
-    weights[kernels.W_DISTANCE], weights[kernels.W_MANIPULABILITY] = 0.7, 2.0
-    weights[kernels.W_LIMITS] = 3.0
+    weights = np.zeros(len(kernels.GOALS))
+    weights[JOINT_TERMS["distance"]], weights[JOINT_TERMS["manipulability"]] = 0.7, 2.0
+    weights[JOINT_TERMS["limits"]] = 3.0
     out = np.empty(len(q))
     links, prismatic = robot.kernel_args
-    kernels.objective_values(links, prismatic, robot.limits, q, ref, weights, False, out)
+    kernels.goal_costs(links, prismatic, robot.limits, q, ref, weights, False, out)
     np.testing.assert_allclose(out, 0.7 * distance - 2.0 * manipulability - 3.0 * margin,
                                rtol=1e-9, atol=1e-12)
     # one row in, a float out; a batch in, an array out
     cost = make_joint_cost(robot, weights, ref)
     assert isinstance(cost(q[3]), float) and cost(q[3]) == pytest.approx(out[3], rel=1e-12)
     assert cost(q[:5]).shape == (5,)
+
+
+def test_the_weighted_sum_and_its_gradient_run_over_every_entry_of_the_table(robot):
+    # goal i's weight multiplies goal i's own compiled cost and gradient, each goal once:
+    # compared exactly with each entry called alone, in the table's order
+    n = robot.dof
+    links, prismatic = robot.kernel_args
+    ref = robot.mid + 0.1
+    scratch = kernels.goals._gradient_scratch(n)
+    a = np.empty((6, 6))
+    rng = np.random.default_rng(79)
+    for q in random_configurations(robot, 5, rng):
+        _, jac = robot.fk_and_jacobian(q)
+        jac = np.ascontiguousarray(jac)
+        for m in (6, 3):
+            for weights in (rng.uniform(0.5, 2.0, len(kernels.GOALS)),
+                            np.eye(len(kernels.GOALS))[-1]):
+                expected, g_expected = 0.0, np.zeros(n)
+                for w, goal in zip(weights, kernels.GOALS):
+                    if w != 0.0:
+                        expected += w * goal.cost(q, jac, robot.limits, ref, m, a)
+                        goal.gradient(links, prismatic, robot.limits, q, ref, w, m, g_expected,
+                                      scratch)
+                assert kernels.goals._goal_cost(q, jac, robot.limits, ref, weights, m,
+                                                a) == expected
+                out = np.empty(1)              # its own Jacobian, by the chain kernels
+                kernels.goal_costs(links, prismatic, robot.limits, q[None], ref, weights,
+                                   m == 3, out)
+                assert out[0] == pytest.approx(expected, rel=1e-12, abs=1e-15)
+                g = np.full(n, np.nan)
+                kernels.goals._goal_gradient(links, prismatic, robot.limits, q, ref, weights, m,
+                                             g, scratch)
+                np.testing.assert_array_equal(g, g_expected)
+    # a goal of weight 0 costs nothing: no Jacobian needed, none read
+    out = np.empty(1)
+    kernels.goal_costs(links, prismatic, robot.limits, robot.mid[None], ref,
+                       np.zeros(len(kernels.GOALS)), False, out)
+    assert out[0] == 0.0
 
 
 def test_the_manipulability_of_a_singular_jacobian_is_zero(robot):
@@ -389,12 +428,11 @@ def test_the_search_gradient_matches_finite_differences(robot):
     n = robot.dof
     links, prismatic = robot.kernel_args
     ref = robot.mid + 0.1
-    scratch = (np.empty((n + 1, n)), np.empty((12, n + 1)), np.empty((2, n + 1)),
-               np.empty((n, 12, n + 1)), np.empty((6, n)), np.empty((6, 6)))
+    scratch = kernels.goals._gradient_scratch(n)
     span = robot.upper - robot.lower
     q_all = robot.lower + (0.15 + 0.7 * rng.random((4, n))) * span
     for term in ("distance", "manipulability", "limits"):
-        weights = np.zeros(kernels.W_SIZE)
+        weights = np.zeros(len(kernels.GOALS))
         weights[JOINT_TERMS[term]] = 1.0
         cost = make_joint_cost(robot, weights, ref)
         for i, q in enumerate(q_all):
@@ -403,7 +441,8 @@ def test_the_search_gradient_matches_finite_differences(robot):
                 q[2] = (robot.lower[2] + 0.05 * span[2]) if i % 2 else \
                     (robot.upper[2] - 0.05 * span[2])
             g = np.empty(n)
-            kernels.goals._gradient(links, prismatic, robot.limits, q, ref, weights, 6, g, scratch)
+            kernels.goals._goal_gradient(links, prismatic, robot.limits, q, ref, weights, 6, g,
+                                         scratch)
             h = 1e-6
             numeric = np.array([(cost(q + h * e) - cost(q - h * e)) / (2 * h)
                                 for e in np.eye(n)])

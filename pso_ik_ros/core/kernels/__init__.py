@@ -68,8 +68,8 @@ from .layout import (C_DAMPING, C_MAX_STEP, C_ROT_SCALE, C_POS_TOL, C_ORI_TOL, C
     OBJ_QUATERNION, OBJ_MATRIX, OBJ_INVARIANT, OBJ_POSITION, CONV_PAPER, CONV_SHEPPERD, WS_Q,
     WS_TIP, WS_JAC, WS_ERR, WS_SCAL, WS_GRAM, WS_Y, WS_STEP, WS_JW, WS_CHAIN, O_STATUS, O_ANSWER,
     O_STARTED, O_ITERATIONS, O_ROW, O_COST, O_DISTANCE, O_JOINT, O_SIZE, RAN, TARGET_NOT_FINITE,
-    OUT_OF_REACH, SEED_NOT_FINITE, SEED_OUTSIDE, W_DISTANCE, W_MANIPULABILITY, W_LIMITS, W_SIZE,
-    M_INERTIA, M_C1, M_C2, M_MOVE, M_DESCENT_STEPS, M_STEP_MIN, M_STEP_MAX, M_FIRST_ITER, M_SIZE,
+    OUT_OF_REACH, SEED_NOT_FINITE, SEED_OUTSIDE, M_INERTIA, M_C1, M_C2, M_MOVE, M_DESCENT_STEPS,
+    M_STEP_MIN, M_STEP_MAX, M_FIRST_ITER, M_SIZE,
     MS_GENERATION, MS_BEST, K_MARGIN, K_WEIGHT, K_SIZE, CM_BODY, CM_A, CM_B, CM_RADIUS, CM_FIRST,
     CM_SECOND, P_W_STEP, P_W_MIN, P_C1, P_C2, P_SCALAR_R, P_DESIRED, P_MAX_GEN, P_MEMETIC_EVERY,
     P_MEMETIC_ELITE, P_SIZE, G_GENERATION, G_W, G_COST, G_SOLVED)
@@ -80,7 +80,7 @@ from .lm import (SLOW_RATIO, SLOW_PENALTY, FAST_SEED_ITERATIONS, DAMPING_DOWN, D
     DAMPING_UP, RESTART_DAMPING, lm_init, lm_run)
 from .first import nearest_rows, target_distance, check_seed, solve_first, first_batch
 from .collision import capsule_distances, clearances, COLLISION_OFFSET, CLEARANCE_STEP
-from .goals import LIMIT_SOFTNESS, MANIPULABILITY_STEP, objective_values, modes_run
+from .goals import LIMIT_SOFTNESS, MANIPULABILITY_STEP, Goal, GOALS, goal_costs, modes_run
 from .smoothing import self_motion, smooth_path
 from .swarm import swarm_costs, swarm_run
 
@@ -97,8 +97,8 @@ __all__ = ['C_DAMPING', 'C_MAX_STEP', 'C_ROT_SCALE', 'C_POS_TOL', 'C_ORI_TOL', '
            'WS_SCAL', 'WS_GRAM', 'WS_Y', 'WS_STEP', 'WS_JW', 'WS_CHAIN', 'O_STATUS', 'O_ANSWER',
            'O_STARTED', 'O_ITERATIONS', 'O_ROW', 'O_COST', 'O_DISTANCE', 'O_JOINT', 'O_SIZE',
            'RAN', 'TARGET_NOT_FINITE', 'OUT_OF_REACH', 'SEED_NOT_FINITE', 'SEED_OUTSIDE',
-           'W_DISTANCE', 'W_MANIPULABILITY', 'W_LIMITS', 'W_SIZE', 'M_INERTIA', 'M_C1', 'M_C2',
-           'M_MOVE', 'M_DESCENT_STEPS', 'M_STEP_MIN', 'M_STEP_MAX', 'M_FIRST_ITER', 'M_SIZE',
+           'M_INERTIA', 'M_C1', 'M_C2', 'M_MOVE', 'M_DESCENT_STEPS', 'M_STEP_MIN', 'M_STEP_MAX',
+           'M_FIRST_ITER', 'M_SIZE',
            'MS_GENERATION', 'MS_BEST', 'K_MARGIN', 'K_WEIGHT', 'K_SIZE', 'CM_BODY', 'CM_A',
            'CM_B', 'CM_RADIUS', 'CM_FIRST', 'CM_SECOND', 'P_W_STEP', 'P_W_MIN', 'P_C1', 'P_C2',
            'P_SCALAR_R', 'P_DESIRED', 'P_MAX_GEN', 'P_MEMETIC_EVERY', 'P_MEMETIC_ELITE', 'P_SIZE',
@@ -108,5 +108,5 @@ __all__ = ['C_DAMPING', 'C_MAX_STEP', 'C_ROT_SCALE', 'C_POS_TOL', 'C_ORI_TOL', '
            'DAMPING_MIN', 'DAMPING_UP', 'RESTART_DAMPING', 'lm_init', 'lm_run', 'nearest_rows',
            'target_distance', 'check_seed', 'solve_first', 'first_batch', 'capsule_distances',
            'clearances', 'COLLISION_OFFSET', 'CLEARANCE_STEP', 'LIMIT_SOFTNESS',
-           'MANIPULABILITY_STEP', 'objective_values', 'modes_run', 'self_motion', 'smooth_path',
-           'swarm_costs', 'swarm_run']
+           'MANIPULABILITY_STEP', 'Goal', 'GOALS', 'goal_costs', 'modes_run', 'self_motion',
+           'smooth_path', 'swarm_costs', 'swarm_run']

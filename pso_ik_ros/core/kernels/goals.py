@@ -1,8 +1,9 @@
-"""The redundancy modes' goals (distance, manipulability, limit margin), their gradient and the
-mode search (:mod:`..modes`)."""
+"""The redundancy modes' joint goals (:data:`GOALS`: distance, limit margin, manipulability),
+their weighted sum and its gradient, and the mode search (:mod:`..modes`)."""
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -11,7 +12,7 @@ from .chain import _chain, _jacobian, _row_scratch
 from .collision import _add_clearance_gradient, _clearance_scratch, _penalty
 from .layout import (C_MAX_ITER, C_POSITION_ONLY, CM_A, CM_FIRST, _EVERY, _FALSE, _JIT, M_C1,
     M_C2, M_DESCENT_STEPS, M_FIRST_ITER, M_INERTIA, M_MOVE, M_STEP_MAX, M_STEP_MIN, MS_BEST,
-    MS_GENERATION, _ONE, S_SOLVED, W_DISTANCE, W_LIMITS, W_MANIPULABILITY, _ZERO)
+    MS_GENERATION, _ONE, S_SOLVED, _ZERO)
 from .linalg import _cholesky, _damped_gram, _null_space
 from .lm import _lm_init, _lm_run, _workspace
 from .rng import uniforms
@@ -22,7 +23,7 @@ LIMIT_SOFTNESS = 0.02
 MANIPULABILITY_STEP = 1e-6
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _manipulability(jac, m, n, a):
     """sqrt(det(J J^T)) of the first m rows of jac (6, n) (Yoshikawa's measure): the product of
     the Cholesky diagonal of J J^T; 0 at a singularity."""
@@ -30,7 +31,7 @@ def _manipulability(jac, m, n, a):
     return _cholesky(a, m)
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _margin(q, limits):
     """The smallest distance of a joint of q (n,) to its nearer limit, as a fraction of its
     range (0 at a limit, 0.5 with every joint mid-range)."""
@@ -41,85 +42,189 @@ def _margin(q, limits):
     return lowest
 
 
-@njit(**_JIT)
-def _objective(q, jac, limits, ref, weights, m, a):
-    """The weighted cost of joints q (n,) with Jacobian jac (6, n); see W_*."""
+# A goal's cost: (q (n,) [rad], jac (6, n) the geometric Jacobian at q, limits (2, n), ref (n,)
+# the distance's reference, m (6, or 3: the position rows), a (6, 6) scratch) -> float, lower
+# is better. Its gradient: (links, prismatic, limits, q, ref, w, m, g (n,), scratch (see
+# _gradient_scratch)) adds w times the cost's gradient to g. Both inline="always", as the
+# helpers above: the sums below compile as one function, as if written out by hand (a call
+# left inside an inlined goal keeps numba's reference counts of its arrays, ~10 ns a call).
+
+
+@njit(inline="always", **_JIT)
+def _distance(q, jac, limits, ref, m, a):
+    """||q - ref||_2 [rad]."""
+    s = 0.0
+    for j in range(q.shape[0]):
+        s += (q[j] - ref[j]) ** 2
+    return math.sqrt(s)
+
+
+@njit(inline="always", **_JIT)
+def _distance_gradient(links, prismatic, limits, q, ref, w, m, g, scratch):
+    """Analytic: (q - ref) / ||q - ref|| (none at ref)."""
+    s = _distance(q, scratch[4], limits, ref, m, scratch[5])
+    if s > 1e-12:
+        for j in range(q.shape[0]):
+            g[j] += w * (q[j] - ref[j]) / s
+
+
+@njit(inline="always", **_JIT)
+def _limits_cost(q, jac, limits, ref, m, a):
+    """-(the smallest joint margin, _margin)."""
+    return -_margin(q, limits)
+
+
+@njit(inline="always", **_JIT)
+def _limits_gradient(links, prismatic, limits, q, ref, w, m, g, scratch):
+    """Of a soft minimum (temperature LIMIT_SOFTNESS) of the joints' margins: the kinked
+    minimum has no gradient towards the other joints."""
+    lanes = scratch[0]
     n = q.shape[0]
-    f = 0.0
-    if weights[W_DISTANCE] != 0.0:
-        s = 0.0
+    lowest = _margin(q, limits)
+    total = 0.0
+    for j in range(n):
+        span = limits[1, j] - limits[0, j]
+        below = (q[j] - limits[0, j]) / span
+        above = (limits[1, j] - q[j]) / span
+        weight = math.exp(-(min(below, above) - lowest) / LIMIT_SOFTNESS)
+        total += weight
+        lanes[0, j] = weight * ((1.0 if below < above else -1.0) / span)
+    for j in range(n):
+        g[j] -= w * lanes[0, j] / total          # d(-softmin)/dq_j
+
+
+@njit(inline="always", **_JIT)
+def _manipulability_cost(q, jac, limits, ref, m, a):
+    """-sqrt(det(J J^T)) of the first m rows of jac."""
+    return -_manipulability(jac, m, q.shape[0], a)
+
+
+@njit(inline="always", **_JIT)
+def _manipulability_gradient(links, prismatic, limits, q, ref, w, m, g, scratch):
+    """By forward differences (MANIPULABILITY_STEP, backwards at the upper limit), one chain
+    pass over n + 1 lanes."""
+    lanes, t, cs, fr, jac, a = scratch
+    n = q.shape[0]
+    for k in range(n + 1):
         for j in range(n):
-            s += (q[j] - ref[j]) ** 2
-        f += weights[W_DISTANCE] * math.sqrt(s)
-    if weights[W_MANIPULABILITY] != 0.0:
-        f -= weights[W_MANIPULABILITY] * _manipulability(jac, m, n, a)
-    if weights[W_LIMITS] != 0.0:
-        f -= weights[W_LIMITS] * _margin(q, limits)
-    return f
+            lanes[k, j] = q[j]
+    for k in range(n):
+        h = MANIPULABILITY_STEP if q[k] + MANIPULABILITY_STEP <= limits[1, k] \
+            else -MANIPULABILITY_STEP
+        lanes[k + 1, k] += h
+    _chain(links, prismatic, lanes, t, cs, fr)
+    _jacobian(prismatic, fr, t, _ZERO, jac)
+    base = _manipulability(jac, m, n, a)
+    for k in range(n):
+        _jacobian(prismatic, fr, t, k + 1, jac)
+        g[k] -= w * (_manipulability(jac, m, n, a) - base) / (lanes[k + 1, k] - q[k])
+
+
+class Goal(NamedTuple):
+    """One joint goal of the redundancy modes (pick_ik's goals): a cost, lower is better."""
+
+    name: str         # its mode's name, its Goals field, its goal_weights.<name> parameter
+    meaning: str      # what the cost is, one line with its unit
+    cost: Any         # compiled cost (see above)
+    gradient: Any     # compiled gradient (see above)
+    jacobian: bool    # whether the cost reads jac
+
+
+# The goals, one entry each: the weight vectors of the kernels below list one weight per goal,
+# in this order; :class:`..modes.Goals`, :mod:`..costs` and the node's parameters follow it.
+# The kernels sum the goals' costs and gradients in this order too, which sets the last bits
+# of a mix: the finite-difference manipulability last, as the search summed its gradient.
+GOALS = (
+    Goal("distance", "||q - ref||_2 [rad]: displacement from the seed (else mid-range)",
+         _distance, _distance_gradient, False),
+    Goal("limits", "-(min over joints of the distance to the nearer limit / range): 0 at a "
+         "limit, -0.5 with every joint mid-range", _limits_cost, _limits_gradient, False),
+    Goal("manipulability", "-sqrt(det(J J^T)), J the geometric Jacobian [m, rad] (its position "
+         "rows with position_only): Yoshikawa's manipulability, negated",
+         _manipulability_cost, _manipulability_gradient, True),
+)
+_JACOBIAN = tuple(goal.jacobian for goal in GOALS)
+
+
+def _cost_sum(k=0):
+    """A compiled (f, q, jac, limits, ref, weights, m, a) -> f + the weighted costs of goals
+    k, k + 1, ... of GOALS, in order (a goal of weight 0 not evaluated): one inlined step per
+    entry, so adding an entry adds its term."""
+    if k == len(GOALS):
+        @njit(inline="always")
+        def done(f, q, jac, limits, ref, weights, m, a):
+            return f
+        return done
+    cost, rest = GOALS[k].cost, _cost_sum(k + 1)
+
+    @njit(inline="always")
+    def step(f, q, jac, limits, ref, weights, m, a):
+        if weights[k] != 0.0:
+            f += weights[k] * cost(q, jac, limits, ref, m, a)
+        return rest(f, q, jac, limits, ref, weights, m, a)
+    return step
+
+
+def _gradient_sum(k=0):
+    """A compiled (links, prismatic, limits, q, ref, weights, m, g, scratch) that adds the
+    weighted gradients of goals k, k + 1, ... of GOALS to g, in order (see _cost_sum)."""
+    if k == len(GOALS):
+        @njit(inline="always")
+        def done(links, prismatic, limits, q, ref, weights, m, g, scratch):
+            return None
+        return done
+    gradient, rest = GOALS[k].gradient, _gradient_sum(k + 1)
+
+    @njit(inline="always")
+    def step(links, prismatic, limits, q, ref, weights, m, g, scratch):
+        if weights[k] != 0.0:
+            gradient(links, prismatic, limits, q, ref, weights[k], m, g, scratch)
+        rest(links, prismatic, limits, q, ref, weights, m, g, scratch)
+    return step
+
+
+_COST_SUM, _GRADIENT_SUM = _cost_sum(), _gradient_sum()
 
 
 @njit(**_JIT)
-def objective_values(links, prismatic, limits, q, ref, weights, position_only, out):
-    """The weighted cost (see W_*) of every row of q (B, n) [rad] into out (B,); ``ref`` (n,):
-    the configuration the distance is measured from."""
+def _goal_cost(q, jac, limits, ref, weights, m, a):
+    """The weighted sum of the goals' costs at joints q (n,) with Jacobian jac (6, n); weights
+    (len(GOALS),), a goal of weight 0 not evaluated."""
+    return _COST_SUM(0.0, q, jac, limits, ref, weights, m, a)
+
+
+@njit(**_JIT)
+def goal_costs(links, prismatic, limits, q, ref, weights, position_only, out):
+    """The weighted goals' cost (weights (len(GOALS),)) of every row of q (B, n) [rad] into
+    out (B,); ``ref`` (n,): the configuration the distance is measured from."""
     n = q.shape[1]
     m = 3 if position_only else 6
     jac, a = np.empty((6, n)), np.empty((6, 6))
     t, cs, fr = _row_scratch(n)
+    needs_jacobian = False
+    for i in range(len(_JACOBIAN)):
+        needs_jacobian = needs_jacobian or (_JACOBIAN[i] and weights[i] != 0.0)
     for b in range(q.shape[0]):
-        if weights[W_MANIPULABILITY] != 0.0:
+        if needs_jacobian:
             _chain(links, prismatic, q[b:b + 1], t, cs, fr)
             _jacobian(prismatic, fr, t, _ZERO, jac)
-        out[b] = _objective(q[b], jac, limits, ref, weights, m, a)
+        out[b] = _goal_cost(q[b], jac, limits, ref, weights, m, a)
 
 
 @njit(**_JIT)
-def _gradient(links, prismatic, limits, q, ref, weights, m, g, scratch):
-    """The gradient g (n,) of the weighted cost at q (n,): analytic for the distance, of a soft
-    minimum (LIMIT_SOFTNESS) for the margin, by finite differences (one chain pass over n + 1
-    lanes) for the manipulability."""
-    lanes, t, cs, fr, jac, a = scratch
-    n = q.shape[0]
-    lower, upper = limits[0], limits[1]
-    for j in range(n):
+def _gradient_scratch(n):
+    """The gradients' scratch: lanes (n + 1, n), the chain's t, cs, frames over n + 1 lanes,
+    jac (6, n), a (6, 6)."""
+    return (np.empty((n + 1, n)), np.empty((12, n + 1)), np.empty((2, n + 1)),
+            np.empty((n, 12, n + 1)), np.empty((6, n)), np.empty((6, 6)))
+
+
+@njit(**_JIT)
+def _goal_gradient(links, prismatic, limits, q, ref, weights, m, g, scratch):
+    """The gradient g (n,) of the weighted goals' cost at q (n,) (scratch: _gradient_scratch)."""
+    for j in range(q.shape[0]):
         g[j] = 0.0
-    w = weights[W_DISTANCE]
-    if w != 0.0:
-        s = 0.0
-        for j in range(n):
-            s += (q[j] - ref[j]) ** 2
-        s = math.sqrt(s)
-        if s > 1e-12:
-            for j in range(n):
-                g[j] += w * (q[j] - ref[j]) / s
-    w = weights[W_LIMITS]
-    if w != 0.0:
-        lowest = _margin(q, limits)
-        total = 0.0
-        for j in range(n):
-            span = upper[j] - lower[j]
-            below = (q[j] - lower[j]) / span
-            above = (upper[j] - q[j]) / span
-            weight = math.exp(-(min(below, above) - lowest) / LIMIT_SOFTNESS)
-            total += weight
-            lanes[0, j] = weight * ((1.0 if below < above else -1.0) / span)
-        for j in range(n):
-            g[j] -= w * lanes[0, j] / total          # d(-softmin)/dq_j
-    w = weights[W_MANIPULABILITY]
-    if w != 0.0:
-        for k in range(n + 1):
-            for j in range(n):
-                lanes[k, j] = q[j]
-        for k in range(n):
-            h = MANIPULABILITY_STEP if q[k] + MANIPULABILITY_STEP <= upper[k] \
-                else -MANIPULABILITY_STEP
-            lanes[k + 1, k] += h
-        _chain(links, prismatic, lanes, t, cs, fr)
-        _jacobian(prismatic, fr, t, _ZERO, jac)
-        base = _manipulability(jac, m, n, a)
-        for k in range(n):
-            _jacobian(prismatic, fr, t, k + 1, jac)
-            g[k] -= w * (_manipulability(jac, m, n, a) - base) / (lanes[k + 1, k] - q[k])
+    _GRADIENT_SUM(links, prismatic, limits, q, ref, weights, m, g, scratch)
 
 
 @njit(**_JIT)
@@ -128,10 +233,10 @@ def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, 
               mq, mtips, mjac, merr, mscal, dq, dtips, djac, derr, dscal, collision, cset,
               clear_now):
     """Up to ``generations`` generations of the swarm over a redundant arm's solution set, for
-    the weighted cost (weights, W_*; ``ref``: the distance's reference). Particles x (P, n)
-    [rad], velocities v, personal bests best_x, best_f (P,) (inf: none yet), global best
-    global_x (n,), state [generation, global best cost], step (P,) each particle's null-space
-    step [rad], all updated in place. Each generation:
+    the weighted goals' cost (weights (len(GOALS),); ``ref``: the distance's reference).
+    Particles x (P, n) [rad], velocities v, personal bests best_x, best_f (P,) (inf: none
+    yet), global best global_x (n,), state [generation, global best cost], step (P,) each
+    particle's null-space step [rad], all updated in place. Each generation:
 
     1. (from the second one, if settings[M_MOVE]) the PSO move, eq. (1) with constant inertia,
        |v_j| <= vmax_j, clamped to the limits;
@@ -154,16 +259,16 @@ def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, 
     lower, upper = limits[0], limits[1]
     m = 3 if cfg[C_POSITION_ONLY] > 0.0 else 6
     work = _workspace(n)
-    scratch = (np.empty((n + 1, n)), np.empty((12, n + 1)), np.empty((2, n + 1)),
-               np.empty((n, 12, n + 1)), np.empty((6, n)), np.empty((6, 6)))
+    scratch = _gradient_scratch(n)
     a, y, g, pg = np.empty((6, 6)), np.empty(6), np.empty(n), np.empty(n)
     r = np.empty(2 * n)
     inertia, c1, c2 = settings[M_INERTIA], settings[M_C1], settings[M_C2]
     descent = int(settings[M_DESCENT_STEPS])
     small, large = settings[M_STEP_MIN], settings[M_STEP_MAX]
     colliding = collision[CM_FIRST].shape[0] > 0
-    any_cost = weights[W_DISTANCE] != 0.0 or weights[W_MANIPULABILITY] != 0.0 \
-        or weights[W_LIMITS] != 0.0 or colliding
+    any_cost = colliding
+    for i in range(weights.shape[0]):
+        any_cost = any_cost or weights[i] != 0.0
     cscratch = _clearance_scratch(n, collision[CM_A].shape[0])
     probe = np.empty((1, n))
     for _ in range(generations):
@@ -198,14 +303,14 @@ def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, 
             if mscal[p, S_SOLVED] == 0.0:
                 f_now[p] = np.inf
                 continue
-            f = _objective(mq[p], mjac[p], limits, ref, weights, m, a)
+            f = _goal_cost(mq[p], mjac[p], limits, ref, weights, m, a)
             pen, c = 0.0, np.inf
             if colliding:
                 pen, c = _penalty(links, prismatic, mq[p:p + 1], collision, cset, cscratch)
                 f += pen
             step[p] = max(step[p], 0.25 * large)         # a moved particle may go far again
             for _s in range(descent if any_cost else 0):
-                _gradient(links, prismatic, limits, mq[p], ref, weights, m, g, scratch)
+                _goal_gradient(links, prismatic, limits, mq[p], ref, weights, m, g, scratch)
                 if pen > 0.0:
                     _add_clearance_gradient(links, prismatic, mq[p:p + 1], collision, cset,
                                             cscratch, c, g, probe)
@@ -224,7 +329,7 @@ def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, 
                         dscal, rng, _ONE, int(descent_cfg[C_MAX_ITER]), _EVERY, work)
                 fd, cd, pend = np.inf, np.inf, 0.0
                 if dscal[0, S_SOLVED] > 0.0:
-                    fd = _objective(dq[0], djac[0], limits, ref, weights, m, a)
+                    fd = _goal_cost(dq[0], djac[0], limits, ref, weights, m, a)
                     if colliding:
                         pend, cd = _penalty(links, prismatic, dq[0:1], collision, cset,
                                             cscratch)

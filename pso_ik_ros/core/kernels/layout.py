@@ -1,8 +1,8 @@
 """Every packed index of the kernels' arrays, in one place: the LM settings (``C_*``) and
-per-row state (``S_*``), solve_first's answer (``O_*``), the modes' weights (``W_*``), settings
-(``M_*``) and collision settings (``K_*``), the swarm's settings (``P_*``) and state (``G_*``),
-the modes of lm_run and its results, the objectives; and the typed constants kernels pass to
-kernels."""
+per-row state (``S_*``), solve_first's answer (``O_*``), the modes' settings (``M_*``) and
+collision settings (``K_*``) (their weights follow :data:`.goals.GOALS`), the swarm's settings
+(``P_*``) and state (``G_*``), the modes of lm_run and its results, the objectives; and the
+typed constants kernels pass to kernels."""
 from __future__ import annotations
 
 import numpy as np
@@ -85,11 +85,7 @@ OUT_OF_REACH = 2       # the target is farther than the reach
 SEED_NOT_FINITE = 3    # a NaN or inf in the seed
 SEED_OUTSIDE = 4       # a seed joint outside its limits (by more than the slack)
 
-# weights of the mode search's terms, (W_SIZE,) float64, each term a cost (lower is better)
-W_DISTANCE = 0         # ||q - ref||_2 [rad]
-W_MANIPULABILITY = 1   # -sqrt(det(J J^T))
-W_LIMITS = 2           # -min over joints of the distance to the nearer limit / range
-W_SIZE = 3
+# the mode search's weights, (len(goals.GOALS),) float64: one per goal, in the table's order
 # mode search settings, (M_SIZE,) float64, see modes.SearchParams
 M_INERTIA = 0          # the PSO move's inertia
 M_C1 = 1               # its cognitive coefficient
