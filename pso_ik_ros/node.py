@@ -263,7 +263,7 @@ class PsoIkNode(Node):
                                     what="target")
             start = self.paths.start_of(request, config)
             seed = self.paths.seed_of(start)
-            objectives = config.objectives(request.mode)
+            goals = config.goals(request.mode)
             count = max(1, request.max_solutions)
             if count > config["max_solutions_limit"]:
                 raise ValueError(f"max_solutions = {request.max_solutions} is more than the "
@@ -273,14 +273,14 @@ class PsoIkNode(Node):
             log.warning(f"solve_ik {response.message}")
             return response
         avoid = not request.ignore_collisions
-        waited = ("" if count == 1 and not objectives.searches
+        waited = ("" if count == 1 and not goals.searches
                   else self._wait_for_kernels("modes", "a solve_ik search"))
-        if count == 1 and not objectives.searches:
+        if count == 1 and not goals.searches:
             results = [solver.solve(target, seed=seed, avoid_collisions=avoid)]
         else:
             results = solver.solve_many(target, count, seed=seed,
                                         timeout=config["search_timeout"],
-                                        distinct=config["solutions_distinct"], mode=objectives,
+                                        distinct=config["solutions_distinct"], mode=goals,
                                         avoid_collisions=avoid)
         result = results[0]
         response.seed_source = start.source

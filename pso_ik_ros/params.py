@@ -16,7 +16,8 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.parameter import Parameter
 
 from .core import PRESETS, PsoParams
-from .core.modes import MODES, TERMS, Objectives
+from .core.costs import GOAL_NAMES, GOALS
+from .core.modes import MODES, Goals
 
 
 class ParameterError(ValueError):
@@ -47,7 +48,7 @@ def _one_of(choices):
     return lambda value: None if value in choices else f"must be one of {', '.join(choices)}"
 
 
-# the service's modes: the core's, and custom (the objective_weights.* parameters)
+# the service's modes: the core's, and custom (the goal_weights.* parameters)
 NODE_MODES = (*MODES, "custom")
 
 
@@ -123,11 +124,12 @@ SPECS: tuple[Spec, ...] = (
          check=_positive, range="> 0"),
     Spec("mode", str, "speed", "redundancy resolution of the service when a request names none: "
          "speed (the first solution within tolerance), distance (nearest the seed), "
-         "manipulability, limits (largest joint-limit margin), custom (objective_weights.*). "
+         "manipulability, limits (largest joint-limit margin), custom (goal_weights.*). "
          "Paths always track in speed mode", check=_one_of(NODE_MODES),
          range=" / ".join(NODE_MODES)),
-    *(Spec(f"objective_weights.{term}", float, 0.0, f"weight of the {term} term in mode "
-           f"custom", check=_non_negative, range=">= 0") for term in TERMS),
+    *(Spec(f"goal_weights.{goal.name}", float, 0.0, f"weight in mode custom of the "
+           f"{goal.name} goal, {goal.meaning}", check=_non_negative, range=">= 0")
+      for goal in GOALS),
     Spec("search_timeout", float, 0.005, "time budget of a solve in a mode other than speed, "
          "or with max_solutions > 1 [s] (TRAC-IK's default 5 ms): the search uses all of it",
          check=_positive, range="> 0"),
@@ -244,18 +246,18 @@ class NodeConfig:
 
     values: Mapping[str, Any]            # every parameter, coerced (None where not set)
     pso: PsoParams
-    weights: Objectives = Objectives()   # objective_weights.*: mode custom
+    weights: Goals = Goals()             # goal_weights.*: mode custom
 
     def __getitem__(self, name: str) -> Any:
         return self.values[name]
 
-    def objectives(self, mode: str = "") -> Objectives:
-        """The objectives of a request's ``mode`` ('' : the mode parameter); ValueError
+    def goals(self, mode: str = "") -> Goals:
+        """The goals of a request's ``mode`` ('' : the mode parameter); ValueError
         naming an unknown mode."""
         mode = mode or self.values["mode"]
         if mode == "custom":
             if not self.weights.searches:
-                raise ValueError("mode custom needs an objective_weights.* parameter > 0 "
+                raise ValueError("mode custom needs a goal_weights.* parameter > 0 "
                                  "(all are 0)")
             return self.weights
         if mode not in MODES:
@@ -279,10 +281,10 @@ def build_config(values: Mapping[str, Any]) -> NodeConfig:
         set_names = ", ".join(f"pso.{k}" for k in overrides) or "none"
         raise ParameterError(f"parameters pso.* (preset {coerced['pso.preset']!r}, overrides: "
                              f"{set_names}): {exc}") from exc
-    weights = Objectives(**{t: coerced[f"objective_weights.{t}"] for t in TERMS})
+    weights = Goals(**{name: coerced[f"goal_weights.{name}"] for name in GOAL_NAMES})
     if coerced["mode"] == "custom" and not weights.searches:
-        raise ParameterError("parameter mode custom needs an objective_weights.* > 0 "
-                             f"({', '.join(f'objective_weights.{t}' for t in TERMS)} are all 0)")
+        raise ParameterError("parameter mode custom needs a goal_weights.* > 0 "
+                             f"({', '.join(f'goal_weights.{n}' for n in GOAL_NAMES)} are all 0)")
     return NodeConfig(values=MappingProxyType(coerced), pso=pso, weights=weights)
 
 
@@ -300,8 +302,9 @@ def markdown_table(names=None) -> str:
         kind = {list[str]: "string[]", list[float]: "double[]", float: "double", int: "int",
                 bool: "bool", str: "string"}[spec.kind]
         default = "not set" if spec.default is None else f"`{spec.default!r}`".replace("'", "")
+        text = spec.description.replace("|", "\\|")         # a norm's bars end no cell
         rows.append(f"| `{spec.name}` | {kind} | {default} | {spec.range} | "
-                    f"{'no' if spec.read_only else 'yes'} | {spec.description} |")
+                    f"{'no' if spec.read_only else 'yes'} | {text} |")
     return "\n".join(rows)
 
 

@@ -7,8 +7,7 @@ result = solver.solve(robot.fk(robot.home))
 
 robot = robot_from_urdf(urdf_text, "panda_link0", "panda_link8")   # or any URDF chain
 """
-from .costs import (OBJECTIVES, make_cost_fn, make_distance_cost, make_limits_cost,
-                    make_manipulability_cost, pose_errors)
+from .costs import OBJECTIVES, make_cost_fn, make_goal_cost, pose_errors
 from .loading import (BUILTIN_ROBOTS, builtin_config_path, flat_parameters, load_robot,
                       read_ros_parameters, robot_file)
 from .local import LocalParams
@@ -16,7 +15,7 @@ from .paths import circle_path, line_path, square_path
 from .pso import PRESETS, PsoParams
 from .robot import ConfigError, DHRobot, Robot, robot_from_params
 from .rotations import matrix_from_quaternion, quaternion_from_matrix, rotation_angle
-from .modes import MODES, Objectives, SearchParams
+from .modes import MODES, Goals, SearchParams
 from .solver import IkResult, IkSolver, path_joint_steps
 from .planner import PathPlan, PlanAborted, PlannerParams, plan_path
 from .approach import Approach, ApproachRefused, plan_approach
@@ -33,8 +32,8 @@ __all__ = [
     "Robot", "robot_from_description", "robot_from_urdf", "random_targets", "square_path",
     "tool_down_targets", "urdf_from_robot", "velocity_limited_times", "TimedPath",
     "time_parameterize", "time_from_stamps", "sample_quintic", "builtin_config_path",
-    "flat_parameters", "read_ros_parameters", "robot_file", "MODES", "Objectives",
+    "flat_parameters", "read_ros_parameters", "robot_file", "MODES", "Goals",
     "SearchParams", "PathPlan", "PlanAborted", "PlannerParams", "plan_path",
-    "make_distance_cost", "make_limits_cost", "make_manipulability_cost",
+    "make_goal_cost",
     "Approach", "ApproachRefused", "plan_approach",
 ]

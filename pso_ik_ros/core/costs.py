@@ -1,6 +1,7 @@
-"""Pose objectives, each a plain function of a batch of tool poses built by a small factory.
+"""Pose objectives, each a plain function of a batch of tool poses built by a small factory;
+and the redundancy modes' joint goals, whose weighted sum :func:`make_goal_cost` builds.
 
-Every cost function maps poses (P, 4, 4) [m] to costs (P,); the arithmetic is the compiled
+Every pose cost function maps poses (P, 4, 4) [m] to costs (P,); the arithmetic is the compiled
 :func:`.kernels.pose_costs`, the very code the swarm evaluates its particles with. The paper's
 costs are in its own
 units: position error in millimetres plus a weighted orientation term (eqs. 10-14). The solution
@@ -8,11 +9,12 @@ test (is the pose reached?) lives apart from the costs, in SI units: :func:`pose
 """
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Mapping
 
 import numpy as np
 
 from . import kernels
+from .kernels import GOALS
 from .rotations import quaternion_from_matrix
 
 CostFn = Callable[[np.ndarray], np.ndarray]
@@ -97,19 +99,28 @@ def make_cost_fn(target: np.ndarray, objective: str, *, quaternion_weight: float
     raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
 
 
-# Joint-space terms of the redundancy-resolution modes (pick_ik's goals), by name: the column of
-# each one's weight in the kernels' weight vector, its entry in kernels.GOALS. Every term is a
-# cost, lower is better.
-JOINT_TERMS = {goal.name: column for column, goal in enumerate(kernels.GOALS)}
+# The joint goals of the redundancy modes (pick_ik's goals), one entry each in
+# kernels.GOALS: name, meaning, compiled cost and gradient. Every goal is a cost, lower is better.
+GOAL_NAMES = tuple(goal.name for goal in GOALS)
 
 
-def make_joint_cost(robot, weights: np.ndarray, ref, position_only: bool = False) -> CostFn:
-    """The weighted sum of the joint terms (weights (len(kernels.GOALS),), see JOINT_TERMS):
-    joints (B, n) or (n,) [rad] -> costs (B,) or a float; ``ref`` (n,): the distance's
-    reference; ``position_only``: the manipulability of the 3 position rows of J. The
-    arithmetic is the search's own (:func:`.kernels.goal_costs`)."""
+def goal_weights(weights: Mapping[str, float]) -> np.ndarray:
+    """The kernels' weight vector (len(GOALS),) of {goal name: weight} (a goal not named: 0);
+    ValueError naming an unknown goal."""
+    unknown = sorted(set(weights) - set(GOAL_NAMES))
+    if unknown:
+        raise ValueError(f"unknown goal {unknown[0]!r}; goals: {', '.join(GOAL_NAMES)}")
+    return np.array([float(weights.get(name, 0.0)) for name in GOAL_NAMES])
+
+
+def make_goal_cost(robot, goals: str | Mapping[str, float], ref=None,
+                   position_only: bool = False) -> CostFn:
+    """The weighted sum of joint goals (:data:`GOALS`): ``goals`` is {goal name: weight}, or
+    one goal's name (weight 1). Joints (B, n) or (n,) [rad] -> costs (B,) or a float; ``ref``
+    (n,): the distance's reference (None: mid-range); ``position_only``: the manipulability of
+    the 3 position rows of J. The arithmetic is the search's own (:func:`.kernels.goal_costs`)."""
     links, prismatic = robot.kernel_args
-    weights = np.ascontiguousarray(weights, dtype=float)
+    weights = goal_weights({goals: 1.0} if isinstance(goals, str) else goals)
     ref = np.ascontiguousarray(robot.mid if ref is None else ref, dtype=float)
 
     def cost(q: np.ndarray):
@@ -121,29 +132,6 @@ def make_joint_cost(robot, weights: np.ndarray, ref, position_only: bool = False
         return float(out[0]) if q.ndim == 1 else out
 
     return cost
-
-
-def _term(name: str, robot, ref=None, position_only: bool = False) -> CostFn:
-    weights = np.zeros(len(kernels.GOALS))
-    weights[JOINT_TERMS[name]] = 1.0
-    return make_joint_cost(robot, weights, ref, position_only)
-
-
-def make_distance_cost(robot, ref) -> CostFn:
-    """||q - ref||_2 [rad]: minimal displacement from ``ref`` (the seed)."""
-    return _term("distance", robot, ref)
-
-
-def make_manipulability_cost(robot, position_only: bool = False) -> CostFn:
-    """-sqrt(det(J J^T)) (Yoshikawa's manipulability, negated: lower is better); J is the
-    geometric Jacobian (m, rad), its 3 position rows if ``position_only``."""
-    return _term("manipulability", robot, position_only=position_only)
-
-
-def make_limits_cost(robot) -> CostFn:
-    """-(min over joints of the distance to the nearer limit / range): 0 at a limit, -0.5 with
-    every joint mid-range."""
-    return _term("limits", robot)
 
 
 def pose_errors(target: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

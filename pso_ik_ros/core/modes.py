@@ -3,8 +3,9 @@
 A 7- or 8-joint arm reaches most poses along a whole self-motion manifold (one or two
 dimensions), often in several families (elbow up or down, wrist flipped). ``speed`` returns the
 first solution within tolerance. The other modes search that solution set for the best one by
-a weighted cost of named terms (:class:`Objectives`, each term a factory in :mod:`.costs`, as
-pick_ik builds its goals), until the budget ends:
+a weighted cost of named goals (:class:`Goals`; one entry each in :data:`.kernels.GOALS`,
+their cost built by :func:`.costs.make_goal_cost`, as pick_ik weighs its goals), until the
+budget ends:
 
 - ``distance``: the smallest ||q - seed||_2 (TRAC-IK's Distance);
 - ``manipulability``: the largest sqrt(det(J J^T)) (Yoshikawa; TRAC-IK's Manip1);
@@ -27,78 +28,76 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernels
-from .costs import JOINT_TERMS, make_joint_cost
+from .costs import GOAL_NAMES, GOALS, goal_weights, make_goal_cost
 from .collision import NO_COLLISION
 from .local import Rows, lm_config
 
-TERMS = tuple(JOINT_TERMS)
 # the penalty's slope below the collision margin [cost / m], on top of kernels.COLLISION_OFFSET
 COLLISION_SLOPE = 100.0
 
 
-@dataclass(frozen=True)
-class Objectives:
-    """Weights of the named cost terms a mode minimises (all 0: ``speed``, no search).
-
-    distance: weight of ||q - ref||_2 [1/rad] (ref: the seed, else mid-range);
-    manipulability: weight of -sqrt(det(J J^T)) (J: the geometric Jacobian, m and rad);
-    limits: weight of -(min over joints of the distance to the nearer limit / range).
-    """
-
-    distance: float = 0.0
-    manipulability: float = 0.0
-    limits: float = 0.0
+class _GoalWeights:
+    """What :class:`Goals` does with its weights; its fields come from :data:`.kernels.GOALS`."""
 
     def __post_init__(self) -> None:
-        for name in TERMS:
-            value = getattr(self, name)
+        for name, value in self.by_name().items():
             if isinstance(value, bool) or not (isinstance(value, numbers.Real)
                                                and math.isfinite(value) and value >= 0):
-                raise ValueError(f"Objectives: {name} weight must be a finite number >= 0, "
+                raise ValueError(f"Goals: {name} weight must be a finite number >= 0, "
                                  f"got {value!r}")
 
     @classmethod
-    def of(cls, mode: "str | Objectives") -> "Objectives":
-        """The objectives of a mode name (one of :data:`MODES`) or the objectives given;
-        ValueError naming an unknown mode."""
-        if isinstance(mode, Objectives):
+    def of(cls, mode: "str | Goals") -> "Goals":
+        """The goals of a mode name (one of :data:`MODES`) or the goals given; ValueError
+        naming an unknown mode."""
+        if isinstance(mode, cls):
             return mode
         if not isinstance(mode, str) or mode not in MODES:
             raise ValueError(f"unknown mode {mode!r}; modes: {', '.join(MODES)}")
         return MODES[mode]
 
+    def by_name(self) -> dict[str, float]:
+        """{goal name: weight}, every goal."""
+        return {name: getattr(self, name) for name in GOAL_NAMES}
+
     @property
     def weights(self) -> np.ndarray:
-        """(len(kernels.GOALS),) float64, the kernels' order."""
-        out = np.zeros(len(kernels.GOALS))
-        for name, column in JOINT_TERMS.items():
-            out[column] = getattr(self, name)
-        return out
+        """(len(GOALS),) float64, the kernels' order."""
+        return goal_weights(self.by_name())
 
     def cost_fn(self, robot, ref: np.ndarray, position_only: bool = False):
-        """The weighted cost: joints (B, n) [rad] -> (B,) (:func:`.costs.make_joint_cost`)."""
-        return make_joint_cost(robot, self.weights, ref, position_only)
+        """The weighted cost: joints (B, n) [rad] -> (B,) (:func:`.costs.make_goal_cost`)."""
+        return make_goal_cost(robot, self.by_name(), ref, position_only)
 
     @property
     def searches(self) -> bool:
-        """Whether any term has weight (else the first solution is the answer)."""
-        return any(getattr(self, name) > 0 for name in TERMS)
+        """Whether any goal has weight (else the first solution is the answer)."""
+        return any(weight > 0 for weight in self.by_name().values())
 
     @property
     def name(self) -> str:
         """The mode's name, or ``custom(distance=..., ...)`` for other weights."""
-        for name, objectives in MODES.items():
-            if objectives == self:
+        for name, goals in MODES.items():
+            if goals == self:
                 return name
-        terms = ", ".join(f"{t}={getattr(self, t):g}" for t in TERMS if getattr(self, t) > 0)
-        return f"custom({terms})"
+        weights = ", ".join(f"{goal}={weight:g}" for goal, weight in self.by_name().items()
+                            if weight > 0)
+        return f"custom({weights})"
 
 
-MODES: dict[str, Objectives] = {
-    "speed": Objectives(),
-    "distance": Objectives(distance=1.0),
-    "manipulability": Objectives(manipulability=1.0),
-    "limits": Objectives(limits=1.0),
+# one weight field per goal of kernels.GOALS, in its order, each 0 by default
+Goals = dataclasses.make_dataclass(
+    "Goals", [(goal.name, float, dataclasses.field(default=0.0)) for goal in GOALS],
+    bases=(_GoalWeights,), namespace={"__module__": __name__}, frozen=True)
+Goals.__doc__ = ("Weights >= 0 of the joint goals a mode minimises (all 0: ``speed``, no "
+                 "search), one field per goal:\n\n"
+                 + "\n".join(f"- {goal.name}: weight of {goal.meaning}" for goal in GOALS))
+
+MODES: dict[str, Goals] = {
+    "speed": Goals(),
+    "distance": Goals(distance=1.0),
+    "manipulability": Goals(manipulability=1.0),
+    "limits": Goals(limits=1.0),
 }
 
 
@@ -166,12 +165,12 @@ def distinct_rows(q: np.ndarray, count: int, spacing: float) -> np.ndarray:
     return np.array(taken, dtype=int)
 
 
-def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives,
+def search(solver, target: np.ndarray, first: np.ndarray, goals: Goals,
            ref: np.ndarray, deadline: float | None, params: SearchParams,
            count: int = 1, spacing: float = 0.0, generations: int | None = None,
            collision=None, margin: float = 0.0) -> Candidates:
     """Search the solution set of ``target`` (4, 4) [m] from the first solution ``first`` (n,)
-    for the lowest weighted cost of ``objectives`` (``ref`` (n,): the distance's reference)
+    for the lowest weighted cost of ``goals`` (``ref`` (n,): the distance's reference)
     until ``deadline`` (perf_counter seconds; None: ``params.max_generations``): a generation
     starts only if one as long as the last still ends before it. The swarm
     starts at ``first``, ``ref`` and the solver's cold starts (:meth:`.IkSolver.starts`).
@@ -215,7 +214,7 @@ def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives
     f_now = np.empty(p)
     rows, one = Rows(p, n), Rows(1, n)
     links, prismatic = robot.kernel_args
-    weights = objectives.weights
+    weights = goals.weights
     ref = np.ascontiguousarray(ref, dtype=float)
     pack = collision.kernel_args if collision is not None else NO_COLLISION
     cset = np.empty(kernels.K_SIZE)
@@ -240,7 +239,7 @@ def search(solver, target: np.ndarray, first: np.ndarray, objectives: Objectives
         if generations >= (params.max_generations if cap is None else cap) and (
                 deadline is None or cap is not None):
             break
-        if not objectives.searches and found_q:
+        if not goals.searches and found_q:
             so_far = _sorted(found_q, found_f, generations)
             if len(so_far.distinct(count, spacing)) >= count:
                 break

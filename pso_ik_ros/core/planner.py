@@ -41,7 +41,7 @@ import numpy as np
 from . import kernels
 from .costs import pose_errors
 from .local import LocalParams, Rows, lm_config, solve_batch
-from .modes import Objectives, SearchParams, distinct_rows, search
+from .modes import Goals, SearchParams, distinct_rows, search
 from .paths import segment_distance
 from .solver import IkResult, IkSolver
 from .targets import random_configurations
@@ -176,7 +176,7 @@ FAR_START_STEPS = LocalParams(max_iterations=30, max_step=0.5)
 # a step over BURST_RATIO x the path's median step + BURST_MARGIN [rad] is a burst
 BURST_RATIO, BURST_MARGIN = 3.0, 0.02
 # the repair of a tracked solution that came too close: nearest the previous point, clear
-REPAIR_OBJECTIVES = Objectives(distance=1.0)
+REPAIR_GOALS = Goals(distance=1.0)
 REPAIR_SEARCH = SearchParams(particles=6, max_generations=3)
 # rounds of dropping bad edges and searching again (3 for straying edges alone; colliding
 # edges get more, since a detour may need several)
@@ -302,7 +302,7 @@ def _repair(solver, model, target, q, previous, params) -> np.ndarray | None:
     that came too close: the swarm over the solution set in distance mode from q and the
     previous point, with the collision penalty (its null-space steps move the arm away), a few
     generations; None unless one is found within max_joint_step of ``previous``."""
-    found = search(solver, target, q, REPAIR_OBJECTIVES, previous,
+    found = search(solver, target, q, REPAIR_GOALS, previous,
                    time.perf_counter() + params.repair_timeout, REPAIR_SEARCH, 1, 0.0,
                    REPAIR_SEARCH.max_generations, model, solver.collision_margin)
     for candidate in found.q:

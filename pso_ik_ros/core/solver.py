@@ -15,7 +15,7 @@ import numpy as np
 from . import kernels
 from .costs import kernel_cost_fn, kernel_objective, pose_errors
 from .local import LocalParams, Rows, lm_config, solve_batch
-from .modes import Objectives, SearchParams, search
+from .modes import Goals, SearchParams, search
 from .pso import PsoParams, run_swarm
 from .robot import Robot
 from .targets import random_configurations
@@ -151,15 +151,15 @@ class IkSolver:
         return float(self.cost_fn(target)(tip[None])[0])
 
     def solve(self, target: np.ndarray, seed=None, timeout: float | None = None,
-              mode: str | Objectives = "speed", avoid_collisions: bool = True) -> IkResult:
+              mode: str | Goals = "speed", avoid_collisions: bool = True) -> IkResult:
         """Joints that put the tool at ``target`` (4, 4) [m]; ``seed`` (n,) [rad] or None;
         ``timeout`` [s] overrides the solver's budget for this call. ``mode``: a name of
-        :data:`.modes.MODES` or :class:`.modes.Objectives`; ``speed`` returns the first
+        :data:`.modes.MODES` or :class:`.modes.Goals`; ``speed`` returns the first
         solution within tolerance, the others search the solution set from it until the budget
         ends (:meth:`solve_many`). ``avoid_collisions``: keep the answer clear of collisions
         when the solver has a model (:meth:`_clear_first`). ValueError naming a bad target, seed
         or mode."""
-        if mode == "speed" or not Objectives.of(mode).searches:    # the common case, at once
+        if mode == "speed" or not Goals.of(mode).searches:    # the common case, at once
             model = self.collision_checks(avoid_collisions)
             if model is None:
                 return self._solve(target, seed, timeout)
@@ -169,7 +169,7 @@ class IkSolver:
 
     def solve_many(self, target: np.ndarray, count: int, seed=None,
                    timeout: float | None = None, distinct: float = 0.5,
-                   mode: str | Objectives = "speed",
+                   mode: str | Goals = "speed",
                    generations: int | None = None,
                    avoid_collisions: bool = True) -> list[IkResult]:
         """Up to ``count`` solutions of ``target`` (4, 4) [m], each within tolerance, each pair
@@ -185,27 +185,27 @@ class IkSolver:
             raise ValueError(f"count must be an integer >= 1, got {count!r}")
         if not (math.isfinite(distinct) and distinct >= 0):
             raise ValueError(f"distinct must be a finite number >= 0 [rad], got {distinct!r}")
-        objectives = Objectives.of(mode)
+        goals = Goals.of(mode)
         start = time.perf_counter()
         budget = self.timeout if timeout is None else timeout
         deadline = None if budget is None else start + budget
         model = self.collision_checks(avoid_collisions)
         first = (self._solve(target, seed, budget) if model is None
                  else self._clear_first(target, seed, budget, model, start))
-        robot, name = self.robot, objectives.name
+        robot, name = self.robot, goals.name
         ref = robot.mid if seed is None else self.check_seed(seed)
-        cost = objectives.cost_fn(robot, ref, self.position_only)
-        if not first.success or (count == 1 and not objectives.searches):
+        cost = goals.cost_fn(robot, ref, self.position_only)
+        if not first.success or (count == 1 and not goals.searches):
             return [dataclasses.replace(first, mode=name, objective=cost(first.q),
                                         solve_time=time.perf_counter() - start)]
         target = np.array(target, dtype=float, order="C")
-        found = search(self, target, first.q, objectives, ref, deadline, self.search, count,
+        found = search(self, target, first.q, goals, ref, deadline, self.search, count,
                        distinct, generations, model, self.collision_margin)
         chosen = found.distinct(count, distinct)
         if not len(chosen):                  # no time left to search: the first solution
             return [dataclasses.replace(first, mode=name, objective=cost(first.q),
                                         solve_time=time.perf_counter() - start)]
-        what = (f"{len(chosen)} distinct of {len(found.q)} solutions" if not objectives.searches
+        what = (f"{len(chosen)} distinct of {len(found.q)} solutions" if not goals.searches
                 else f"best of {len(found.q)} solutions")
         reason = (f"{name} mode: {what} found in {found.generations} generations of the "
                   f"search after {first.reason}")
@@ -255,7 +255,7 @@ class IkSolver:
         else:
             ref = self.robot.mid if seed is None else self.check_seed(seed)
             found = search(self, np.ascontiguousarray(target, dtype=float), first.q,
-                           Objectives(), ref, deadline, self.search, 1, 0.0, None, model,
+                           Goals(), ref, deadline, self.search, 1, 0.0, None, model,
                            margin)
             if len(found.q):
                 q = found.q[0].copy()

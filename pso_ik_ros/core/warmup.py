@@ -189,14 +189,14 @@ def _stage_paths(robot) -> None:
 
 
 def _stage_modes(robot) -> None:
-    """The redundancy modes' search with every joint term, and with collision penalties."""
-    from .modes import MODES, Objectives, SearchParams
+    """The redundancy modes' search with every joint goal, and with collision penalties."""
+    from .modes import MODES, Goals, SearchParams
     from .solver import IkSolver
     mid, _, _, target = _scene(robot)
     modes = IkSolver(robot, rng=0, search=SearchParams(max_generations=2))
     for mode in MODES:
         modes.solve(target, seed=mid, mode=mode)
-    modes.solve_many(target, 2, mode=Objectives(distance=1.0, manipulability=1.0, limits=1.0))
+    modes.solve_many(target, 2, mode=Goals(distance=1.0, manipulability=1.0, limits=1.0))
     # a target inside an obstacle: the restarts, then the penalised search
     avoid = IkSolver(robot, rng=0, timeout=0.01, collision=_collision(robot, target),
                      search=SearchParams(max_generations=2))

@@ -1,16 +1,16 @@
 """Redundancy-resolution modes: every mode's answer is a solution and reports its own cost, the
-search never returns worse than the first solution, custom weights, solve_many, the kernels'
-joint terms against numpy, their weighted sum and its gradient over the goals' table (GOALS),
+search never returns worse than the first solution, custom weights, solve_many, the goals' table
+(GOALS: the Goals fields, the weighted sum and its gradient), the kernels' goals against numpy,
 the null-space step and the settings' checks."""
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from pso_ik_ros.core import IkSolver, kernels, load_robot, pose_errors
-from pso_ik_ros.core.costs import (JOINT_TERMS, make_distance_cost, make_joint_cost,
-                                   make_limits_cost, make_manipulability_cost)
-from pso_ik_ros.core.modes import MODES, Objectives, SearchParams
+from pso_ik_ros.core.costs import GOAL_NAMES, GOALS, goal_weights, make_goal_cost
+from pso_ik_ros.core.modes import MODES, Goals, SearchParams
 from pso_ik_ros.core.targets import random_configurations
 
 SEARCHING = ("distance", "manipulability", "limits")
@@ -71,14 +71,10 @@ def np_cost(robot, mode, ref, q, position_only=False):
 
 
 def factory_cost(robot, mode, ref, position_only=False):
-    """The mode's cost from the costs module's term factories."""
+    """The mode's cost from the costs module's goal factory."""
     if mode == "speed":
         return lambda q: 0.0
-    if mode == "distance":
-        return make_distance_cost(robot, ref)
-    if mode == "manipulability":
-        return make_manipulability_cost(robot, position_only)
-    return make_limits_cost(robot)
+    return make_goal_cost(robot, mode, ref, position_only)
 
 
 def assert_solution(solver, target, result):
@@ -183,57 +179,78 @@ def test_position_only_manipulability_uses_the_position_rows(sia):
         assert result.objective == pytest.approx(
             -np_manipulability(sia, result.q, position_only=True), rel=1e-9)
         assert result.objective == pytest.approx(
-            make_manipulability_cost(sia, position_only=True)(result.q), rel=1e-12)
+            make_goal_cost(sia, "manipulability", position_only=True)(result.q), rel=1e-12)
         assert not math.isclose(result.objective, -np_manipulability(sia, result.q), rel_tol=1e-3)
 
 
-# --------------------------------------------------------------- Objectives
+# --------------------------------------------------------------- Goals
 
 
-def test_custom_objectives_report_the_weighted_sum_of_the_terms(robot):
-    objectives = Objectives(distance=1, limits=0.5)
-    assert objectives.name.startswith("custom(")
-    assert objectives.name == "custom(distance=1, limits=0.5)"
-    assert objectives.searches
+def test_custom_goals_report_the_weighted_sum_of_the_goals(robot):
+    goals = Goals(distance=1, limits=0.5)
+    assert goals.name.startswith("custom(")
+    assert goals.name == "custom(distance=1, limits=0.5)"
+    assert goals.searches
     _, targets, seeds = cases(robot, count=2, rng=53)
     solver = IkSolver(robot, rng=2, search=SearchParams(max_generations=10))
     for target, seed in zip(targets, seeds):
-        result = solver.solve(target, seed=seed, mode=objectives)
+        result = solver.solve(target, seed=seed, mode=goals)
         assert_solution(solver, target, result)
-        assert result.mode == objectives.name
-        expected = make_distance_cost(robot, seed)(result.q) \
-            + 0.5 * make_limits_cost(robot)(result.q)
+        assert result.mode == goals.name
+        expected = make_goal_cost(robot, "distance", seed)(result.q) \
+            + 0.5 * make_goal_cost(robot, "limits")(result.q)
         assert result.objective == pytest.approx(expected, rel=1e-12, abs=1e-15)
         assert result.objective == pytest.approx(
             np.linalg.norm(result.q - seed) - 0.5 * np_margin(robot, result.q), rel=1e-9)
-        assert result.objective == pytest.approx(objectives.cost_fn(robot, seed)(result.q),
+        assert result.objective == pytest.approx(goals.cost_fn(robot, seed)(result.q),
                                                  rel=1e-12, abs=1e-15)
 
 
-def test_objectives_weights_and_names():
-    weights = Objectives(distance=1.0, manipulability=2.0, limits=3.0).weights
-    assert weights.shape == (len(kernels.GOALS),)
-    for value, term in zip((1.0, 2.0, 3.0), ("distance", "manipulability", "limits")):
-        assert weights[JOINT_TERMS[term]] == value
-    for name, objectives in MODES.items():
-        assert objectives.name == name
-        assert Objectives.of(name) is objectives
-        assert objectives.searches == (name != "speed")
-    assert Objectives(distance=1).name == "distance"         # an int weight is the mode
-    custom = Objectives(manipulability=0.25)
-    assert Objectives.of(custom) is custom and custom.name == "custom(manipulability=0.25)"
+def test_goals_weights_and_names():
+    weights = Goals(distance=1.0, manipulability=2.0, limits=3.0).weights
+    assert weights.shape == (len(GOALS),)
+    for value, goal in zip((1.0, 2.0, 3.0), ("distance", "manipulability", "limits")):
+        assert weights[GOAL_NAMES.index(goal)] == value
+    for name, goals in MODES.items():
+        assert goals.name == name
+        assert Goals.of(name) is goals
+        assert goals.searches == (name != "speed")
+    assert Goals(distance=1).name == "distance"         # an int weight is the mode
+    custom = Goals(manipulability=0.25)
+    assert Goals.of(custom) is custom and custom.name == "custom(manipulability=0.25)"
 
 
-@pytest.mark.parametrize("term", ["distance", "manipulability", "limits"])
+@pytest.mark.parametrize("goal", ["distance", "manipulability", "limits"])
 @pytest.mark.parametrize("bad", [-1.0, -1e-12, math.nan, math.inf, "1"])
-def test_objectives_refuse_a_bad_weight_naming_the_term(term, bad):
-    with pytest.raises(ValueError, match=f"Objectives: {term} weight"):
-        Objectives(**{term: bad})
+def test_goals_refuse_a_bad_weight_naming_the_goal(goal, bad):
+    with pytest.raises(ValueError, match=f"Goals: {goal} weight"):
+        Goals(**{goal: bad})
+
+
+def test_the_goals_table_gives_the_goals_fields_weights_and_factory():
+    # one entry a goal: Goals has one weight field per entry, in the table's order, each 0
+    # by default, and its docstring gives each goal's meaning
+    # the three modes' goals first, in the order the search has always summed them
+    assert GOAL_NAMES[:3] == ("distance", "limits", "manipulability")
+    assert [(f.name, f.default) for f in dataclasses.fields(Goals)] == \
+        [(goal.name, 0.0) for goal in GOALS]
+    for goal in GOALS:
+        assert f"- {goal.name}: weight of {goal.meaning}" in Goals.__doc__
+    with pytest.raises(TypeError):
+        Goals(bogus=1.0)
+    # the kernels' weight vector lists the goals in the table's order; unknown names refused
+    weights = goal_weights({"manipulability": 3, "distance": 1})
+    assert weights.shape == (len(GOALS),) and weights[:3].tolist() == [1.0, 0.0, 3.0]
+    assert not weights[3:].any()
+    with pytest.raises(ValueError, match="unknown goal 'bogus'; goals: distance, "):
+        goal_weights({"bogus": 1.0})
+    with pytest.raises(ValueError, match="unknown goal 'bogus'"):
+        make_goal_cost(load_robot("sia20d"), "bogus")
 
 
 def test_an_unknown_mode_is_refused_naming_it_and_the_modes(sia):
     with pytest.raises(ValueError, match="'bogus'") as error:
-        Objectives.of("bogus")
+        Goals.of("bogus")
     for name in MODES:
         assert name in str(error.value)
     solver = IkSolver(sia, rng=0)
@@ -262,8 +279,8 @@ def test_solve_many_returns_distinct_solutions_best_first(sia, mode):
     for i in range(4):
         for k in range(i):
             assert np.max(np.abs(results[i].q - results[k].q)) >= 0.5, (i, k)
-    objectives = [r.objective for r in results]
-    assert objectives == sorted(objectives), objectives
+    costs = [r.objective for r in results]
+    assert costs == sorted(costs), costs
 
 
 def test_solve_many_in_speed_mode_starts_with_the_first_solution(sia):
@@ -310,7 +327,7 @@ def test_an_unreachable_target_fails_in_distance_mode_without_an_exception(sia):
 # --------------------------------------------------------------- kernels
 
 
-def test_joint_terms_match_numpy(robot):
+def test_the_goals_match_numpy(robot):
     q = random_configurations(robot, 40, 67)
     q[0] = robot.lower                          # at a limit: margin 0
     q[1] = robot.mid                            # mid-range: margin 0.5
@@ -319,30 +336,31 @@ def test_joint_terms_match_numpy(robot):
     # mid-range (every joint at 0) is singular on both arms: compared alone, absolutely
     regular = np.arange(len(q)) != 1
     assert np.all(manipulability[regular] > 0)
-    np.testing.assert_allclose(make_manipulability_cost(robot)(q[regular]),
+    np.testing.assert_allclose(make_goal_cost(robot, "manipulability")(q[regular]),
                                -manipulability[regular], rtol=1e-9)
-    np.testing.assert_allclose(make_manipulability_cost(robot, position_only=True)(q[regular]),
-                               -np_manipulability(robot, q[regular], position_only=True),
-                               rtol=1e-9)
-    assert make_manipulability_cost(robot)(q[1]) == pytest.approx(0.0, abs=1e-7)
+    np.testing.assert_allclose(
+        make_goal_cost(robot, "manipulability", position_only=True)(q[regular]),
+        -np_manipulability(robot, q[regular], position_only=True), rtol=1e-9)
+    assert make_goal_cost(robot, "manipulability")(q[1]) == pytest.approx(0.0, abs=1e-7)
     margin = np_margin(robot, q)
     assert margin[0] == 0.0 and margin[1] == pytest.approx(0.5)
-    assert make_limits_cost(robot)(robot.mid) == pytest.approx(-0.5, abs=1e-15)
-    assert make_limits_cost(robot)(robot.upper) == 0.0
-    np.testing.assert_allclose(make_limits_cost(robot)(q), -margin, rtol=1e-12, atol=1e-15)
+    limits = make_goal_cost(robot, "limits")
+    assert limits(robot.mid) == pytest.approx(-0.5, abs=1e-15)
+    assert limits(robot.upper) == 0.0
+    np.testing.assert_allclose(limits(q), -margin, rtol=1e-12, atol=1e-15)
     distance = np.linalg.norm(q - ref, axis=1)
-    np.testing.assert_allclose(make_distance_cost(robot, ref)(q), distance, rtol=1e-12)
-    # the weighted sum, straight from the kernel, in the weights' own columns
-    weights = np.zeros(len(kernels.GOALS))
-    weights[JOINT_TERMS["distance"]], weights[JOINT_TERMS["manipulability"]] = 0.7, 2.0
-    weights[JOINT_TERMS["limits"]] = 3.0
+    np.testing.assert_allclose(make_goal_cost(robot, "distance", ref)(q), distance, rtol=1e-12)
+    np.testing.assert_allclose(make_goal_cost(robot, "distance")(q),         # no ref: mid-range
+                               np.linalg.norm(q - robot.mid, axis=1), rtol=1e-12)
+    # the weighted sum, straight from the kernel, the weights in the table's order
+    weights = goal_weights({"distance": 0.7, "manipulability": 2.0, "limits": 3.0})
     out = np.empty(len(q))
     links, prismatic = robot.kernel_args
     kernels.goal_costs(links, prismatic, robot.limits, q, ref, weights, False, out)
     np.testing.assert_allclose(out, 0.7 * distance - 2.0 * manipulability - 3.0 * margin,
                                rtol=1e-9, atol=1e-12)
     # one row in, a float out; a batch in, an array out
-    cost = make_joint_cost(robot, weights, ref)
+    cost = make_goal_cost(robot, {"distance": 0.7, "manipulability": 2.0, "limits": 3.0}, ref)
     assert isinstance(cost(q[3]), float) and cost(q[3]) == pytest.approx(out[3], rel=1e-12)
     assert cost(q[:5]).shape == (5,)
 
@@ -360,10 +378,9 @@ def test_the_weighted_sum_and_its_gradient_run_over_every_entry_of_the_table(rob
         _, jac = robot.fk_and_jacobian(q)
         jac = np.ascontiguousarray(jac)
         for m in (6, 3):
-            for weights in (rng.uniform(0.5, 2.0, len(kernels.GOALS)),
-                            np.eye(len(kernels.GOALS))[-1]):
+            for weights in (rng.uniform(0.5, 2.0, len(GOALS)), np.eye(len(GOALS))[-1]):
                 expected, g_expected = 0.0, np.zeros(n)
-                for w, goal in zip(weights, kernels.GOALS):
+                for w, goal in zip(weights, GOALS):
                     if w != 0.0:
                         expected += w * goal.cost(q, jac, robot.limits, ref, m, a)
                         goal.gradient(links, prismatic, robot.limits, q, ref, w, m, g_expected,
@@ -381,7 +398,7 @@ def test_the_weighted_sum_and_its_gradient_run_over_every_entry_of_the_table(rob
     # a goal of weight 0 costs nothing: no Jacobian needed, none read
     out = np.empty(1)
     kernels.goal_costs(links, prismatic, robot.limits, robot.mid[None], ref,
-                       np.zeros(len(kernels.GOALS)), False, out)
+                       np.zeros(len(GOALS)), False, out)
     assert out[0] == 0.0
 
 
@@ -390,10 +407,10 @@ def test_the_manipulability_of_a_singular_jacobian_is_zero(robot):
     _, jac = robot.fk_and_jacobian(robot.mid)
     assert np.linalg.matrix_rank(jac, tol=1e-9) < 6
     for position_only in (False, True):
-        assert make_manipulability_cost(robot, position_only)(robot.mid) == pytest.approx(
-            0.0, abs=1e-7)
+        assert make_goal_cost(robot, "manipulability", position_only=position_only)(
+            robot.mid) == pytest.approx(0.0, abs=1e-7)
     # and regular a little away from it
-    assert make_manipulability_cost(robot)(robot.mid + 0.3) < -1e-3
+    assert make_goal_cost(robot, "manipulability")(robot.mid + 0.3) < -1e-3
 
 
 def test_the_null_space_step_is_numpy_s_damped_projection(robot):
@@ -431,10 +448,9 @@ def test_the_search_gradient_matches_finite_differences(robot):
     scratch = kernels.goals._gradient_scratch(n)
     span = robot.upper - robot.lower
     q_all = robot.lower + (0.15 + 0.7 * rng.random((4, n))) * span
-    for term in ("distance", "manipulability", "limits"):
-        weights = np.zeros(len(kernels.GOALS))
-        weights[JOINT_TERMS[term]] = 1.0
-        cost = make_joint_cost(robot, weights, ref)
+    for term in GOAL_NAMES:
+        weights = goal_weights({term: 1.0})
+        cost = make_goal_cost(robot, term, ref)
         for i, q in enumerate(q_all):
             if term == "limits":        # one joint clearly nearest a limit: softmin ~ min
                 q = q.copy()

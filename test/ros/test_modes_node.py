@@ -1,11 +1,11 @@
 """Redundancy modes over real DDS: each mode and max_solutions through ~/solve_ik, every answer
-checked by our FK and its objective by the core's cost factories; modes refused by name."""
+checked by our FK and its objective by the core's cost factory; modes refused by name."""
 import numpy as np
 import pytest
 
 from pso_ik_ros.conversions import matrix_to_pose
-from pso_ik_ros.core.costs import (make_distance_cost, make_limits_cost,
-                                   make_manipulability_cost, pose_errors)
+from pso_ik_ros.core.costs import GOALS, make_goal_cost, pose_errors
+from pso_ik_ros.core.modes import MODES, Goals
 from pso_ik_ros.core.targets import random_configurations
 
 from checks import SIA, assert_still_serving, check_solution
@@ -24,9 +24,7 @@ def _case(index):
 
 
 def _cost(mode, seed):
-    return {"distance": make_distance_cost(SIA, seed),
-            "manipulability": make_manipulability_cost(SIA),
-            "limits": make_limits_cost(SIA)}.get(mode)
+    return None if mode == "speed" else make_goal_cost(SIA, mode, seed)
 
 
 @pytest.mark.parametrize("mode", ["speed", "distance", "manipulability", "limits"])
@@ -99,7 +97,7 @@ def test_modes_and_counts_are_refused_by_name_and_the_node_keeps_serving(modes_n
     response = client.solve(matrix_to_pose(target), max_solutions=1000)
     assert not response.success and "max_solutions = 1000" in response.message
     response = client.solve(matrix_to_pose(target), mode="custom")
-    assert not response.success and "objective_weights" in response.message
+    assert not response.success and "goal_weights" in response.message
     assert_still_serving(client)
 
 
@@ -107,23 +105,39 @@ def test_mode_parameter_and_weights_apply_and_bad_values_are_refused(modes_node)
     _, client = modes_node
     [result] = client.set_parameters(mode="fastest")
     assert not result.successful and "mode" in result.reason and "fastest" in result.reason
-    [result] = client.set_parameters(objective_weights__limits=-1.0)
-    assert not result.successful and "objective_weights.limits" in result.reason
+    [result] = client.set_parameters(goal_weights__limits=-1.0)
+    assert not result.successful and "goal_weights.limits" in result.reason
     [result] = client.set_parameters(mode="custom")          # all weights 0: refused
-    assert not result.successful and "objective_weights" in result.reason
+    assert not result.successful and "goal_weights" in result.reason
     assert client.get_parameters("mode") == ["speed"]
     try:
-        results = client.set_parameters(objective_weights__limits=1.0,
-                                        objective_weights__distance=0.1, mode="custom")
+        results = client.set_parameters(goal_weights__limits=1.0,
+                                        goal_weights__distance=0.1, mode="custom")
         assert all(r.successful for r in results), results
         target, seed = _case(3)
         response = client.solve(matrix_to_pose(target), seed=seed.tolist())   # mode '' -> custom
         assert response.success and "custom(" in response.message, response.message
         q = check_solution(SIA, response, target)[0]
-        expected = 0.1 * make_distance_cost(SIA, seed)(q) + make_limits_cost(SIA)(q)
+        expected = 0.1 * make_goal_cost(SIA, "distance", seed)(q) \
+            + make_goal_cost(SIA, "limits")(q)
         assert response.objective == pytest.approx(expected, abs=1e-9)
         assert client.set_parameters(mode="limits")[0].successful
         response = client.solve(matrix_to_pose(target), seed=seed.tolist())
         assert response.success and "limits mode" in response.message, response.message
     finally:
         assert client.set_parameters(mode="speed")[0].successful
+
+
+def test_every_goal_has_a_weight_parameter_that_mode_custom_takes():
+    # no node: the parameter specs follow the goals' table, one goal_weights.<name> an entry
+    from pso_ik_ros.params import BY_NAME, ParameterError, build_config
+    names = [name for name in BY_NAME if name.startswith("goal_weights.")]
+    assert names == [f"goal_weights.{goal.name}" for goal in GOALS]
+    for goal in GOALS:
+        spec = BY_NAME[f"goal_weights.{goal.name}"]
+        assert spec.default == 0.0 and goal.meaning in spec.description
+    assert not any("objective_weights" in name for name in BY_NAME)
+    config = build_config({"mode": "custom", "goal_weights.limits": 0.5})
+    assert config.goals() == Goals(limits=0.5) and config.goals("distance") == MODES["distance"]
+    with pytest.raises(ParameterError, match=", ".join(names)):
+        build_config({"mode": "custom"})

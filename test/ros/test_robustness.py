@@ -645,7 +645,7 @@ def test_random_interleavings_on_one_long_lived_node(start_node):
             name, value = pick.choice([("pso__swarm_size", 0), ("velocity_scaling", 0.0),
                                        ("position_tolerance", -1.0), ("pso__preset", "x"),
                                        ("robot__name", "other"), ("mode", "fastest"),
-                                       ("objective_weights__limits", -1.0)])
+                                       ("goal_weights__limits", -1.0)])
             [result] = client.set_parameters(**{name: value})
             assert not result.successful and result.reason
     assert process.process.poll() is None, "the node died"
