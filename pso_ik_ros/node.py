@@ -302,7 +302,7 @@ class PsoIkNode(Node):
         if result.success:
             response.solutions = [joint_state(self.robot.joint_names, r.q, stamp)
                                   for r in results]
-        for field in ("objective", "position_error", "orientation_error", "generations",
+        for field in ("goal_cost", "position_error", "orientation_error", "generations",
                       "solve_time"):
             setattr(response, field, getattr(result, field))
         # Debug, as MoveIt's kinematics plugins log each solve: a client calling hundreds of
@@ -310,7 +310,7 @@ class PsoIkNode(Node):
         log.debug(f"solve_ik ({result.mode}): {response.message}; errors "
                   f"{result.position_error:.3g} m, {result.orientation_error:.3g} rad; "
                   f"clearance {clearance:.4g} m; "
-                  f"objective {result.objective:.6g}; {result.generations} generations, "
+                  f"goal cost {result.goal_cost:.6g}; {result.generations} generations, "
                   f"{result.solve_time * 1e3:.3f} ms")
         return response
 

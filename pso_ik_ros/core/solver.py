@@ -29,7 +29,7 @@ class IkResult:
     tolerances; position_error [m]; orientation_error [rad], geodesic angle; cost: the
     objective's value (paper units: mm + weighted orientation); generations: swarm generations
     run (0 when the seed already met the goal); solve_time [s]; reason: what ended the search;
-    mode: the redundancy-resolution mode that chose q (:mod:`.modes`); objective: that mode's
+    mode: the redundancy-resolution mode that chose q (:mod:`.modes`); goal_cost: that mode's
     weighted cost of q, lower is better (``distance``: ||q - seed|| [rad]; ``manipulability``:
     -sqrt(det(J J^T)); ``limits``: -margin; ``speed``: 0). clearance [m]: the smallest distance
     between the checked collision pairs at q (negative: overlap depth; inf when the solve
@@ -46,7 +46,7 @@ class IkResult:
     solve_time: float
     reason: str
     mode: str = "speed"
-    objective: float = 0.0
+    goal_cost: float = 0.0
     clearance: float = math.inf
 
 
@@ -173,7 +173,7 @@ class IkSolver:
                    generations: int | None = None,
                    avoid_collisions: bool = True) -> list[IkResult]:
         """Up to ``count`` solutions of ``target`` (4, 4) [m], each within tolerance, each pair
-        at least ``distinct`` [rad] apart (max over joints), best first by the mode's objective
+        at least ``distinct`` [rad] apart (max over joints), best first by the mode's goal cost
         (``speed``: in the order found). The first solution comes as :meth:`solve` finds it;
         the swarm over the solution set (:func:`.modes.search`) then runs until the budget
         ends (``speed``: until ``count`` are found; no budget: ``search.max_generations``).
@@ -196,14 +196,14 @@ class IkSolver:
         ref = robot.mid if seed is None else self.check_seed(seed)
         cost = goals.cost_fn(robot, ref, self.position_only)
         if not first.success or (count == 1 and not goals.searches):
-            return [dataclasses.replace(first, mode=name, objective=cost(first.q),
+            return [dataclasses.replace(first, mode=name, goal_cost=cost(first.q),
                                         solve_time=time.perf_counter() - start)]
         target = np.array(target, dtype=float, order="C")
         found = search(self, target, first.q, goals, ref, deadline, self.search, count,
                        distinct, generations, model, self.collision_margin)
         chosen = found.distinct(count, distinct)
         if not len(chosen):                  # no time left to search: the first solution
-            return [dataclasses.replace(first, mode=name, objective=cost(first.q),
+            return [dataclasses.replace(first, mode=name, goal_cost=cost(first.q),
                                         solve_time=time.perf_counter() - start)]
         what = (f"{len(chosen)} distinct of {len(found.q)} solutions" if not goals.searches
                 else f"best of {len(found.q)} solutions")
@@ -211,7 +211,7 @@ class IkSolver:
                   f"search after {first.reason}")
         results = [dataclasses.replace(self._result(target, found.q[i].copy(), first.generations,
                                                     start, reason, model),
-                                       mode=name, objective=float(found.cost[i]))
+                                       mode=name, goal_cost=float(found.cost[i]))
                    for i in chosen]
         elapsed = time.perf_counter() - start
         return [dataclasses.replace(r, solve_time=elapsed) for r in results]

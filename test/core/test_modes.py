@@ -99,7 +99,7 @@ def assert_solution(solver, target, result):
 
 
 @pytest.mark.parametrize("mode", list(MODES))
-def test_every_mode_returns_a_solution_and_its_own_objective(robot, mode):
+def test_every_mode_returns_a_solution_and_its_own_goal_cost(robot, mode):
     _, targets, seeds = cases(robot)
     solver = IkSolver(robot, rng=5)
     for target, seed in zip(targets, seeds):
@@ -107,8 +107,8 @@ def test_every_mode_returns_a_solution_and_its_own_objective(robot, mode):
         assert_solution(solver, target, result)
         assert result.mode == mode
         expected = factory_cost(robot, mode, seed)(result.q)
-        assert result.objective == pytest.approx(expected, rel=1e-12, abs=1e-15)
-        assert result.objective == pytest.approx(np_cost(robot, mode, seed, result.q),
+        assert result.goal_cost == pytest.approx(expected, rel=1e-12, abs=1e-15)
+        assert result.goal_cost == pytest.approx(np_cost(robot, mode, seed, result.q),
                                                  rel=1e-9, abs=1e-12)
         if mode != "speed":
             assert result.reason.startswith(f"{mode} mode: best of "), result.reason
@@ -127,8 +127,8 @@ def test_the_search_never_returns_worse_than_the_first_solution(robot, mode):
         best = IkSolver(robot, rng=k).solve(target, seed=seed, timeout=None, mode=mode)
         assert_solution(IkSolver(robot), target, best)
         first_cost = factory_cost(robot, mode, seed)(first.q)
-        assert best.objective <= first_cost + 1e-12, (k, best.objective, first_cost)
-        gains.append(first_cost - best.objective)
+        assert best.goal_cost <= first_cost + 1e-12, (k, best.goal_cost, first_cost)
+        gains.append(first_cost - best.goal_cost)
     # ... and the search does search: it improves on the first solution somewhere
     assert max(gains) > 1e-3, gains
 
@@ -149,7 +149,7 @@ def test_no_search_setting_returns_worse_than_the_first_solution(sia, search):
         for mode in SEARCHING:
             best = solver.solve(target, seed=seed, timeout=None, mode=mode)
             assert_solution(solver, target, best)
-            assert best.objective <= factory_cost(sia, mode, seed)(first.q) + 1e-12
+            assert best.goal_cost <= factory_cost(sia, mode, seed)(first.q) + 1e-12
             assert f"in {search.max_generations} generations" in best.reason, best.reason
 
 
@@ -159,14 +159,14 @@ def test_a_search_without_a_timeout_repeats(robot):
         a = IkSolver(robot, rng=9).solve(targets[0], seed=seeds[0], timeout=None, mode=mode)
         b = IkSolver(robot, rng=9).solve(targets[0], seed=seeds[0], timeout=None, mode=mode)
         np.testing.assert_array_equal(a.q, b.q)
-        assert a.objective == b.objective and a.reason == b.reason
+        assert a.goal_cost == b.goal_cost and a.reason == b.reason
 
 
 def test_without_a_seed_the_distance_is_measured_from_mid_range(sia):
     _, targets, _ = cases(sia, count=1, rng=43)
     result = IkSolver(sia, rng=0).solve(targets[0], mode="distance")
     assert_solution(IkSolver(sia), targets[0], result)
-    assert result.objective == pytest.approx(np.linalg.norm(result.q - sia.mid), rel=1e-12)
+    assert result.goal_cost == pytest.approx(np.linalg.norm(result.q - sia.mid), rel=1e-12)
 
 
 def test_position_only_manipulability_uses_the_position_rows(sia):
@@ -176,11 +176,11 @@ def test_position_only_manipulability_uses_the_position_rows(sia):
     for target, seed in zip(targets, seeds):
         result = solver.solve(target, seed=seed, mode="manipulability")
         assert_solution(solver, target, result)
-        assert result.objective == pytest.approx(
+        assert result.goal_cost == pytest.approx(
             -np_manipulability(sia, result.q, position_only=True), rel=1e-9)
-        assert result.objective == pytest.approx(
+        assert result.goal_cost == pytest.approx(
             make_goal_cost(sia, "manipulability", position_only=True)(result.q), rel=1e-12)
-        assert not math.isclose(result.objective, -np_manipulability(sia, result.q), rel_tol=1e-3)
+        assert not math.isclose(result.goal_cost, -np_manipulability(sia, result.q), rel_tol=1e-3)
 
 
 # --------------------------------------------------------------- Goals
@@ -199,10 +199,10 @@ def test_custom_goals_report_the_weighted_sum_of_the_goals(robot):
         assert result.mode == goals.name
         expected = make_goal_cost(robot, "distance", seed)(result.q) \
             + 0.5 * make_goal_cost(robot, "limits")(result.q)
-        assert result.objective == pytest.approx(expected, rel=1e-12, abs=1e-15)
-        assert result.objective == pytest.approx(
+        assert result.goal_cost == pytest.approx(expected, rel=1e-12, abs=1e-15)
+        assert result.goal_cost == pytest.approx(
             np.linalg.norm(result.q - seed) - 0.5 * np_margin(robot, result.q), rel=1e-9)
-        assert result.objective == pytest.approx(goals.cost_fn(robot, seed)(result.q),
+        assert result.goal_cost == pytest.approx(goals.cost_fn(robot, seed)(result.q),
                                                  rel=1e-12, abs=1e-15)
 
 
@@ -275,11 +275,11 @@ def test_solve_many_returns_distinct_solutions_best_first(sia, mode):
     for result in results:
         assert_solution(solver, target, result)
         assert result.mode == mode
-        assert result.objective == pytest.approx(cost(result.q), rel=1e-12, abs=1e-15)
+        assert result.goal_cost == pytest.approx(cost(result.q), rel=1e-12, abs=1e-15)
     for i in range(4):
         for k in range(i):
             assert np.max(np.abs(results[i].q - results[k].q)) >= 0.5, (i, k)
-    costs = [r.objective for r in results]
+    costs = [r.goal_cost for r in results]
     assert costs == sorted(costs), costs
 
 
@@ -293,7 +293,7 @@ def test_solve_many_in_speed_mode_starts_with_the_first_solution(sia):
     np.testing.assert_array_equal(results[0].q, first.q)
     for i, result in enumerate(results):
         assert_solution(solver, target, result)
-        assert result.mode == "speed" and result.objective == 0.0
+        assert result.mode == "speed" and result.goal_cost == 0.0
         for k in range(i):
             assert np.max(np.abs(result.q - results[k].q)) >= 0.3
 
@@ -319,7 +319,7 @@ def test_an_unreachable_target_fails_in_distance_mode_without_an_exception(sia):
     result = solver.solve(target, seed=seed, mode="distance")
     assert not result.success and result.mode == "distance"
     assert result.position_error > 1.0
-    assert result.objective == pytest.approx(np.linalg.norm(result.q - seed), abs=1e-12)
+    assert result.goal_cost == pytest.approx(np.linalg.norm(result.q - seed), abs=1e-12)
     many = solver.solve_many(target, 3, seed=seed, mode="manipulability")
     assert len(many) == 1 and not many[0].success and many[0].mode == "manipulability"
 

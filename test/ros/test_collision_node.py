@@ -554,7 +554,7 @@ def test_a_mixed_sequence_on_one_long_lived_node(empty):
     response = world.solve(HOME_TARGET, seed=HOME, mode="distance")
     assert "distance mode" in response.message, response.message
     q = assert_solved(response, HOME_TARGET, ball, margin=0.02)
-    assert response.objective == pytest.approx(np.linalg.norm(q - HOME), abs=1e-9)
+    assert response.goal_cost == pytest.approx(np.linalg.norm(q - HOME), abs=1e-9)
     world.publish(collision_object("ball", operation=CollisionObject.REMOVE), expect_objects=0)
     assert "collision object 'ball' removed; 0 objects in the world" in world.log()
     q = assert_solved(world.solve(HOME_TARGET, seed=HOME), HOME_TARGET, margin=0.02)

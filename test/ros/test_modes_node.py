@@ -1,5 +1,5 @@
 """Redundancy modes over real DDS: each mode and max_solutions through ~/solve_ik, every answer
-checked by our FK and its objective by the core's cost factory; modes refused by name."""
+checked by our FK and its goal cost by the core's cost factory; modes refused by name."""
 import numpy as np
 import pytest
 
@@ -28,7 +28,7 @@ def _cost(mode, seed):
 
 
 @pytest.mark.parametrize("mode", ["speed", "distance", "manipulability", "limits"])
-def test_each_mode_answers_within_tolerance_with_its_objective(modes_node, mode):
+def test_each_mode_answers_within_tolerance_with_its_goal_cost(modes_node, mode):
     _, client = modes_node
     for index in range(3):
         target, seed = _case(index)
@@ -40,14 +40,14 @@ def test_each_mode_answers_within_tolerance_with_its_objective(modes_node, mode)
         np.testing.assert_array_equal(response.solutions[0].position, q)
         cost = _cost(mode, seed)
         if cost is None:
-            assert response.objective == 0.0
+            assert response.goal_cost == 0.0
         else:
             assert f"{mode} mode" in response.message
-            assert response.objective == pytest.approx(cost(q), abs=1e-9)
+            assert response.goal_cost == pytest.approx(cost(q), abs=1e-9)
 
 
-def test_the_modes_beat_speed_on_their_own_objective(modes_node):
-    """Over a few targets each search mode's median objective is better than speed's answer's
+def test_the_modes_beat_speed_on_their_own_goals(modes_node):
+    """Over a few targets each search mode's median goal cost is better than speed's answer's
     (same targets and seeds): what the search is for."""
     _, client = modes_node
     better = {mode: [] for mode in ("distance", "manipulability", "limits")}
@@ -85,7 +85,7 @@ def test_max_solutions_returns_distinct_solutions_best_first(modes_node, mode):
     if mode == "distance":
         distances = np.linalg.norm(q - seed, axis=1)
         assert np.all(np.diff(distances) >= -1e-12)     # best first
-        assert response.objective == pytest.approx(distances[0], abs=1e-9)
+        assert response.goal_cost == pytest.approx(distances[0], abs=1e-9)
 
 
 def test_modes_and_counts_are_refused_by_name_and_the_node_keeps_serving(modes_node):
@@ -120,7 +120,7 @@ def test_mode_parameter_and_weights_apply_and_bad_values_are_refused(modes_node)
         q = check_solution(SIA, response, target)[0]
         expected = 0.1 * make_goal_cost(SIA, "distance", seed)(q) \
             + make_goal_cost(SIA, "limits")(q)
-        assert response.objective == pytest.approx(expected, abs=1e-9)
+        assert response.goal_cost == pytest.approx(expected, abs=1e-9)
         assert client.set_parameters(mode="limits")[0].successful
         response = client.solve(matrix_to_pose(target), seed=seed.tolist())
         assert response.success and "limits mode" in response.message, response.message
