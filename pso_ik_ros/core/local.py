@@ -65,6 +65,12 @@ class Rows:
         self.scal = np.empty((k, kernels.S_SIZE))
         self._robot = self._chain = None
 
+    @property
+    def kernel_args(self) -> tuple:
+        """(q, tips, jac, err, scal): the rows as one kernel argument, the kernels.WS_Q ..
+        WS_SCAL order (:func:`.kernels.modes_run`)."""
+        return self.q, self.tips, self.jac, self.err, self.scal
+
     def _bind(self, robot) -> None:
         """Look up ``robot``'s (links, prismatic, limits) for the kernels once per robot, not
         per call: a tracked pose costs little more than its LM steps."""

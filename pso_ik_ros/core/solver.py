@@ -13,7 +13,7 @@ from . import kernels
 from .costs import kernel_cost_fn, kernel_objective, pose_errors
 from .library import NO_LIBRARY, START_ROTATION_WEIGHT, start_library
 from .local import LM_CHUNK, LocalParams, Rows, lm_config, solve_batch
-from .modes import Candidates, Objectives, SearchParams, search
+from .modes import Candidates, Goals, SearchParams, search
 from .pso import PsoParams, run_swarm
 from .robot import Robot
 from .tolerances import Tolerances
@@ -27,7 +27,7 @@ class IkResult:
     tolerances; position_error [m]; orientation_error [rad], geodesic angle; cost: the
     objective's value (paper units: mm + weighted orientation); generations: swarm generations
     run (0 when the seed already met the goal); solve_time [s]; reason: what ended the search;
-    mode: the redundancy-resolution mode that chose q (:mod:`.modes`); objective: that mode's
+    mode: the redundancy-resolution mode that chose q (:mod:`.modes`); goal_cost: that mode's
     weighted cost of q, lower is better (``distance``: ||q - seed|| [rad]; ``manipulability``:
     -sqrt(det(J J^T)); ``limits``: -margin; ``speed``: 0). clearance [m]: the smallest distance
     between the checked collision pairs at q (negative: overlap depth; inf when the solve
@@ -44,7 +44,7 @@ class IkResult:
     solve_time: float
     reason: str
     mode: str = "speed"
-    objective: float = 0.0
+    goal_cost: float = 0.0
     clearance: float = math.inf
 
 
@@ -151,15 +151,15 @@ class IkSolver:
         return float(self.cost_fn(target)(tip[None])[0])
 
     def solve(self, target: np.ndarray, seed=None, timeout: float | None = None,
-              mode: str | Objectives = "speed", avoid_collisions: bool = True) -> IkResult:
+              mode: str | Goals = "speed", avoid_collisions: bool = True) -> IkResult:
         """Joints that put the tool at ``target`` (4, 4) [m]; ``seed`` (n,) [rad] or None;
         ``timeout`` [s] overrides the solver's budget for this call. ``mode``: a name of
-        :data:`.modes.MODES` or :class:`.modes.Objectives`; ``speed`` returns the first
+        :data:`.modes.MODES` or :class:`.modes.Goals`; ``speed`` returns the first
         solution within tolerance, the others search the solution set from it until the budget
         ends (:meth:`solve_many`). ``avoid_collisions``: keep the answer clear of collisions
         when the solver has a model (:meth:`_clear_first`). ValueError naming a bad target, seed
         or mode."""
-        if mode == "speed" or not Objectives.of(mode).searches:    # the common case, at once
+        if mode == "speed" or not Goals.of(mode).searches:    # the common case, at once
             model = self.collision_checks(avoid_collisions)
             if model is None:
                 return self._solve(target, seed, timeout)
@@ -169,11 +169,11 @@ class IkSolver:
 
     def solve_many(self, target: np.ndarray, count: int, seed=None,
                    timeout: float | None = None, distinct: float = 0.5,
-                   mode: str | Objectives = "speed",
+                   mode: str | Goals = "speed",
                    generations: int | None = None,
                    avoid_collisions: bool = True) -> list[IkResult]:
         """Up to ``count`` solutions of ``target`` (4, 4) [m], each within tolerance, each pair
-        at least ``distinct`` [rad] apart (max over joints), best first by the mode's objective
+        at least ``distinct`` [rad] apart (max over joints), best first by the mode's goal cost
         (``speed``: in the order found). The first solution comes as :meth:`solve` finds it;
         the swarm over the solution set (:func:`.modes.search`) then runs until the budget
         ends (``speed``: until ``count`` are found; no budget: ``search.max_generations``).
@@ -185,39 +185,39 @@ class IkSolver:
             raise ValueError(f"count must be an integer >= 1, got {count!r}")
         if not (math.isfinite(distinct) and distinct >= 0):
             raise ValueError(f"distinct must be a finite number >= 0 [rad], got {distinct!r}")
-        objectives = Objectives.of(mode)
+        goals = Goals.of(mode)
         start = time.perf_counter()
         budget = self.timeout if timeout is None else timeout
         deadline = None if budget is None else start + budget
         model = self.collision_checks(avoid_collisions)
         first = (self._solve(target, seed, budget) if model is None
                  else self._clear_first(target, seed, budget, model, start))
-        robot, name = self.robot, objectives.name
+        robot, name = self.robot, goals.name
         ref = robot.mid if seed is None else self.check_seed(seed)
-        cost = objectives.cost_fn(robot, ref, self.tolerances.position_only)
-        if not first.success or (count == 1 and not objectives.searches):
-            return [dataclasses.replace(first, mode=name, objective=cost(first.q),
+        cost = goals.cost_fn(robot, ref, self.tolerances.position_only)
+        if not first.success or (count == 1 and not goals.searches):
+            return [dataclasses.replace(first, mode=name, goal_cost=cost(first.q),
                                         solve_time=time.perf_counter() - start)]
         target = np.array(target, dtype=float, order="C")
-        found = self.search_solutions(target, first.q, objectives, ref, deadline, count=count,
+        found = self.search_solutions(target, first.q, goals, ref, deadline, count=count,
                                       spacing=distinct, generations=generations, model=model,
                                       margin=self.collision_margin)
         chosen = found.distinct(count, distinct)
         if not len(chosen):                  # no time left to search: the first solution
-            return [dataclasses.replace(first, mode=name, objective=cost(first.q),
+            return [dataclasses.replace(first, mode=name, goal_cost=cost(first.q),
                                         solve_time=time.perf_counter() - start)]
-        what = (f"{len(chosen)} distinct of {len(found.q)} solutions" if not objectives.searches
+        what = (f"{len(chosen)} distinct of {len(found.q)} solutions" if not goals.searches
                 else f"best of {len(found.q)} solutions")
         reason = (f"{name} mode: {what} found in {found.generations} generations of the "
                   f"search after {first.reason}")
         results = [dataclasses.replace(self._result(target, found.q[i].copy(), first.generations,
                                                     start, reason, model),
-                                       mode=name, objective=float(found.cost[i]))
+                                       mode=name, goal_cost=float(found.cost[i]))
                    for i in chosen]
         elapsed = time.perf_counter() - start
         return [dataclasses.replace(r, solve_time=elapsed) for r in results]
 
-    def search_solutions(self, target: np.ndarray, first: np.ndarray, objectives: Objectives,
+    def search_solutions(self, target: np.ndarray, first: np.ndarray, goals: Goals,
                          ref: np.ndarray, deadline: float | None, *,
                          params: SearchParams | None = None, count: int = 1,
                          spacing: float = 0.0, generations: int | None = None, model=None,
@@ -226,7 +226,7 @@ class IkSolver:
         (:func:`.modes.search`, which says what every argument does) with this solver's robot,
         tolerances, local settings, generators and cold starts; ``params`` None: the solver's
         ``search``; ``model``: a collision model, each candidate ``margin`` [m] clear of it."""
-        return search(self.robot, target, first, objectives, ref, deadline,
+        return search(self.robot, target, first, goals, ref, deadline,
                       self.search if params is None else params, local=self.local,
                       tolerances=self.tolerances, rng=self.rng, kernel_rng=self.kernel_rng,
                       starts=self.starts, count=count, spacing=spacing, generations=generations,
@@ -271,7 +271,7 @@ class IkSolver:
         else:
             ref = self.robot.mid if seed is None else self.check_seed(seed)
             found = self.search_solutions(np.ascontiguousarray(target, dtype=float), first.q,
-                                          Objectives(), ref, deadline, model=model,
+                                          Goals(), ref, deadline, model=model,
                                           margin=margin)
             if len(found.q):
                 q = found.q[0].copy()

@@ -52,7 +52,7 @@ STAGES = ("solve", "paths", "modes", "swarm", "paper")
 # how long it compiles on a 2-core machine [s] (docs/cold-start.md), for the first-start line
 STAGE_KERNELS = {"solve": ("solve_first", "clearances", "lm_run"),
                  "paths": ("smooth_path", "self_motion"),
-                 "modes": ("modes_run", "objective_values"),
+                 "modes": ("modes_run", "goal_costs"),
                  "swarm": ("swarm_run", "swarm_costs"),
                  "paper": ("target_distance",)}
 STAGE_SECONDS = {"solve": 30, "paths": 12, "modes": 2, "swarm": 4, "paper": 1}
@@ -192,14 +192,14 @@ def _stage_paths(robot) -> None:
 
 
 def _stage_modes(robot) -> None:
-    """The redundancy modes' search with every joint term, and with collision penalties."""
-    from .modes import MODES, Objectives, SearchParams
+    """The redundancy modes' search with every joint goal, and with collision penalties."""
+    from .modes import MODES, Goals, SearchParams
     from .solver import IkSolver
     mid, _, _, target = _scene(robot)
     modes = IkSolver(robot, rng=0, search=SearchParams(max_generations=2))
     for mode in MODES:
         modes.solve(target, seed=mid, mode=mode)
-    modes.solve_many(target, 2, mode=Objectives(distance=1.0, manipulability=1.0, limits=1.0))
+    modes.solve_many(target, 2, mode=Goals(distance=1.0, manipulability=1.0, limits=1.0))
     # a target inside an obstacle: the restarts, then the penalised search
     avoid = IkSolver(robot, rng=0, timeout=0.01, collision=_collision(robot, target),
                      search=SearchParams(max_generations=2))

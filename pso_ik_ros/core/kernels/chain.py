@@ -7,14 +7,14 @@ import math
 import numpy as np
 from numba import njit
 
-from .layout import _JIT
+from .layout import JIT
 
 # ------------------------------------------------------------------------------- chain
 
 LANES = 64      # configurations per pass of the chain kernel in fk / fk_jacobian / frames
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT)
 def sincos(x):
     """(sin x, cos x) to 1 ulp for |x| < 2^20 (the joint limits keep it far inside): Cody-Waite
     reduction by pi/2 and fdlibm's minimax polynomials on [-pi/4, pi/4], branch-free so that a
@@ -37,8 +37,8 @@ def sincos(x):
             -cosine if quadrant == 1.0 or quadrant == 2.0 else cosine)
 
 
-@njit(**_JIT)
-def _chain(links, prismatic, q, t, cs, frames):
+@njit(**JIT)
+def lane_chain(links, prismatic, q, t, cs, frames):
     """Tool poses of configurations q (P, n) into t (12, P), lane p holding the top three rows
     of pose p row by row; cs (2, P) scratch. Each joint is one pass over the lanes, so the
     passes vectorise across configurations (the swarm, a batch of poses) and a single row
@@ -83,15 +83,15 @@ def _chain(links, prismatic, q, t, cs, frames):
                 t[o + 2, p] = f0 * a02 + f1 * a12 + f2 * a22
 
 
-@njit(**_JIT)
-def _tip(t, p, tip):
+@njit(**JIT)
+def lane_tip(t, p, tip):
     """Lane p of t (12, P) into tip (3+, 4)."""
     for e in range(12):
         tip[e // 4, e % 4] = t[e, p]
 
 
-@njit(**_JIT)
-def _jacobian(prismatic, frames, t, p, jac):
+@njit(**JIT)
+def chain_jacobian(prismatic, frames, t, p, jac):
     """Geometric Jacobian (6, n) of lane p from the joint frames (n, 12, P) and tips t."""
     for i in range(frames.shape[0]):
         z0, z1, z2 = frames[i, 2, p], frames[i, 6, p], frames[i, 10, p]
@@ -108,19 +108,19 @@ def _jacobian(prismatic, frames, t, p, jac):
             jac[3, i], jac[4, i], jac[5, i] = z0, z1, z2
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def _last_row(pose):
     pose[3, 0] = pose[3, 1] = pose[3, 2] = 0.0
     pose[3, 3] = 1.0
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def fk(links, prismatic, q, tips):
     """Tool poses of configurations q (P, n) into tips (P, 4, 4)."""
     fk_jacobian(links, prismatic, q, tips, np.empty((0, 6, q.shape[1])))
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def fk_jacobian(links, prismatic, q, tips, jac):
     """Tool poses (P, 4, 4) and geometric Jacobians (P, 6, n) of q (P, n), in place; jac with
     no rows: the poses alone."""
@@ -130,15 +130,15 @@ def fk_jacobian(links, prismatic, q, tips, jac):
     fr = np.empty((n if with_jacobian else 0, 12, LANES))
     for first in range(0, q.shape[0], LANES):
         block = q[first:first + LANES]
-        _chain(links, prismatic, block, t, cs, fr)
+        lane_chain(links, prismatic, block, t, cs, fr)
         for p in range(block.shape[0]):
-            _tip(t, p, tips[first + p])
+            lane_tip(t, p, tips[first + p])
             _last_row(tips[first + p])
             if with_jacobian:
-                _jacobian(prismatic, fr, t, p, jac[first + p])
+                chain_jacobian(prismatic, fr, t, p, jac[first + p])
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def frames(links, prismatic, q, out):
     """Every joint's frame before it moves (z along its axis), then the tool: q (P, n) ->
     out (P, n + 1, 4, 4)."""
@@ -146,17 +146,17 @@ def frames(links, prismatic, q, out):
     t, cs, fr = np.empty((12, LANES)), np.empty((2, LANES)), np.empty((n, 12, LANES))
     for first in range(0, q.shape[0], LANES):
         block = q[first:first + LANES]
-        _chain(links, prismatic, block, t, cs, fr)
+        lane_chain(links, prismatic, block, t, cs, fr)
         for p in range(block.shape[0]):
             for i in range(n):
                 for e in range(12):
                     out[first + p, i, e // 4, e % 4] = fr[i, e, p]
                 _last_row(out[first + p, i])
-            _tip(t, p, out[first + p, n])
+            lane_tip(t, p, out[first + p, n])
             _last_row(out[first + p, n])
 
 
-@njit(**_JIT)
-def _row_scratch(n):
+@njit(**JIT)
+def chain_scratch(n):
     """Scratch of the chain for one row: t (12, 1), cs (2, 1), frames (n, 12, 1)."""
     return np.empty((12, 1)), np.empty((2, 1)), np.empty((n, 12, 1))

@@ -7,13 +7,13 @@ import math
 import numpy as np
 from numba import njit
 
-from .chain import _chain, _row_scratch
-from .layout import CM_A, _JIT, K_MARGIN, K_WEIGHT
+from .chain import lane_chain, chain_scratch
+from .layout import CM_A, JIT, K_MARGIN, K_WEIGHT
 
 # ------------------------------------------------------------------------------- collision
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT)
 def _segment_distance(p1, q1, p2, q2):
     """The distance [m] between segments p1 -> q1 and p2 -> q2 ((3,) each; a point is a
     segment of zero length): Ericson's closest points (Real-Time Collision Detection 5.1.9)."""
@@ -50,7 +50,7 @@ def _segment_distance(p1, q1, p2, q2):
     return math.sqrt(x * x + y * y + z * z)
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def capsule_distances(a0, a1, ra, b0, b1, rb, out):
     """Signed distances [m] of capsule pairs into out (N,): capsule k of a runs a0[k] -> a1[k]
     ((N, 3) each) with radius ra[k], of b likewise; negative: the depth of the overlap along
@@ -59,15 +59,15 @@ def capsule_distances(a0, a1, ra, b0, b1, rb, out):
         out[k] = _segment_distance(a0[k], a1[k], b0[k], b1[k]) - ra[k] - rb[k]
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def _clearance(links, prismatic, q, collision, t, cs, fr, wa, wb, pose):
     """(clearance [m], closest pair k or -1) of one configuration q (1, n); see clearances.
-    Scratch: t, cs, fr (_row_scratch), wa, wb (C, 3), pose (12,)."""
+    Scratch: t, cs, fr (chain_scratch), wa, wb (C, 3), pose (12,)."""
     body, a, b, radius, first, second = collision
     n = q.shape[1]
     if first.shape[0] == 0:
         return np.inf, -1
-    _chain(links, prismatic, q, t, cs, fr)
+    lane_chain(links, prismatic, q, t, cs, fr)
     for c in range(a.shape[0]):
         j = body[c]
         for e in range(12):
@@ -91,13 +91,13 @@ def _clearance(links, prismatic, q, collision, t, cs, fr, wa, wb, pose):
     return lowest, which
 
 
-@njit(**_JIT)
-def _clearance_scratch(n, capsules):
-    t, cs, fr = _row_scratch(n)
+@njit(**JIT)
+def clearance_scratch(n, capsules):
+    t, cs, fr = chain_scratch(n)
     return t, cs, fr, np.empty((capsules, 3)), np.empty((capsules, 3)), np.empty(12)
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def clearances(links, prismatic, q, collision, out, closest):
     """The clearance of every configuration q (P, n) [rad] into out (P,) [m]: the smallest
     signed distance over the capsule pairs (first[k], second[k]) (K,), and that pair's index
@@ -106,7 +106,7 @@ def clearances(links, prismatic, q, collision, out, closest):
     body[c] is 0 for the base and -1 for the world (both fixed), j in 1 .. n - 1 for the body
     moved by joints 0 .. j - 1 (the frame of joint j before it moves), n for the last one (the
     tool frame)."""
-    t, cs, fr, wa, wb, pose = _clearance_scratch(q.shape[1], collision[CM_A].shape[0])
+    t, cs, fr, wa, wb, pose = clearance_scratch(q.shape[1], collision[CM_A].shape[0])
     for p in range(q.shape[0]):
         out[p], closest[p] = _clearance(links, prismatic, q[p:p + 1], collision, t, cs, fr, wa,
                                         wb, pose)
@@ -118,8 +118,8 @@ COLLISION_OFFSET = 1e3
 CLEARANCE_STEP = 1e-4
 
 
-@njit(**_JIT)
-def _penalty(links, prismatic, q, collision, cset, cscratch):
+@njit(**JIT)
+def clearance_penalty(links, prismatic, q, collision, cset, cscratch):
     """(penalty, clearance [m]) of one configuration q (1, n): 0 when clear of the margin,
     else COLLISION_OFFSET + cset[K_WEIGHT] * (margin - clearance)."""
     t, cs, fr, wa, wb, pose = cscratch
@@ -129,8 +129,8 @@ def _penalty(links, prismatic, q, collision, cset, cscratch):
     return COLLISION_OFFSET + cset[K_WEIGHT] * (cset[K_MARGIN] - c), c
 
 
-@njit(**_JIT)
-def _add_clearance_gradient(links, prismatic, q, collision, cset, cscratch, c, g, probe):
+@njit(**JIT)
+def add_clearance_gradient(links, prismatic, q, collision, cset, cscratch, c, g, probe):
     """Add to g (n,) the gradient of the penalty's slope term at q (1, n), clearance c, by forward
     differences (probe: (1, n) scratch)."""
     t, cs, fr, wa, wb, pose = cscratch

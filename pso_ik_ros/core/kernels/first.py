@@ -7,14 +7,15 @@ import math
 import numpy as np
 from numba import njit
 
-from .layout import (C_POSITION_ONLY, _FALSE, _FAST, _FIRST, _JIT, O_ANSWER, O_COST, O_DISTANCE,
-    O_ITERATIONS, O_JOINT, O_ROW, O_STARTED, O_STATUS, _ONE, OUT_OF_REACH, RAN, S_COST,
-    S_ITERATIONS, SEED_NOT_FINITE, SEED_OUTSIDE, TARGET_NOT_FINITE, _TRUE, WS_CHAIN, _ZERO)
-from .lm import _lm_init, _lm_run, _workspace
-from .pose import _costs
+from .layout import (C_POSITION_ONLY, FALSE_B, FAST_I64, FIRST_I64, JIT, O_ANSWER, O_COST,
+    O_DISTANCE, O_ITERATIONS, O_JOINT, O_ROW, O_STARTED, O_STATUS, ONE_I64, OUT_OF_REACH, RAN,
+    S_COST, S_ITERATIONS, SEED_NOT_FINITE, SEED_OUTSIDE, TARGET_NOT_FINITE, TRUE_B, WS_CHAIN,
+    ZERO_I64)
+from .lm import lm_init_with, lm_run_with, lm_workspace
+from .pose import lane_costs
 from .rng import uniform
 
-@njit(**_JIT)
+@njit(**JIT)
 def nearest_rows(features, probe, count, out):
     """Indices (count,) of the ``count`` columns of features (F, N) with the smallest
     probe @ features, into out, nearest first: one pass per feature over contiguous rows
@@ -40,7 +41,7 @@ def nearest_rows(features, probe, count, out):
             out[k] = i
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def target_distance(target):
     """Distance [m] of a (4, 4) target's position from the base origin; NaN when any entry of
     the target is not finite."""
@@ -51,7 +52,7 @@ def target_distance(target):
     return math.sqrt(target[0, 3] ** 2 + target[1, 3] ** 2 + target[2, 3] ** 2)
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def check_seed(seed, limits, slack, out):
     """Copy seed (n,) clipped into the limits into out; returns -1 when it was inside them
     (within ``slack``), -2 when a value is not finite, else the first joint outside."""
@@ -65,7 +66,7 @@ def check_seed(seed, limits, slack, out):
     return -1
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def solve_first(links, prismatic, limits, target, seed, seeded, reach, cfg, features,
                 library_q, library_tips, library_jac, rotation_weight, q, tips, jac, err, scal,
                 rng, k, budget, objective, out):
@@ -95,7 +96,7 @@ def solve_first(links, prismatic, limits, target, seed, seeded, reach, cfg, feat
     out[O_ITERATIONS], out[O_ROW], out[O_COST] = iterations, row, cost
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def first_batch(links, prismatic, limits, target, cfg, seeded, features, library_q,
                 library_tips, library_jac, rotation_weight, q, tips, jac, err, scal, rng, k,
                 budget, objective):
@@ -115,11 +116,11 @@ def first_batch(links, prismatic, limits, target, cfg, seeded, features, library
     t, cost = np.empty((12, 1)), np.empty(1)
     for e in range(12):
         t[e, 0] = tips[i, e // 4, e % 4]
-    _costs(target, t, _ONE, objective[0], objective[1], objective[2], cost)
+    lane_costs(target, t, ONE_I64, objective[0], objective[1], objective[2], cost)
     return answer, started, iterations, i, cost[0]
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def _first_batch(links, prismatic, limits, target, cfg, seeded, features, library_q,
                  library_tips, library_jac, rotation_weight, q, tips, jac, err, scal, rng, k,
                  budget):
@@ -131,26 +132,26 @@ def _first_batch(links, prismatic, limits, target, cfg, seeded, features, librar
     row steps best-first (FIRST) for at most ``budget`` row iterations.
     Returns (lm_run's answer, rows started)."""
     first = 0
-    w = _workspace(q.shape[1])
+    w = lm_workspace(q.shape[1])
     scratch = w[WS_CHAIN]
     if seeded:
-        _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, _ZERO, _ONE, _FALSE,
-                 scratch)
-        if _lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, _ONE,
-                   budget, _FAST, w) == 0:
+        lm_init_with(links, prismatic, target, cfg, q, tips, jac, err, scal, ZERO_I64, ONE_I64,
+                     FALSE_B, scratch)
+        if lm_run_with(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng,
+                       ONE_I64, budget, FAST_I64, w) == 0:
             return 0, 1
         first = 1
     count = k - first
     if count == 0:
-        return _lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, k,
-                       budget, _FIRST, w), k
+        return lm_run_with(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, k,
+                           budget, FIRST_I64, w), k
     n = q.shape[1]
     if features.shape[1] == 0:
         for r in range(first, k):
             for j in range(n):
                 q[r, j] = limits[0, j] + uniform(rng) * (limits[1, j] - limits[0, j])
-        _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, _FALSE,
-                 scratch)
+        lm_init_with(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, FALSE_B,
+                     scratch)
     else:
         probe = np.zeros(13)       # |p - p_t|^2 + w (3 - R : R_t), less the constant terms
         for a in range(3):
@@ -166,7 +167,7 @@ def _first_batch(links, prismatic, limits, target, cfg, seeded, features, librar
             q[r] = library_q[i]
             tips[r] = library_tips[i]
             jac[r] = library_jac[i]
-        _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, _TRUE,
-                 scratch)
-    return _lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, k,
-                   budget, _FIRST, w), k
+        lm_init_with(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, TRUE_B,
+                     scratch)
+    return lm_run_with(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, k,
+                       budget, FIRST_I64, w), k

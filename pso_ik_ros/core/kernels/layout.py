@@ -1,15 +1,15 @@
 """Every packed index of the kernels' arrays, in one place: the LM settings (``C_*``) and
-per-row state (``S_*``), solve_first's answer (``O_*``), the modes' weights (``W_*``), settings
-(``M_*``) and collision settings (``K_*``), the swarm's settings (``P_*``) and state (``G_*``),
-the modes of lm_run and its results, the objectives; and the typed constants kernels pass to
-kernels."""
+per-row state (``S_*``), solve_first's answer (``O_*``), the modes' settings (``M_*``) and
+collision settings (``K_*``) (their weights follow :data:`.goals.GOALS`), the swarm's settings
+(``P_*``) and state (``G_*``), the modes of lm_run and its results, the objectives; and the
+typed constants kernels pass to kernels."""
 from __future__ import annotations
 
 import numpy as np
 
 
 # the options of every kernel: cached on disk, the GIL released
-_JIT = dict(cache=True, nogil=True)
+JIT = dict(cache=True, nogil=True)
 
 # cfg columns: LM settings, (C_SIZE,) float64, written by local.lm_config
 C_DAMPING = 0          # a row's damping at its start and after a restart (lambda) [m]
@@ -50,12 +50,12 @@ CONV_SHEPPERD = 1      # Shepperd's (stable for every rotation)
 # Python literal (0, False, FIRST) would compile the callee once more for Literal[int](0), and
 # each extra signature of the LM costs seconds of the first start. numpy scalars are not
 # literals, so every caller shares one signature.
-_ZERO, _ONE = np.int64(0), np.int64(1)
-_FALSE, _TRUE = np.bool_(False), np.bool_(True)
-_FIRST, _EVERY, _FAST = np.int64(FIRST), np.int64(EVERY), np.int64(FAST)
+ZERO_I64, ONE_I64 = np.int64(0), np.int64(1)
+FALSE_B, TRUE_B = np.bool_(False), np.bool_(True)
+FIRST_I64, EVERY_I64, FAST_I64 = np.int64(FIRST), np.int64(EVERY), np.int64(FAST)
 
 
-# workspace of the LM step (lm._workspace, a tuple): the candidate row's state (index 0 of
+# workspace of the LM step (lm.lm_workspace, a tuple): the candidate row's state (index 0 of
 # each), the step's linear algebra, the chain's scratch
 WS_Q = 0               # candidate joints (1, n)
 WS_TIP = 1             # candidate tip (1, 3, 4)
@@ -66,7 +66,7 @@ WS_GRAM = 5            # J J^T + damping^2 I (6, 6), then its Cholesky factor
 WS_Y = 6               # right-hand side, then solution (6,)
 WS_STEP = 7            # the joint step (n,)
 WS_JW = 8              # the weighted, active-set Jacobian (6, n)
-WS_CHAIN = 9           # chain._row_scratch(n): t, cs, frames
+WS_CHAIN = 9           # chain.chain_scratch(n): t, cs, frames
 
 # solve_first's answer ``out`` (O_SIZE,) float64
 O_STATUS = 0           # RAN, or the check that failed (below)
@@ -85,11 +85,7 @@ OUT_OF_REACH = 2       # the target is farther than the reach
 SEED_NOT_FINITE = 3    # a NaN or inf in the seed
 SEED_OUTSIDE = 4       # a seed joint outside its limits (by more than the slack)
 
-# weights of the mode search's terms, (W_SIZE,) float64, each term a cost (lower is better)
-W_DISTANCE = 0         # ||q - ref||_2 [rad]
-W_MANIPULABILITY = 1   # -sqrt(det(J J^T))
-W_LIMITS = 2           # -min over joints of the distance to the nearer limit / range
-W_SIZE = 3
+# the mode search's weights, (len(goals.GOALS),) float64: one per goal, in the table's order
 # mode search settings, (M_SIZE,) float64, see modes.SearchParams
 M_INERTIA = 0          # the PSO move's inertia
 M_C1 = 1               # its cognitive coefficient
@@ -103,6 +99,24 @@ M_SIZE = 8
 # modes_run's state (2,) float64
 MS_GENERATION = 0      # generations run
 MS_BEST = 1            # the global best cost (inf: none yet)
+# modes_run's swarm, a tuple, every array updated in place (P particles, n joints)
+SW_X = 0               # particles (P, n) [rad]
+SW_V = 1               # velocities (P, n) [rad / generation]
+SW_BEST_X = 2          # personal bests (P, n)
+SW_BEST_F = 3          # their costs (P,) (inf: none yet)
+SW_GLOBAL_X = 4        # the global best (n,)
+SW_STATE = 5           # (2,): MS_GENERATION, MS_BEST
+SW_STEP = 6            # each particle's null-space step (P,) [rad]
+SW_F_NOW = 7           # each particle's cost now (P,) (inf: outside tolerance)
+# LM rows as a tuple (modes_run's rows and its one descent row): the WS_Q .. WS_SCAL positions,
+# q (k, n), tips (k, 3, 4), jac (k, 6, n), err (k, 6), scal (k, S_SIZE)
+# the goals' gradient scratch (goals.gradient_scratch, a tuple; n + 1 lanes)
+GS_LANES = 0           # configurations (n + 1, n)
+GS_T = 1               # the chain's tool poses (12, n + 1)
+GS_CS = 2              # the chain's sines and cosines (2, n + 1)
+GS_FRAMES = 3          # the chain's joint frames (n, 12, n + 1)
+GS_JAC = 4             # a Jacobian (6, n)
+GS_GRAM = 5            # J J^T (6, 6)
 
 # collision settings of modes_run, (K_SIZE,) float64
 K_MARGIN = 0           # clearance under which a configuration is penalised [m]

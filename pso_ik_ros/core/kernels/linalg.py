@@ -6,10 +6,10 @@ import math
 
 from numba import njit
 
-from .layout import _JIT
+from .layout import JIT
 
-@njit(**_JIT)
-def _cholesky(a, m):
+@njit(**JIT)
+def cholesky(a, m):
     """The lower Cholesky factor of the SPD leading (m, m) block of a, in place (a pivot that is
     not positive becomes 1e-300). Returns the product of the pivots, sqrt(det), 0 when one
     was not positive."""
@@ -33,10 +33,10 @@ def _cholesky(a, m):
     return product
 
 
-@njit(**_JIT)
-def _chol_solve(a, b, m):
+@njit(**JIT)
+def cholesky_solve(a, b, m):
     """Solve a y = b in place (b becomes y) for the SPD leading (m, m) block of a (destroyed)."""
-    _cholesky(a, m)
+    cholesky(a, m)
     for i in range(m):
         s = b[i]
         for k in range(i):
@@ -49,8 +49,8 @@ def _chol_solve(a, b, m):
         b[i] = s / a[i, i]
 
 
-@njit(**_JIT)
-def _damped_gram(j, m, n, damping2, a):
+@njit(**JIT)
+def damped_gram(j, m, n, damping2, a):
     """a[:m, :m] = J J^T + damping2 I for the first m rows of j (m, n)."""
     for i in range(m):
         for k in range(i + 1):
@@ -62,17 +62,17 @@ def _damped_gram(j, m, n, damping2, a):
         a[i, i] += damping2
 
 
-@njit(**_JIT)
-def _null_space(jac, m, n, g, a, y, out):
+@njit(**JIT)
+def null_space(jac, m, n, g, a, y, out):
     """Set out = (I - J^+ J) g for the first m rows of jac (6, n), J^+ = J^T (J J^T + 1e-6 I)^-1:
     the part of a joint motion g (n,) that leaves the tool where it is (to first order)."""
-    _damped_gram(jac, m, n, 1e-6, a)
+    damped_gram(jac, m, n, 1e-6, a)
     for i in range(m):
         s = 0.0
         for j in range(n):
             s += jac[i, j] * g[j]
         y[i] = s
-    _chol_solve(a, y, m)
+    cholesky_solve(a, y, m)
     for j in range(n):
         s = g[j]
         for i in range(m):

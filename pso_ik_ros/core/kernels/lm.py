@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .chain import _chain, _jacobian, _row_scratch, _tip
+from .chain import lane_chain, chain_jacobian, chain_scratch, lane_tip
 from .layout import (BUDGET_USED, C_DAMPING, C_MAX_ITER, C_MAX_STEP, C_ORI_TOL, C_POS_TOL,
-    C_POSITION_ONLY, C_RESTART, C_ROT_SCALE, EVERY, EXHAUSTED, FAST, FIRST, _JIT, S_ANGLE, S_COST,
-    S_DAMPING, S_ITERATIONS, S_POSITION, S_PRIORITY, S_SIZE, S_SLOW, S_SOLVED, _ZERO)
-from .linalg import _chol_solve, _damped_gram
-from .pose import _residual
+    C_POSITION_ONLY, C_RESTART, C_ROT_SCALE, EVERY, EXHAUSTED, FAST, FIRST, JIT, S_ANGLE, S_COST,
+    S_DAMPING, S_ITERATIONS, S_POSITION, S_PRIORITY, S_SIZE, S_SLOW, S_SOLVED, ZERO_I64)
+from .linalg import cholesky_solve, damped_gram
+from .pose import pose_residual
 from .rng import uniform
 
 # A row whose step cut its cost by less than this factor is slow: its priority grows by
@@ -26,38 +26,38 @@ DAMPING_UP = 10.0
 RESTART_DAMPING = 1e2
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def _evaluate(links, prismatic, target, cfg, q, tips, jac, err, scal, r, scratch):
     """FK, Jacobian and residual of row r into its state (cost, errors, solved flag)."""
     t, cs, fr = scratch
-    _chain(links, prismatic, q[r:r + 1], t, cs, fr)
-    _tip(t, _ZERO, tips[r])
-    _jacobian(prismatic, fr, t, _ZERO, jac[r])
+    lane_chain(links, prismatic, q[r:r + 1], t, cs, fr)
+    lane_tip(t, ZERO_I64, tips[r])
+    chain_jacobian(prismatic, fr, t, ZERO_I64, jac[r])
     _score(target, cfg, tips, err, scal, r)
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def _score(target, cfg, tips, err, scal, r):
     """Residual, cost and solved flag of row r from its tip."""
-    cost, position, angle = _residual(target, tips[r], cfg[C_ROT_SCALE],
-                                      cfg[C_POSITION_ONLY] > 0.0, err[r])
+    cost, position, angle = pose_residual(target, tips[r], cfg[C_ROT_SCALE],
+                                          cfg[C_POSITION_ONLY] > 0.0, err[r])
     scal[r, S_COST], scal[r, S_POSITION], scal[r, S_ANGLE] = cost, position, angle
     ok = position <= cfg[C_POS_TOL] and (cfg[C_POSITION_ONLY] > 0.0 or angle <= cfg[C_ORI_TOL])
     scal[r, S_SOLVED] = 1.0 if ok else 0.0
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, known):
     """Start rows first .. first + count: clip q into the limits is the caller's; compute FK and
     Jacobian (unless ``known``: tips and jac hold them already), residuals, costs; damping
     cfg[C_DAMPING], priority = cost, no iterations yet."""
-    _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, known,
-             _row_scratch(q.shape[1]))
+    lm_init_with(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, known,
+                 chain_scratch(q.shape[1]))
 
 
-@njit(**_JIT)
-def _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, known,
-             scratch):
+@njit(**JIT)
+def lm_init_with(links, prismatic, target, cfg, q, tips, jac, err, scal, first, count, known,
+                 scratch):
     """:func:`lm_init` with the chain's scratch given (no allocation)."""
     for r in range(first, first + count):
         if known:
@@ -70,7 +70,7 @@ def _lm_init(links, prismatic, target, cfg, q, tips, jac, err, scal, first, coun
         scal[r, S_SLOW] = 0.0
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, r, w):
     """One Levenberg-Marquardt step of row r. A joint held at a limit by the descent direction
     J^T e keeps still (its column goes: an active set). The step is accepted if it lowers the
@@ -96,10 +96,10 @@ def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, 
             if (qj <= lower[j] and descent < 0.0) or (qj >= upper[j] and descent > 0.0):
                 for i in range(m):
                     jw[i, j] = 0.0
-    _damped_gram(jw, m, n, scal[r, S_DAMPING] * scal[r, S_DAMPING], a)
+    damped_gram(jw, m, n, scal[r, S_DAMPING] * scal[r, S_DAMPING], a)
     for i in range(m):
         y[i] = err[r, i]
-    _chol_solve(a, y, m)
+    cholesky_solve(a, y, m)
     largest = 0.0
     for j in range(n):
         s = 0.0
@@ -110,7 +110,7 @@ def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, 
     shrink = cfg[C_MAX_STEP] / largest if largest > cfg[C_MAX_STEP] else 1.0
     for j in range(n):
         wq[0, j] = min(max(q[r, j] + step[j] * shrink, lower[j]), upper[j])
-    _evaluate(links, prismatic, target, cfg, wq, wtip, wjac, werr, wscal, _ZERO, scratch)
+    _evaluate(links, prismatic, target, cfg, wq, wtip, wjac, werr, wscal, ZERO_I64, scratch)
     old = scal[r, S_COST]
     better = wscal[0, S_COST] < old
     damping = scal[r, S_DAMPING]
@@ -121,7 +121,8 @@ def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, 
         if cfg[C_RESTART] > 0.0 and damping > RESTART_DAMPING:   # a fresh random start, any cost
             for j in range(n):
                 wq[0, j] = lower[j] + uniform(rng) * (upper[j] - lower[j])
-            _evaluate(links, prismatic, target, cfg, wq, wtip, wjac, werr, wscal, _ZERO, scratch)
+            _evaluate(links, prismatic, target, cfg, wq, wtip, wjac, werr, wscal, ZERO_I64,
+                      scratch)
             better = True
             damping = cfg[C_DAMPING]
             scal[r, S_SLOW] = -1.0            # counted up to 0 below: a new row
@@ -140,15 +141,15 @@ def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, 
     return scal[r, S_COST] <= SLOW_RATIO * old
 
 
-@njit(**_JIT)
-def _workspace(n):
+@njit(**JIT)
+def lm_workspace(n):
     """Scratch of the LM step (see _lm_iterate), allocated once per kernel call."""
     return (np.empty((1, n)), np.empty((1, 3, 4)), np.empty((1, 6, n)), np.empty((1, 6)),
             np.empty((1, S_SIZE)), np.empty((6, 6)), np.empty(6), np.empty(n), np.empty((6, n)),
-            _row_scratch(n))
+            chain_scratch(n))
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, rows, budget,
            mode):
     """Levenberg-Marquardt on rows 0 .. rows - 1 (started by :func:`lm_init`), at most
@@ -160,13 +161,13 @@ def lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, 
     put); returns 0 when all are. FAST: row 0 alone while each step cuts its cost tenfold (a
     seed near its solution), FAST_SEED_ITERATIONS at most; returns 0 when it is solved.
     Otherwise BUDGET_USED (call again) or EXHAUSTED (every row at its cap, or FAST ended)."""
-    return _lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, rows,
-                   budget, mode, _workspace(q.shape[1]))
+    return lm_run_with(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, rows,
+                       budget, mode, lm_workspace(q.shape[1]))
 
 
-@njit(**_JIT)
-def _lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, rows, budget,
-            mode, w):
+@njit(**JIT)
+def lm_run_with(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng, rows, budget,
+                mode, w):
     """:func:`lm_run` with its workspace given (no allocation)."""
     cap = cfg[C_MAX_ITER]
     for r in range(rows):
@@ -177,7 +178,7 @@ def _lm_run(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, rng,
             if scal[0, S_ITERATIONS] >= cap:
                 break
             fast = _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal,
-                               rng, _ZERO, w)
+                               rng, ZERO_I64, w)
             if scal[0, S_SOLVED] > 0.0:
                 return 0
             if not fast:

@@ -8,13 +8,13 @@ import numpy as np
 from numba import njit
 
 from .chain import LANES
-from .layout import CONV_PAPER, _JIT, OBJ_INVARIANT, OBJ_MATRIX, OBJ_QUATERNION, _TRUE
+from .layout import CONV_PAPER, JIT, OBJ_INVARIANT, OBJ_MATRIX, OBJ_QUATERNION, TRUE_B
 
 # ------------------------------------------------------------------------------- residuals
 
 
-@njit(**_JIT)
-def _residual(target, tip, rot_scale, position_only, err):
+@njit(**JIT)
+def pose_residual(target, tip, rot_scale, position_only, err):
     """Weighted residual of tip (3+, 4) against target (4, 4) into err (6,): p_d - p [m], then
     rot_scale * the rotation vector of R_d R^T. Returns (cost = |err|^2, position error [m],
     geodesic angle [rad], exact from 0 to 180 degrees)."""
@@ -42,21 +42,21 @@ def _residual(target, tip, rot_scale, position_only, err):
     return pos2 + err[3] * err[3] + err[4] * err[4] + err[5] * err[5], math.sqrt(pos2), angle
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def pose_errors(targets, poses, position, angle):
     """Position error [m] and geodesic angle [rad] of poses (P, 4, 4) against targets (P, 4, 4)
     (or one (1, 4, 4) target for every pose), into position (P,) and angle (P,)."""
     err = np.empty(6)
     one = targets.shape[0] == 1
     for p in range(poses.shape[0]):
-        _, position[p], angle[p] = _residual(targets[0] if one else targets[p], poses[p], 1.0,
-                                             _TRUE, err)
+        _, position[p], angle[p] = pose_residual(targets[0] if one else targets[p], poses[p], 1.0,
+                                                 TRUE_B, err)
 
 
 # ------------------------------------------------------------------------------- quaternions
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT)
 def _quaternion(m00, m01, m02, m10, m11, m12, m20, m21, m22, conversion):
     """Unit quaternion (w, x, y, z) of a rotation given by its entries. CONV_SHEPPERD: exact
     for every rotation, w >= 0. CONV_PAPER: the paper's eqs. (7)-(9) with eq. (8) corrected,
@@ -87,7 +87,7 @@ def _quaternion(m00, m01, m02, m10, m11, m12, m20, m21, m22, conversion):
     return w / norm, x / norm, y / norm, z / norm
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def quaternions(matrices, conversion, out):
     """Quaternions (P, 4) of rotations (P, 3+, 3+) into out; see _quaternion."""
     for p in range(matrices.shape[0]):
@@ -97,7 +97,7 @@ def quaternions(matrices, conversion, out):
             conversion)
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def rotation_matrices(q, out):
     """Rotation matrices (P, 3, 3) of quaternions q (P, 4) (w, x, y, z; normalised here) into
     out."""
@@ -116,8 +116,8 @@ def rotation_matrices(q, out):
 # ------------------------------------------------------------------------------- costs
 
 
-@njit(**_JIT)
-def _costs(target, t, count, objective, conversion, weight, out):
+@njit(**JIT)
+def lane_costs(target, t, count, objective, conversion, weight, out):
     """The swarm's objective of lanes 0 .. count of t (12, P) into out: position error [mm]
     plus ``weight`` times the orientation term of ``objective`` (the paper's units, eqs.
     10-14). One pass over the lanes per objective, so it vectorises like the chain."""
@@ -152,7 +152,7 @@ def _costs(target, t, count, objective, conversion, weight, out):
             out[p] += weight * math.asin(min(math.sqrt(total) / (2.0 * math.sqrt(2.0)), 1.0))
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def pose_costs(target, poses, objective, conversion, weight, out):
     """The objective of poses (P, 3+, 4) against target (4, 4) into out (P,) [paper units]."""
     t = np.empty((12, LANES))
@@ -161,4 +161,4 @@ def pose_costs(target, poses, objective, conversion, weight, out):
         for p in range(count):
             for e in range(12):
                 t[e, p] = poses[first + p, e // 4, e % 4]
-        _costs(target, t, count, objective, conversion, weight, out[first:first + count])
+        lane_costs(target, t, count, objective, conversion, weight, out[first:first + count])

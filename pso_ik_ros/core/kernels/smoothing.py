@@ -6,13 +6,13 @@ import math
 import numpy as np
 from numba import njit
 
-from .chain import _chain, _jacobian, _row_scratch
-from .layout import (C_MAX_ITER, C_POSITION_ONLY, _EVERY, _FALSE, _JIT, _ONE, S_SIZE, S_SOLVED,
-    _ZERO)
-from .linalg import _null_space
-from .lm import _lm_init, _lm_run, _workspace
+from .chain import lane_chain, chain_jacobian, chain_scratch
+from .layout import (C_MAX_ITER, C_POSITION_ONLY, EVERY_I64, FALSE_B, JIT, ONE_I64, S_SIZE,
+    S_SOLVED, WS_CHAIN, ZERO_I64)
+from .linalg import null_space
+from .lm import lm_init_with, lm_run_with, lm_workspace
 
-@njit(**_JIT)
+@njit(**JIT)
 def self_motion(links, prismatic, limits, q, gain, position_only):
     """One null-space step (I - J^+ J) for rows q (B, n) [rad], in place: joints in the outer
     20 % of their range are pulled towards mid-range, harder the closer to a limit (``gain``:
@@ -21,7 +21,7 @@ def self_motion(links, prismatic, limits, q, gain, position_only):
     m = 3 if position_only else 6
     lower, upper = limits[0], limits[1]
     jac = np.empty((6, n))
-    t, cs, fr = _row_scratch(n)
+    t, cs, fr = chain_scratch(n)
     pull, a, y, step = np.empty(n), np.empty((6, 6)), np.empty(6), np.empty(n)
     for b in range(q.shape[0]):
         any_near = False
@@ -33,14 +33,14 @@ def self_motion(links, prismatic, limits, q, gain, position_only):
             any_near = any_near or near > 0.0
         if not any_near:
             continue
-        _chain(links, prismatic, q[b:b + 1], t, cs, fr)
-        _jacobian(prismatic, fr, t, _ZERO, jac)
-        _null_space(jac, m, n, pull, a, y, step)
+        lane_chain(links, prismatic, q[b:b + 1], t, cs, fr)
+        chain_jacobian(prismatic, fr, t, ZERO_I64, jac)
+        null_space(jac, m, n, pull, a, y, step)
         for j in range(n):
             q[b, j] = min(max(q[b, j] + step[j], lower[j]), upper[j])
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def smooth_path(links, prismatic, limits, targets, cfg, q, weights, seed, seed_weight, max_step,
                 sweeps):
     """Smooth a path q (N, n) [rad], one solution per pose of targets (N, 4, 4), in place:
@@ -55,10 +55,10 @@ def smooth_path(links, prismatic, limits, targets, cfg, q, weights, seed, seed_w
     count, n = q.shape
     m = 3 if cfg[C_POSITION_ONLY] > 0.0 else 6
     lower, upper = limits[0], limits[1]
-    work = _workspace(n)
+    work = lm_workspace(n)
     rq, rtips, rjac = np.empty((1, n)), np.empty((1, 3, 4)), np.empty((1, 6, n))
     rerr, rscal = np.empty((1, 6)), np.empty((1, S_SIZE))
-    t, cs, fr = _row_scratch(n)
+    t, cs, fr = chain_scratch(n)
     jac, a, y = np.empty((6, n)), np.empty((6, 6)), np.empty(6)
     g, pg = np.empty(n), np.empty(n)
     no_restarts = np.zeros(1, np.uint64)          # cfg has no restarts: never drawn from
@@ -77,15 +77,15 @@ def smooth_path(links, prismatic, limits, targets, cfg, q, weights, seed, seed_w
             if i == 0 and seed_weight > 0.0:
                 for j in range(n):
                     g[j] += 0.5 * seed_weight * (seed[j] - q[0, j])
-            _chain(links, prismatic, q[i:i + 1], t, cs, fr)
-            _jacobian(prismatic, fr, t, _ZERO, jac)
-            _null_space(jac, m, n, g, a, y, pg)
+            lane_chain(links, prismatic, q[i:i + 1], t, cs, fr)
+            chain_jacobian(prismatic, fr, t, ZERO_I64, jac)
+            null_space(jac, m, n, g, a, y, pg)
             for j in range(n):
                 rq[0, j] = min(max(q[i, j] + pg[j], lower[j]), upper[j])
-            _lm_init(links, prismatic, targets[i], cfg, rq, rtips, rjac, rerr, rscal, _ZERO, _ONE,
-                     _FALSE, work[9])
-            _lm_run(links, prismatic, limits, targets[i], cfg, rq, rtips, rjac, rerr, rscal,
-                    no_restarts, _ONE, int(cfg[C_MAX_ITER]), _EVERY, work)
+            lm_init_with(links, prismatic, targets[i], cfg, rq, rtips, rjac, rerr, rscal,
+                         ZERO_I64, ONE_I64, FALSE_B, work[WS_CHAIN])
+            lm_run_with(links, prismatic, limits, targets[i], cfg, rq, rtips, rjac, rerr, rscal,
+                        no_restarts, ONE_I64, int(cfg[C_MAX_ITER]), EVERY_I64, work)
             if rscal[0, S_SOLVED] == 0.0:
                 continue
             old = 0.0

@@ -4,25 +4,25 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .chain import _chain
+from .chain import lane_chain
 from .first import nearest_rows
-from .layout import (C_MAX_ITER, _FALSE, _FIRST, G_COST, G_GENERATION, G_SOLVED, G_W, _JIT, P_C1,
-    P_C2, P_DESIRED, P_MAX_GEN, P_MEMETIC_ELITE, P_MEMETIC_EVERY, P_SCALAR_R, P_W_MIN, P_W_STEP,
-    _ZERO)
-from .lm import _lm_init, _lm_run, _workspace
-from .pose import _costs
+from .layout import (C_MAX_ITER, FALSE_B, FIRST_I64, G_COST, G_GENERATION, G_SOLVED, G_W, JIT,
+    P_C1, P_C2, P_DESIRED, P_MAX_GEN, P_MEMETIC_ELITE, P_MEMETIC_EVERY, P_SCALAR_R, P_W_MIN,
+    P_W_STEP, WS_CHAIN, ZERO_I64)
+from .lm import lm_init_with, lm_run_with, lm_workspace
+from .pose import lane_costs
 from .rng import uniforms
 
-@njit(**_JIT)
+@njit(**JIT)
 def swarm_costs(links, prismatic, target, objective, conversion, weight, x, cost):
     """The objective (paper units) of every particle x (P, n) into cost (P,)."""
     count = x.shape[0]
     t, cs = np.empty((12, count)), np.empty((2, count))
-    _chain(links, prismatic, x, t, cs, np.empty((0, 12, count)))
-    _costs(target, t, count, objective, conversion, weight, cost)
+    lane_chain(links, prismatic, x, t, cs, np.empty((0, 12, count)))
+    lane_costs(target, t, count, objective, conversion, weight, cost)
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def swarm_run(links, prismatic, limits, target, objective, conversion, weight, pso, vmax,
               x, v, best_x, best_cost, global_x, state, rng, generations,
               cfg, mq, mtips, mjac, merr, mscal):
@@ -46,7 +46,7 @@ def swarm_run(links, prismatic, limits, target, objective, conversion, weight, p
     every = int(pso[P_MEMETIC_EVERY])
     elite_count = min(int(pso[P_MEMETIC_ELITE]), p_count)
     elite = np.empty(elite_count, np.int64)
-    work = _workspace(n)
+    work = lm_workspace(n)
     ran = 0
     while ran < generations:
         if state[G_COST] < pso[P_DESIRED] or state[G_GENERATION] >= pso[P_MAX_GEN] \
@@ -64,8 +64,8 @@ def swarm_run(links, prismatic, limits, target, objective, conversion, weight, p
                 vj = min(max(vj, -vmax[j]), vmax[j])
                 v[p, j] = vj
                 x[p, j] = min(max(x[p, j] + vj, lower[j]), upper[j])
-        _chain(links, prismatic, x, t, cs, none)
-        _costs(target, t, p_count, objective, conversion, weight, cost)
+        lane_chain(links, prismatic, x, t, cs, none)
+        lane_costs(target, t, p_count, objective, conversion, weight, cost)
         for p in range(p_count):
             if cost[p] < best_cost[p]:
                 best_cost[p] = cost[p]
@@ -76,12 +76,13 @@ def swarm_run(links, prismatic, limits, target, objective, conversion, weight, p
             nearest_rows(best_cost.reshape(1, p_count), np.ones(1), elite_count, elite)
             for k in range(elite_count):
                 mq[k] = best_x[elite[k]]
-            _lm_init(links, prismatic, target, cfg, mq, mtips, mjac, merr, mscal, _ZERO,
-                     elite_count, _FALSE, work[9])
-            solved = _lm_run(links, prismatic, limits, target, cfg, mq, mtips, mjac, merr, mscal,
-                             rng, elite_count, elite_count * int(cfg[C_MAX_ITER]), _FIRST, work)
-            _chain(links, prismatic, mq, t, cs, none)
-            _costs(target, t, elite_count, objective, conversion, weight, cost)
+            lm_init_with(links, prismatic, target, cfg, mq, mtips, mjac, merr, mscal, ZERO_I64,
+                         elite_count, FALSE_B, work[WS_CHAIN])
+            solved = lm_run_with(links, prismatic, limits, target, cfg, mq, mtips, mjac, merr,
+                                 mscal, rng, elite_count, elite_count * int(cfg[C_MAX_ITER]),
+                                 FIRST_I64, work)
+            lane_chain(links, prismatic, mq, t, cs, none)
+            lane_costs(target, t, elite_count, objective, conversion, weight, cost)
             for k in range(elite_count):
                 c = cost[k]
                 if k == solved:              # the goal is met whatever the cost says
