@@ -74,12 +74,14 @@ class InFlight:
 def guarded(what: str, on_error):
     """Decorate a node callback so that no exception can end the node: the traceback is logged
     at error level and ``on_error(self, exc, *args)`` gives the callback's answer instead. The
-    node counts the callback in its ``_in_flight`` (:class:`InFlight`)."""
+    node counts the callback in its ``_in_flight`` (:class:`InFlight`) and logs, at debug level,
+    ``<what>: taken`` as it begins."""
 
     def decorate(callback):
         @functools.wraps(callback)
         def wrapper(self, *args):
             with self._in_flight:
+                self.get_logger().debug(f"{what}: taken")
                 try:
                     return callback(self, *args)
                 except Exception as exc:  # noqa: BLE001 - this is the last line of defence

@@ -295,17 +295,20 @@ def world_topics(client, name):
 
 
 def test_a_solve_in_progress_keeps_the_world_it_started_with(start_node):
-    # An impossible target runs a paper swarm's whole budget (5 s); 1 s into it a ball around
-    # the arm is added: the answer's clearance is measured in the world the solve started with
-    # (our own model, without the ball), and the next solve sees the ball.
-    _, client = start_node("pso_ik_kept_world", "-p", "timeout:=5.0", "-p", "rng_seed:=3",
-                           "-p", "pso.preset:=paper", "-p", "pso.desired_error:=0.0",
-                           "-p", "pso.max_generations:=100000000")   # until the budget ends
+    # An impossible target runs a paper swarm's whole budget (5 s); once it has begun, a ball
+    # around the arm is added: the answer's clearance is measured in the world the solve
+    # started with (our own model, without the ball), and the next solve sees the ball.
+    process, client = start_node("pso_ik_kept_world", "-p", "timeout:=5.0",
+                                 "-p", "rng_seed:=3", "-p", "pso.preset:=paper",
+                                 "-p", "pso.desired_error:=0.0",
+                                 "-p", "pso.max_generations:=100000000",   # the whole budget
+                                 "--log-level", "pso_ik_kept_world:=debug")
     objects, markers = world_topics(client, "pso_ik_kept_world")
     target = impossible_orientation(np.random.default_rng(4))
     future = client.client.call_async(SolveIK.Request(target=matrix_to_pose(target)))
-    # no event says a solve has begun: give the request 1 s of the 5 s budget to reach the node
-    wait_for(lambda: False, 1.0, client.spin)
+    # the node's debug line as the service callback begins: the solve has the world it has now
+    assert wait_for(lambda: "solve_ik: taken" in process.log(), 30.0, client.spin), \
+        process.log()
     assert not future.done()
     model = Model()
     msg = CollisionObject(id="dome", operation=CollisionObject.ADD)
@@ -335,24 +338,37 @@ def test_a_solve_in_progress_keeps_the_world_it_started_with(start_node):
         float(model.world().clearance(SIA.home[None])[0][0]), abs=1e-9)
 
 
+LONG_PATH = "path: planning 1500 poses"     # the node's log line once the long Path is taken
+
+
+def _long_path_node(start_node, name):
+    """A node on the paper preset with no desired error (all 300 generations a pose), whose
+    1500-pose Paths keep its path thread busy for seconds: (process, client)."""
+    return start_node(name, "-p", "pso.preset:=paper", "-p", "rng_seed:=1",
+                      "-p", "pso.desired_error:=0.0", "-p", "position_tolerance:=0.5",
+                      "-p", "orientation_tolerance:=3.2",
+                      "-p", "max_joint_step:=10.0")   # the paper swarm jumps
+
+
+def _start_long_path(process, client):
+    """Publish a 1500-pose circle about home; return once the node's log says it is being
+    planned: the targets and the counts of statuses and trajectories before it."""
+    targets = circle_path(SIA.fk(SIA.home), radius=0.05, points=1500)
+    n_status, n_traj = len(client.statuses), len(client.trajectories)
+    client.publisher.publish(path_message(targets, "base_link"))
+    assert wait_for(lambda: LONG_PATH in process.log(), 120, client.spin), process.log()
+    return targets, n_status, n_traj
+
+
 def test_a_path_in_progress_keeps_the_world_it_started_with(start_node):
     # A 1500-pose circle keeps the path thread busy for seconds (the paper preset, every
     # generation a pose); while it is solved (checked: by the node's log), a ball is put around
     # the tool points of its last 300 poses, and the markers show the node has it. The Path
     # was planned in the empty world it started with: its last points put the tool inside
     # the ball (our own model). The next Path sees the ball.
-    process, client = start_node("pso_ik_path_world", "-p", "pso.preset:=paper",
-                                 "-p", "rng_seed:=1", "-p", "pso.desired_error:=0.0",
-                                 "-p", "position_tolerance:=0.5",
-                                 "-p", "orientation_tolerance:=3.2",
-                                 "-p", "max_joint_step:=10.0")   # the paper swarm jumps
+    process, client = _long_path_node(start_node, "pso_ik_path_world")
     objects, markers = world_topics(client, "pso_ik_path_world")
-    home = SIA.fk(SIA.home)
-    targets = circle_path(home, radius=0.05, points=1500)
-    n_status, n_traj = len(client.statuses), len(client.trajectories)
-    client.publisher.publish(path_message(targets, "base_link"))
-    planning = "path: planning 1500 poses"
-    assert wait_for(lambda: planning in process.log(), 120, client.spin), process.log()
+    targets, n_status, n_traj = _start_long_path(process, client)
     tail = targets[1200:, :3, 3]
     centre = tail.mean(axis=0)
     radius = float(np.max(np.linalg.norm(tail - centre, axis=1))) + 0.03
@@ -367,7 +383,7 @@ def test_a_path_in_progress_keeps_the_world_it_started_with(start_node):
     assert status.published and status.solved == 1500, status.message
     # the order of events in the node's own log: the Path taken, the ball added, the Path's end
     log = process.log()
-    added = log.index("collision object 'late' added", log.index(planning))
+    added = log.index("collision object 'late' added", log.index(LONG_PATH))
     assert added < log.index("path: solved 1500 of 1500", added), log
     assert wait_for(lambda: len(client.trajectories) > n_traj, 60, client.spin)
     q = np.array([p.positions for p in client.trajectories[n_traj].points])[-1500:]
@@ -386,16 +402,8 @@ def test_a_parameter_change_during_a_path_never_applies_half_way(start_node):
     # The paper preset with no desired error (all 300 generations a pose) keeps a 1500-pose
     # path busy for seconds; velocity_scaling changes while it is solved, and the whole
     # trajectory is still timed with the value it started with.
-    process, client = start_node("pso_ik_torn", "-p", "pso.preset:=paper",
-                                 "-p", "rng_seed:=1", "-p", "pso.desired_error:=0.0",
-                                 "-p", "position_tolerance:=0.5",
-                                 "-p", "orientation_tolerance:=3.2",
-                                 "-p", "max_joint_step:=10.0")   # the paper swarm jumps
-    targets = circle_path(SIA.fk(SIA.home), radius=0.05, points=1500)
-    n_status, n_traj = len(client.statuses), len(client.trajectories)
-    client.publisher.publish(path_message(targets, "base_link"))
-    planning = "path: planning 1500 poses"
-    assert wait_for(lambda: planning in process.log(), 120, client.spin), process.log()
+    process, client = _long_path_node(start_node, "pso_ik_torn")
+    targets, n_status, n_traj = _start_long_path(process, client)
     asked = time.time()
     assert all(r.successful for r in client.set_parameters(velocity_scaling=0.25,
                                                            position_tolerance=1e-9))
@@ -403,7 +411,7 @@ def test_a_parameter_change_during_a_path_never_applies_half_way(start_node):
     # the order of events in the node's own log: the Path taken, the change applied, then the
     # Path's end (so the change did land while it was being solved)
     log = process.log()
-    changed = log.index("parameters set: ", log.index(planning))
+    changed = log.index("parameters set: ", log.index(LONG_PATH))
     assert changed < log.index("path: solved 1500 of 1500", changed), log
     status = client.statuses[n_status]
     # The status stamp is taken when the path thread takes the Path: before the change.
