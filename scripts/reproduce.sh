@@ -3,7 +3,8 @@
 # it) and every figure: the paper's tables and sweeps, peers, modes, paths, collision distances,
 # avoidance, the robot in the loop, latency, stress, the first start, trajectory timing, and the
 # parameter tables. Not docs/demo-output.md: that is the demo's output on a fresh clone, captured
-# from CI (`CI=true bash .ci/run`). Run it on a quiet machine: the times are wall-clock.
+# from CI (`CI=true bash .ci/run`); nor docs/speed-before-after.md: a comparison of two commits,
+# `bash scripts/speed_before_after.sh REV`. Run it on a quiet machine: the times are wall-clock.
 #
 # Time: the pages record 365 s (about 6 minutes) of it, the sum of peers.md's, modes.md's and
 # paths.md's "Run time" lines (60 + 100 + 18 s), the stress pages' wall times (17 + 43 + 13 s),
