@@ -1,5 +1,6 @@
 """The package's layout, read from the source with ``ast`` (nothing is imported): imports run one
-way, core -> node side -> bench, and no module imports itself back through others.
+way, core -> node side -> bench, no module imports itself back through others, none imports
+another's private name, and none is over 500 lines.
 
 - ``pso_ik_ros/core``: the solver; it imports nothing of pso_ik_ros outside core;
 - the node side (``pso_ik_ros/*.py``: node, params, conversions, markers, launching, demo,
@@ -184,3 +185,44 @@ def test_the_checks_see_a_cycle_through_a_function_import(tmp_path):
     assert find_cycles(graph) == [["pkg.b", "pkg.sub.a", "pkg.b"]]
     (pkg / "b.py").write_text("def g():\n    return 1\n")
     assert find_cycles(import_graph(module_files(pkg, "pkg"), "pkg")) == []
+
+
+def private_imports(modules: dict[str, Path], package: str = PACKAGE) -> list[str]:
+    """Every ``from <one of ours> import _name`` (a private name of another module), as
+    'importer: module._name'. Attribute access (``obj._x``) is ruff's SLF001."""
+    found = []
+    for name, path in modules.items():
+        is_package = path.name == "__init__.py"
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if not isinstance(node, ast.ImportFrom):
+                continue
+            base = _resolve(name, is_package, node.level, node.module)
+            if base != package and not base.startswith(package + "."):
+                continue
+            found += [f"{name}: {base}.{alias.name}" for alias in node.names
+                      if alias.name.startswith("_") and not alias.name.startswith("__")]
+    return found
+
+
+def test_no_module_imports_another_s_private_name():
+    bad = private_imports(module_files())
+    assert not bad, "private names imported from another module:\n" + "\n".join(bad)
+
+
+def test_the_private_import_check_sees_one(tmp_path):
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("def _f():\n    return 1\n")
+    (pkg / "b.py").write_text("from .a import _f\nfrom numpy import _core\n")
+    assert private_imports(module_files(pkg, "pkg"), "pkg") == ["pkg.b: pkg.a._f"]
+
+
+MAX_MODULE_LINES = 500      # issue 22: no module of pso_ik_ros over this (none generated or data)
+
+
+def test_no_module_is_over_500_lines():
+    long = sorted(f"{name}: {len(path.read_text().splitlines())} lines"
+                  for name, path in module_files().items()
+                  if len(path.read_text().splitlines()) > MAX_MODULE_LINES)
+    assert not long, f"modules over {MAX_MODULE_LINES} lines:\n" + "\n".join(long)
