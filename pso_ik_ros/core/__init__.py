@@ -22,6 +22,7 @@ from .planner import PathPlan, PlanAborted, PlannerParams, plan_path
 from .approach import Approach, ApproachRefused, plan_approach
 from .targets import random_targets, tool_down_targets
 from .tolerances import Tolerances
+from .pose_tolerance import EXACT, PoseTolerance
 from .timing import (TimedPath, peak_velocity_ratio, sample_quintic, time_from_stamps,
                      time_parameterize, velocity_limited_times)
 from .urdf import robot_from_description, robot_from_urdf, urdf_from_robot
@@ -36,7 +37,7 @@ __all__ = [
     "time_parameterize", "time_from_stamps", "sample_quintic", "builtin_config_path",
     "flat_parameters", "read_ros_parameters", "robot_file", "MODES", "Goals",
     "SearchParams", "PathPlan", "PlanAborted", "PlannerParams", "plan_path",
-    "make_goal_cost",
+    "make_goal_cost", "PoseTolerance", "EXACT",
     "Approach", "ApproachRefused", "plan_approach",
     "Tolerances",
 ]
