@@ -17,6 +17,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/PlanPath.srv"
   "msg/PathStatus.msg"
   "msg/CollisionObject.msg"
+  "msg/PoseTolerance.msg"
   "action/PlanCartesianPath.action"
   DEPENDENCIES builtin_interfaces geometry_msgs nav_msgs sensor_msgs shape_msgs std_msgs
     trajectory_msgs action_msgs
