@@ -13,10 +13,12 @@ from shape_msgs.msg import SolidPrimitive
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from pso_ik_interfaces.msg import CollisionObject
+from pso_ik_interfaces.msg import PoseTolerance as PoseToleranceMsg
 
 from .core import matrix_from_quaternion, quaternion_from_matrix
 from .core.collision import (Capsule, box_capsule_count, box_capsules, cylinder_capsule,
                              transformed)
+from .core.pose_tolerance import PoseTolerance
 
 
 _POSE_FIELDS = ("position.x", "position.y", "position.z", "orientation.x", "orientation.y",
@@ -70,6 +72,22 @@ def pose_to_matrix(pose: Pose, norm_tolerance: float = 0.05, what: str = "pose")
     """geometry_msgs/Pose [m] -> (4, 4) transform; ValueError naming the bad field (see
     :func:`poses_to_matrices`)."""
     return poses_to_matrices([pose], norm_tolerance, what)[0]
+
+
+def pose_tolerance_from_msg(msg: PoseToleranceMsg, what: str = "tolerance") -> PoseTolerance:
+    """pso_ik_interfaces/PoseTolerance (box half-widths [m], rotation-vector bounds [rad], cone
+    [rad]) -> :class:`.core.pose_tolerance.PoseTolerance`; all zeros is the exact pose. The
+    checks are the core's: its ValueError is re-worded to name the request's field,
+    ``<what>.position.x must be >= 0 ...``, ``<what>.cone ...``, ``<what>: nothing is fixed``."""
+    try:
+        return PoseTolerance(position=(msg.position.x, msg.position.y, msg.position.z),
+                             rotation=(msg.rotation.x, msg.rotation.y, msg.rotation.z),
+                             cone=msg.cone)
+    except ValueError as exc:
+        text = str(exc).removeprefix("PoseTolerance: ")
+        field = text.split(" ", 1)[0].split(".", 1)[0]
+        joint = "." if field in ("position", "rotation", "cone") else ": "
+        raise ValueError(f"{what}{joint}{text}") from None
 
 
 def matrix_to_pose(matrix: np.ndarray) -> Pose:

@@ -31,7 +31,7 @@ from visualization_msgs.msg import MarkerArray
 from pso_ik_interfaces.msg import CollisionObject, PathStatus
 from pso_ik_interfaces.srv import SolveIK
 
-from .conversions import joint_state, pose_to_matrix
+from .conversions import joint_state
 from .core.collision import CollisionModel
 from .core.solver import COLLISION_REASONS
 from .core.warmup import STAGES, start_background, warm_up
@@ -40,7 +40,7 @@ from .params import (BY_NAME, SPECS, NodeConfig, ParameterError, build_config, d
 from .planning import PlanningServer
 from .robot_source import StartupError, load_robot, resolve_mesh, wait_for_description
 from .robot_state import RobotState
-from .serving import InFlight, Serving, guarded, make_solver, wait_for_kernels
+from .serving import InFlight, Serving, guarded, make_solver, solve_request, wait_for_kernels
 from .world import World, object_element_name
 
 __all__ = ["PsoIkNode", "StartupError", "main", "object_element_name", "resolve_mesh", "spin"]
@@ -259,31 +259,24 @@ class PsoIkNode(Node):
         serving = self.serving()
         config, solver = serving.config, serving.service_solver
         try:
-            target = pose_to_matrix(request.target, config["quaternion_norm_tolerance"],
-                                    what="target")
-            start = self.paths.start_of(request, config)
-            seed = self.paths.seed_of(start)
-            goals = config.goals(request.mode)
-            count = max(1, request.max_solutions)
-            if count > config["max_solutions_limit"]:
-                raise ValueError(f"max_solutions = {request.max_solutions} is more than the "
-                                 f"node's max_solutions_limit {config['max_solutions_limit']}")
+            asked = solve_request(request, config, self.paths)
         except ValueError as exc:
             response.success, response.message = False, f"refused: {exc}"
             log.warning(f"solve_ik {response.message}")
             return response
-        avoid = not request.ignore_collisions
+        avoid, count, goals = not request.ignore_collisions, asked.count, asked.goals
         waited = ("" if count == 1 and not goals.searches
                   else self._wait_for_kernels("modes", "a solve_ik search"))
-        if count == 1 and not goals.searches:
-            results = [solver.solve(target, seed=seed, avoid_collisions=avoid)]
+        if count == 1 and not goals.searches:      # tolerance= only when not exact
+            results = [solver.solve(asked.target, seed=asked.seed, avoid_collisions=avoid,
+                                    **asked.solver_options)]
         else:
-            results = solver.solve_many(target, count, seed=seed,
+            results = solver.solve_many(asked.target, count, seed=asked.seed,
                                         timeout=config["search_timeout"],
                                         distinct=config["solutions_distinct"], mode=goals,
-                                        avoid_collisions=avoid)
+                                        avoid_collisions=avoid, **asked.solver_options)
         result = results[0]
-        response.seed_source = start.source
+        response.seed_source = asked.start.source
         stamp = self.get_clock().now().to_msg()
         response.success = result.success
         outcome = ("solved" if result.success

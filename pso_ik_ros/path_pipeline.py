@@ -16,7 +16,8 @@ from nav_msgs.msg import Path
 
 from pso_ik_interfaces.msg import PathStatus
 
-from .conversions import joint_trajectory, poses_to_matrices, time_to_seconds
+from .conversions import (joint_trajectory, pose_tolerance_from_msg, poses_to_matrices,
+                          time_to_seconds)
 from .core import IkSolver, velocity_limited_times
 from .core.approach import Approach, plan_approach
 from .core.planner import PlanAborted, PlannerParams, plan_path
@@ -38,6 +39,19 @@ def farthest_joint(q: np.ndarray, reference: np.ndarray) -> tuple[int, float]:
     gap = np.abs(np.asarray(q, dtype=float) - reference)
     joint = int(np.argmax(gap))
     return joint, float(gap[joint])
+
+
+def check_path_tolerance(msg) -> None:
+    """ValueError naming the ``tolerance`` of a PlanPath request or PlanCartesianPath goal
+    (pso_ik_interfaces/PoseTolerance) when it is bad, or when it is valid but not all zeros: a
+    region about a Path's poses is not built yet (issue 23, item 3). All zeros passes: the
+    fixed poses, as without one."""
+    tolerance = pose_tolerance_from_msg(msg)
+    if not tolerance.exact:
+        raise ValueError(
+            f"tolerance (position {tolerance.position} m, rotation {tolerance.rotation} rad, "
+            f"cone {tolerance.cone:g} rad): a tolerance on a Path is not supported yet; send "
+            f"all zeros (the fixed poses), or solve each pose with ~/solve_ik")
 
 
 class PathPipeline:

@@ -32,7 +32,7 @@ from pso_ik_interfaces.srv import PlanPath
 
 from .core import IkSolver
 from .execution import TrajectoryExecution
-from .path_pipeline import PathPipeline
+from .path_pipeline import PathPipeline, check_path_tolerance
 from .serving import make_solver
 
 FEEDBACK_PERIOD = 0.05          # [s] between feedback messages of a goal (and at its end)
@@ -113,6 +113,7 @@ class PlanningServer:
         status = pipeline.path_status(path)
         serving = self._serving()
         try:
+            check_path_tolerance(request.tolerance)             # before the seed, like SolveIK
             start = pipeline.start_of(request, serving.config)
         except ValueError as exc:
             status.message = f"refused: {exc}"

@@ -1,7 +1,8 @@
 """What a request takes once at its start, and the guard around every callback of the node.
 
 :class:`Serving` is the parameter snapshot with its solvers and collision world, swapped as
-one value; :class:`Planned` a planned Path; :func:`guarded` keeps an exception from ending the
+one value; :class:`Planned` a planned Path; :func:`solve_request` a SolveIK request checked;
+:func:`guarded` keeps an exception from ending the
 node; :func:`wait_for_kernels` waits for a warm-up stage still loading in the background.
 """
 from __future__ import annotations
@@ -15,9 +16,13 @@ from typing import NamedTuple
 import numpy as np
 from trajectory_msgs.msg import JointTrajectory
 
+from .conversions import pose_to_matrix, pose_tolerance_from_msg
 from .core import IkSolver
 from .core.collision import CollisionModel
+from .core.modes import Goals
+from .core.pose_tolerance import PoseTolerance
 from .params import NodeConfig
+from .robot_state import Start
 
 
 class Serving(NamedTuple):
@@ -38,6 +43,38 @@ class Planned(NamedTuple):
 
     trajectory: JointTrajectory
     last: np.ndarray
+
+
+class SolveRequest(NamedTuple):
+    """A SolveIK request checked: what the solver is asked."""
+
+    target: np.ndarray              # (4, 4) desired tool pose [m]
+    tolerance: PoseTolerance        # the region about target; EXACT for all zeros
+    start: Start                    # where the seed came from
+    seed: np.ndarray                # (n,) [rad], inside the joint limits
+    goals: Goals                    # the mode's goals
+    count: int                      # solutions asked for, >= 1
+
+    @property
+    def solver_options(self) -> dict:
+        """The solver's ``tolerance=`` when the tolerance is not exact; nothing otherwise, so
+        that a request without one is solved exactly as before tolerances existed."""
+        return {} if self.tolerance.exact else {"tolerance": self.tolerance}
+
+
+def solve_request(request, config: NodeConfig, paths) -> SolveRequest:
+    """A SolveIK request checked against the parameters in force (``paths``: the node's
+    :class:`.path_pipeline.PathPipeline`, which resolves seeds); ValueError naming the field
+    that is wrong (target, tolerance, seed, seed_state, mode, max_solutions)."""
+    target = pose_to_matrix(request.target, config["quaternion_norm_tolerance"], what="target")
+    tolerance = pose_tolerance_from_msg(request.tolerance)
+    start = paths.start_of(request, config)
+    goals = config.goals(request.mode)
+    count = max(1, request.max_solutions)
+    if count > config["max_solutions_limit"]:
+        raise ValueError(f"max_solutions = {request.max_solutions} is more than the node's "
+                         f"max_solutions_limit {config['max_solutions_limit']}")
+    return SolveRequest(target, tolerance, start, paths.seed_of(start), goals, count)
 
 
 def make_solver(robot, config: NodeConfig, rng, world: CollisionModel | None) -> IkSolver:

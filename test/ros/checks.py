@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from geometry_msgs.msg import Pose
+from geometry_msgs.msg import Pose, Vector3
 from shape_msgs.msg import SolidPrimitive
 
-from pso_ik_interfaces.msg import CollisionObject
+from pso_ik_interfaces.msg import CollisionObject, PoseTolerance
 from pso_ik_ros.conversions import matrix_to_pose
 from pso_ik_ros.core import load_robot, pose_errors
 
@@ -37,6 +37,13 @@ def assert_still_serving(client, robot=SIA):
     response = client.solve(matrix_to_pose(target))
     assert response.success, response.message
     check_solution(robot, response, target)
+
+
+def tolerance_msg(position=(0.0, 0.0, 0.0), rotation=(0.0, 0.0, 0.0), cone=0.0):
+    """A pso_ik_interfaces/PoseTolerance: box half-widths [m], rotation bounds, cone [rad]."""
+    return PoseTolerance(position=Vector3(x=position[0], y=position[1], z=position[2]),
+                         rotation=Vector3(x=rotation[0], y=rotation[1], z=rotation[2]),
+                         cone=float(cone))
 
 
 def check_trajectory(robot, trajectory, targets, tolerance=(1e-6, 1e-5)):

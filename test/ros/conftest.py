@@ -72,9 +72,14 @@ class IkClient:
         else:
             raise AssertionError("~/path_status never arrived")
 
-    def solve(self, target, seed=(), timeout=60.0, mode="", max_solutions=0):
-        future = self.client.call_async(SolveIK.Request(target=target, seed=list(seed),
-                                                        mode=mode, max_solutions=max_solutions))
+    def solve(self, target, seed=(), timeout=60.0, mode="", max_solutions=0, tolerance=None):
+        """One SolveIK call; ``tolerance`` a pso_ik_interfaces/PoseTolerance (None: the
+        request's default, all zeros)."""
+        request = SolveIK.Request(target=target, seed=list(seed), mode=mode,
+                                  max_solutions=max_solutions)
+        if tolerance is not None:
+            request.tolerance = tolerance
+        future = self.client.call_async(request)
         assert wait_for(future.done, timeout, self.spin), "no answer from ~/solve_ik"
         return future.result()
 

@@ -9,12 +9,13 @@ from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 
 from pso_ik_interfaces.action import PlanCartesianPath
+from pso_ik_interfaces.msg import PoseTolerance
 from pso_ik_interfaces.srv import PlanPath
 from pso_ik_ros.conversions import matrix_to_pose, path_message
 from pso_ik_ros.core import line_path, square_path
 from pso_ik_ros.launching import wait_for
 
-from checks import SIA, assert_still_serving, check_trajectory
+from checks import SIA, assert_still_serving, check_trajectory, tolerance_msg
 
 
 @pytest.fixture(scope="module")
@@ -29,8 +30,11 @@ def planning(ros_node, start_node):
     return process, client, plan, action
 
 
-def call(client, plan, path, seed=(), timeout=60.0):
-    future = plan.call_async(PlanPath.Request(path=path, seed=list(seed)))
+def call(client, plan, path, seed=(), timeout=60.0, tolerance=None):
+    request = PlanPath.Request(path=path, seed=list(seed))
+    if tolerance is not None:
+        request.tolerance = tolerance
+    future = plan.call_async(request)
     assert wait_for(future.done, timeout, client.spin), "no answer from ~/plan_path"
     return future.result()
 
@@ -87,9 +91,46 @@ def test_plan_path_refuses_malformed_and_empty_paths_by_name(planning, case, wor
     assert_still_serving(client)
 
 
-def send_goal(client, action, targets, seed=()):
+# (tolerance fields, the words the refusal must say): bad ones by the core's checks, a valid
+# non-zero one because a tolerance on a Path is not built yet (issue 23, item 3)
+PATH_TOLERANCES = [
+    (dict(position=(-1.0, 0.0, 0.0)), "refused: tolerance.position.x must be >= 0"),
+    (dict(cone=4.0), "refused: tolerance.cone must be in [0, pi]"),
+    (dict(position=(math.inf,) * 3, rotation=(math.pi,) * 3), "refused: tolerance: nothing is"),
+    (dict(rotation=(0.0, 0.0, math.pi)), "a tolerance on a Path is not supported yet"),
+    (dict(position=(0.001, 0.0, 0.0)), "a tolerance on a Path is not supported yet"),
+]
+
+
+@pytest.mark.parametrize("fields, words", PATH_TOLERANCES,
+                         ids=["position.x<0", "cone>pi", "all free", "free spin", "box"])
+def test_plan_path_refuses_a_tolerance_by_name_and_keeps_serving(planning, fields, words):
+    _, client, plan, _ = planning
+    targets = line_path(SIA.fk(SIA.home), (0.0, 1.0, 0.0), length=0.05, points=6)
+    response = call(client, plan, path_message(targets, "base_link"), seed=SIA.home.tolist(),
+                    tolerance=tolerance_msg(**fields))
+    status = response.status
+    assert status.message.startswith("refused: tolerance") and words in status.message, \
+        status.message
+    assert not status.published and not response.trajectory.points and status.solved == 0
+    assert_still_serving(client)
+
+
+def test_plan_path_with_an_explicit_zero_tolerance_plans_as_without_one(planning):
+    _, client, plan, _ = planning
+    targets = line_path(SIA.fk(SIA.home), (0.0, 1.0, 0.0), length=0.05, points=6)
+    response = call(client, plan, path_message(targets, "base_link"), seed=SIA.home.tolist(),
+                    tolerance=PoseTolerance())
+    assert response.status.published and response.status.fraction == 1.0, \
+        response.status.message
+    check_trajectory(SIA, response.trajectory, targets)
+
+
+def send_goal(client, action, targets, seed=(), tolerance=None):
     feedback = []
     goal = PlanCartesianPath.Goal(path=path_message(targets, "base_link"), seed=list(seed))
+    if tolerance is not None:
+        goal.tolerance = tolerance
     future = action.send_goal_async(goal, feedback_callback=lambda m: feedback.append(m.feedback))
     assert wait_for(future.done, 30.0, client.spin), "goal not answered"
     handle = future.result()
@@ -111,6 +152,21 @@ def test_the_action_reports_feedback_and_its_result_is_checked_by_fk(planning):
     planned = [f.poses_planned for f in feedback]
     assert planned == sorted(planned) and all(f.poses == len(targets) for f in feedback)
     assert planned[-1] == len(targets) and feedback[-1].fraction == 1.0
+
+
+def test_the_action_aborts_a_goal_with_a_tolerance_naming_it(planning):
+    _, client, _, action = planning
+    targets = line_path(SIA.fk(SIA.home), (0.0, 1.0, 0.0), length=0.05, points=6)
+    handle, _ = send_goal(client, action, targets, SIA.home.tolist(),
+                          tolerance=tolerance_msg(rotation=(0.0, 0.0, math.pi)))
+    result = handle.get_result_async()
+    assert wait_for(result.done, 60.0, client.spin), "no result"
+    assert result.result().status == GoalStatus.STATUS_ABORTED
+    status = result.result().result.status
+    assert status.message.startswith("refused: tolerance") and "not supported yet" in \
+        status.message, status.message
+    assert not result.result().result.trajectory.points
+    assert_still_serving(client)
 
 
 def test_a_cancelled_goal_stops_and_the_service_keeps_answering_meanwhile(planning):
