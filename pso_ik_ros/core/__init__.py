@@ -17,7 +17,8 @@ from .pso import PRESETS, PsoParams
 from .robot import ConfigError, DHRobot, Robot, robot_from_params
 from .rotations import matrix_from_quaternion, quaternion_from_matrix, rotation_angle
 from .modes import MODES, Goals, SearchParams
-from .solver import IkResult, IkSolver, path_joint_steps
+from .results import IkResult, path_joint_steps
+from .solver import IkSolver
 from .planner import PathPlan, PlanAborted, PlannerParams, plan_path
 from .approach import Approach, ApproachRefused, plan_approach
 from .targets import random_targets, tool_down_targets

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernels
+from .pose_tolerance import EXACT, PoseTolerance
 from .tolerances import Tolerances
 
 
@@ -32,10 +33,13 @@ class LocalParams:
                              "rotation_scale > 0")
 
 
-def lm_config(params: LocalParams, tolerances: Tolerances, restart: bool = False) -> np.ndarray:
+def lm_config(params: LocalParams, tolerances: Tolerances, restart: bool = False,
+              region: PoseTolerance = EXACT) -> np.ndarray:
     """The kernels' LM settings (kernels.C_SIZE,) from LocalParams and the solution test
-    (``restart``: a row that stalls restarts from random joints)."""
-    cfg = np.empty(kernels.C_SIZE)
+    (``restart``: a row that stalls restarts from random joints); ``region``: the goal region
+    about the target (:func:`set_region`)."""
+    cfg = np.zeros(kernels.C_SIZE)
+    set_region(cfg, region)
     cfg[kernels.C_DAMPING] = params.damping
     cfg[kernels.C_MAX_STEP] = params.max_step
     cfg[kernels.C_ROT_SCALE] = params.rotation_scale
@@ -45,6 +49,33 @@ def lm_config(params: LocalParams, tolerances: Tolerances, restart: bool = False
     cfg[kernels.C_RESTART] = float(restart)
     cfg[kernels.C_MAX_ITER] = params.max_iterations
     return cfg
+
+
+def set_region(cfg: np.ndarray, region: PoseTolerance) -> None:
+    """Write the goal region into LM settings ``cfg`` in place: EXACT is kernels.REGION_EXACT
+    (the residual to the exact pose, the kernels' original path); any other makes every row's
+    residual, errors (S_POSITION [m], S_ANGLE [rad]) and solved flag the distance outside the
+    region (:func:`.kernels.region_residual`), the tolerances then applying to that distance."""
+    if region.exact:
+        cfg[kernels.C_REGION] = kernels.REGION_EXACT
+        return
+    cfg[kernels.C_REGION] = kernels.REGION_CONE if region.cone > 0.0 else kernels.REGION_BOUNDS
+    cfg[kernels.C_BOX:kernels.C_BOX + 3] = region.position
+    cfg[kernels.C_ROT_BOUND:kernels.C_ROT_BOUND + 3] = region.rotation
+    cfg[kernels.C_CONE] = region.cone
+
+
+def region_errors(target: np.ndarray, pose: np.ndarray, region: PoseTolerance
+                  ) -> tuple[float, float]:
+    """The distance [m] of ``pose`` (4, 4) outside ``region``'s box about ``target`` (4, 4),
+    and its distance [rad] outside the orientation bounds (or the cone) (the kernels'
+    :func:`.kernels.region_residual`)."""
+    cfg = np.zeros(kernels.C_SIZE)
+    set_region(cfg, region)
+    _, position, angle = kernels.region_residual(
+        np.ascontiguousarray(target, dtype=float), np.ascontiguousarray(pose, dtype=float),
+        cfg, 1.0, np.bool_(False), np.empty(6), np.empty((2, 3, 3)))
+    return float(position), float(angle)
 
 
 # a generator state for runs that never restart (the kernel draws only to restart a row)

@@ -31,6 +31,7 @@ from . import kernels
 from .costs import GOAL_NAMES, GOALS, goal_weights, make_goal_cost
 from .collision import NO_COLLISION
 from .local import LocalParams, Rows, lm_config
+from .pose_tolerance import EXACT, PoseTolerance
 from .tolerances import Tolerances
 
 # the penalty's slope below the collision margin [cost / m], on top of kernels.COLLISION_OFFSET
@@ -170,7 +171,8 @@ def search(robot, target: np.ndarray, first: np.ndarray, goals: Goals,
            ref: np.ndarray, deadline: float | None, params: SearchParams, *,
            local: LocalParams, tolerances: Tolerances, rng: np.random.Generator,
            kernel_rng: np.ndarray, starts, count: int = 1, spacing: float = 0.0,
-           generations: int | None = None, collision=None, margin: float = 0.0) -> Candidates:
+           generations: int | None = None, collision=None, margin: float = 0.0,
+           region: PoseTolerance = EXACT) -> Candidates:
     """Search the solution set of ``target`` (4, 4) [m] from the first solution ``first`` (n,)
     for the lowest weighted cost of ``goals`` (``ref`` (n,): the distance's reference)
     until ``deadline`` (perf_counter seconds; None: ``params.max_generations``): a generation
@@ -182,7 +184,9 @@ def search(robot, target: np.ndarray, first: np.ndarray, goals: Goals,
     With no cost (``speed``) it ends once ``count`` solutions ``spacing`` apart are found.
     ``generations``: exactly that many (the deadline still ends it first, if it comes first).
     ``collision``: a :class:`.collision.CollisionModel`; then a candidate must be ``margin``
-    [m] clear, and the swarm's cost carries a penalty below it (:func:`.kernels.modes_run`)."""
+    [m] clear, and the swarm's cost carries a penalty below it (:func:`.kernels.modes_run`).
+    ``region``: the solution set is the poses inside that region about the target (its
+    freedom is the search's too)."""
     p, n = params.particles, robot.dof
     x = np.empty((p, n))
     x[0] = first
@@ -195,10 +199,10 @@ def search(robot, target: np.ndarray, first: np.ndarray, goals: Goals,
         x[near + 1:] = starts(target, p - near - 1)
     target = np.ascontiguousarray(target, dtype=float)
     cfg = lm_config(dataclasses.replace(local, max_iterations=params.projection_iterations),
-                    tolerances)
+                    tolerances, region=region)
     descent_cfg = lm_config(dataclasses.replace(local,
                                                 max_iterations=params.descent_iterations),
-                            tolerances)
+                            tolerances, region=region)
     settings = np.empty(kernels.M_SIZE)
     settings[kernels.M_INERTIA] = params.inertia
     settings[kernels.M_C1], settings[kernels.M_C2] = params.c1, params.c2

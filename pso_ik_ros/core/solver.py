@@ -4,48 +4,19 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
 from . import kernels
 from .costs import kernel_cost_fn, kernel_objective, pose_errors
 from .library import NO_LIBRARY, START_ROTATION_WEIGHT, start_library
-from .local import LM_CHUNK, LocalParams, Rows, lm_config, solve_batch
+from .local import LM_CHUNK, LocalParams, Rows, lm_config, region_errors, set_region, solve_batch
 from .modes import Candidates, Goals, SearchParams, search
+from .pose_tolerance import EXACT, PoseTolerance
 from .pso import PsoParams, run_swarm
+from .results import IkResult
 from .robot import Robot
 from .tolerances import Tolerances
-
-
-@dataclass(frozen=True)
-class IkResult:
-    """One IK solution (after Robotics Toolbox's ``IKSolution``).
-
-    q: joints (n,) [rad], inside the limits; success: both errors within the solver's
-    tolerances; position_error [m]; orientation_error [rad], geodesic angle; cost: the
-    objective's value (paper units: mm + weighted orientation); generations: swarm generations
-    run (0 when the seed already met the goal); solve_time [s]; reason: what ended the search;
-    mode: the redundancy-resolution mode that chose q (:mod:`.modes`); goal_cost: that mode's
-    weighted cost of q, lower is better (``distance``: ||q - seed|| [rad]; ``manipulability``:
-    -sqrt(det(J J^T)); ``limits``: -margin; ``speed``: 0). clearance [m]: the smallest distance
-    between the checked collision pairs at q (negative: overlap depth; inf when the solve
-    checks no collisions); with collision avoidance, ``success`` also needs clearance >= the
-    solver's ``collision_margin``.
-    """
-
-    q: np.ndarray
-    success: bool
-    position_error: float
-    orientation_error: float
-    cost: float
-    generations: int
-    solve_time: float
-    reason: str
-    mode: str = "speed"
-    goal_cost: float = 0.0
-    clearance: float = math.inf
 
 
 class IkSolver:
@@ -116,6 +87,22 @@ class IkSolver:
         objective = "position" if tolerances.position_only else p.objective
         weight = p.matrix_weight if p.objective == "matrix" else p.quaternion_weight
         self._objective = (*kernel_objective(objective, p.quaternion_conversion), weight)
+        self._region = EXACT            # the solve's PoseTolerance, in the cfgs (_use_region)
+
+    def _use_region(self, tolerance: PoseTolerance | None) -> PoseTolerance:
+        """Write a solve's region (None: EXACT) into the kernels' settings; returns the one
+        before. ValueError when the swarm is the solver (starts = 0): it has no region yet."""
+        region = EXACT if tolerance is None else tolerance
+        if not isinstance(region, PoseTolerance):
+            raise ValueError(f"tolerance must be a PoseTolerance or None, got {tolerance!r}")
+        if not region.exact and self.params.starts == 0:
+            name = "'paper'" if self.params == PsoParams.preset("paper") else "(starts = 0)"
+            raise ValueError(f"a PoseTolerance is not supported by the swarm of preset {name} "
+                             f"yet (tolerance {region})")
+        before, self._region = self._region, region
+        for cfg in (self._batch_cfg, self._local_cfg):
+            set_region(cfg, region)
+        return before
 
     @property
     def tolerances(self) -> Tolerances:
@@ -151,27 +138,39 @@ class IkSolver:
         return float(self.cost_fn(target)(tip[None])[0])
 
     def solve(self, target: np.ndarray, seed=None, timeout: float | None = None,
-              mode: str | Goals = "speed", avoid_collisions: bool = True) -> IkResult:
+              mode: str | Goals = "speed", avoid_collisions: bool = True,
+              tolerance: PoseTolerance | None = None) -> IkResult:
         """Joints that put the tool at ``target`` (4, 4) [m]; ``seed`` (n,) [rad] or None;
         ``timeout`` [s] overrides the solver's budget for this call. ``mode``: a name of
         :data:`.modes.MODES` or :class:`.modes.Goals`; ``speed`` returns the first
         solution within tolerance, the others search the solution set from it until the budget
         ends (:meth:`solve_many`). ``avoid_collisions``: keep the answer clear of collisions
-        when the solver has a model (:meth:`_clear_first`). ValueError naming a bad target, seed
-        or mode."""
+        when the solver has a model (:meth:`_clear_first`). ``tolerance``: the region about
+        the target that counts as reached (:class:`.PoseTolerance`; None: the exact pose); the
+        search ranges over its freedom. ValueError naming a bad target, seed or mode."""
         if mode == "speed" or not Goals.of(mode).searches:    # the common case, at once
             model = self.collision_checks(avoid_collisions)
-            if model is None:
-                return self._solve(target, seed, timeout)
-            return self._clear_first(target, seed, timeout, model, time.perf_counter())
+            if tolerance is None and self._region.exact:
+                return self._speed(target, seed, timeout, model)
+            before = self._use_region(tolerance)
+            try:
+                return self._speed(target, seed, timeout, model)
+            finally:
+                self._use_region(before)
         return self.solve_many(target, 1, seed, timeout, distinct=0.0, mode=mode,
-                               avoid_collisions=avoid_collisions)[0]
+                               avoid_collisions=avoid_collisions, tolerance=tolerance)[0]
+
+    def _speed(self, target, seed, timeout, model) -> IkResult:
+        """The first solution, clear of collisions with a model."""
+        if model is None:
+            return self._solve(target, seed, timeout)
+        return self._clear_first(target, seed, timeout, model, time.perf_counter())
 
     def solve_many(self, target: np.ndarray, count: int, seed=None,
                    timeout: float | None = None, distinct: float = 0.5,
                    mode: str | Goals = "speed",
-                   generations: int | None = None,
-                   avoid_collisions: bool = True) -> list[IkResult]:
+                   generations: int | None = None, avoid_collisions: bool = True,
+                   tolerance: PoseTolerance | None = None) -> list[IkResult]:
         """Up to ``count`` solutions of ``target`` (4, 4) [m], each within tolerance, each pair
         at least ``distinct`` [rad] apart (max over joints), best first by the mode's goal cost
         (``speed``: in the order found). The first solution comes as :meth:`solve` finds it;
@@ -180,7 +179,17 @@ class IkSolver:
         ``generations``: run exactly this many generations of the search instead (the budget
         still ends it if it comes first): the answers then repeat for a given rng.
         When no solution is found, the one best result (``success`` false) comes back.
-        ``avoid_collisions``: every solution keeps the margin (with the solver's model)."""
+        ``avoid_collisions``: every solution keeps the margin (with the solver's model).
+        ``tolerance``: every solution inside that region (see :meth:`solve`)."""
+        before = self._use_region(tolerance)
+        try:
+            return self._solve_many(target, count, seed, timeout, distinct, mode, generations,
+                                    avoid_collisions)
+        finally:
+            self._use_region(before)
+
+    def _solve_many(self, target, count, seed, timeout, distinct, mode, generations,
+                    avoid_collisions) -> list[IkResult]:
         if isinstance(count, bool) or not (isinstance(count, int) and count >= 1):
             raise ValueError(f"count must be an integer >= 1, got {count!r}")
         if not (math.isfinite(distinct) and distinct >= 0):
@@ -230,7 +239,7 @@ class IkSolver:
                       self.search if params is None else params, local=self.local,
                       tolerances=self.tolerances, rng=self.rng, kernel_rng=self.kernel_rng,
                       starts=self.starts, count=count, spacing=spacing, generations=generations,
-                      collision=model, margin=margin)
+                      collision=model, margin=margin, region=self._region)
 
     def collision_checks(self, avoid_collisions: bool = True):
         """The collision model a solve (or a plan) checks, or None: none given, avoidance off,
@@ -356,6 +365,9 @@ class IkSolver:
             return deadline is not None and time.perf_counter() > deadline
 
         memetic = self._memetic_cfg if params.memetic_every else None
+        if not self._region.exact:      # the swarm has no region: the batch's best answers
+            return dataclasses.replace(best, reason=f"{best.reason}; not reached: the swarm "
+                                       f"fallback has no PoseTolerance yet")
         for attempt in range(1 + params.restarts):
             if out_of_time():
                 break
@@ -405,8 +417,11 @@ class IkSolver:
                 raise ValueError(f"seed has {seed.size} values, the robot has {robot.dof} "
                                  f"joints")
         k, cfg, rows, out = self._batch
+        middle = self._batch_middle
+        if not self._region.exact:      # the box reaches farther by its half-widths
+            middle = (middle[0] + float(np.linalg.norm(self._region.position)), *middle[1:])
         kernels.solve_first(*self._batch_head, target, seed if seeded else self._no_seed, seeded,
-                            *self._batch_middle, k, self._batch_cap if deadline is None
+                            *middle, k, self._batch_cap if deadline is None
                             else LM_CHUNK, self._objective, out)
         # one conversion of the kernel's answer to Python numbers (each numpy index costs)
         status, answer, started, iterations, i, cost, distance, _ = out.tolist()
@@ -435,7 +450,8 @@ class IkSolver:
         success = solved > 0.0
         return IkResult(q=rows.q[i].copy(), success=success, position_error=position,
                         orientation_error=angle, cost=cost, generations=0,
-                        solve_time=time.perf_counter() - start, reason=reason), success
+                        solve_time=time.perf_counter() - start, reason=reason,
+                        pose=rows.tip(i)), success
 
     def starts(self, target: np.ndarray, count: int) -> np.ndarray:
         """``count`` cold starts (count, n) [rad] for ``target`` (4, 4): the library's nearest
@@ -456,7 +472,8 @@ class IkSolver:
     def _result(self, target, q, generations, start, reason, model=None) -> IkResult:
         """The IkResult of joints q (with its clearance when a collision model is given)."""
         pose = self.robot.fk(q)
-        position, angle = pose_errors(target, pose)
+        position, angle = (pose_errors(target, pose) if self._region.exact
+                           else region_errors(target, pose, self._region))
         success = self.tolerances.met(position, angle)
         clearance = math.inf
         if model is not None:
@@ -465,7 +482,7 @@ class IkSolver:
         return IkResult(q=q, success=success, position_error=float(position),
                         orientation_error=float(angle), cost=self._cost(target, pose),
                         generations=generations, solve_time=time.perf_counter() - start,
-                        reason=reason, clearance=clearance)
+                        reason=reason, clearance=clearance, pose=pose)
 
 
 # rounds of restarting the first batch's colliding rows before the penalised swarm takes over
@@ -473,9 +490,3 @@ COLLISION_RESTARTS = 4
 # how an IkResult's reason starts when the pose was reached but not clear of collisions
 IN_COLLISION, TOO_CLOSE = "in collision", "closer than the margin"
 COLLISION_REASONS = (IN_COLLISION, TOO_CLOSE)
-
-
-def path_joint_steps(results: Sequence[IkResult]) -> np.ndarray:
-    """Largest joint change [rad] between consecutive solutions of a path: (len - 1,)."""
-    q = np.array([r.q for r in results])
-    return np.max(np.abs(np.diff(q, axis=0)), axis=1) if len(q) > 1 else np.zeros(0)

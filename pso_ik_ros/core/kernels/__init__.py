@@ -29,7 +29,7 @@ Shapes and units (metres, radians; prismatic joint values in metres):
   R_d R^T [rad]), the orientation part weighted by ``rotation_scale`` [m/rad] in the LM cost.
 - LM state of k rows: ``q`` (k, n); ``tips`` (k, 3, 4); ``jac`` (k, 6, n) geometric Jacobians
   (v [m/s], omega [rad/s] per unit joint speed); ``err`` (k, 6) weighted residuals; ``scal``
-  (k, 8), see the ``S_*`` columns in :mod:`.layout`. ``cfg`` (C_SIZE,) float64, see ``C_*``.
+  (k, S_SIZE), see the ``S_*`` columns in :mod:`.layout`. ``cfg`` (C_SIZE,) float64, see ``C_*``.
 - ``rng`` (1,) uint64: the state of a splitmix64 generator owned by the caller.
 """
 from __future__ import annotations
@@ -65,19 +65,21 @@ def _drop_stale_cache() -> None:
 _drop_stale_cache()
 
 from .layout import (C_DAMPING, C_MAX_STEP, C_ROT_SCALE, C_POS_TOL, C_ORI_TOL, C_POSITION_ONLY,
-    C_RESTART, C_MAX_ITER, C_SIZE, S_COST, S_DAMPING, S_POSITION, S_ANGLE, S_PRIORITY,
+    C_RESTART, C_MAX_ITER, C_REGION, C_BOX, C_ROT_BOUND, C_CONE, C_SIZE, REGION_EXACT,
+    REGION_BOUNDS, REGION_CONE, S_COST, S_DAMPING, S_POSITION, S_ANGLE, S_PRIORITY,
     S_ITERATIONS, S_SLOW, S_SOLVED, S_SIZE, FIRST, EVERY, FAST, BUDGET_USED, EXHAUSTED,
     OBJ_QUATERNION, OBJ_MATRIX, OBJ_INVARIANT, OBJ_POSITION, CONV_PAPER, CONV_SHEPPERD, WS_Q,
-    WS_TIP, WS_JAC, WS_ERR, WS_SCAL, WS_GRAM, WS_Y, WS_STEP, WS_JW, WS_CHAIN, O_STATUS, O_ANSWER,
-    O_STARTED, O_ITERATIONS, O_ROW, O_COST, O_DISTANCE, O_JOINT, O_SIZE, RAN, TARGET_NOT_FINITE,
-    OUT_OF_REACH, SEED_NOT_FINITE, SEED_OUTSIDE, M_INERTIA, M_C1, M_C2, M_MOVE, M_DESCENT_STEPS,
-    M_STEP_MIN, M_STEP_MAX, M_FIRST_ITER, M_SIZE,
+    WS_TIP, WS_JAC, WS_ERR, WS_SCAL, WS_GRAM, WS_Y, WS_STEP, WS_JW, WS_CHAIN, WS_PROJ, O_STATUS,
+    O_ANSWER, O_STARTED, O_ITERATIONS, O_ROW, O_COST, O_DISTANCE, O_JOINT, O_SIZE, RAN,
+    TARGET_NOT_FINITE, OUT_OF_REACH, SEED_NOT_FINITE, SEED_OUTSIDE, M_INERTIA, M_C1, M_C2, M_MOVE,
+    M_DESCENT_STEPS, M_STEP_MIN, M_STEP_MAX, M_FIRST_ITER, M_SIZE,
     MS_GENERATION, MS_BEST, K_MARGIN, K_WEIGHT, K_SIZE, CM_BODY, CM_A, CM_B, CM_RADIUS, CM_FIRST,
     CM_SECOND, P_W_STEP, P_W_MIN, P_C1, P_C2, P_SCALAR_R, P_DESIRED, P_MAX_GEN, P_MEMETIC_EVERY,
     P_MEMETIC_ELITE, P_SIZE, G_GENERATION, G_W, G_COST, G_SOLVED)
 from .rng import uniforms, uniform
 from .chain import LANES, sincos, fk, fk_jacobian, frames
-from .pose import pose_errors, quaternions, rotation_matrices, pose_costs
+from .pose import (pose_errors, quaternions, rotation_matrices, pose_costs, region_residual,
+    region_jacobian, rotation_vector)
 from .lm import (SLOW_RATIO, SLOW_PENALTY, FAST_SEED_ITERATIONS, DAMPING_DOWN, DAMPING_MIN,
     DAMPING_UP, RESTART_DAMPING, lm_init, lm_run)
 from .first import nearest_rows, target_distance, check_seed, solve_first, first_batch
@@ -92,11 +94,14 @@ from . import chain, collision, first, goals, layout, linalg, lm, pose, rng, smo
 MODULES = (layout, rng, linalg, chain, pose, lm, first, collision, goals, smoothing, swarm)
 
 __all__ = ['C_DAMPING', 'C_MAX_STEP', 'C_ROT_SCALE', 'C_POS_TOL', 'C_ORI_TOL', 'C_POSITION_ONLY',
-           'C_RESTART', 'C_MAX_ITER', 'C_SIZE', 'S_COST', 'S_DAMPING', 'S_POSITION', 'S_ANGLE',
+           'C_RESTART', 'C_MAX_ITER', 'C_REGION', 'C_BOX', 'C_ROT_BOUND', 'C_CONE', 'C_SIZE',
+           'REGION_EXACT', 'REGION_BOUNDS', 'REGION_CONE', 'S_COST', 'S_DAMPING', 'S_POSITION',
+           'S_ANGLE',
            'S_PRIORITY', 'S_ITERATIONS', 'S_SLOW', 'S_SOLVED', 'S_SIZE', 'FIRST', 'EVERY', 'FAST',
            'BUDGET_USED', 'EXHAUSTED', 'OBJ_QUATERNION', 'OBJ_MATRIX', 'OBJ_INVARIANT',
            'OBJ_POSITION', 'CONV_PAPER', 'CONV_SHEPPERD', 'WS_Q', 'WS_TIP', 'WS_JAC', 'WS_ERR',
-           'WS_SCAL', 'WS_GRAM', 'WS_Y', 'WS_STEP', 'WS_JW', 'WS_CHAIN', 'O_STATUS', 'O_ANSWER',
+           'WS_SCAL', 'WS_GRAM', 'WS_Y', 'WS_STEP', 'WS_JW', 'WS_CHAIN', 'WS_PROJ', 'O_STATUS',
+           'O_ANSWER',
            'O_STARTED', 'O_ITERATIONS', 'O_ROW', 'O_COST', 'O_DISTANCE', 'O_JOINT', 'O_SIZE',
            'RAN', 'TARGET_NOT_FINITE', 'OUT_OF_REACH', 'SEED_NOT_FINITE', 'SEED_OUTSIDE',
            'M_INERTIA', 'M_C1', 'M_C2', 'M_MOVE', 'M_DESCENT_STEPS', 'M_STEP_MIN', 'M_STEP_MAX',
@@ -106,7 +111,8 @@ __all__ = ['C_DAMPING', 'C_MAX_STEP', 'C_ROT_SCALE', 'C_POS_TOL', 'C_ORI_TOL', '
            'P_SCALAR_R', 'P_DESIRED', 'P_MAX_GEN', 'P_MEMETIC_EVERY', 'P_MEMETIC_ELITE', 'P_SIZE',
            'G_GENERATION', 'G_W', 'G_COST', 'G_SOLVED', 'uniforms', 'uniform', 'LANES', 'sincos',
            'fk', 'fk_jacobian', 'frames', 'pose_errors', 'quaternions', 'rotation_matrices',
-           'pose_costs', 'SLOW_RATIO', 'SLOW_PENALTY', 'FAST_SEED_ITERATIONS', 'DAMPING_DOWN',
+           'pose_costs', 'region_residual', 'region_jacobian', 'rotation_vector',
+           'SLOW_RATIO', 'SLOW_PENALTY', 'FAST_SEED_ITERATIONS', 'DAMPING_DOWN',
            'DAMPING_MIN', 'DAMPING_UP', 'RESTART_DAMPING', 'lm_init', 'lm_run', 'nearest_rows',
            'target_distance', 'check_seed', 'solve_first', 'first_batch', 'capsule_distances',
            'clearances', 'COLLISION_OFFSET', 'CLEARANCE_STEP', 'LIMIT_SOFTNESS',

@@ -10,13 +10,14 @@ from numba import njit
 
 from .chain import lane_chain, chain_jacobian, chain_scratch
 from .collision import add_clearance_gradient, clearance_scratch, clearance_penalty
-from .layout import (C_MAX_ITER, C_POSITION_ONLY, CM_A, CM_FIRST, EVERY_I64, FALSE_B, GS_CS,
-    GS_FRAMES, GS_GRAM, GS_JAC, GS_LANES, GS_T, JIT, M_C1, M_C2, M_DESCENT_STEPS, M_FIRST_ITER,
-    M_INERTIA, M_MOVE, M_STEP_MAX, M_STEP_MIN, MS_BEST, MS_GENERATION, ONE_I64, S_SOLVED,
-    SW_BEST_F, SW_BEST_X, SW_F_NOW, SW_GLOBAL_X, SW_STATE, SW_STEP, SW_V, SW_X, WS_CHAIN, WS_ERR,
-    WS_JAC, WS_Q, WS_SCAL, WS_TIP, ZERO_I64)
+from .layout import (C_MAX_ITER, C_POSITION_ONLY, C_REGION, CM_A, CM_FIRST, EVERY_I64, FALSE_B,
+    GS_CS, GS_FRAMES, GS_GRAM, GS_JAC, GS_LANES, GS_T, JIT, M_C1, M_C2, M_DESCENT_STEPS,
+    M_FIRST_ITER, M_INERTIA, M_MOVE, M_STEP_MAX, M_STEP_MIN, MS_BEST, MS_GENERATION, ONE_I64,
+    S_SOLVED, SW_BEST_F, SW_BEST_X, SW_F_NOW, SW_GLOBAL_X, SW_STATE, SW_STEP, SW_V, SW_X, WS_CHAIN,
+    WS_ERR, WS_JAC, WS_JW, WS_PROJ, WS_Q, WS_SCAL, WS_TIP, WS_Y, ZERO_I64)
 from .linalg import cholesky, damped_gram, null_space
 from .lm import lm_init_with, lm_run_with, lm_workspace
+from .pose import region_jacobian
 from .rng import uniforms
 
 # temperature of the soft minimum over the joints' margins whose gradient steers the margin
@@ -250,7 +251,9 @@ def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, 
        down the cost's gradient, largest joint change step[p] (at least M_STEP_MAX / 4 at the
        start of a generation), each projected again
        (descent_cfg, ``one``) and kept only if it stays inside tolerance and lowers the
-       cost (the step then grows x 1.5, else halves, within [M_STEP_MIN, M_STEP_MAX]);
+       cost; with a region (cfg[C_REGION]) the null space is that of the Jacobian's rows
+       projected as the residual's (:func:`.pose.region_jacobian`): the region's freedom
+       (the step then grows x 1.5, else halves, within [M_STEP_MIN, M_STEP_MAX]);
     4. f_now (P,): the cost of each particle, inf when outside tolerance; bests updated.
 
     With collision pairs (collision: see clearances; cset: K_*), a particle closer than the
@@ -324,7 +327,12 @@ def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, 
                 if pen > 0.0:
                     add_clearance_gradient(links, prismatic, mq[p:p + 1], collision, cset,
                                            cscratch, c, g, probe)
-                null_space(mjac[p], m, n, g, a, y, pg)
+                if cfg[C_REGION] > 0.0:    # the region's freedom: the projected rows' null space
+                    region_jacobian(target, mtips[p], cfg, mjac[p], m, n, work[WS_Y],
+                                    work[WS_PROJ], work[WS_JW])
+                    null_space(work[WS_JW], m, n, g, a, y, pg)
+                else:
+                    null_space(mjac[p], m, n, g, a, y, pg)
                 largest = 0.0
                 for j in range(n):
                     largest = max(largest, abs(pg[j]))
@@ -349,6 +357,7 @@ def modes_run(links, prismatic, limits, target, cfg, descent_cfg, weights, ref, 
                     f, pen, c = fd, pend, cd
                     mq[p] = dq[0]
                     mjac[p] = djac[0]
+                    mtips[p] = dtips[0]
                     step[p] = min(step[p] * 1.5, large)
                 else:
                     step[p] = max(step[p] * 0.5, small)

@@ -20,12 +20,20 @@ C_ORI_TOL = 4          # orientation tolerance [rad]
 C_POSITION_ONLY = 5    # 1: the position alone (3 residual rows), 0: the pose (6)
 C_RESTART = 6          # 1: a row whose damping passes RESTART_DAMPING restarts at random joints
 C_MAX_ITER = 7         # steps of one row at most, in all
-C_SIZE = 8
+C_REGION = 8           # the goal region (PoseTolerance): REGION_EXACT, REGION_BOUNDS, REGION_CONE
+C_BOX = 9              # C_BOX .. C_BOX + 2: box half-widths along the target's x, y, z [m]
+C_ROT_BOUND = 12       # .. + 2: bounds of the target-frame rotation vector [rad] (BOUNDS)
+C_CONE = 15            # the cone's half-angle about the target's z [rad] (CONE)
+C_SIZE = 16
+# cfg[C_REGION]: the residual is the pose's distance outside the region about the target
+REGION_EXACT = 0       # no region: the exact pose, the original kernels' path
+REGION_BOUNDS = 1      # a box and rotation-vector bounds (TRAC-IK's model)
+REGION_CONE = 2        # a box and a tool-z cone with any spin
 # scal columns: per-row LM state, (k, S_SIZE) float64
 S_COST = 0             # the row's cost, the squared weighted residual
 S_DAMPING = 1          # the row's damping now
-S_POSITION = 2         # position error [m]
-S_ANGLE = 3            # orientation error [rad]
+S_POSITION = 2         # position error [m]: with a region, the distance outside its box
+S_ANGLE = 3            # orientation error [rad]: with a region, the distance outside its bounds
 S_PRIORITY = 4         # cost times SLOW_PENALTY ** S_SLOW: the lowest steps next (FIRST)
 S_ITERATIONS = 5       # steps taken
 S_SLOW = 6             # slow steps counted (cost cut by less than SLOW_RATIO); -1: restarted
@@ -67,6 +75,7 @@ WS_Y = 6               # right-hand side, then solution (6,)
 WS_STEP = 7            # the joint step (n,)
 WS_JW = 8              # the weighted, active-set Jacobian (6, n)
 WS_CHAIN = 9           # chain.chain_scratch(n): t, cs, frames
+WS_PROJ = 10           # a region's row projections (2, 3, 3): linear, angular rows (base frame)
 
 # solve_first's answer ``out`` (O_SIZE,) float64
 O_STATUS = 0           # RAN, or the check that failed (below)

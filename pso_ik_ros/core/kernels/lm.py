@@ -7,10 +7,11 @@ from numba import njit
 
 from .chain import lane_chain, chain_jacobian, chain_scratch, lane_tip
 from .layout import (BUDGET_USED, C_DAMPING, C_MAX_ITER, C_MAX_STEP, C_ORI_TOL, C_POS_TOL,
-    C_POSITION_ONLY, C_RESTART, C_ROT_SCALE, EVERY, EXHAUSTED, FAST, FIRST, JIT, S_ANGLE, S_COST,
-    S_DAMPING, S_ITERATIONS, S_POSITION, S_PRIORITY, S_SIZE, S_SLOW, S_SOLVED, ZERO_I64)
+    C_POSITION_ONLY, C_REGION, C_RESTART, C_ROT_SCALE, EVERY, EXHAUSTED, FAST, FIRST, JIT,
+    S_ANGLE, S_COST, S_DAMPING, S_ITERATIONS, S_POSITION, S_PRIORITY, S_SIZE, S_SLOW, S_SOLVED,
+    ZERO_I64)
 from .linalg import cholesky_solve, damped_gram
-from .pose import pose_residual
+from .pose import pose_residual, region_residual
 from .rng import uniform
 
 # A row whose step cut its cost by less than this factor is slow: its priority grows by
@@ -38,9 +39,15 @@ def _evaluate(links, prismatic, target, cfg, q, tips, jac, err, scal, r, scratch
 
 @njit(**JIT)
 def _score(target, cfg, tips, err, scal, r):
-    """Residual, cost and solved flag of row r from its tip."""
-    cost, position, angle = pose_residual(target, tips[r], cfg[C_ROT_SCALE],
-                                          cfg[C_POSITION_ONLY] > 0.0, err[r])
+    """Residual, cost and solved flag of row r from its tip (with cfg[C_REGION], the
+    distance outside the region: :func:`.pose.region_residual`)."""
+    if cfg[C_REGION] > 0.0:
+        cost, position, angle = region_residual(target, tips[r], cfg, cfg[C_ROT_SCALE],
+                                                cfg[C_POSITION_ONLY] > 0.0, err[r],
+                                                np.empty((2, 3, 3)))
+    else:
+        cost, position, angle = pose_residual(target, tips[r], cfg[C_ROT_SCALE],
+                                              cfg[C_POSITION_ONLY] > 0.0, err[r])
     scal[r, S_COST], scal[r, S_POSITION], scal[r, S_ANGLE] = cost, position, angle
     ok = position <= cfg[C_POS_TOL] and (cfg[C_POSITION_ONLY] > 0.0 or angle <= cfg[C_ORI_TOL])
     scal[r, S_SOLVED] = 1.0 if ok else 0.0
@@ -76,9 +83,11 @@ def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, 
     J^T e keeps still (its column goes: an active set). The step is accepted if it lowers the
     cost (damping x DAMPING_DOWN), else the row stays and damps harder (x DAMPING_UP); with
     cfg[C_RESTART] a row whose damping passes RESTART_DAMPING restarts from random joints
-    (TRAC-IK's random restarts).
-    w: scratch (candidate q, tip, jac, err, scal rows at index 0; a, y, step, jw; the chain's)."""
-    wq, wtip, wjac, werr, wscal, a, y, step, jw, scratch = w
+    (TRAC-IK's random restarts). With cfg[C_REGION] the step is on the residual outside the
+    region, the weighted Jacobian's rows projected to match (jw only: jac stays the tool's).
+    w: scratch (candidate q, tip, jac, err, scal rows at index 0; a, y, step, jw; the chain's;
+    the region's projections)."""
+    wq, wtip, wjac, werr, wscal, a, y, step, jw, scratch, proj = w
     n = q.shape[1]
     m = 3 if cfg[C_POSITION_ONLY] > 0.0 else 6
     lower, upper = limits[0], limits[1]
@@ -87,6 +96,14 @@ def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, 
         scale = 1.0 if i < 3 else rot
         for j in range(n):
             jw[i, j] = jac[r, i, j] * scale
+    if cfg[C_REGION] > 0.0:
+        region_residual(target, tips[r], cfg, rot, m == 3, y, proj)
+        for j in range(n):
+            for block in range(m // 3):
+                a0, a1, a2 = jw[3 * block, j], jw[3 * block + 1, j], jw[3 * block + 2, j]
+                for i in range(3):
+                    jw[3 * block + i, j] = (proj[block, i, 0] * a0 + proj[block, i, 1] * a1
+                                            + proj[block, i, 2] * a2)
     for j in range(n):
         qj = q[r, j]
         if qj <= lower[j] or qj >= upper[j]:
@@ -146,7 +163,7 @@ def lm_workspace(n):
     """Scratch of the LM step (see _lm_iterate), allocated once per kernel call."""
     return (np.empty((1, n)), np.empty((1, 3, 4)), np.empty((1, 6, n)), np.empty((1, 6)),
             np.empty((1, S_SIZE)), np.empty((6, 6)), np.empty(6), np.empty(n), np.empty((6, n)),
-            chain_scratch(n))
+            chain_scratch(n), np.empty((2, 3, 3)))
 
 
 @njit(**JIT)

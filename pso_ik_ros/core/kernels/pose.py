@@ -8,7 +8,8 @@ import numpy as np
 from numba import njit
 
 from .chain import LANES
-from .layout import CONV_PAPER, JIT, OBJ_INVARIANT, OBJ_MATRIX, OBJ_QUATERNION, TRUE_B
+from .layout import (C_BOX, C_CONE, C_REGION, C_ROT_BOUND, CONV_PAPER, JIT, OBJ_INVARIANT,
+    OBJ_MATRIX, OBJ_QUATERNION, REGION_CONE, TRUE_B)
 
 # ------------------------------------------------------------------------------- residuals
 
@@ -40,6 +41,146 @@ def pose_residual(target, tip, rot_scale, position_only, err):
     scale = rot_scale * (angle / sine if sine > 1e-12 else 1.0)
     err[3], err[4], err[5] = v0 * scale, v1 * scale, v2 * scale
     return pos2 + err[3] * err[3] + err[4] * err[4] + err[5] * err[5], math.sqrt(pos2), angle
+
+
+@njit(**JIT)
+def rotation_vector(m):
+    """The rotation vector (x, y, z) [rad] of the rotation matrix m (3+, 3+) and its angle
+    [rad], exact from 0 to pi (past 90 degrees the axis comes from the symmetric part)."""
+    v0 = 0.5 * (m[2, 1] - m[1, 2])
+    v1 = 0.5 * (m[0, 2] - m[2, 0])
+    v2 = 0.5 * (m[1, 0] - m[0, 1])
+    sine = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    cosine = 0.5 * (m[0, 0] + m[1, 1] + m[2, 2] - 1.0)
+    angle = math.atan2(sine, cosine)
+    if cosine > 0.0:
+        scale = angle / sine if sine > 1e-12 else 1.0
+        return v0 * scale, v1 * scale, v2 * scale, angle
+    # symmetric part = cos I + (1 - cos) a a^T: the axis a from its largest diagonal's column
+    k = 0
+    for i in range(1, 3):
+        if m[i, i] > m[k, k]:
+            k = i
+    a = np.empty(3)
+    for i in range(3):
+        a[i] = 0.5 * (m[i, k] + m[k, i]) - (cosine if i == k else 0.0)
+    norm = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+    if a[0] * v0 + a[1] * v1 + a[2] * v2 < 0.0:
+        norm = -norm
+    return a[0] * angle / norm, a[1] * angle / norm, a[2] * angle / norm, angle
+
+
+@njit(**JIT)
+def _outside(value, half_width):
+    """(the part of ``value`` beyond +-half_width, 1.0 if the row stays in the step: outside,
+    or a zero half-width; else 0.0). Continuous at the boundary."""
+    excess = abs(value) - half_width
+    if excess > 0.0:
+        return (excess if value > 0.0 else -excess), 1.0
+    return 0.0, (1.0 if half_width == 0.0 else 0.0)
+
+
+@njit(**JIT)
+def region_residual(target, tip, cfg, rot_scale, position_only, err, proj):
+    """The weighted residual of tip (3+, 4) outside the region cfg[C_REGION] about target
+    (4, 4), into err (6,), base frame as :func:`pose_residual`'s: zero inside, continuous at
+    the boundary. Position: e = R_d^T (p_d - p) per target axis, minus the half-width
+    cfg[C_BOX + i] toward 0 (sign(e) max(|e| - h, 0)); err = R_d of that. Orientation:
+    REGION_BOUNDS: the rotation vector phi of R_d^T R (target frame) per component, minus
+    cfg[C_ROT_BOUND + i] the same way, err = -rot_scale R_d of it; REGION_CONE: the angle
+    between the z axes beyond cfg[C_CONE], about u = z_tool x z_target (rot_scale times).
+    proj (2, 3, 3): the matrices that turn the Jacobian's linear and angular rows into this
+    residual's (base frame): R_d D R_d^T, D the rows outside (or of zero half-width);
+    R_d D J_l^-1(phi) R_d^T (J_l^-1 the rotation vector's inverse left Jacobian); the cone's
+    u u^T. Returns (cost = |err|^2, distance outside the box [m], outside the orientation
+    bounds [rad])."""
+    d = np.empty(3)
+    for a in range(3):
+        d[a] = target[a, 3] - tip[a, 3]
+    r = np.empty(3)
+    sel = np.empty(3)
+    for i in range(3):
+        e = target[0, i] * d[0] + target[1, i] * d[1] + target[2, i] * d[2]
+        r[i], sel[i] = _outside(e, cfg[C_BOX + i])
+    pos2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
+    for a in range(3):
+        err[a] = target[a, 0] * r[0] + target[a, 1] * r[1] + target[a, 2] * r[2]
+        for b in range(3):
+            proj[0, a, b] = (target[a, 0] * sel[0] * target[b, 0]
+                             + target[a, 1] * sel[1] * target[b, 1]
+                             + target[a, 2] * sel[2] * target[b, 2])
+    if cfg[C_REGION] == REGION_CONE:
+        z0, z1, z2 = tip[0, 2], tip[1, 2], tip[2, 2]
+        c0 = z1 * target[2, 2] - z2 * target[1, 2]
+        c1 = z2 * target[0, 2] - z0 * target[2, 2]
+        c2 = z0 * target[1, 2] - z1 * target[0, 2]
+        sine = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+        beta = math.atan2(sine, z0 * target[0, 2] + z1 * target[1, 2] + z2 * target[2, 2])
+        angle = max(beta - cfg[C_CONE], 0.0)
+        if sine > 1e-12:
+            u0, u1, u2 = c0 / sine, c1 / sine, c2 / sine
+        else:                   # the z axes (anti)parallel: any axis across the target's z
+            u0, u1, u2 = target[0, 0], target[1, 0], target[2, 0]
+        on = 1.0 if angle > 0.0 else 0.0
+        u = (u0, u1, u2)
+        for a in range(3):
+            err[3 + a] = rot_scale * angle * u[a]
+            for b in range(3):
+                proj[1, a, b] = on * u[a] * u[b]
+    else:
+        m = np.empty((3, 3))           # R_d^T R
+        for a in range(3):
+            for b in range(3):
+                m[a, b] = (target[0, a] * tip[0, b] + target[1, a] * tip[1, b]
+                           + target[2, a] * tip[2, b])
+        phi0, phi1, phi2, theta = rotation_vector(m)
+        phi = (phi0, phi1, phi2)
+        for i in range(3):
+            r[i], sel[i] = _outside(phi[i], cfg[C_ROT_BOUND + i])
+        angle = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+        for a in range(3):
+            err[3 + a] = -rot_scale * (target[a, 0] * r[0] + target[a, 1] * r[1]
+                                       + target[a, 2] * r[2])
+        # J_l^-1(phi) = I - [phi]/2 + c [phi]^2, [phi]^2 = phi phi^T - theta^2 I
+        if theta < 1e-4:
+            c = 1.0 / 12.0
+        else:
+            c = (1.0 / (theta * theta) - (1.0 + math.cos(theta))
+                 / (2.0 * theta * max(math.sin(theta), 1e-3)))
+        for a in range(3):              # m = D J_l^-1 (target frame), row a selected
+            for b in range(3):
+                jl = c * phi[a] * phi[b] + ((1.0 - c * theta * theta) if a == b else 0.0)
+                skew = 0.0
+                if (a + 1) % 3 == b:
+                    skew = -phi[3 - a - b]
+                elif (b + 1) % 3 == a:
+                    skew = phi[3 - a - b]
+                m[a, b] = sel[a] * (jl - 0.5 * skew)
+        for a in range(3):              # R_d m R_d^T
+            for b in range(3):
+                s = 0.0
+                for i in range(3):
+                    for j in range(3):
+                        s += target[a, i] * m[i, j] * target[b, j]
+                proj[1, a, b] = s
+    if position_only:
+        err[3] = err[4] = err[5] = 0.0
+        return pos2, math.sqrt(pos2), angle
+    return (pos2 + err[3] * err[3] + err[4] * err[4] + err[5] * err[5], math.sqrt(pos2),
+            angle)
+
+
+@njit(**JIT)
+def region_jacobian(target, tip, cfg, jac, m, n, err, proj, out):
+    """The first m rows of the Jacobian jac (6, n) projected as :func:`region_residual`'s
+    residual (its proj) at tip (3+, 4), into out (6, n); err (6,), proj (2, 3, 3): scratch."""
+    region_residual(target, tip, cfg, 1.0, m == 3, err, proj)
+    for j in range(n):
+        for block in range(m // 3):
+            a0, a1, a2 = jac[3 * block, j], jac[3 * block + 1, j], jac[3 * block + 2, j]
+            for i in range(3):
+                out[3 * block + i, j] = (proj[block, i, 0] * a0 + proj[block, i, 1] * a1
+                                         + proj[block, i, 2] * a2)
 
 
 @njit(**JIT)
