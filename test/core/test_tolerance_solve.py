@@ -1,0 +1,302 @@
+"""Solving into a PoseTolerance (issue 23): the kernels' residual is the distance outside the
+region, and every answer is judged by this file's own DH product and its own outside-distance
+(numpy, brute force), at the solver's tolerance (1e-6 m, 1e-5 rad)."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from pso_ik_ros.core import EXACT, IkSolver, PoseTolerance, PsoParams, load_robot
+from pso_ik_ros.core import kernels
+from pso_ik_ros.core.local import set_region
+
+POS_TOL, ORI_TOL = 1e-6, 1e-5
+
+
+@pytest.fixture(scope="module", params=["sia20d", "sda20d"])
+def robot(request):
+    return load_robot(request.param)
+
+
+# ------------------------------------------------------------------ the test's own geometry
+
+def own_fk(robot, q):
+    """The product of the DH matrices (eq. 3), written out here."""
+    pose = np.eye(4)
+    for i in range(robot.dof):
+        theta = q[i] + robot.theta_offset[i]
+        ct, st = math.cos(theta), math.sin(theta)
+        ca, sa = math.cos(robot.alpha[i]), math.sin(robot.alpha[i])
+        pose = pose @ np.array([[ct, -ca * st, sa * st, robot.a[i] * ct],
+                                [st, ca * ct, -sa * ct, robot.a[i] * st],
+                                [0.0, sa, ca, robot.d[i]], [0.0, 0.0, 0.0, 1.0]])
+    return pose if robot.tool is None else pose @ robot.tool
+
+
+def rot(axis, angle):
+    """Rodrigues' rotation about a unit axis [rad]."""
+    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+
+
+def own_rotvec(m):
+    """The rotation vector of m by its eigenvector of eigenvalue 1 (the axis), the angle from
+    the trace and the skew part's norm, the sign from the skew part."""
+    skew = np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])
+    angle = math.atan2(np.linalg.norm(skew) / 2, (np.trace(m) - 1) / 2)
+    values, vectors = np.linalg.eig(m)
+    axis = np.real(vectors[:, np.argmin(np.abs(values - 1))])
+    if axis @ skew < 0:
+        axis = -axis
+    return axis / np.linalg.norm(axis) * angle
+
+
+def own_outside(tol: PoseTolerance, target, pose):
+    """(distance outside the box [m], outside the rotation bounds or the cone [rad])."""
+    rd = target[:3, :3]
+    e = rd.T @ (target[:3, 3] - pose[:3, 3])
+    position = np.linalg.norm(np.maximum(np.abs(e) - np.array(tol.position), 0.0))
+    if tol.cone > 0:
+        z = np.clip(pose[:3, 2] @ rd[:, 2], -1.0, 1.0)
+        return position, max(math.acos(z) - tol.cone, 0.0)
+    phi = own_rotvec(rd.T @ pose[:3, :3])
+    return position, np.linalg.norm(np.maximum(np.abs(phi) - np.array(tol.rotation), 0.0))
+
+
+def assert_inside(robot, tol, target, result):
+    """The answer succeeded, inside the limits and the region by this file's FK, and its pose
+    is that FK."""
+    assert result.success, result.reason
+    assert np.all(result.q >= robot.lower - 1e-12) and np.all(result.q <= robot.upper + 1e-12)
+    pose = own_fk(robot, result.q)
+    position, angle = own_outside(tol, target, pose)
+    assert position <= POS_TOL and angle <= ORI_TOL, (position, angle)
+    np.testing.assert_allclose(result.pose, pose, atol=1e-12)
+
+
+def kernel_residual(tol, target, pose, rot_scale=1.0):
+    cfg = np.zeros(kernels.C_SIZE)
+    set_region(cfg, tol)
+    err, proj = np.empty(6), np.empty((2, 3, 3))
+    cost, position, angle = kernels.region_residual(
+        np.ascontiguousarray(target), np.ascontiguousarray(pose[:3]), cfg, rot_scale,
+        np.bool_(False), err, proj)
+    return cost, position, angle, err, proj
+
+
+def random_pose(rng):
+    pose = np.eye(4)
+    pose[:3, :3] = rot(rng.normal(size=3), rng.uniform(0, math.pi))
+    pose[:3, 3] = rng.uniform(-1, 1, 3)
+    return pose
+
+
+# ------------------------------------------------------------------ the residual kernel
+
+REGIONS = [PoseTolerance(position=(0.01, 0.02, 0.0), rotation=(0.05, 0.1, 0.2)),
+           PoseTolerance(position=(0.0, math.inf, 0.03), rotation=(0.0, 0.0, math.pi)),
+           PoseTolerance(position=(0.02, 0.02, 0.02), cone=0.3),
+           PoseTolerance(position=(0.0, 0.0, 0.0), cone=0.05)]
+
+
+@pytest.mark.parametrize("tol", REGIONS, ids=range(len(REGIONS)))
+def test_the_kernels_distance_is_the_brute_force_one(tol):
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        target = random_pose(rng)
+        pose = target.copy()
+        pose[:3, :3] = target[:3, :3] @ rot(rng.normal(size=3), rng.uniform(0, 1.0))
+        pose[:3, 3] += target[:3, :3] @ rng.uniform(-0.05, 0.05, 3)
+        cost, position, angle, err, _ = kernel_residual(tol, target, pose, rot_scale=0.5)
+        want = own_outside(tol, target, pose)
+        assert position == pytest.approx(want[0], abs=1e-12)
+        assert angle == pytest.approx(want[1], abs=1e-9)
+        assert cost == pytest.approx(err @ err)
+        # the position rows: R_d times the signed per-axis excess
+        e = target[:3, :3].T @ (target[:3, 3] - pose[:3, 3])
+        excess = np.sign(e) * np.maximum(np.abs(e) - np.array(tol.position), 0.0)
+        np.testing.assert_allclose(err[:3], target[:3, :3] @ excess, atol=1e-12)
+        assert np.linalg.norm(err[3:]) == pytest.approx(0.5 * want[1], abs=1e-9)
+
+
+def test_the_distance_is_continuous_across_the_boundary():
+    """On the boundary it is 0; just across by d, it is d (not the whole error, as TRAC-IK's
+    zeroing would give): box faces, a rotation bound and the cone's rim."""
+    rng = np.random.default_rng(4)
+    target = random_pose(rng)
+    box = PoseTolerance(position=(0.01, 0.02, 0.03), rotation=(0.0, 0.0, 0.4))
+    cone = PoseTolerance(position=(0.01, 0.02, 0.03), cone=0.25)
+    for d in (0.0, 1e-9, 1e-6, 1e-3):
+        for axis in range(3):
+            pose = target.copy()
+            pose[:3, 3] -= target[:3, axis] * (box.position[axis] + d)   # e = +(h + d)
+            _, position, angle, _, _ = kernel_residual(box, target, pose)
+            assert position == pytest.approx(d, abs=1e-12) and angle == 0.0
+        spun = target.copy()
+        spun[:3, :3] = target[:3, :3] @ rot([0, 0, 1], 0.4 + d)
+        _, position, angle, _, _ = kernel_residual(box, target, spun)
+        assert position == 0.0 and angle == pytest.approx(d, abs=1e-9)
+        tilted = target.copy()
+        tilted[:3, :3] = target[:3, :3] @ rot([1, 1, 0], 0.25 + d) @ rot([0, 0, 1], 2.0)
+        _, _, angle, _, _ = kernel_residual(cone, target, tilted)
+        assert angle == pytest.approx(d, abs=1e-9)
+
+
+def test_the_projection_is_the_residuals_jacobian(robot):
+    """Outside every bound, the residual's change under a joint change dq is -proj J dq (box
+    and rotation bounds, by finite differences of this file's FK); for the cone its part
+    along the axis u."""
+    rng = np.random.default_rng(5)
+    box = PoseTolerance(position=(0.001, 0.002, 0.003), rotation=(0.01, 0.02, 0.03))
+    cone = PoseTolerance(position=(0.001, 0.002, 0.003), cone=0.05)
+    for _ in range(5):
+        q = rng.uniform(robot.lower, robot.upper) * 0.8
+        target = own_fk(robot, q)
+        target[:3, :3] = target[:3, :3] @ rot(rng.normal(size=3), 0.6)
+        target[:3, 3] += rng.normal(size=3) * 0.05
+        jac = robot.jacobian(q)
+        for tol in (box, cone):
+            _, _, _, err, proj = kernel_residual(tol, target, own_fk(robot, q))
+            h = 1e-7
+            for j in range(robot.dof):
+                dq = np.zeros(robot.dof)
+                dq[j] = h
+                _, _, _, moved, _ = kernel_residual(tol, target, own_fk(robot, q + dq))
+                fd = (moved - err) / h
+                np.testing.assert_allclose(fd[:3], -proj[0] @ jac[:3, j], atol=1e-5)
+                if tol is box:
+                    np.testing.assert_allclose(fd[3:], -proj[1] @ jac[3:, j], atol=1e-5)
+                else:
+                    u = err[3:] / np.linalg.norm(err[3:])
+                    assert fd[3:] @ u == pytest.approx(-(proj[1] @ jac[3:, j]) @ u, abs=1e-5)
+
+
+# ------------------------------------------------------------------ solving into a region
+
+def test_zero_tolerance_is_bit_identical_to_none(robot):
+    rng = np.random.default_rng(6)
+    targets = [own_fk(robot, rng.uniform(robot.lower, robot.upper)) for _ in range(8)]
+    plain, zero, explicit = (IkSolver(robot, rng=11) for _ in range(3))
+    for target in targets:
+        a = plain.solve(target)
+        b = zero.solve(target, tolerance=EXACT)
+        c = explicit.solve(target, tolerance=PoseTolerance(position=(0, 0, 0)))
+        assert a.success
+        np.testing.assert_array_equal(a.q, b.q)
+        np.testing.assert_array_equal(a.q, c.q)
+        assert (a.position_error, a.orientation_error) == (b.position_error,
+                                                            b.orientation_error)
+    seed = robot.mid
+    a = plain.solve_many(targets[0], 3, seed, mode="distance", generations=3)
+    b = zero.solve_many(targets[0], 3, seed, mode="distance", generations=3, tolerance=EXACT)
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x.q, y.q)
+
+
+def test_box_and_cone_targets_are_solved(robot):
+    """From q by FK, the target moved inside the region's freedom (shifted within the box, tilted
+    within the cone, spun, turned within the rotation bounds): q proves a solution exists."""
+    rng = np.random.default_rng(7)
+    solver = IkSolver(robot, rng=12)
+    cases = 0
+    for i in range(12):
+        q = rng.uniform(robot.lower, robot.upper)
+        pose = own_fk(robot, q)
+        rd = pose[:3, :3]
+        kind = i % 3
+        if kind == 0:
+            tol = PoseTolerance(position=(0.02, 0.01, 0.03))
+            shift = rng.uniform(-1, 1, 3) * np.array(tol.position)
+            target = pose.copy()
+            target[:3, 3] += rd @ shift                      # e = -shift: inside the box
+        elif kind == 1:
+            tol = PoseTolerance(position=(0.005,) * 3, cone=0.3)
+            target = pose.copy()
+            axis = rng.normal(size=3)
+            axis[2] = 0.0
+            target[:3, :3] = rd @ rot(axis, rng.uniform(0, 0.29)) @ rot([0, 0, 1],
+                                                                       rng.uniform(-3, 3))
+        else:
+            tol = PoseTolerance(position=(0.0, 0.0, 0.01), rotation=(0.1, 0.05, math.pi))
+            phi = rng.uniform(-1, 1, 3) * np.array([0.09, 0.045, 3.0])   # R_d^T R = exp(phi)
+            target = pose.copy()
+            target[:3, :3] = rd @ rot(phi, -np.linalg.norm(phi))
+        assert max(own_outside(tol, target, pose)) < 1e-9           # q is inside the region
+        assert_inside(robot, tol, target, solver.solve(target, tolerance=tol))
+        cases += 1
+    assert cases == 12
+
+
+def test_a_box_reaches_past_the_arm(robot):
+    """A target 5 cm beyond the reach with a 10 cm box along its z: solvable, not refused as
+    out of reach."""
+    q = robot.mid.copy()
+    pose = own_fk(robot, q)
+    target = pose.copy()
+    target[:3, 3] += pose[:3, 2] * 0.06
+    tol = PoseTolerance(position=(0.0, 0.0, 0.1))
+    assert_inside(robot, tol, target, IkSolver(robot, rng=3).solve(target, tolerance=tol))
+
+
+def band_robot(robot, q, band):
+    """The robot with every joint limited to q +- band [rad]: its tool orientation stays
+    within sum |dq| <= dof * band of the orientation at q."""
+    return dataclasses.replace(robot, lower=np.maximum(robot.lower, q - band),
+                               upper=np.minimum(robot.upper, q + band), home=q.copy())
+
+
+def test_a_free_spin_reaches_what_the_fixed_spin_cannot(robot):
+    """Every joint within q +- 0.15 rad: the tool turns by at most 0.15 dof <= 1.2 rad from its
+    orientation at q, so the pose at q spun by 1.5 rad about the tool's z is out of reach
+    (and a strong search agrees), but with the spin free q itself is a solution."""
+    rng = np.random.default_rng(8)
+    q = rng.uniform(robot.lower + 0.2, robot.upper - 0.2)
+    small = band_robot(robot, q, 0.15)
+    target = own_fk(robot, q)
+    target[:3, :3] = target[:3, :3] @ rot([0, 0, 1], 1.5)
+    seed = np.clip(q + rng.uniform(-0.1, 0.1, robot.dof), small.lower, small.upper)
+    free = PoseTolerance.free_spin()
+    result = IkSolver(small, rng=1).solve(target, seed, tolerance=free)
+    assert_inside(small, free, target, result)
+    fixed = IkSolver(small, rng=1, timeout=2.0).solve(target, seed)
+    assert not fixed.success and fixed.reason
+    position, angle = own_outside(EXACT, target, own_fk(small, fixed.q))
+    assert angle > 0.25                                           # 1.5 - 1.2 at least
+    strong = IkSolver(small, PsoParams.preset("default", starts=64), rng=2, timeout=2.0)
+    assert not strong.solve(target).success
+
+
+def test_distance_mode_uses_the_free_spin(robot):
+    """The pose at q spun about the tool's z, seeded at q: with the spin free the distance
+    mode's answer is q itself (cost 0); with it fixed the cost is no lower."""
+    rng = np.random.default_rng(9)
+    q = rng.uniform(robot.lower + 0.3, robot.upper - 0.3)
+    target = own_fk(robot, q)
+    target[:3, :3] = target[:3, :3] @ rot([0, 0, 1], 0.7)
+    free = PoseTolerance.free_spin()
+    spun = IkSolver(robot, rng=4).solve_many(target, 1, q, mode="distance", generations=5,
+                                             tolerance=free)[0]
+    fixed = IkSolver(robot, rng=4).solve_many(target, 1, q, mode="distance", generations=5)[0]
+    assert_inside(robot, free, target, spun)
+    assert fixed.success
+    assert np.linalg.norm(spun.q - q) <= 1e-9
+    assert np.linalg.norm(spun.q - q) <= np.linalg.norm(fixed.q - q)
+    assert np.linalg.norm(fixed.q - q) > 0.1
+
+
+def test_the_paper_preset_refuses_a_tolerance_by_name():
+    robot = load_robot("sia20d")
+    solver = IkSolver(robot, PsoParams.preset("paper"), rng=0)
+    target = own_fk(robot, robot.home)
+    with pytest.raises(ValueError, match="not supported by the swarm of preset 'paper'"):
+        solver.solve(target, tolerance=PoseTolerance.free_spin())
+    with pytest.raises(ValueError, match="PoseTolerance"):
+        solver.solve_many(target, 2, tolerance=PoseTolerance(cone=0.1))
+    assert solver.solve(target, tolerance=EXACT).q.shape == (7,)    # the exact pose still runs
+    with pytest.raises(ValueError, match="tolerance must be a PoseTolerance"):
+        IkSolver(robot, rng=0).solve(target, tolerance=0.01)
