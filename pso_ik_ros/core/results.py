@@ -15,8 +15,9 @@ class IkResult:
     q: joints (n,) [rad], inside the limits; success: both errors within the solver's
     tolerances; position_error [m]; orientation_error [rad], geodesic angle (with a solve's
     ``tolerance``: the distance outside its box [m], outside its rotation bounds or cone
-    [rad]); pose (4, 4): the tool pose reached, FK of q (the spin chosen in a region); cost: the
-    objective's value (paper units: mm + weighted orientation); generations: swarm generations
+    [rad]); pose (4, 4): the tool pose reached, FK of q (the spin chosen in a region; None from
+    the planner); cost: the objective's value against the exact target (paper units: mm +
+    weighted orientation); generations: swarm generations
     run (0 when the seed already met the goal); solve_time [s]; reason: what ended the search;
     mode: the redundancy-resolution mode that chose q (:mod:`.modes`); goal_cost: that mode's
     weighted cost of q, lower is better (``distance``: ||q - seed|| [rad]; ``manipulability``:

@@ -300,3 +300,34 @@ def test_the_paper_preset_refuses_a_tolerance_by_name():
     assert solver.solve(target, tolerance=EXACT).q.shape == (7,)    # the exact pose still runs
     with pytest.raises(ValueError, match="tolerance must be a PoseTolerance"):
         IkSolver(robot, rng=0).solve(target, tolerance=0.01)
+
+
+def test_the_collision_path_keeps_the_region():
+    """A ball on the seed's forearm (the seed q_a is inside the free-spin region of its pose
+    spun about the tool's z, in collision); a clear solution of q_a's own pose exists (found
+    here), and it is inside that region too: the avoiding solver must answer clear and inside
+    the region by this file's FK."""
+    from pso_ik_ros.core.collision import WORLD, Capsule, Element
+    from pso_ik_ros.core.collision_sources import collision_from_params
+    from pso_ik_ros.core.loading import flat_parameters
+    robot = load_robot("sia20d")
+    model = collision_from_params(robot, flat_parameters("sia20d"))
+    q_a = robot.home.copy()
+    q_a[2] = 0.6
+    forearm = dict(model.world_capsules(q_a))["link_u"]
+    ball = Element("ball", WORLD, (Capsule.sphere(0.5 * (forearm.a + forearm.b), 0.05),))
+    world = model.with_obstacles([ball])
+    assert world.clearance(q_a[None])[0][0] < 0
+    others = IkSolver(robot, rng=2).solve_many(own_fk(robot, q_a), 8, seed=q_a, timeout=0.5,
+                                               avoid_collisions=False)
+    assert any(r.success and world.clearance(r.q[None])[0][0] >= 0.02 for r in others)
+    target = own_fk(robot, q_a)
+    target[:3, :3] = target[:3, :3] @ rot([0, 0, 1], 0.8)
+    free = PoseTolerance.free_spin()
+    solver = IkSolver(robot, rng=2, timeout=0.5, collision=world, collision_margin=0.01)
+    for seed in (q_a, None):
+        result = solver.solve(target, seed=seed, tolerance=free)
+        assert_inside(robot, free, target, result)
+        assert world.clearance(result.q[None])[0][0] >= 0.01
+    through = solver.solve(target, seed=q_a, tolerance=free, avoid_collisions=False)
+    np.testing.assert_array_equal(through.q, q_a)        # the seed is inside the region
