@@ -190,6 +190,10 @@ def test_zero_tolerance_is_bit_identical_to_none(robot):
         np.testing.assert_array_equal(a.q, c.q)
         assert (a.position_error, a.orientation_error) == (b.position_error,
                                                             b.orientation_error)
+        # the exact path's own arithmetic: |p_d - p| summed as the kernels always did, to the
+        # bit (the region path rounds R_d R_d^T (p_d - p) and differs in the last bits)
+        d = target[:3, 3] - b.pose[:3, 3]
+        assert b.position_error == math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
     seed = robot.mid
     a = plain.solve_many(targets[0], 3, seed, mode="distance", generations=3)
     b = zero.solve_many(targets[0], 3, seed, mode="distance", generations=3, tolerance=EXACT)
