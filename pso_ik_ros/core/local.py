@@ -172,21 +172,22 @@ class BatchOutcome:
 
 def solve_batch(robot, target: np.ndarray, q0: np.ndarray, params: LocalParams,
                 tolerances: Tolerances, *, rng: np.ndarray | None = None,
-                deadline: float | None = None, clock=None, every_row: bool = False
-                ) -> BatchOutcome:
+                deadline: float | None = None, clock=None, every_row: bool = False,
+                region: PoseTolerance = EXACT) -> BatchOutcome:
     """Levenberg-Marquardt on k starts q0 (k, n) [rad] (compiled: :func:`.kernels.lm_run`).
     Each row keeps its own damping; a row whose step made it worse stays and damps harder. With
     ``rng`` (a (1,) uint64 generator state), a row that stalls restarts from random joints.
     Rows step best-first and the first row inside ``tolerances`` ends it, unless
     ``every_row``: the rows are separate problems (branches of a path), each stepped until it
     is inside tolerance, and ``solved`` says which are. Each row takes ``max_iterations`` steps
-    at most; ``deadline`` (``clock()`` seconds) ends it earlier."""
+    at most; ``deadline`` (``clock()`` seconds) ends it earlier. ``region``: the goal region
+    about the target (:func:`set_region`)."""
     q0 = np.array(q0, dtype=float, ndmin=2)
     k, n = q0.shape
     rows = Rows(k, n)
     np.clip(q0, robot.lower, robot.upper, out=rows.q)
     target = np.ascontiguousarray(target, dtype=float)
-    cfg = lm_config(params, tolerances, restart=rng is not None)
+    cfg = lm_config(params, tolerances, restart=rng is not None, region=region)
     rows.init(robot, target, cfg, 0, k)
     answer = rows.run(robot, target, cfg, rng, k, kernels.EVERY if every_row else kernels.FIRST,
                       deadline, clock)

@@ -335,3 +335,31 @@ def test_the_collision_path_keeps_the_region():
         assert world.clearance(result.q[None])[0][0] >= 0.01
     through = solver.solve(target, seed=q_a, tolerance=free, avoid_collisions=False)
     np.testing.assert_array_equal(through.q, q_a)        # the seed is inside the region
+
+
+@pytest.mark.parametrize("tol", [PoseTolerance(rotation=(math.pi,) * 3),
+                                 PoseTolerance(position=(0.0, 0.0, 0.05),
+                                               rotation=(math.pi,) * 3)],
+                         ids=["position-only", "box"])
+def test_the_lm_step_uses_the_freedom_on_a_three_joint_arm(tol):
+    """Three joints, the orientation free: only the projected Jacobian (two or three rows) can
+    be solved by a step; the full six rows would hold the free orientation still and crawl.
+    From 0.1 rad off a known solution, every start must reach the region in 12 steps."""
+    from pso_ik_ros.core import Tolerances
+    from pso_ik_ros.core.local import LocalParams, solve_batch
+    from pso_ik_ros.core.robot import DHRobot
+    sia = load_robot("sia20d")
+    arm = DHRobot(name="arm3", joint_names=sia.joint_names[:3], lower=sia.lower[:3],
+                  upper=sia.upper[:3], max_velocity=sia.max_velocity[:3], home=sia.home[:3],
+                  d=np.array([0.3, 0.0, 0.0]), a=np.array([0.0, 0.4, 0.3]),
+                  alpha=np.array([math.pi / 2, 0.0, 0.0]), theta_offset=np.zeros(3))
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        q = rng.uniform(-1.5, 1.5, 3)
+        target = own_fk(arm, q)
+        start = np.clip(q + rng.normal(0.0, 0.1, 3), arm.lower, arm.upper)
+        out = solve_batch(arm, target, start[None], LocalParams(max_iterations=12),
+                          Tolerances(), region=tol)
+        assert out.success
+        position, _ = own_outside(tol, target, own_fk(arm, out.q))
+        assert position <= POS_TOL
