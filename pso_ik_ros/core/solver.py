@@ -87,7 +87,8 @@ class IkSolver:
         objective = "position" if tolerances.position_only else p.objective
         weight = p.matrix_weight if p.objective == "matrix" else p.quaternion_weight
         self._objective = (*kernel_objective(objective, p.quaternion_conversion), weight)
-        self._region = EXACT            # the solve's PoseTolerance, in the cfgs (_use_region)
+        self._region = EXACT            # the solve's region, in the cfgs (_use_region); EXACT
+        # is the one object for every exact region, so `is EXACT` tests it (fast, every solve)
 
     def _use_region(self, tolerance: PoseTolerance | None) -> PoseTolerance:
         """Write a solve's region (None: EXACT) into the kernels' settings; returns the one
@@ -95,6 +96,7 @@ class IkSolver:
         region = EXACT if tolerance is None else tolerance
         if not isinstance(region, PoseTolerance):
             raise ValueError(f"tolerance must be a PoseTolerance or None, got {tolerance!r}")
+        region = EXACT if region.exact else region
         if not region.exact and self.params.starts == 0:
             name = "'paper'" if self.params == PsoParams.preset("paper") else "(starts = 0)"
             raise ValueError(f"a PoseTolerance is not supported by the swarm of preset {name} "
@@ -150,7 +152,7 @@ class IkSolver:
         search ranges over its freedom. ValueError naming a bad target, seed or mode."""
         if mode == "speed" or not Goals.of(mode).searches:    # the common case, at once
             model = self.collision_checks(avoid_collisions)
-            if tolerance is None and self._region.exact:
+            if tolerance is None and self._region is EXACT:
                 return self._speed(target, seed, timeout, model)
             before = self._use_region(tolerance)
             try:
@@ -181,6 +183,9 @@ class IkSolver:
         When no solution is found, the one best result (``success`` false) comes back.
         ``avoid_collisions``: every solution keeps the margin (with the solver's model).
         ``tolerance``: every solution inside that region (see :meth:`solve`)."""
+        if tolerance is None and self._region is EXACT:
+            return self._solve_many(target, count, seed, timeout, distinct, mode, generations,
+                                    avoid_collisions)
         before = self._use_region(tolerance)
         try:
             return self._solve_many(target, count, seed, timeout, distinct, mode, generations,
@@ -365,7 +370,7 @@ class IkSolver:
             return deadline is not None and time.perf_counter() > deadline
 
         memetic = self._memetic_cfg if params.memetic_every else None
-        if not self._region.exact:      # the swarm has no region: the batch's best answers
+        if self._region is not EXACT:   # the swarm has no region: the batch's best answers
             return dataclasses.replace(best, reason=f"{best.reason}; not reached: the swarm "
                                        f"fallback has no PoseTolerance yet")
         for attempt in range(1 + params.restarts):
@@ -418,7 +423,7 @@ class IkSolver:
                                  f"joints")
         k, cfg, rows, out = self._batch
         middle = self._batch_middle
-        if not self._region.exact:      # the box reaches farther by its half-widths
+        if self._region is not EXACT:   # the box reaches farther by its half-widths
             middle = (middle[0] + float(np.linalg.norm(self._region.position)), *middle[1:])
         kernels.solve_first(*self._batch_head, target, seed if seeded else self._no_seed, seeded,
                             *middle, k, self._batch_cap if deadline is None
@@ -472,7 +477,7 @@ class IkSolver:
     def _result(self, target, q, generations, start, reason, model=None) -> IkResult:
         """The IkResult of joints q (with its clearance when a collision model is given)."""
         pose = self.robot.fk(q)
-        position, angle = (pose_errors(target, pose) if self._region.exact
+        position, angle = (pose_errors(target, pose) if self._region is EXACT
                            else region_errors(target, pose, self._region))
         success = self.tolerances.met(position, angle)
         clearance = math.inf
