@@ -482,7 +482,8 @@ def _plan(robot, tolerances: Tolerances, targets, q, poses, tried, started, reas
     elapsed = time.perf_counter() - started
     results = tuple(IkResult(q=q[i], success=bool(ok[i]), position_error=float(position[i]),
                              orientation_error=float(angle[i]), cost=float("nan"), generations=0,
-                             solve_time=elapsed, reason="planned") for i in range(solved))
+                             solve_time=elapsed, reason="planned", robot=robot)
+                    for i in range(solved))
     steps = np.max(np.abs(np.diff(q, axis=0)), axis=1) if solved > 1 else np.zeros(0)
     length = float(np.linalg.norm(np.diff(q, axis=0), axis=1).sum()) if solved > 1 else 0.0
     return PathPlan(results=results, poses=poses, fraction=solved / poses if poses else 0.0,

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
@@ -15,9 +15,10 @@ class IkResult:
     q: joints (n,) [rad], inside the limits; success: both errors within the solver's
     tolerances; position_error [m]; orientation_error [rad], geodesic angle (with a solve's
     ``tolerance``: the distance outside its box [m], outside its rotation bounds or cone
-    [rad]); pose (4, 4): the tool pose reached, FK of q (the spin chosen in a region; None from
-    the planner); cost: the objective's value against the exact target (paper units: mm +
-    weighted orientation); generations: swarm generations
+    [rad]); pose (4, 4): the tool pose reached, FK of q (the spin chosen in a region), computed
+    on access from ``robot``, the robot of q (kept by reference: a solve does not pay for the
+    pose; None, and pose None, when built without one); cost: the objective's value against
+    the exact target (paper units: mm + weighted orientation); generations: swarm generations
     run (0 when the seed already met the goal); solve_time [s]; reason: what ended the search;
     mode: the redundancy-resolution mode that chose q (:mod:`.modes`); goal_cost: that mode's
     weighted cost of q, lower is better (``distance``: ||q - seed|| [rad]; ``manipulability``:
@@ -38,7 +39,12 @@ class IkResult:
     mode: str = "speed"
     goal_cost: float = 0.0
     clearance: float = math.inf
-    pose: np.ndarray | None = None
+    robot: object = field(default=None, repr=False, compare=False)
+
+    @property
+    def pose(self) -> np.ndarray | None:
+        """The tool pose (4, 4) [m] of q: FK by :attr:`robot` (None without one)."""
+        return None if self.robot is None else self.robot.fk(self.q)
 
 
 def path_joint_steps(results: Sequence[IkResult]) -> np.ndarray:

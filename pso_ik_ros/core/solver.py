@@ -152,13 +152,15 @@ class IkSolver:
         search ranges over its freedom. ValueError naming a bad target, seed or mode."""
         if mode == "speed" or not Goals.of(mode).searches:    # the common case, at once
             model = self.collision_checks(avoid_collisions)
-            if tolerance is None and self._region is EXACT:
-                return self._speed(target, seed, timeout, model)
-            before = self._use_region(tolerance)
-            try:
-                return self._speed(target, seed, timeout, model)
-            finally:
-                self._use_region(before)
+            if tolerance is not None or self._region is not EXACT:
+                before = self._use_region(tolerance)
+                try:
+                    return self._speed(target, seed, timeout, model)
+                finally:
+                    self._use_region(before)
+            if model is None:                                 # _speed, one call fewer
+                return self._solve(target, seed, timeout)
+            return self._clear_first(target, seed, timeout, model, time.perf_counter())
         return self.solve_many(target, 1, seed, timeout, distinct=0.0, mode=mode,
                                avoid_collisions=avoid_collisions, tolerance=tolerance)[0]
 
@@ -456,7 +458,7 @@ class IkSolver:
         return IkResult(q=rows.q[i].copy(), success=success, position_error=position,
                         orientation_error=angle, cost=cost, generations=0,
                         solve_time=time.perf_counter() - start, reason=reason,
-                        pose=rows.tip(i)), success
+                        robot=self.robot), success
 
     def starts(self, target: np.ndarray, count: int) -> np.ndarray:
         """``count`` cold starts (count, n) [rad] for ``target`` (4, 4): the library's nearest
@@ -487,7 +489,7 @@ class IkSolver:
         return IkResult(q=q, success=success, position_error=float(position),
                         orientation_error=float(angle), cost=self._cost(target, pose),
                         generations=generations, solve_time=time.perf_counter() - start,
-                        reason=reason, clearance=clearance, pose=pose)
+                        reason=reason, clearance=clearance, robot=self.robot)
 
 
 # rounds of restarting the first batch's colliding rows before the penalised swarm takes over
