@@ -2,7 +2,6 @@
 refused by the core's checks under the request's field names; over real DDS, every bad one
 refused by name with the node still serving, and all zeros the same answer as no tolerance.
 Paths with a tolerance: test_planning_node.py."""
-import inspect
 import math
 
 import numpy as np
@@ -10,7 +9,7 @@ import pytest
 
 from pso_ik_interfaces.msg import PoseTolerance as PoseToleranceMsg
 from pso_ik_ros.conversions import matrix_to_pose, pose_tolerance_from_msg
-from pso_ik_ros.core import IkSolver, pose_errors
+from pso_ik_ros.core import pose_errors
 from pso_ik_ros.core.pose_tolerance import EXACT, PoseTolerance
 from pso_ik_ros.path_pipeline import check_path_tolerance
 from pso_ik_ros.serving import SolveRequest
@@ -97,8 +96,6 @@ def test_an_explicit_zero_tolerance_answers_as_a_request_without_one(sia):
     assert zeros.message == without.message
 
 
-@pytest.mark.skipif("tolerance" not in inspect.signature(IkSolver.solve).parameters,
-                    reason="IkSolver.solve has no tolerance= yet (issue 23's solver step)")
 def test_a_free_spin_tolerance_is_solved_within_its_region(sia):
     """A target spun 1 rad about its z axis from a pose the seed reaches: free spin about z;
     the answer, judged by our FK, reaches the position and the tool's z axis."""
