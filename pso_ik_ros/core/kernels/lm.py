@@ -11,7 +11,7 @@ from .layout import (BUDGET_USED, C_DAMPING, C_MAX_ITER, C_MAX_STEP, C_ORI_TOL, 
     S_ANGLE, S_COST, S_DAMPING, S_ITERATIONS, S_POSITION, S_PRIORITY, S_SIZE, S_SLOW, S_SOLVED,
     ZERO_I64)
 from .linalg import cholesky_solve, damped_gram
-from .pose import pose_residual, region_residual
+from .pose import pose_residual, project_rows, region_residual
 from .rng import uniform
 
 # A row whose step cut its cost by less than this factor is slow: its priority grows by
@@ -98,12 +98,7 @@ def _lm_iterate(links, prismatic, limits, target, cfg, q, tips, jac, err, scal, 
             jw[i, j] = jac[r, i, j] * scale
     if cfg[C_REGION] > 0.0:
         region_residual(target, tips[r], cfg, rot, m == 3, y, proj)
-        for j in range(n):
-            for block in range(m // 3):
-                a0, a1, a2 = jw[3 * block, j], jw[3 * block + 1, j], jw[3 * block + 2, j]
-                for i in range(3):
-                    jw[3 * block + i, j] = (proj[block, i, 0] * a0 + proj[block, i, 1] * a1
-                                            + proj[block, i, 2] * a2)
+        project_rows(proj, jw, m, n, jw)
     for j in range(n):
         qj = q[r, j]
         if qj <= lower[j] or qj >= upper[j]:

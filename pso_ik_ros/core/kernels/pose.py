@@ -175,9 +175,16 @@ def region_jacobian(target, tip, cfg, jac, m, n, err, proj, out):
     """The first m rows of the Jacobian jac (6, n) projected as :func:`region_residual`'s
     residual (its proj) at tip (3+, 4), into out (6, n); err (6,), proj (2, 3, 3): scratch."""
     region_residual(target, tip, cfg, 1.0, m == 3, err, proj)
+    project_rows(proj, jac, m, n, out)
+
+
+@njit(**JIT)
+def project_rows(proj, rows, m, n, out):
+    """Each block of three of the first m rows of rows (6, n) times its 3 x 3 projection
+    proj (2, 3, 3) (linear rows, then angular), into out (6, n); out may be rows."""
     for j in range(n):
         for block in range(m // 3):
-            a0, a1, a2 = jac[3 * block, j], jac[3 * block + 1, j], jac[3 * block + 2, j]
+            a0, a1, a2 = rows[3 * block, j], rows[3 * block + 1, j], rows[3 * block + 2, j]
             for i in range(3):
                 out[3 * block + i, j] = (proj[block, i, 0] * a0 + proj[block, i, 1] * a1
                                          + proj[block, i, 2] * a2)
