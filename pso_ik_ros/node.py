@@ -31,7 +31,7 @@ from visualization_msgs.msg import MarkerArray
 from pso_ik_interfaces.msg import CollisionObject, PathStatus
 from pso_ik_interfaces.srv import SolveIK
 
-from .conversions import joint_state
+from .conversions import joint_state, matrix_to_pose
 from .core.collision import CollisionModel
 from .core.solver import COLLISION_REASONS
 from .core.warmup import STAGES, start_background, warm_up
@@ -298,6 +298,7 @@ class PsoIkNode(Node):
         for field in ("goal_cost", "position_error", "orientation_error", "generations",
                       "solve_time"):
             setattr(response, field, getattr(result, field))
+        response.reached = matrix_to_pose(result.pose)
         # Debug, as MoveIt's kinematics plugins log each solve: a client calling hundreds of
         # times a second must not flood /rosout; the response carries the same text.
         log.debug(f"solve_ik ({result.mode}): {response.message}; errors "

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pso_ik_interfaces.msg import PoseTolerance as PoseToleranceMsg
-from pso_ik_ros.conversions import matrix_to_pose, pose_tolerance_from_msg
+from pso_ik_ros.conversions import matrix_to_pose, pose_to_matrix, pose_tolerance_from_msg
 from pso_ik_ros.core import pose_errors
 from pso_ik_ros.core.pose_tolerance import EXACT, PoseTolerance
 from pso_ik_ros.path_pipeline import check_path_tolerance
@@ -111,4 +111,7 @@ def test_a_free_spin_tolerance_is_solved_within_its_region(sia):
     position, _ = pose_errors(target, reached)
     tilt = math.acos(min(1.0, float(reached[:3, 2] @ target[:3, 2])))
     assert position <= 1e-6 and tilt <= 1e-5
+    # the response says where in the region the answer is: the pose our FK gives its joints
+    position, angle = pose_errors(reached, pose_to_matrix(response.reached))
+    assert position <= 1e-9 and angle <= 1e-8, response.reached
     assert_still_serving(client)
