@@ -22,29 +22,33 @@ LOOP = re.compile(r"^\| (?P<robot>sia20d|sda20d) \| (?P<ours>\d+) \| \d+ \| \d+ 
 SIDES = ("before", "after")
 
 
-def peer_rows(folder: Path) -> dict:
-    """{(solver, robot, set, side): [(median, p90, rate) of each round]}."""
-    rows: dict = {}
+def page_lines(folder: Path):
+    """(side, line) of every line of every peers page in ``folder``, rounds in order."""
     for page in sorted(folder.glob("peers-*-*.md")):
         side = page.stem.split("-")[1]
         for line in page.read_text().splitlines():
-            found = ROW.match(line)
-            if found:
-                key = (found["solver"], found["robot"], found["set"], side)
-                rows.setdefault(key, []).append((float(found["median"]), float(found["p90"]),
-                                                 found["rate"]))
+            yield side, line
+
+
+def peer_rows(folder: Path) -> dict:
+    """{(solver, robot, set, side): [(median, p90, rate) of each round]}."""
+    rows: dict = {}
+    for side, line in page_lines(folder):
+        found = ROW.match(line)
+        if found:
+            key = (found["solver"], found["robot"], found["set"], side)
+            rows.setdefault(key, []).append((float(found["median"]), float(found["p90"]),
+                                             found["rate"]))
     return rows
 
 
 def loop_rows(folder: Path) -> dict:
     """{(robot, side): [µs per generation of each round]}."""
     rows: dict = {}
-    for page in sorted(folder.glob("peers-*-*.md")):
-        side = page.stem.split("-")[1]
-        for line in page.read_text().splitlines():
-            found = LOOP.match(line)
-            if found:
-                rows.setdefault((found["robot"], side), []).append(int(found["ours"]))
+    for side, line in page_lines(folder):
+        found = LOOP.match(line)
+        if found:
+            rows.setdefault((found["robot"], side), []).append(int(found["ours"]))
     return rows
 
 
