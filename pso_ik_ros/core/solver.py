@@ -152,7 +152,7 @@ class IkSolver:
         search ranges over its freedom. ValueError naming a bad target, seed or mode."""
         if mode == "speed" or not Goals.of(mode).searches:    # the common case, at once
             model = self.collision_checks(avoid_collisions)
-            if tolerance is not None or self._region is not EXACT:
+            if (tolerance is not None and tolerance is not EXACT) or self._region is not EXACT:
                 before = self._use_region(tolerance)
                 try:
                     return self._speed(target, seed, timeout, model)
@@ -185,7 +185,7 @@ class IkSolver:
         When no solution is found, the one best result (``success`` false) comes back.
         ``avoid_collisions``: every solution keeps the margin (with the solver's model).
         ``tolerance``: every solution inside that region (see :meth:`solve`)."""
-        if tolerance is None and self._region is EXACT:
+        if (tolerance is None or tolerance is EXACT) and self._region is EXACT:
             return self._solve_many(target, count, seed, timeout, distinct, mode, generations,
                                     avoid_collisions)
         before = self._use_region(tolerance)
