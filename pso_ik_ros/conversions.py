@@ -90,6 +90,15 @@ def pose_tolerance_from_msg(msg: PoseToleranceMsg, what: str = "tolerance") -> P
         raise ValueError(f"{what}{joint}{text}") from None
 
 
+def pose_tolerance_to_msg(tolerance: PoseTolerance) -> PoseToleranceMsg:
+    """:class:`.core.pose_tolerance.PoseTolerance` -> pso_ik_interfaces/PoseTolerance (a free
+    rotation component is pi, a free position axis inf)."""
+    msg = PoseToleranceMsg(cone=float(tolerance.cone))
+    msg.position.x, msg.position.y, msg.position.z = (float(v) for v in tolerance.position)
+    msg.rotation.x, msg.rotation.y, msg.rotation.z = (float(v) for v in tolerance.rotation)
+    return msg
+
+
 def matrix_to_pose(matrix: np.ndarray) -> Pose:
     """(4, 4) transform [m] -> geometry_msgs/Pose."""
     w, x, y, z = quaternion_from_matrix(matrix)

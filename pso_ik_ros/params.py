@@ -18,6 +18,7 @@ from rclpy.parameter import Parameter
 from .core import PRESETS, PsoParams
 from .core.costs import GOAL_NAMES, GOALS
 from .core.modes import MODES, Goals
+from .core.pose_tolerance import EXACT, PoseTolerance
 
 
 class ParameterError(ValueError):
@@ -163,6 +164,16 @@ SPECS: tuple[Spec, ...] = (
          "requested segment between consecutive Path poses, checked at joint-space "
          "interpolation points (where the controller goes) [m]; an edge that strays more is "
          "dropped from the planner's graph", check=_positive, range="> 0"),
+    Spec("path_tolerance.position", list[float], [0.0, 0.0, 0.0], "the region about every pose "
+         "of a Path from the ~/path topic (nav_msgs/Path has no tolerance field; PlanPath and "
+         "the action bring their own): box half-widths along the pose's x, y, z [m], 0 fixed, "
+         ".inf free (PoseTolerance.msg)", range="3 values >= 0"),
+    Spec("path_tolerance.rotation", list[float], [0.0, 0.0, 0.0], "the ~/path topic's bounds "
+         "on the rotation vector of R_pose^T R_tool [rad] (TRAC-IK's model): 0 fixed, pi free; "
+         "[0, 0, 3.1416] leaves the spin about the tool's z axis free", range="3 values >= 0"),
+    Spec("path_tolerance.cone", float, 0.0, "the ~/path topic's cone instead of rotation "
+         "bounds: the tool's z axis within this half-angle of the pose's [rad], any spin",
+         check=_non_negative, range="[0, pi]"),
     Spec("start_time", float, 0.5, "time_from_start of the first pose's point when it is "
          "within start_tolerance of the start state (point 0, at time 0) [s]",
          check=_non_negative, range=">= 0"),
@@ -203,10 +214,12 @@ _ROS_TYPES = {float: Parameter.Type.DOUBLE, int: Parameter.Type.INTEGER,
 
 def descriptor(spec: Spec) -> ParameterDescriptor:
     """The rcl_interfaces descriptor: description, read-only flag, and dynamic typing for
-    doubles so that ``ros2 param set ... position_tolerance 1`` (an integer) is accepted."""
+    doubles (and double arrays with a default) so that ``ros2 param set ...
+    position_tolerance 1`` (an integer) or ``path_tolerance.position [0, 0, 1]`` is accepted."""
     text = spec.description + (f" (range {spec.range})" if spec.range else "")
     return ParameterDescriptor(description=text, read_only=spec.read_only,
-                               dynamic_typing=spec.kind is float)
+                               dynamic_typing=spec.kind is float or (
+                                   spec.kind == list[float] and spec.default is not None))
 
 
 def declaration(spec: Spec):
@@ -247,6 +260,7 @@ class NodeConfig:
     values: Mapping[str, Any]            # every parameter, coerced (None where not set)
     pso: PsoParams
     weights: Goals = Goals()             # goal_weights.*: mode custom
+    path_tolerance: PoseTolerance = EXACT    # path_tolerance.*: the ~/path topic's region
 
     def __getitem__(self, name: str) -> Any:
         return self.values[name]
@@ -285,7 +299,15 @@ def build_config(values: Mapping[str, Any]) -> NodeConfig:
     if coerced["mode"] == "custom" and not weights.searches:
         raise ParameterError("parameter mode custom needs a goal_weights.* > 0 "
                              f"({', '.join(f'goal_weights.{n}' for n in GOAL_NAMES)} are all 0)")
-    return NodeConfig(values=MappingProxyType(coerced), pso=pso, weights=weights)
+    try:
+        path_tolerance = PoseTolerance(position=coerced["path_tolerance.position"],
+                                       rotation=coerced["path_tolerance.rotation"],
+                                       cone=coerced["path_tolerance.cone"])
+    except ValueError as exc:
+        raise ParameterError(f"parameters path_tolerance.*: "
+                             f"{str(exc).removeprefix('PoseTolerance: ')}") from exc
+    return NodeConfig(values=MappingProxyType(coerced), pso=pso, weights=weights,
+                      path_tolerance=path_tolerance)
 
 
 # the parameters the README's short table shows (docs/parameters.md has every one)

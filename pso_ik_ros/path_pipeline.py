@@ -16,10 +16,11 @@ from nav_msgs.msg import Path
 
 from pso_ik_interfaces.msg import PathStatus
 
-from .conversions import (joint_trajectory, pose_tolerance_from_msg, poses_to_matrices,
-                          time_to_seconds)
+from .conversions import (joint_trajectory, matrix_to_pose, pose_tolerance_to_msg,
+                          poses_to_matrices, time_to_seconds)
 from .core import IkSolver, velocity_limited_times
 from .core.approach import Approach, plan_approach
+from .core.pose_tolerance import PoseTolerance
 from .core.planner import PlanAborted, PlannerParams, plan_path
 from .core.timing import TimedPath, time_from_stamps, time_within_deviation
 from .execution import NOT_SENT_START, ExecutionResult
@@ -39,19 +40,6 @@ def farthest_joint(q: np.ndarray, reference: np.ndarray) -> tuple[int, float]:
     gap = np.abs(np.asarray(q, dtype=float) - reference)
     joint = int(np.argmax(gap))
     return joint, float(gap[joint])
-
-
-def check_path_tolerance(msg) -> None:
-    """ValueError naming the ``tolerance`` of a PlanPath request or PlanCartesianPath goal
-    (pso_ik_interfaces/PoseTolerance) when it is bad, or when it is valid but not all zeros: a
-    region about a Path's poses is not built yet (issue 23, item 3). All zeros passes: the
-    fixed poses, as without one."""
-    tolerance = pose_tolerance_from_msg(msg)
-    if not tolerance.exact:
-        raise ValueError(
-            f"tolerance (position {tolerance.position} m, rotation {tolerance.rotation} rad, "
-            f"cone {tolerance.cone:g} rad): a tolerance on a Path is not supported yet; send "
-            f"all zeros (the fixed poses), or solve each pose with ~/solve_ik")
 
 
 class PathPipeline:
@@ -136,10 +124,13 @@ class PathPipeline:
         return None
 
     def plan_message(self, msg: Path, status: PathStatus, config: NodeConfig, solver: IkSolver,
-                     start: Start, partial: bool, stop, progress=None) -> "Planned | None":
+                     start: Start, partial: bool, stop, progress=None,
+                     tolerance: PoseTolerance | None = None) -> "Planned | None":
         """The one planning function of the ~/path topic, the ~/plan_path service and the
         ~/plan_cartesian_path action: checks the Path, plans it from ``start`` (the robot's
-        state, (n,) [rad]) (:func:`.core.plan_path`), fills ``status``, publishes the markers,
+        state, (n,) [rad]) within ``tolerance`` about every pose (None: the path_tolerance.*
+        parameters, the topic's) (:func:`.core.plan_path`), fills ``status`` (with the tool
+        poses reached), publishes the markers,
         and returns the timed trajectory from ``start`` (point 0, at time 0), through an
         approach segment when the first pose's solution is more than start_tolerance away, to
         the solved points (all of them, or with ``partial`` the solved prefix of an incomplete
@@ -147,6 +138,8 @@ class PathPipeline:
         ``progress(poses)`` reports poses planned."""
         log = self._log
         status.seed_source = start.source
+        tolerance = config.path_tolerance if tolerance is None else tolerance
+        status.tolerance = pose_tolerance_to_msg(tolerance)
         seed = self.seed_of(start)
         frame = msg.header.frame_id
         if frame not in ("", self.robot.base_frame):
@@ -169,9 +162,15 @@ class PathPipeline:
         params = PlannerParams(max_joint_step=config["max_joint_step"],
                                max_cartesian_deviation=config["max_cartesian_deviation"])
         waited = self._wait_for_kernels("paths", "a Path")
-        log.info(f"path: planning {len(target_array)} poses from the {start.source} state")
+        within = "" if tolerance.exact else (
+            f" within position {tolerance.position} m, "
+            + (f"cone {tolerance.cone:g} rad" if tolerance.cone else
+               f"rotation {tolerance.rotation} rad"))
+        log.info(f"path: planning {len(target_array)} poses from the {start.source} state"
+                 f"{within}")
         try:
-            plan = plan_path(solver, target_array, seed, params, stop=stop, progress=progress)
+            plan = plan_path(solver, target_array, seed, params, stop=stop, progress=progress,
+                             tolerance=tolerance)
         except PlanAborted as exc:
             status.first_failed_index = 0
             why = "the node is shutting down" if self._stopping.is_set() else "canceled"
@@ -191,6 +190,7 @@ class PathPipeline:
             status.max_position_error = max(r.position_error for r in results)
             status.max_orientation_error = max(r.orientation_error for r in results)
         reached = self.robot.fk(np.array(solved)) if solved else np.zeros((0, 4, 4))
+        status.reached = [matrix_to_pose(pose) for pose in reached]
         flags = np.arange(len(target_array)) < len(solved)
         self._markers_pub.publish(path_markers(target_array, reached, flags,
                                                self.robot.base_frame))

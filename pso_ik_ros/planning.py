@@ -30,9 +30,10 @@ from pso_ik_interfaces.action import PlanCartesianPath
 from pso_ik_interfaces.msg import PathStatus
 from pso_ik_interfaces.srv import PlanPath
 
+from .conversions import pose_tolerance_from_msg
 from .core import IkSolver
 from .execution import TrajectoryExecution
-from .path_pipeline import PathPipeline, check_path_tolerance
+from .path_pipeline import PathPipeline
 from .serving import make_solver
 
 FEEDBACK_PERIOD = 0.05          # [s] between feedback messages of a goal (and at its end)
@@ -113,7 +114,7 @@ class PlanningServer:
         status = pipeline.path_status(path)
         serving = self._serving()
         try:
-            check_path_tolerance(request.tolerance)             # before the seed, like SolveIK
+            tolerance = pose_tolerance_from_msg(request.tolerance)   # before the seed, as SolveIK
             start = pipeline.start_of(request, serving.config)
         except ValueError as exc:
             status.message = f"refused: {exc}"
@@ -123,7 +124,8 @@ class PlanningServer:
                        f"{', then execute' if request.execute else ''}")
         with self._in_flight:
             planned = pipeline.plan_message(path, status, serving.config,
-                                            self._solver(serving), start, True, stop, progress)
+                                            self._solver(serving), start, True, stop, progress,
+                                            tolerance)
             if planned is not None and request.execute:
                 if status.fraction < 1.0:
                     status.execution_message = ("not executed: the Path was not solved "

@@ -14,9 +14,16 @@ float64 fraction
 bool published
 # Index of the first pose not solved within tolerance; -1 when every pose was.
 int32 first_failed_index
-# Largest position [m] and orientation [rad] error over the poses that were solved.
+# Largest position [m] and orientation [rad] error over the poses that were solved (with a
+# tolerance: the distance outside its region).
 float64 max_position_error
 float64 max_orientation_error
+# The region about every pose the Path was planned with (PoseTolerance.msg): the request's
+# tolerance, or for the ~/path topic the path_tolerance.* parameters; all zeros: fixed poses.
+PoseTolerance tolerance
+# The tool pose reached at each pose solved, by the node's FK, in the robot's base frame: with a
+# tolerance, where in the region each point is (e.g. the spin chosen about the tool's z axis).
+geometry_msgs/Pose[] reached
 # Wall-clock time spent solving the Path [s].
 float64 solve_time
 # What happened, or why the Path was refused.

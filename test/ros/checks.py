@@ -1,4 +1,6 @@
 """Checks shared by the node tests: every answer is confirmed by our own forward kinematics."""
+import math
+
 import numpy as np
 import pytest
 
@@ -6,8 +8,8 @@ from geometry_msgs.msg import Pose, Vector3
 from shape_msgs.msg import SolidPrimitive
 
 from pso_ik_interfaces.msg import CollisionObject, PoseTolerance
-from pso_ik_ros.conversions import matrix_to_pose
-from pso_ik_ros.core import load_robot, pose_errors
+from pso_ik_ros.conversions import matrix_to_pose, pose_to_matrix
+from pso_ik_ros.core import line_path, load_robot, pose_errors
 
 SIA = load_robot("sia20d")
 SDA = load_robot("sda20d")
@@ -62,6 +64,72 @@ def check_trajectory(robot, trajectory, targets, tolerance=(1e-6, 1e-5)):
         position, angle = pose_errors(target, pose)
         assert position <= tolerance[0] and angle <= tolerance[1]
     return q, times
+
+
+def rotation_vector(rotation):
+    """The rotation vector [rad] of a (3, 3) rotation matrix (the test's own, from its angle and
+    skew part; not near pi, where that is ill-conditioned)."""
+    angle = float(np.arccos(np.clip((np.trace(rotation) - 1.0) / 2.0, -1.0, 1.0)))
+    assert angle < np.pi - 1e-3, "rotation_vector: too near pi for this test"
+    if angle < 1e-12:
+        return np.zeros(3)
+    skew = np.array([rotation[2, 1] - rotation[1, 2], rotation[0, 2] - rotation[2, 0],
+                     rotation[1, 0] - rotation[0, 1]])
+    return angle * skew / (2.0 * np.sin(angle))
+
+
+def region_distance(target, pose, position=(0.0, 0.0, 0.0), rotation=(0.0, 0.0, 0.0),
+                    cone=0.0):
+    """How far the tool pose (4, 4) is outside the region about ``target`` (4, 4), by the
+    test's own geometry: the offset in the target's frame outside the box half-widths [m], and
+    the angle [rad] outside the cone (the tool z from the target z) or outside the rotation
+    bounds (the rotation vector of R_target^T R_tool, TRAC-IK's per-component bounds)."""
+    offset = target[:3, :3].T @ (pose[:3, 3] - target[:3, 3])
+    outside = float(np.linalg.norm(np.maximum(np.abs(offset) - np.asarray(position), 0.0)))
+    if cone > 0.0:
+        tilt = float(np.arccos(np.clip(target[:3, 2] @ pose[:3, 2], -1.0, 1.0)))
+        return outside, max(tilt - cone, 0.0)
+    relative = target[:3, :3].T @ pose[:3, :3]
+    bounds = np.minimum(np.asarray(rotation, dtype=float), np.pi)
+    free = np.flatnonzero(bounds >= np.pi)
+    if len(free) == 1 and not np.delete(bounds, free).any():
+        # a free spin about one axis, the rest fixed: inside when the tool's axis is the
+        # target's (exact near a spin of pi, where a rotation vector is not)
+        axis = int(free[0])
+        return outside, float(np.arccos(np.clip(relative[axis, axis], -1.0, 1.0)))
+    vector = rotation_vector(relative)
+    return outside, float(np.linalg.norm(np.maximum(np.abs(vector) - bounds, 0.0)))
+
+
+def check_trajectory_in_region(robot, trajectory, targets, region, status=None,
+                               tolerance=(1e-6, 1e-5)):
+    """As :func:`check_trajectory`, each point judged inside ``region`` (dict of position,
+    rotation, cone) by :func:`region_distance`; with ``status`` (a PathStatus), its reached
+    poses must be our FK of the points. Returns the joints of the Path's points (N, n)."""
+    assert list(trajectory.joint_names) == list(robot.joint_names)
+    q = path_points(trajectory, len(targets))
+    assert np.all(robot.within_limits(q))
+    reached = robot.fk(q)
+    for i, (target, pose) in enumerate(zip(targets, reached)):
+        position, angle = region_distance(target, pose, **region)
+        assert position <= tolerance[0] and angle <= tolerance[1], (i, position, angle)
+    if status is not None:
+        assert len(status.reached) == len(targets)
+        for pose, told in zip(reached, status.reached):
+            position, angle = pose_errors(pose, pose_to_matrix(told))
+            assert position <= 1e-9 and angle <= 1e-7
+    return q
+
+
+def spun_line(points=20, turn=0.1):
+    """A line of tool poses from home along y, 1 cm apart, each spun ``turn`` rad more about
+    its own z axis than the one before (a seam whose torch may spin)."""
+    targets = line_path(SIA.fk(SIA.home), (0.0, 1.0, 0.0), length=0.01 * (points - 1),
+                        points=points)
+    for i, target in enumerate(targets):
+        c, s = math.cos(turn * i), math.sin(turn * i)
+        target[:3, :3] = target[:3, :3] @ np.array([[c, -s, 0.0], [s, c, 0.0], [0, 0, 1.0]])
+    return targets
 
 
 def path_points(trajectory, count):

@@ -15,7 +15,8 @@ from pso_ik_ros.conversions import matrix_to_pose, path_message
 from pso_ik_ros.core import line_path, square_path
 from pso_ik_ros.launching import wait_for
 
-from checks import SIA, assert_still_serving, check_trajectory, tolerance_msg
+from checks import (SIA, assert_still_serving, check_trajectory, check_trajectory_in_region,
+                    spun_line, tolerance_msg)
 
 
 @pytest.fixture(scope="module")
@@ -91,28 +92,40 @@ def test_plan_path_refuses_malformed_and_empty_paths_by_name(planning, case, wor
     assert_still_serving(client)
 
 
-# (tolerance fields, the words the refusal must say): bad ones by the core's checks, a valid
-# non-zero one because a tolerance on a Path is not built yet (issue 23, item 3)
+# (tolerance fields, the words the refusal must say), by the core's checks
 PATH_TOLERANCES = [
     (dict(position=(-1.0, 0.0, 0.0)), "refused: tolerance.position.x must be >= 0"),
     (dict(cone=4.0), "refused: tolerance.cone must be in [0, pi]"),
     (dict(position=(math.inf,) * 3, rotation=(math.pi,) * 3), "refused: tolerance: nothing is"),
-    (dict(rotation=(0.0, 0.0, math.pi)), "a tolerance on a Path is not supported yet"),
-    (dict(position=(0.001, 0.0, 0.0)), "a tolerance on a Path is not supported yet"),
 ]
 
 
-@pytest.mark.parametrize("fields, words", PATH_TOLERANCES,
-                         ids=["position.x<0", "cone>pi", "all free", "free spin", "box"])
-def test_plan_path_refuses_a_tolerance_by_name_and_keeps_serving(planning, fields, words):
+@pytest.mark.parametrize("fields, words", PATH_TOLERANCES, ids=["position.x<0", "cone>pi",
+                                                                  "all free"])
+def test_plan_path_refuses_a_bad_tolerance_by_name_and_keeps_serving(planning, fields, words):
     _, client, plan, _ = planning
     targets = line_path(SIA.fk(SIA.home), (0.0, 1.0, 0.0), length=0.05, points=6)
     response = call(client, plan, path_message(targets, "base_link"), seed=SIA.home.tolist(),
                     tolerance=tolerance_msg(**fields))
     status = response.status
-    assert status.message.startswith("refused: tolerance") and words in status.message, \
-        status.message
+    assert status.message.startswith(words), status.message
     assert not status.published and not response.trajectory.points and status.solved == 0
+    assert_still_serving(client)
+
+
+def test_plan_path_with_a_free_spin_plans_inside_the_region_and_says_where(planning):
+    """Free spin about the tool z: every point inside the region by our FK (position and tool
+    z axis), status.reached is our FK of the points, status.tolerance the request's."""
+    _, client, plan, _ = planning
+    targets = spun_line()
+    region = dict(rotation=(0.0, 0.0, math.pi))
+    response = call(client, plan, path_message(targets, "base_link"), seed=SIA.home.tolist(),
+                    tolerance=tolerance_msg(**region))
+    status = response.status
+    assert status.published and status.fraction == 1.0, status.message
+    check_trajectory_in_region(SIA, response.trajectory, targets, region, status)
+    assert status.tolerance.rotation.z == pytest.approx(math.pi)
+    assert status.max_position_error <= 1e-6 and status.max_orientation_error <= 1e-5
     assert_still_serving(client)
 
 
@@ -154,18 +167,21 @@ def test_the_action_reports_feedback_and_its_result_is_checked_by_fk(planning):
     assert planned[-1] == len(targets) and feedback[-1].fraction == 1.0
 
 
-def test_the_action_aborts_a_goal_with_a_tolerance_naming_it(planning):
+def test_the_action_plans_within_a_cone_and_a_box(planning):
+    """A cone of 0.1 rad and a 1 mm box about every pose: the result's points inside the
+    region by our FK, reached said."""
     _, client, _, action = planning
-    targets = line_path(SIA.fk(SIA.home), (0.0, 1.0, 0.0), length=0.05, points=6)
+    targets = spun_line(turn=0.05)
+    region = dict(position=(0.001, 0.001, 0.001), cone=0.1)
     handle, _ = send_goal(client, action, targets, SIA.home.tolist(),
-                          tolerance=tolerance_msg(rotation=(0.0, 0.0, math.pi)))
+                          tolerance=tolerance_msg(**region))
     result = handle.get_result_async()
     assert wait_for(result.done, 60.0, client.spin), "no result"
-    assert result.result().status == GoalStatus.STATUS_ABORTED
-    status = result.result().result.status
-    assert status.message.startswith("refused: tolerance") and "not supported yet" in \
-        status.message, status.message
-    assert not result.result().result.trajectory.points
+    assert result.result().status == GoalStatus.STATUS_SUCCEEDED
+    answer = result.result().result
+    assert answer.status.fraction == 1.0, answer.status.message
+    check_trajectory_in_region(SIA, answer.trajectory, targets, region, answer.status)
+    assert answer.status.tolerance.cone == pytest.approx(0.1)
     assert_still_serving(client)
 
 

@@ -1,20 +1,22 @@
 """SolveIK's tolerance (pso_ik_interfaces/PoseTolerance, issue 23): the message converted and
 refused by the core's checks under the request's field names; over real DDS, every bad one
 refused by name with the node still serving, and all zeros the same answer as no tolerance.
-Paths with a tolerance: test_planning_node.py."""
+The ~/path topic's region, the path_tolerance.* parameters, here; PlanPath and the action with a
+tolerance: test_planning_node.py."""
 import math
 
 import numpy as np
 import pytest
 
 from pso_ik_interfaces.msg import PoseTolerance as PoseToleranceMsg
-from pso_ik_ros.conversions import matrix_to_pose, pose_to_matrix, pose_tolerance_from_msg
+from pso_ik_ros.conversions import (matrix_to_pose, path_message, pose_to_matrix,
+                                    pose_tolerance_from_msg)
 from pso_ik_ros.core import pose_errors
 from pso_ik_ros.core.pose_tolerance import EXACT, PoseTolerance
-from pso_ik_ros.path_pipeline import check_path_tolerance
 from pso_ik_ros.serving import SolveRequest
 
-from checks import SIA, assert_still_serving, check_solution, joint_positions, tolerance_msg
+from checks import (SIA, assert_still_serving, check_solution, check_trajectory_in_region,
+                    joint_positions, spun_line, tolerance_msg)
 
 PI = math.pi
 
@@ -58,14 +60,6 @@ def test_the_solver_gets_tolerance_only_when_it_is_not_exact():
     assert asked.solver_options == {}
     loose = PoseTolerance.free_spin()
     assert asked._replace(tolerance=loose).solver_options == {"tolerance": loose}
-
-
-def test_a_path_takes_all_zeros_and_refuses_any_other_tolerance_by_name():
-    check_path_tolerance(PoseToleranceMsg())                       # no exception
-    with pytest.raises(ValueError, match=r"^tolerance \(position .*not supported yet"):
-        check_path_tolerance(tolerance_msg(rotation=(0.0, 0.0, PI)))
-    with pytest.raises(ValueError, match=r"^tolerance\.cone must be in \[0, pi\]"):
-        check_path_tolerance(tolerance_msg(cone=4.0))
 
 
 # ------------------------------------------------------------------ over real DDS
@@ -114,4 +108,43 @@ def test_a_free_spin_tolerance_is_solved_within_its_region(sia):
     # the response says where in the region the answer is: the pose our FK gives its joints
     position, angle = pose_errors(reached, pose_to_matrix(response.reached))
     assert position <= 1e-9 and angle <= 1e-8, response.reached
+    assert_still_serving(client)
+
+
+@pytest.mark.parametrize("values, words", [
+    (dict(path_tolerance__cone=4.0), "parameters path_tolerance.*: cone must be in [0, pi]"),
+    (dict(path_tolerance__rotation=[0.0, -0.1, 0.0]),
+     "parameters path_tolerance.*: rotation.y must be >= 0"),
+    (dict(path_tolerance__position=[0.001, 0.0]),
+     "parameters path_tolerance.*: position must be 3 numbers"),
+], ids=["cone>pi", "rotation.y<0", "two values"])
+def test_a_bad_path_tolerance_parameter_is_refused_by_name(sia, values, words):
+    _, client = sia
+    results = client.set_parameters(**values)
+    assert not any(r.successful for r in results)
+    assert all(words in r.reason for r in results), [r.reason for r in results]
+    assert client.get_parameters("path_tolerance.cone", "path_tolerance.rotation") == [
+        0.0, [0.0, 0.0, 0.0]]
+    assert_still_serving(client)
+
+
+def test_the_path_topic_plans_within_the_path_tolerance_parameters(sia):
+    """path_tolerance.rotation [0, 0, pi] (set at run time): a Path on ~/path is planned with
+    the spin free, every point inside by our FK, the status saying so; set back to zeros, the
+    same Path is planned at the fixed poses."""
+    _, client = sia
+    targets = spun_line()
+    region = dict(rotation=(0.0, 0.0, PI))
+    assert all(r.successful for r in client.set_parameters(path_tolerance__rotation=[0.0, 0.0, PI]))
+    try:
+        status, trajectory = client.send_path(path_message(targets, "base_link"))
+        assert status.published and status.fraction == 1.0, status.message
+        check_trajectory_in_region(SIA, trajectory, targets, region, status)
+        assert status.tolerance.rotation.z == pytest.approx(PI)
+    finally:
+        assert all(r.successful for r in client.set_parameters(
+            path_tolerance__rotation=[0.0, 0.0, 0.0]))
+    status, trajectory = client.send_path(path_message(targets, "base_link"))
+    assert status.published and status.tolerance.rotation.z == 0.0, status.message
+    check_trajectory_in_region(SIA, trajectory, targets, {}, status)
     assert_still_serving(client)
