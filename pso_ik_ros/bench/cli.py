@@ -3,7 +3,9 @@
 Path bench (:mod:`.paths`), ``pso-ik-bench modes ...`` the redundancy modes (:mod:`.modes`),
 ``pso-ik-bench collision`` the distance kernel against coal (:mod:`.collision`),
 ``pso-ik-bench avoidance`` collision avoidance off against on (:mod:`.avoidance`),
-``pso-ik-bench loop ...`` the robot in the loop through the node over DDS (:mod:`.loop`)."""
+``pso-ik-bench loop ...`` the robot in the loop through the node over DDS (:mod:`.loop`),
+``pso-ik-bench tolerances ...`` semi-constrained goals against TRAC-IK and ik_LM
+(:mod:`.tolerances`)."""
 from __future__ import annotations
 
 import sys
@@ -29,6 +31,9 @@ def main(argv=None) -> int:
     if argv and argv[0] == "loop":               # pso-ik-bench loop ...: bench/loop/
         from . import loop
         return loop.main(argv[1:])
+    if argv and argv[0] == "tolerances":         # pso-ik-bench tolerances ...: bench/tolerances/
+        from . import tolerances
+        return tolerances.main(argv[1:])
     from . import paper
     return paper.main(argv)
 

@@ -15,7 +15,7 @@ from typing import Callable
 
 import numpy as np
 
-from ...core import IkSolver, PsoParams, make_cost_fn, quaternion_from_matrix
+from ...core import IkSolver, PoseTolerance, PsoParams, make_cost_fn, quaternion_from_matrix
 from ...core.targets import random_configurations
 from ..common import ORIENTATION_TOLERANCE, POSITION_TOLERANCE
 
@@ -69,7 +69,9 @@ def _urdf_file(urdf: str, folder: str) -> str:
     return path
 
 
-def ours(preset: str) -> Callable:
+def ours(preset: str, tolerance: PoseTolerance | None = None) -> Callable:
+    """Our solver in a preset; ``tolerance``: every solve reaches into that region about its
+    target (``IkSolver.solve(..., tolerance=)``; None: the exact pose)."""
     def make(robot, urdf, seed, workdir) -> Peer:
         # The default preset gets TRAC-IK's time budget; the paper's algorithm has none.
         timeout = TRAC_IK_TIMEOUT if preset == "default" else None
@@ -77,9 +79,10 @@ def ours(preset: str) -> Callable:
                           position_tolerance=POSITION_TOLERANCE,
                           orientation_tolerance=ORIENTATION_TOLERANCE, timeout=timeout)
         budget = "no timeout" if timeout is None else f"timeout {1000 * timeout:g} ms"
+        region = "" if tolerance is None else f", tolerance={tolerance}"
         return Peer(preset, robot.fk,
-                    lambda target, q0: solver.solve(target, seed=q0).q, "",
-                    f"IkSolver, tolerances 1e-6 m / 1e-5 rad, {budget}; uses our FK")
+                    lambda target, q0: solver.solve(target, seed=q0, tolerance=tolerance).q, "",
+                    f"IkSolver, tolerances 1e-6 m / 1e-5 rad, {budget}{region}; uses our FK")
     return make
 
 
@@ -127,6 +130,22 @@ def _trac_ik(robot, urdf, seed, timeout: float, solve_type: str) -> Peer:
 
 
 def rtb_lm(robot, urdf, seed, workdir) -> Peer:
+    return _rtb_lm(robot, urdf, seed, workdir, None, False)
+
+
+def rtb_lm_with(mask=None, target_frame: bool = False) -> Callable:
+    """The ik_LM adaptor with a ``mask`` (6,): its weights on the error e = (p_target - p,
+    rotation vector of R_target R^T), both in the BASE frame (roboticstoolbox's angle_axis);
+    weight 0 frees that component. ``target_frame``: each solve runs on the chain with the
+    constant rotation R_target^T put before its base, so that e is in the target's frame (its
+    rotation part then is minus the rotation vector of R_target^T R, PoseTolerance's model):
+    mask (1, 1, 1, 1, 1, 0) then frees exactly the spin about the target's z axis."""
+    def make(robot, urdf, seed, workdir) -> Peer:
+        return _rtb_lm(robot, urdf, seed, workdir, mask, target_frame)
+    return make
+
+
+def _rtb_lm(robot, urdf, seed, workdir, mask, target_frame: bool) -> Peer:
     rtb = import_peer("roboticstoolbox", "roboticstoolbox-python")
     from roboticstoolbox.models.URDF.URDFRobot import URDF_read
     links, name, _ = URDF_read(_urdf_file(urdf, workdir))[:3]
@@ -137,15 +156,27 @@ def rtb_lm(robot, urdf, seed, workdir) -> Peer:
     tool = robot.tool_frame
     # tol bounds E = 1/2 e'e (e: 6-vector, m and rad): 0.5 * (1e-6)^2 keeps |e| < 1e-6.
     tol = 0.5 * POSITION_TOLERANCE ** 2
+    mask = None if mask is None else np.asarray(mask, dtype=float)
+    chain = model.ets(end=tool)
 
     def solve(target, q0):
-        solution = model.ik_LM(target, end=tool, q0=q0, tol=tol, joint_limits=True)
+        if not target_frame:
+            solution = model.ik_LM(target, end=tool, q0=q0, tol=tol, joint_limits=True,
+                                   mask=mask)
+        else:               # the world turned by R_target^T: e in the target's frame
+            turn = np.eye(4)
+            turn[:3, :3] = target[:3, :3].T
+            solution = (rtb.ETS(rtb.ET.SE3(turn)) * chain).ik_LM(
+                turn @ target, q0=q0, tol=tol, joint_limits=True, mask=mask)
         return np.asarray(solution.q, dtype=float) if solution.success else None
 
+    masked = "" if mask is None else f", mask {tuple(float(m) for m in mask)}" + (
+        " in the target's frame (R_target^T before its base, per solve)" if target_frame
+        else " (base frame)")
     return Peer("rtb-lm", lambda q: np.asarray(model.fkine(q, end=tool).A), solve,
                 distribution_version("roboticstoolbox-python"),
                 f"ik_LM (chan), tol E < {tol:.1g}, 30 iterations x 100 searches (random "
-                f"restarts after the seed)")
+                f"restarts after the seed){masked}")
 
 
 def ikpy_peer(robot, urdf, seed, workdir) -> Peer:

@@ -9,7 +9,8 @@ from typing import Callable
 
 import numpy as np
 
-from ...core import pose_errors
+from ...core import PoseTolerance, pose_errors
+from ...core.local import region_errors
 from ...core.targets import random_configurations
 from ..common import ORIENTATION_TOLERANCE, POSITION_TOLERANCE
 from .adapters import Peer, Unavailable
@@ -32,8 +33,12 @@ def fk_disagreement(robot, fk: Callable, rng, count: int = FK_CHECKS) -> float:
     return worst
 
 
-def judge(robot, target, q) -> tuple[bool, float, float, bool]:
-    """(success, position error [m], orientation error [rad], inside limits) by our FK."""
+def judge(robot, target, q, region: PoseTolerance | None = None
+          ) -> tuple[bool, float, float, bool]:
+    """(success, position error [m], orientation error [rad], inside limits) by our FK;
+    ``region``: the errors are the distances outside that region about ``target``
+    (:func:`.core.local.region_errors`: outside its box [m], outside its rotation bounds or
+    cone [rad])."""
     if q is None:
         return False, math.nan, math.nan, True
     q = np.asarray(q, dtype=float)
@@ -41,7 +46,10 @@ def judge(robot, target, q) -> tuple[bool, float, float, bool]:
         return False, math.nan, math.nan, True
     inside = bool(np.all(q >= robot.lower - LIMIT_SLACK)
                   and np.all(q <= robot.upper + LIMIT_SLACK))
-    position, angle = (float(e) for e in pose_errors(target, robot.fk(q)))
+    if region is None:
+        position, angle = (float(e) for e in pose_errors(target, robot.fk(q)))
+    else:
+        position, angle = region_errors(target, robot.fk(q), region)
     ok = inside and position <= POSITION_TOLERANCE and angle <= ORIENTATION_TOLERANCE
     return ok, position, angle, inside
 
