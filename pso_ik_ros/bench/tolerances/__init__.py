@@ -50,11 +50,12 @@ import sys
 import time
 
 from ..common import ROBOTS, emit, names
-from .cases import POSE_SETS, SETS, TOLERANCES, Cases, cases
+from .cases import CONE_ANGLE, CONE_BOX, POSE_SETS, SETS, TOLERANCES, Cases, pose_cases
 from .measure import SOLVERS, SPIN_GRID, SpinGrid, ToleranceRow, run_benchmark
 from .report import done_when, markdown
 
-__all__ = ["main", "POSE_SETS", "SETS", "TOLERANCES", "Cases", "cases", "SOLVERS",
+__all__ = ["main", "CONE_ANGLE", "CONE_BOX", "POSE_SETS", "SETS", "TOLERANCES", "Cases",
+           "pose_cases", "SOLVERS",
            "SPIN_GRID", "SpinGrid", "ToleranceRow", "run_benchmark", "done_when", "markdown"]
 
 PATHS_LATER = ("--sets paths: not built yet; the Paths part of issue 23 item 5 (seam paths, "

@@ -47,13 +47,13 @@ def spin_z(angle: float) -> np.ndarray:
     return pose
 
 
-def cases(robot, name: str, count: int, seed: int) -> Cases:
+def pose_cases(robot, name: str, count: int, seed: int) -> Cases:
     """``count`` targets of the set ``name`` (:data:`POSE_SETS`) for ``robot``, and their seeds:
     random configurations in the limits drawn from a stream of their own (the node, given no
     seed and no earlier solution, would start every solver at one start; here each target has
     its own, the same for every solver)."""
     if name not in POSE_SETS:
-        raise ValueError(f"cases: name must be one of {', '.join(POSE_SETS)}, got {name!r}")
+        raise ValueError(f"pose_cases: name must be one of {', '.join(POSE_SETS)}, got {name!r}")
     entropy = [seed, sum(map(ord, robot.name)), POSE_SETS.index(name)]
     rng = np.random.default_rng(entropy)
     known = random_configurations(robot, count, rng)

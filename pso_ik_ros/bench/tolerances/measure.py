@@ -16,7 +16,7 @@ from ..peers import Peer, Row, judge, setup_peer, trac_ik_with
 from ..peers.adapters import TRAC_IK_TIMEOUT, ours, rtb_lm_with
 from ..peers.checks import Setup
 from ..peers.measure import solver_seed
-from .cases import POSE_SETS, TOLERANCES, Cases, cases, spin_z
+from .cases import POSE_SETS, TOLERANCES, Cases, pose_cases, spin_z
 
 SPIN_GRID = 36                     # spin angles of the Descartes-style grid (every 10 degrees)
 FREE_Z = (1.0, 1.0, 1.0, 1.0, 1.0, 0.0)     # ik_LM mask: the error's rotation about z free
@@ -118,7 +118,7 @@ def run_benchmark(robots=ROBOTS, sets=POSE_SETS, targets: int = 1000, grid: int 
                     if peer is not None:
                         peers[name] = peer
                     table[name] = ToleranceRow(name, robot_name, set_name, status=status)
-                chosen = cases(robot, set_name, targets, seed)
+                chosen = pose_cases(robot, set_name, targets, seed)
                 all_cases.append(chosen)
                 _run_set(robot, chosen, peers, table, grid, progress)
                 rows += [table[name] for name in solvers]
