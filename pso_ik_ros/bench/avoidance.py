@@ -31,7 +31,8 @@ from ..core import IkSolver, load_robot
 from ..core.collision import WORLD, Element, box_capsules, transformed
 from ..core.collision_sources import collision_from_params
 from ..core.loading import flat_parameters
-from ..core.planner import plan_path, segment_clearance
+from ..core.edges import segment_clearance
+from ..core.planner import plan_path
 from ..core.targets import random_configurations
 from .common import emit, machine_line
 

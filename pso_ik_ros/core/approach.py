@@ -2,7 +2,7 @@
 
 :func:`plan_approach` tries the straight line in joint space first. With a collision model
 (which may hold world obstacles) the line is checked as the planner checks its edges
-(:func:`.planner.segment_clearance`: samples every ``check_step`` rad, max over joints); when it
+(:func:`.edges.segment_clearance`: samples every ``check_step`` rad, max over joints); when it
 is blocked, a small RRT-Connect in joint space within the limits goes around, its path then
 shortened by random shortcuts. The waypoints are timed by :func:`.timing.time_parameterize`
 (toppra, at rest at both ends) and the controller's quintic spline between them
@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .planner import segment_clearance
+from .edges import segment_clearance
 from .timing import sample_quintic, time_parameterize
 
 EXTEND_STEP = 0.3              # [rad] max joint move of one RRT extension (max over joints)

@@ -82,13 +82,20 @@ def circle_path(start: np.ndarray, radius: float = 0.1, points: int = 100,
     return _poses(start, positions)
 
 
-def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The distance [m] of ``points`` (..., 3) from the straight segments ``a`` -> ``b``
-    (..., 3), broadcast against each other (a segment of zero length: its point)."""
+def segment_offset(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The offset [m] (..., 3) of ``points`` (..., 3) from the nearest point of the straight
+    segments ``a`` -> ``b`` (..., 3), broadcast against each other (a segment of zero length:
+    its point)."""
     ab = b - a
     t = np.clip(np.sum((points - a) * ab, axis=-1)
                 / np.maximum(np.sum(ab * ab, axis=-1), 1e-300), 0.0, 1.0)
-    return np.linalg.norm(points - (a + t[..., None] * ab), axis=-1)
+    return points - (a + t[..., None] * ab)
+
+
+def segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The distance [m] of ``points`` (..., 3) from the straight segments ``a`` -> ``b``
+    (..., 3) (the norm of :func:`segment_offset`)."""
+    return np.linalg.norm(segment_offset(points, a, b), axis=-1)
 
 
 def polyline_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:

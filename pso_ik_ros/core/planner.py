@@ -40,9 +40,10 @@ import numpy as np
 
 from . import kernels
 from .costs import pose_errors
-from .local import LocalParams, lm_config
+from .edges import edge_crossing, edge_deviation
+from .local import LocalParams, lm_config, region_errors
 from .modes import Goals, SearchParams, distinct_rows
-from .paths import segment_distance
+from .pose_tolerance import EXACT, PoseTolerance
 from .solver import IkResult, IkSolver
 from .targets import random_configurations
 from .tolerances import Tolerances
@@ -74,6 +75,11 @@ class PlannerParams:
     smoothing_sweeps: int = 8            # null-space smoothing sweeps over the chosen path
     max_cartesian_deviation: float = 1e-3   # tool distance from the requested segment at the
                                          # joint-space interpolation points of each edge [m]
+                                         # (with a tolerance: outside its box)
+    max_angular_deviation: float = 0.02  # with a tolerance: the tool's angle outside its
+                                         # rotation bounds or cone about the slerped targets at
+                                         # those points [rad] (0.02 rad tilts a point 50 mm
+                                         # along the tool by max_cartesian_deviation)
     deviation_step: float = 0.02         # interpolation points every this much joint motion
                                          # (max over joints) [rad], at least 3 per edge
     collision_step: float = 0.02         # collision samples along an edge every this much
@@ -93,10 +99,12 @@ class PlannerParams:
                 and self.anchors >= 0 and self.anchor_timeout > 0
                 and self.anchor_generations >= 1 and self.smoothing_sweeps >= 0
                 and self.max_cartesian_deviation > 0 and self.deviation_step > 0
+                and self.max_angular_deviation > 0
                 and 0 < self.collision_step <= 0.02 and self.collision_repairs >= 0
                 and self.repair_timeout > 0):
             raise ValueError("PlannerParams: max_joint_step, anchor_timeout, "
-                             "max_cartesian_deviation, deviation_step, repair_timeout > 0; 0 < "
+                             "max_cartesian_deviation, max_angular_deviation, "
+                             "deviation_step, repair_timeout > 0; 0 < "
                              "collision_step <= 0.02 rad; branches, iterations >= 1; distinct, "
                              "limit_gain, seed_weight, anchors, smoothing_sweeps, "
                              "collision_repairs >= 0")
@@ -116,9 +124,13 @@ class PathPlan:
     joint_steps (solved - 1,): largest joint change between consecutive poses [rad];
     joint_length: sum over steps of the Euclidean joint change [rad]; branches_tried:
     solutions the rungs started from; max_deviation: the largest tool distance from the
-    requested segments at the interpolation points checked [m]; solve_time [s]; reason: how it
-    ended. The results' ``cost`` is NaN (the planner tracks by local steps, not by the swarm's
-    objective) and their ``solve_time`` the whole plan's.
+    requested segments at the interpolation points checked [m] (with a tolerance: outside its
+    box), max_angular_deviation the largest angle outside its rotation bounds or cone [rad];
+    solve_time [s]; reason: how it ended; tolerance: the region about every pose the plan
+    used (:class:`.PoseTolerance`; EXACT: none), the results' success and errors judged as the
+    distance outside it, their ``pose`` the tool pose reached (the spin chosen). The results'
+    ``cost`` is NaN (the planner tracks by local steps, not by the swarm's objective) and their
+    ``solve_time`` the whole plan's.
     """
 
     results: tuple[IkResult, ...]
@@ -132,6 +144,8 @@ class PathPlan:
     reason: str
     max_deviation: float = 0.0
     dof: int = 0                         # joints of the robot (the width of q)
+    tolerance: PoseTolerance = EXACT     # the region about every pose
+    max_angular_deviation: float = 0.0   # [rad], with a tolerance
 
     @property
     def q(self) -> np.ndarray:
@@ -189,84 +203,34 @@ def _ladder(layers, seed, params, weights, forbidden):
     return path[::-1], float(np.min(cost))
 
 
-def segment_deviation(robot, q: np.ndarray, targets: np.ndarray, step: float) -> np.ndarray:
-    """For each edge of the joint path q (N, n): the largest distance [m] of the tool, at
-    joint-space interpolation points (every ``step`` rad of the largest joint change, at
-    least 3 inside each edge), from the straight segment between the requested positions of
-    targets (N, 4, 4). Returns (N - 1,)."""
-    if len(q) < 2:
-        return np.zeros(0)
-    dq = np.diff(q, axis=0)
-    samples = int(max(3, np.ceil(np.max(np.abs(dq)) / step)))
-    t = np.arange(1, samples + 1) / (samples + 1)                 # (S,)
-    points = q[:-1, None, :] + t[None, :, None] * dq[:, None, :]  # (N - 1, S, n)
-    tool = robot.fk(points.reshape(-1, robot.dof))[:, :3, 3].reshape(len(dq), samples, 3)
-    a, b = targets[:-1, None, :3, 3], targets[1:, None, :3, 3]
-    return np.max(segment_distance(tool, a, b), axis=1)
-
-
-def _repair(solver, model, params, target, q, previous) -> np.ndarray | None:
-    """A clear solution of ``target`` near ``previous`` (n,) [rad] for a tracked one q (n,)
-    that came too close: the swarm over the solution set in distance mode from q and the
-    previous point, with the collision penalty (its null-space steps move the arm away), a few
-    generations; None unless one is found within max_joint_step of ``previous``."""
+def _repair(solver, model, params, region, target, q, previous) -> np.ndarray | None:
+    """A clear solution of ``target`` (inside ``region``) near ``previous`` (n,) [rad] for a
+    tracked one q (n,) that came too close: the swarm over the solution set in distance mode
+    from q and the previous point, with the collision penalty (its null-space steps move the
+    arm away), a few generations; None unless one is found within max_joint_step of
+    ``previous``."""
     found = solver.search_solutions(target, q, REPAIR_GOALS, previous,
                                     time.perf_counter() + params.repair_timeout,
                                     params=REPAIR_SEARCH,
                                     generations=REPAIR_SEARCH.max_generations, model=model,
-                                    margin=solver.collision_margin)
+                                    margin=solver.collision_margin, region=region)
     for candidate in found.q:
         if np.max(np.abs(candidate - previous)) <= params.max_joint_step:
             return candidate
     return None
 
 
-def segment_clearance(model, q: np.ndarray, step: float) -> tuple[np.ndarray, list]:
-    """For each edge of the joint path q (N, n): the smallest clearance [m] at joint-space
-    samples every ``step`` rad (max over joints, ends excluded: the points are checked as
-    nodes), and the sample where it is smallest. Returns (N - 1,) and that list of (n,); an
-    edge too short to hold a sample has inf and its start. One clearance call for all."""
-    if len(q) < 2:
-        return np.zeros(0), []
-    dq = np.diff(q, axis=0)
-    samples = np.maximum(np.ceil(np.max(np.abs(dq), axis=1) / step).astype(int) - 1, 0)
-    edge = np.repeat(np.arange(len(dq)), samples)                  # each sample's edge
-    if not len(edge):
-        return np.full(len(dq), np.inf), list(q[:-1])
-    within = np.arange(len(edge)) - np.repeat(np.cumsum(samples) - samples, samples) + 1
-    t = within / (samples[edge] + 1)
-    points = q[edge] + t[:, None] * dq[edge]
-    clear, _ = model.clearance(points)
-    order = np.lexsort((clear, edge))            # by edge, then clearance: each edge's least
-    sampled, first = np.unique(edge[order], return_index=True)
-    lowest, where = np.full(len(dq), np.inf), list(q[:-1])
-    lowest[sampled] = clear[order[first]]
-    for e, k in zip(sampled, order[first]):
-        where[e] = points[k]
-    return lowest, where
-
-
-def _crossing(model, q: np.ndarray, step: float):
-    """(The first edge of q (N, n) whose samples (:func:`segment_clearance`) collide, as (its
-    end index, the words of a refusal), or None; the clearance of every edge (N - 1,))."""
-    edges, where = segment_clearance(model, q, step)
-    crossing = np.flatnonzero(edges < 0.0)
-    if not len(crossing):
-        return None, edges
-    cut = int(crossing[0]) + 1
-    return (cut, f"the segment between poses {cut - 1} and {cut} passes through a collision "
-                 f"({model.describe(where[cut - 1])})"), edges
-
-
-def _anchor(solver, target, seed, params) -> np.ndarray:
-    """A rung: up to ``branches`` solutions of one pose, ``distinct`` apart. Half are the
-    nearest to ``seed`` (:meth:`.IkSolver.solve_many` in distance mode, the nearest first);
-    the rest come from far: the library's starts and random ones, all tracked to the pose at
-    once, so that the rung also holds branches of other families."""
+def _anchor(solver, target, seed, params, region=EXACT) -> np.ndarray:
+    """A rung: up to ``branches`` solutions of one pose (inside ``region`` about it: they span
+    its freedom too), ``distinct`` apart. Half are the nearest to ``seed``
+    (:meth:`.IkSolver.solve_many` in distance mode, the nearest first); the rest come from
+    far: the library's starts and random ones, all tracked to the pose at once, so that the
+    rung also holds branches of other families."""
     robot = solver.robot
     near = solver.solve_many(target, max(1, params.branches // 2), seed=seed,
                              timeout=params.anchor_timeout, distinct=params.distinct,
-                             mode="distance", generations=params.anchor_generations)
+                             mode="distance", generations=params.anchor_generations,
+                             tolerance=region)
     kept = [r.q for r in near if r.success]
     count = params.branches - len(kept)
     if count > 0:
@@ -274,7 +238,7 @@ def _anchor(solver, target, seed, params) -> np.ndarray:
         if solver.params.starts:
             starts = np.concatenate([solver.starts(target, solver.params.starts), starts])
         q, ok = track_rows(robot, target, starts, FAR_START_STEPS, solver.tolerances,
-                           limit_gain=0.0)
+                           limit_gain=0.0, region=region)
         model = solver.collision_checks()
         if model is not None and ok.any():
             ok[ok] = model.clearance(q[ok])[0] >= solver.collision_margin
@@ -284,12 +248,16 @@ def _anchor(solver, target, seed, params) -> np.ndarray:
 
 
 def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None = None,
-              stop=None, progress=None) -> PathPlan:
+              stop=None, progress=None, tolerance: PoseTolerance | None = None) -> PathPlan:
     """Joints for every pose of ``targets`` (N, 4, 4) [m], starting near ``seed`` (n,) [rad]
     (the robot's current configuration; None: mid-range), in the solver's tolerances; see the
     module docstring. ``stop()``: checked before every pose, raises :class:`PlanAborted` when
     true. ``progress(poses)``: called as poses are planned. The solver's own generators draw
-    everything: a plan repeats for a given solver rng."""
+    everything: a plan repeats for a given solver rng. ``tolerance``: one region about every
+    pose, in its frame (:class:`.PoseTolerance`; None or EXACT: the exact poses): every point
+    anywhere inside (the rungs, the tracking, the repairs and the smoothing range over its
+    freedom), each edge checked outside it (:func:`.edges.edge_deviation`); ValueError for a
+    preset whose swarm has no region (the paper's)."""
     started = time.perf_counter()
     params = params or PlannerParams()
     targets = np.asarray(targets, dtype=float)
@@ -306,14 +274,19 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
     if weights.shape != (robot.dof,):
         raise ValueError(f"joint_weights has {weights.size} values, the robot has {robot.dof} "
                          f"joints")
+    region = EXACT if tolerance is None else tolerance
+    if not isinstance(region, PoseTolerance):
+        raise ValueError(f"tolerance must be a PoseTolerance or None, got {tolerance!r}")
+    region = EXACT if region.exact else region
     if not solver.params.refine:
-        return _greedy(solver, targets, seed, params, started, stop, progress)
+        return _greedy(solver, targets, seed, params, started, stop, progress, region)
     local = LocalParams(max_iterations=params.iterations, max_step=min(0.2, params.max_joint_step))
     layers = [[] for _ in range(poses)]
     model, margin = solver.collision_checks(), solver.collision_margin
     tracker = Tracker(robot, targets, local, solver.tolerances, params.max_joint_step,
                       model=model, margin=margin, repairs=params.collision_repairs,
-                      repair=functools.partial(_repair, solver, model, params), stop=stop)
+                      repair=functools.partial(_repair, solver, model, params, region),
+                      stop=stop, region=region)
     blocked = tracker.blocked            # pose -> what a branch tracked there collided with
     reported = [0]
 
@@ -331,7 +304,7 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
                 layers[i].append(branch[i])
 
     # 1. the first rung, tracked forward
-    rung = _anchor(solver, targets[0], seed, params)
+    rung = _anchor(solver, targets[0], seed, params, region)
     tried = len(rung)
     if not len(rung) and model is not None:
         blocked.setdefault(0, "no solution of it is clear")
@@ -340,7 +313,7 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
         # the greedy tracker's own branch (the solver's first answer from the seed), and it
         # and the nearest solution pulled away from the limits as they go: in the graph, the
         # plan is never worse than either by its cost
-        first = solver.solve(targets[0], seed=seed)
+        first = solver.solve(targets[0], seed=seed, tolerance=region)
         own = [first.q] if first.success else []
         if own:
             add(track(np.array(own), 0, +1))
@@ -353,7 +326,8 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
         if reached < poses and anchors < params.anchors and reached > 0:
             # 3. a new rung where the graph breaks, tracked both ways
             anchors += 1
-            new = _anchor(solver, targets[reached], stacked[reached - 1][path[-1]], params)
+            new = _anchor(solver, targets[reached], stacked[reached - 1][path[-1]], params,
+                          region)
             tried += len(new)
             if len(new):
                 add(track(new, reached, -1))
@@ -364,11 +338,11 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
             if 0 in blocked:
                 why += f" clear of collisions by {1e3 * margin:g} mm ({blocked[0]})"
             return _plan(robot, solver.tolerances, targets, np.zeros((0, robot.dof)), poses,
-                         tried, started, why, 0.0)
+                         tried, started, why, 0.0, region)
         # 4. smoothing along the chosen branch, every pose kept
         q = np.array([stacked[i][k] for i, k in enumerate(path)])
         rough = q.copy()
-        _smooth(robot, solver.tolerances, targets[:reached], q, weights, seed, params)
+        _smooth(robot, solver.tolerances, targets[:reached], q, weights, seed, params, region)
         if model is not None:            # a smoothed point that lost its margin goes back
             lost = model.clearance(q)[0] < margin
             q[lost] = rough[lost]
@@ -380,18 +354,20 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
                 and anchors < params.anchors:
             anchors += 1
             at = burst + 1 if burst + 1 < reached else burst
-            new = _anchor(solver, targets[at], q[at], params)
+            new = _anchor(solver, targets[at], q[at], params, region)
             tried += len(new)
             if len(new):
                 add(track(new, at, -1))
                 add(track(new, at, +1))
                 continue
         # 5. where the controller goes: edges whose tool strays are dropped
-        deviation = segment_deviation(robot, q, targets[:reached], params.deviation_step)
-        strays = deviation > params.max_cartesian_deviation
+        deviation, angular = edge_deviation(robot, q, targets[:reached], params.deviation_step,
+                                            region)
+        strays = (deviation > params.max_cartesian_deviation) | (
+            angular > params.max_angular_deviation)
         crossing, first_crossing = np.zeros(len(deviation), bool), None
         if model is not None:            # and edges that pass through something
-            first_crossing, edges = _crossing(model, q, params.collision_step)
+            first_crossing, edges = edge_crossing(model, q, params.collision_step)
             crossing = edges < 0.0
         bad = np.flatnonzero(strays | crossing)
         if len(bad) and rounds < (DEVIATION_ROUNDS if model is None else COLLISION_ROUNDS):
@@ -406,12 +382,17 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
         cut = int(bad[0]) + 1
         if crossing[cut - 1]:
             what = first_crossing[1]
+        elif deviation[cut - 1] <= params.max_cartesian_deviation:
+            what = (f"the tool turns {angular[cut - 1]:.3g} rad outside the tolerance between "
+                    f"poses {cut - 1} and {cut} (max_angular_deviation "
+                    f"{params.max_angular_deviation:g} rad)")
         else:
             what = (f"the tool strays {1e3 * deviation[cut - 1]:.3g} mm from the segment "
                     f"between poses {cut - 1} and {cut} (max_cartesian_deviation "
                     f"{1e3 * params.max_cartesian_deviation:g} mm)")
         return _plan(robot, solver.tolerances, targets, q[:cut], poses, tried, started,
-                     f"{how}; {what}", float(np.max(deviation[:cut - 1], initial=0.0)))
+                     f"{how}; {what}", float(np.max(deviation[:cut - 1], initial=0.0)), region,
+                     float(np.max(angular[:cut - 1], initial=0.0)))
     report(reached)
     if reached < poses:
         how += (f"; no path goes on past pose {reached - 1}: pose {reached} is not solved "
@@ -420,15 +401,18 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
             how += (f" clear of collisions by {1e3 * margin:g} mm (a branch there: "
                     f"{blocked[reached]})")
     return _plan(robot, solver.tolerances, targets, q, poses, tried, started, how,
-                 float(np.max(deviation, initial=0.0)))
+                 float(np.max(deviation, initial=0.0)), region,
+                 float(np.max(angular, initial=0.0)))
 
 
-def _smooth(robot, tolerances: Tolerances, targets, q, weights, seed, params) -> int:
+def _smooth(robot, tolerances: Tolerances, targets, q, weights, seed, params,
+            region=EXACT) -> int:
     """The null-space smoothing pass (:func:`.kernels.smooth_path`) on q (N, n), in place,
-    every pose kept within ``tolerances``."""
+    every pose kept within ``tolerances`` of ``region`` about it (its freedom spent on
+    smoothness)."""
     if not params.smoothing_sweeps or len(q) < 2:
         return 0
-    cfg = lm_config(LocalParams(max_iterations=6, max_step=0.2), tolerances)
+    cfg = lm_config(LocalParams(max_iterations=6, max_step=0.2), tolerances, region=region)
     links, prismatic = robot.kernel_args
     return kernels.smooth_path(links, prismatic, robot.limits, np.ascontiguousarray(targets), cfg,
                                q, weights, np.ascontiguousarray(seed, dtype=float),
@@ -436,16 +420,17 @@ def _smooth(robot, tolerances: Tolerances, targets, q, weights, seed, params) ->
                                int(params.smoothing_sweeps))
 
 
-def _greedy(solver, targets, seed, params, started, stop, progress) -> PathPlan:
+def _greedy(solver, targets, seed, params, started, stop, progress, region) -> PathPlan:
     """Each pose solved by the full solver seeded with the previous answer (the paper's
     elitism), for presets without the local solver; ends at the first pose missed or reached
-    by a step over max_joint_step."""
+    by a step over max_joint_step. ``region``: each solve's tolerance (a solver whose swarm
+    has none refuses it by name, :meth:`.IkSolver.solve`)."""
     q, why = [], ""
     previous = seed
     for i, target in enumerate(targets):
         if stop is not None and stop():
             raise PlanAborted(f"stopped at pose {i} of {len(targets)}")
-        result = solver.solve(target, seed=previous)
+        result = solver.solve(target, seed=previous, tolerance=region)
         if not result.success:
             why = f"; pose {i} not solved: {result.reason}"
             break
@@ -461,23 +446,31 @@ def _greedy(solver, targets, seed, params, started, stop, progress) -> PathPlan:
     q = np.array(q).reshape(-1, solver.robot.dof)
     model = solver.collision_checks()
     if model is not None:
-        first_crossing, _ = _crossing(model, q, params.collision_step)
+        first_crossing, _ = edge_crossing(model, q, params.collision_step)
         if first_crossing is not None:
             cut, words = first_crossing
             why, q = f"; {words}", q[:cut]
-    deviation = segment_deviation(solver.robot, q, targets[:len(q)], params.deviation_step)
+    deviation, angular = edge_deviation(solver.robot, q, targets[:len(q)],
+                                        params.deviation_step, region)
     return _plan(solver.robot, solver.tolerances, targets, q, len(targets), 1, started,
                  "greedy, each pose from the previous one" + why,
-                 float(np.max(deviation, initial=0.0)))
+                 float(np.max(deviation, initial=0.0)), region,
+                 float(np.max(angular, initial=0.0)))
 
 
 def _plan(robot, tolerances: Tolerances, targets, q, poses, tried, started, reason,
-          deviation) -> PathPlan:
+          deviation, region=EXACT, angular=0.0) -> PathPlan:
     """The PathPlan of the solved prefix q (M, n), each result's ``success`` by
-    ``tolerances``."""
+    ``tolerances``, its errors the distances outside ``region`` (:func:`.local.region_errors`;
+    EXACT: from the pose)."""
     q = np.asarray(q, dtype=float).reshape(-1, robot.dof)
     solved = len(q)
-    position, angle = pose_errors(targets[:solved], robot.fk(q).reshape(solved, 4, 4))
+    reached = robot.fk(q).reshape(solved, 4, 4)
+    if region.exact:
+        position, angle = pose_errors(targets[:solved], reached)
+    else:
+        position, angle = np.array([region_errors(targets[i], reached[i], region)
+                                    for i in range(solved)]).reshape(solved, 2).T
     ok = tolerances.met(position, angle)
     elapsed = time.perf_counter() - started
     results = tuple(IkResult(q=q[i], success=bool(ok[i]), position_error=float(position[i]),
@@ -490,4 +483,5 @@ def _plan(robot, tolerances: Tolerances, targets, q, poses, tried, started, reas
                     first_failed_index=-1 if solved == poses else solved, joint_steps=steps,
                     joint_length=length, branches_tried=tried,
                     solve_time=time.perf_counter() - started, reason=reason,
-                    max_deviation=deviation, dof=robot.dof)
+                    max_deviation=deviation, dof=robot.dof, tolerance=region,
+                    max_angular_deviation=angular)

@@ -89,3 +89,18 @@ def rpy_from_matrix(rotation: np.ndarray) -> tuple[float, float, float]:
         return float(np.arctan2(r[2, 1], r[2, 2])), pitch, float(np.arctan2(r[1, 0], r[0, 0]))
     # Gimbal lock: with yaw = 0 the middle row of R is (0, cos roll, -sin roll).
     return float(np.arctan2(-r[1, 2], r[1, 1])), pitch, 0.0
+
+
+def slerp(q1: np.ndarray, q2: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Spherical linear interpolation of unit quaternions (w, x, y, z): q1 (4,) at t = 0 to q2
+    (4,) at t = 1 (the shorter way, through the nearer of q2, -q2), at each t (S,) -> (S, 4)."""
+    q1, q2 = np.asarray(q1, dtype=float), np.asarray(q2, dtype=float)
+    if q1 @ q2 < 0.0:
+        q2 = -q2
+    half = 2.0 * np.arctan2(np.linalg.norm(q1 - q2), np.linalg.norm(q1 + q2))  # angle / 2
+    t = np.asarray(t, dtype=float)[:, None]
+    if half < 1e-9:
+        out = (1.0 - t) * q1 + t * q2
+    else:
+        out = (np.sin((1.0 - t) * half) * q1 + np.sin(t * half) * q2) / np.sin(half)
+    return out / np.linalg.norm(out, axis=1, keepdims=True)

@@ -237,16 +237,17 @@ class IkSolver:
                          ref: np.ndarray, deadline: float | None, *,
                          params: SearchParams | None = None, count: int = 1,
                          spacing: float = 0.0, generations: int | None = None, model=None,
-                         margin: float = 0.0) -> Candidates:
-        """The swarm over the solution set of ``target`` from the solution ``first``
-        (:func:`.modes.search`, which says what every argument does) with this solver's robot,
-        tolerances, local settings, generators and cold starts; ``params`` None: the solver's
-        ``search``; ``model``: a collision model, each candidate ``margin`` [m] clear of it."""
+                         margin: float = 0.0, region: PoseTolerance | None = None) -> Candidates:
+        """The swarm over the solution set of ``target`` from the solution ``first`` (its
+        arguments: :func:`.modes.search`) with this solver's robot, tolerances, local settings,
+        generators and starts; ``params`` None: the solver's ``search``; ``model``: a collision
+        model, each candidate ``margin`` [m] clear; ``region`` None: the solve's region."""
         return search(self.robot, target, first, goals, ref, deadline,
                       self.search if params is None else params, local=self.local,
                       tolerances=self.tolerances, rng=self.rng, kernel_rng=self.kernel_rng,
                       starts=self.starts, count=count, spacing=spacing, generations=generations,
-                      collision=model, margin=margin, region=self._region)
+                      collision=model, margin=margin,
+                      region=self._region if region is None else region)
 
     def collision_checks(self, avoid_collisions: bool = True):
         """The collision model a solve (or a plan) checks, or None: none given, avoidance off,

@@ -11,6 +11,7 @@ import numpy as np
 
 from . import kernels
 from .local import LocalParams, Rows, lm_config, solve_batch
+from .pose_tolerance import EXACT, PoseTolerance
 from .tolerances import Tolerances
 
 
@@ -19,14 +20,15 @@ class PlanAborted(RuntimeError):
 
 
 def track_rows(robot, target: np.ndarray, q_prev: np.ndarray, local: LocalParams,
-               tolerances: Tolerances, *, limit_gain: float = 0.02):
-    """Move every row of q_prev (B, n) [rad] to ``target`` (4, 4): first a self-motion step
-    away from the joint limits, then batched Levenberg-Marquardt, each row on its own.
-    Returns (q (B, n), success (B,))."""
+               tolerances: Tolerances, *, limit_gain: float = 0.02,
+               region: PoseTolerance = EXACT):
+    """Move every row of q_prev (B, n) [rad] to ``target`` (4, 4) (anywhere inside ``region``
+    about it): first a self-motion step away from the joint limits, then batched
+    Levenberg-Marquardt, each row on its own. Returns (q (B, n), success (B,))."""
     q = np.clip(np.array(q_prev, dtype=float, ndmin=2), robot.lower, robot.upper)
     if limit_gain > 0:
         q = self_motion(robot, q, limit_gain, tolerances.position_only)
-    out = solve_batch(robot, target, q, local, tolerances, every_row=True)
+    out = solve_batch(robot, target, q, local, tolerances, every_row=True, region=region)
     return out.rows, out.solved
 
 
@@ -44,19 +46,21 @@ def self_motion(robot, q: np.ndarray, gain: float, position_only: bool = False) 
 
 class Tracker:
     """Tracks branches along ``targets`` (N, 4, 4) [m]: each pose reached within
-    ``tolerances`` by Levenberg-Marquardt with ``local``'s settings, by a joint step of at most
-    ``max_joint_step`` [rad] (max over joints). With a collision ``model``, a branch that comes
-    closer than ``margin`` [m] is handed to ``repair(target, q, previous)`` -> clear joints (n,)
-    or None (``repairs`` branches at most per pose; the rest end), and :attr:`blocked` gets
-    pose -> what the first colliding branch there hit. ``stop()``: checked before every pose,
-    raises :class:`PlanAborted` when true."""
+    ``tolerances`` (anywhere inside ``region`` about it: the LM's residual is the distance
+    outside, :func:`.local.set_region`) by Levenberg-Marquardt with ``local``'s settings, by a
+    joint step of at most ``max_joint_step`` [rad] (max over joints). With a collision
+    ``model``, a branch that comes closer than ``margin`` [m] is handed to ``repair(target, q,
+    previous)`` -> clear joints (n,) or None (``repairs`` branches at most per pose; the rest
+    end), and :attr:`blocked` gets pose -> what the first colliding branch there hit.
+    ``stop()``: checked before every pose, raises :class:`PlanAborted` when true."""
 
     def __init__(self, robot, targets: np.ndarray, local: LocalParams, tolerances: Tolerances,
                  max_joint_step: float, *, model=None, margin: float = 0.0, repairs: int = 0,
-                 repair: Callable | None = None, stop: Callable[[], bool] | None = None):
+                 repair: Callable | None = None, stop: Callable[[], bool] | None = None,
+                 region: PoseTolerance = EXACT):
         self.robot, self.targets, self.max_joint_step = robot, targets, max_joint_step
         self.position_only = tolerances.position_only
-        self.cfg = lm_config(local, tolerances)
+        self.cfg = lm_config(local, tolerances, region=region)
         self.model, self.margin, self.repairs, self.repair = model, margin, repairs, repair
         self.stop = stop
         self.blocked: dict = {}

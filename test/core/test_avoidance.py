@@ -8,7 +8,8 @@ from pso_ik_ros.core import IkSolver, load_robot
 from pso_ik_ros.core.collision import WORLD, Capsule, Element, box_capsules, transformed
 from pso_ik_ros.core.collision_sources import collision_from_params
 from pso_ik_ros.core.loading import flat_parameters
-from pso_ik_ros.core.planner import PlannerParams, plan_path, segment_clearance
+from pso_ik_ros.core.edges import segment_clearance
+from pso_ik_ros.core.planner import PlannerParams, plan_path
 from pso_ik_ros.core.targets import random_configurations
 
 MARGIN = 0.01

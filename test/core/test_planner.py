@@ -19,9 +19,9 @@ from pso_ik_ros.core.collision import WORLD, Capsule, Element
 from pso_ik_ros.core.collision_sources import collision_from_params
 from pso_ik_ros.core.loading import flat_parameters
 from pso_ik_ros.core.local import LocalParams
+from pso_ik_ros.core.edges import segment_deviation
 from pso_ik_ros.core.planner import (BURST_MARGIN, BURST_RATIO, PathPlan, PlanAborted,
-                                     PlannerParams, _ladder, _smooth, plan_path,
-                                     segment_deviation)
+                                     PlannerParams, _ladder, _smooth, plan_path)
 from pso_ik_ros.core.tolerances import Tolerances
 from pso_ik_ros.core.tracking import Tracker, self_motion, track_rows
 
@@ -722,8 +722,8 @@ def test_the_planner_hands_branches_that_come_too_close_to_the_repair(monkeypatc
         [Element("ball", WORLD, (Capsule.sphere(wrist.b + (0.0, 0.0, 0.06), 0.02),))])
     repaired, original = [], planner._repair
 
-    def spy(solver, model, params, target, q, previous):
-        clear = original(solver, model, params, target, q, previous)
+    def spy(solver, model, params, region, target, q, previous):
+        clear = original(solver, model, params, region, target, q, previous)
         repaired.append(clear is not None)
         if clear is not None:                       # the repair's contract, checked here
             assert world.clearance(clear[None])[0][0] >= solver.collision_margin

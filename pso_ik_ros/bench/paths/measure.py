@@ -10,7 +10,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...core import IkSolver, load_robot, pose_errors, square_path
-from ...core.planner import plan_path, segment_deviation
+from ...core.edges import segment_deviation
+from ...core.planner import plan_path
 from ...core.warmup import warm_up
 from ..common import (ORIENTATION_TOLERANCE, POSITION_TOLERANCE, ROBOTS, median_time,
                       progress_bar)

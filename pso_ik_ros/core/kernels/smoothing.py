@@ -7,10 +7,11 @@ import numpy as np
 from numba import njit
 
 from .chain import lane_chain, chain_jacobian, chain_scratch
-from .layout import (C_MAX_ITER, C_POSITION_ONLY, EVERY_I64, FALSE_B, JIT, ONE_I64, S_SIZE,
-    S_SOLVED, WS_CHAIN, ZERO_I64)
+from .layout import (C_MAX_ITER, C_POSITION_ONLY, C_REGION, EVERY_I64, FALSE_B, JIT, ONE_I64,
+    S_SIZE, S_SOLVED, WS_CHAIN, ZERO_I64)
 from .linalg import null_space
 from .lm import lm_init_with, lm_run_with, lm_workspace
+from .pose import region_jacobian
 
 @njit(**JIT)
 def self_motion(links, prismatic, limits, q, gain, position_only):
@@ -46,7 +47,9 @@ def smooth_path(links, prismatic, limits, targets, cfg, q, weights, seed, seed_w
     """Smooth a path q (N, n) [rad], one solution per pose of targets (N, 4, 4), in place:
     Gauss-Seidel sweeps in which each point moves in its pose's null space towards the midpoint
     of its neighbours (an end point towards its one neighbour; the first also towards ``seed``
-    with ``seed_weight``), is projected back onto its pose by LM (cfg, no restarts), and keeps
+    with ``seed_weight``; with a region, cfg[C_REGION], the null space of the Jacobian's rows
+    projected as the residual's, :func:`.pose.region_jacobian`: the region's freedom is spent
+    on smoothness too), is projected back onto its pose by LM (cfg, no restarts), and keeps
     the move only if it stays within tolerance, no joint step to a neighbour exceeds
     ``max_step`` [rad] and its cost falls by 0.1 % at least: sum_j weights_j dq_j^2 over its
     two steps, plus
@@ -61,6 +64,7 @@ def smooth_path(links, prismatic, limits, targets, cfg, q, weights, seed, seed_w
     t, cs, fr = chain_scratch(n)
     jac, a, y = np.empty((6, n)), np.empty((6, 6)), np.empty(6)
     g, pg = np.empty(n), np.empty(n)
+    tip, rerr6, proj = np.zeros((3, 4)), np.empty(6), np.empty((2, 3, 3))
     no_restarts = np.zeros(1, np.uint64)          # cfg has no restarts: never drawn from
     kept = 0
     for _ in range(sweeps):
@@ -79,6 +83,10 @@ def smooth_path(links, prismatic, limits, targets, cfg, q, weights, seed, seed_w
                     g[j] += 0.5 * seed_weight * (seed[j] - q[0, j])
             lane_chain(links, prismatic, q[i:i + 1], t, cs, fr)
             chain_jacobian(prismatic, fr, t, ZERO_I64, jac)
+            if cfg[C_REGION] > 0.0:     # the region's freedom: the projected rows' null space
+                for e in range(12):
+                    tip[e // 4, e % 4] = t[e, 0]
+                region_jacobian(targets[i], tip, cfg, jac, m, n, rerr6, proj, jac)
             null_space(jac, m, n, g, a, y, pg)
             for j in range(n):
                 rq[0, j] = min(max(q[i, j] + pg[j], lower[j]), upper[j])
