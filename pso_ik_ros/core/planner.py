@@ -17,7 +17,11 @@ ROS-Industrial Descartes' ladder graph over fast, diverse IK:
 5. each edge is checked where a controller goes, at joint-space interpolation points: the
    tool must stay within ``max_cartesian_deviation`` of the requested segment. An edge that
    strays is dropped and the search runs again; if nothing else gets through, the path ends
-   before it.
+   before it (:mod:`.edges`).
+
+With a ``tolerance`` (:class:`.PoseTolerance`), every step works inside its region about each
+pose: the rungs and the tracking land anywhere inside, the smoothing spends its freedom, the
+edges are checked outside it and the results judged so (:func:`plan_path`).
 
 With a collision model on the solver (:attr:`.IkSolver.collision`), every node of the graph
 keeps the solver's ``collision_margin`` (a tracked solution that comes closer ends its
