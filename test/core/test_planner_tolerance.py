@@ -160,18 +160,22 @@ def within(robot, q):
     return bool(np.all(q >= robot.lower) and np.all(q <= robot.upper))
 
 
-def test_a_path_infeasible_at_the_fixed_spin_completes_with_it_free():
-    """The planar arm along x = 0.7 m, y from -0.3 to 0.5 m, tool yaw 0. By the closed form,
-    poses 0-8 have a solution within the limits and pose 9 has none (its q3 is past -1 rad on
-    the one elbow inside q2's limits): the fixed plan ends at pose 9. With the yaw free, the
-    joint path q3 = 0 (the 2R closed form with links A1, A2 + A3) is inside the limits with
-    steps of 0.053 rad: the free plan must complete."""
+@pytest.mark.parametrize("backward", [False, True], ids=["ends-infeasible", "starts-infeasible"])
+def test_a_path_infeasible_at_the_fixed_spin_completes_with_it_free(backward):
+    """The planar arm along x = 0.7 m, y from -0.3 to 0.5 m (``backward``: from 0.5 to -0.3),
+    tool yaw 0. By the closed form, poses 0-8 have a solution within the limits and pose 9 has
+    none (its q3 is past -1 rad on the one elbow inside q2's limits): the fixed plan ends at
+    pose 9 (backward: at pose 0, nothing solved; the first rung must then come from inside
+    the region). With the yaw free, the joint path q3 = 0 (the 2R closed form with links A1,
+    A2 + A3) is inside the limits with steps of 0.053 rad: the free plan must complete."""
     targets = np.repeat(np.eye(4)[None], 30, axis=0)
     targets[:, 0, 3] = 0.7
-    targets[:, 1, 3] = np.linspace(-0.3, 0.5, 30)
+    targets[:, 1, 3] = np.linspace(-0.3, 0.5, 30)[::-1 if backward else 1]
     feasible = [any(within(PLANAR, q) for q in planar_solutions(t[:3, 3], 0.0))
                 for t in targets]
-    assert feasible[:9] == [True] * 9 and not feasible[9]          # the proof, fixed
+    first_infeasible = feasible.index(False)                       # the proof, fixed
+    assert first_infeasible == (0 if backward else 9)
+    assert all(feasible[:first_infeasible])
     known = []
     for t in targets:                                              # the proof, free
         x, y = t[0, 3], t[1, 3]
@@ -185,7 +189,7 @@ def test_a_path_infeasible_at_the_fixed_spin_completes_with_it_free():
     np.testing.assert_allclose(PLANAR.fk(known)[:, :3, 3], targets[:, :3, 3], atol=1e-12)
     seed = known[0]
     fixed = plan_path(IkSolver(PLANAR, rng=0), targets, seed=seed)
-    assert not fixed.complete and fixed.first_failed_index == 9, fixed.reason
+    assert not fixed.complete and fixed.first_failed_index == first_infeasible, fixed.reason
     free = plan_path(IkSolver(PLANAR, rng=0), targets, seed=seed, tolerance=FREE)
     assert_plan_inside(PLANAR, free, targets, FREE)
     assert fixed.tolerance is EXACT
@@ -261,6 +265,28 @@ def test_the_paper_preset_refuses_a_tolerance_by_name():
         plan_path(solver, targets, tolerance=FREE)
     with pytest.raises(ValueError, match="tolerance must be a PoseTolerance"):
         plan_path(IkSolver(SIA, rng=0), targets, tolerance=0.01)
+
+
+def test_an_edge_that_turns_outside_the_tolerance_is_dropped():
+    """Two poses 0.8 and 0.6 rad apart on the SIA20D's wrist joints, in a 5 cm box with the
+    orientation fixed: the joint line between them turns off the slerped orientation by more
+    than 0.02 rad (this file's geometry says so of the plan allowed 1 rad), so with the default
+    max_angular_deviation the plan ends before the edge, naming the angle."""
+    tol = PoseTolerance(position=(0.05,) * 3)
+    bent = np.radians([0, 30, 0, 60, 0, 40, 0])
+    targets = SIA.fk(np.stack([bent, bent + np.array([0, 0, 0, 0, 0.8, 0.6, 0])]))
+    loose = PlannerParams(max_angular_deviation=1.0)
+    plan = plan_path(IkSolver(SIA, rng=0), targets, seed=bent, tolerance=tol, params=loose)
+    assert_plan_inside(SIA, plan, targets, tol, loose)
+    turned = max(own_edge_outside(tol, targets, e, t, pose)[1]
+                 for e, t, pose in own_edge_samples(SIA, plan.q, 0.02))
+    assert turned > PlannerParams().max_angular_deviation
+    plan = plan_path(IkSolver(SIA, rng=0), targets, seed=bent, tolerance=tol)
+    assert plan.first_failed_index == 1, plan.reason
+    assert "turns" in plan.reason and "max_angular_deviation 0.02 rad" in plan.reason
+    assert max(own_outside(tol, targets[0], SIA.fk(plan.q[0]))) <= 1e-5
+    with pytest.raises(ValueError, match="max_angular_deviation"):
+        PlannerParams(max_angular_deviation=0.0)
 
 
 # ------------------------------------------------------------------ the parts
