@@ -294,16 +294,18 @@ def test_an_edge_that_turns_outside_the_tolerance_is_dropped():
 
 def test_smoothing_spends_the_free_spin():
     """A seam whose last joint (its axis the tool z) jitters +-0.1 rad pose by pose: inside
-    the free spin about the seam's poses, so the smoothing may take the jitter out through the
-    spin: the squared steps must fall below a tenth, every point still inside by FK. At the
-    exact poses (the jitter in them) it cannot."""
+    the free spin about the seam's poses spun 1.5 rad (too far for the projection to reach the
+    spun pose itself in its 6 steps of 0.2 rad), so the smoothing may take the jitter out
+    through the spin: the squared steps must fall below a tenth, every point still inside by
+    FK. At the exact poses (the jitter in them) it cannot."""
     q, base = seam(20)
     jittered = q.copy()
     jittered[:, 6] += 0.1 * (-1.0) ** np.arange(len(q))
     before = np.sum(np.diff(jittered, axis=0) ** 2)
     params = PlannerParams()
     for tol, at_most, at_least in ((FREE, 0.1, 0.0), (EXACT, 1.0, 0.5)):
-        targets = base if tol is FREE else SIA.fk(jittered)
+        targets = (np.array([spin_about_z(pose, 1.5) for pose in base]) if tol is FREE
+                   else SIA.fk(jittered))
         smooth = jittered.copy()
         _smooth(SIA, IkSolver(SIA).tolerances, targets, smooth, np.ones(7), smooth[0], params,
                 tol)
@@ -312,6 +314,33 @@ def test_smoothing_spends_the_free_spin():
         for pose, target in zip(SIA.fk(smooth), targets):
             position, angle = own_outside(tol, target, pose)
             assert position <= POS_TOL and angle <= ORI_TOL
+
+
+def test_a_repair_searches_inside_the_region():
+    """A ball 2.5 cm into the forearm's end at q_a, which is inside the free spin of its pose
+    spun 1.5 rad: the planner's repair of q_a, with the region, finds joints clear by the
+    margin, inside the region by FK and within max_joint_step of q_a (at the exact spun pose
+    the nearest it finds are 1.6 rad away)."""
+    from pso_ik_ros.core import planner
+    from pso_ik_ros.core.collision import WORLD, Capsule, Element
+    from pso_ik_ros.core.collision_sources import collision_from_params
+    from pso_ik_ros.core.loading import flat_parameters
+    model = collision_from_params(SIA, flat_parameters("sia20d"))
+    q_a = np.radians([0, 30, 0, 60, 0, 40, 0])
+    forearm = dict(model.world_capsules(q_a))["link_u"]
+    ball = Element("ball", WORLD, (Capsule.sphere(forearm.b + np.array([0.0, 0.1, 0.0]), 0.02),))
+    world = model.with_obstacles([ball])
+    assert world.clearance(q_a[None])[0][0] < 0
+    target = spin_about_z(SIA.fk(q_a), 1.5)
+    assert max(own_outside(FREE, target, SIA.fk(q_a))) <= 1e-9
+    solver = IkSolver(SIA, rng=2, collision=world, collision_margin=0.01)
+    params = PlannerParams(repair_timeout=100.0)              # ended by its generations
+    repaired = planner._repair(solver, world, params, FREE, target, q_a, q_a)
+    assert repaired is not None
+    assert world.clearance(repaired[None])[0][0] >= 0.01
+    assert np.abs(repaired - q_a).max() <= params.max_joint_step
+    position, angle = own_outside(FREE, target, SIA.fk(repaired))
+    assert position <= POS_TOL and angle <= ORI_TOL
 
 
 def test_edge_deviation_is_the_distance_outside_the_tolerance():
