@@ -122,12 +122,19 @@ PRESETS: dict[str, PsoParams] = {
 @dataclass(frozen=True)
 class SwarmOutcome:
     """What one swarm run found: best joints (n,) [rad], their cost, generations run, and whether
-    a memetic step met the solution test (the swarm then stopped at once)."""
+    a memetic step (or, with a region, a particle) met the solution test (the swarm then
+    stopped at once; its cost is -inf)."""
 
     q: np.ndarray
     cost: float
     generations: int
     solved: bool = False
+
+
+# the LM settings' columns that make the swarm's region cost: the solution test, rotation scale
+# and the region (memetic and region settings must agree on them)
+REGION_COLUMNS = [kernels.C_ROT_SCALE, kernels.C_POS_TOL, kernels.C_ORI_TOL,
+                  kernels.C_POSITION_ONLY, *range(kernels.C_REGION, kernels.C_SIZE)]
 
 
 def pso_settings(params: PsoParams) -> np.ndarray:
@@ -148,7 +155,7 @@ def run_swarm(robot, target: np.ndarray, params: PsoParams, rng: np.random.Gener
               kernel_rng: np.ndarray, seed: np.ndarray | None = None,
               deadline: float | None = None, clock: Callable[[], float] | None = None,
               memetic: np.ndarray | None = None, position_only: bool = False,
-              chunk: int = 8) -> SwarmOutcome:
+              chunk: int = 8, region: np.ndarray | None = None) -> SwarmOutcome:
     """Minimise the objective of ``params`` (position only if ``position_only``) for ``target``
     (4, 4) [m] over the robot's joints inside its limits.
 
@@ -161,6 +168,17 @@ def run_swarm(robot, target: np.ndarray, params: PsoParams, rng: np.random.Gener
     starts (checked every ``chunk`` generations). ``memetic``: the LM settings
     (:func:`.local.lm_config`) of the memetic step, every ``memetic_every`` generations on the
     best ``memetic_elite`` personal bests; one inside tolerance stops the swarm at once.
+
+    ``region``: LM settings (:func:`.local.lm_config`) holding a goal region
+    (:func:`.local.set_region`; None: ``memetic``'s; REGION_EXACT: the exact pose, the
+    paper's objective).
+    Each particle's cost is then its distance outside the region, the squared weighted
+    residual that LM minimises there (:func:`.kernels.region_lane_costs`: [m^2], the
+    orientation weighted by the settings' rotation scale [m/rad]): the paper's objective and
+    ``desired_error`` are in its own units (mm plus weighted quaternion) of an exact pose and
+    do not apply. The swarm then stops when a particle (or a memetic row) is inside the
+    region to the settings' tolerances, the solver's success test, and ``cost`` is -inf;
+    ``position_only`` is the settings' own. ``memetic`` must hold the same region.
     """
     lower, upper = robot.lower, robot.upper
     p, n = params.swarm_size, robot.dof
@@ -177,15 +195,28 @@ def run_swarm(robot, target: np.ndarray, params: PsoParams, rng: np.random.Gener
                                         params.quaternion_conversion)
     weight = params.matrix_weight if params.objective == "matrix" else params.quaternion_weight
     cost = np.empty(p)
-    kernels.swarm_costs(links, prismatic, target, code, conversion, weight, x, cost)
+    settings = pso_settings(params)
+    if region is None:
+        region = memetic
+    if region is not None and region[kernels.C_REGION] == kernels.REGION_EXACT:
+        region = None
+    if region is None:
+        kernels.swarm_costs(links, prismatic, target, code, conversion, weight, x, cost)
+    else:
+        if memetic is not None and not np.array_equal(memetic[REGION_COLUMNS],
+                                                      region[REGION_COLUMNS]):
+            raise ValueError("run_swarm: memetic and region settings differ in the region, "
+                             "rotation scale or tolerances")
+        kernels.swarm_region_costs(links, prismatic, target, region, x, cost)
+        settings[kernels.P_DESIRED] = 0.0   # no finite cost stops it: only inside (-inf)
     best_x, best_cost = x.copy(), cost
     g = int(np.argmin(best_cost))
     global_x = best_x[g].copy()
-    state = np.array([0.0, params.inertia_start, best_cost[g], 0.0])
-    settings = pso_settings(params)
+    state = np.array([0.0, params.inertia_start, best_cost[g],
+                      float(best_cost[g] == -math.inf)])
     if memetic is None:
         settings[kernels.P_MEMETIC_EVERY] = 0.0
-        memetic = np.zeros(kernels.C_SIZE)
+        memetic = np.zeros(kernels.C_SIZE) if region is None else region
     rows = Rows(min(params.memetic_elite, p), n)
     v = np.zeros_like(x)
     vmax = params.velocity_limit * span

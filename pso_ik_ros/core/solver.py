@@ -91,20 +91,25 @@ class IkSolver:
         # is the one object for every exact region, so `is EXACT` tests it (fast, every solve)
 
     def _use_region(self, tolerance: PoseTolerance | None) -> PoseTolerance:
-        """Write a solve's region (None: EXACT) into the kernels' settings; returns the one
-        before. ValueError when the swarm is the solver (starts = 0): it has no region yet."""
+        """Write a solve's region (None: EXACT) into the kernels' settings (the first batch's,
+        the local solver's, the memetic step's; the swarm's cost takes the local solver's);
+        returns the one before."""
         region = EXACT if tolerance is None else tolerance
         if not isinstance(region, PoseTolerance):
             raise ValueError(f"tolerance must be a PoseTolerance or None, got {tolerance!r}")
         region = EXACT if region.exact else region
-        if not region.exact and self.params.starts == 0:
-            name = "'paper'" if self.params == PsoParams.preset("paper") else "(starts = 0)"
-            raise ValueError(f"a PoseTolerance is not supported by the swarm of preset {name} "
-                             f"yet (tolerance {region})")
         before, self._region = self._region, region
-        for cfg in (self._batch_cfg, self._local_cfg):
+        for cfg in (self._batch_cfg, self._local_cfg, self._memetic_cfg):
             set_region(cfg, region)
         return before
+
+    def _reach_slack(self) -> float:
+        """How much farther than the arm's reach a target may lie [m]: the position tolerance,
+        plus the length of the region's box half-widths (inf with a free axis)."""
+        slack = self.tolerances.position
+        if self._region is not EXACT:
+            slack += float(np.linalg.norm(self._region.position))
+        return slack
 
     @property
     def tolerances(self) -> Tolerances:
@@ -358,13 +363,23 @@ class IkSolver:
             if math.isnan(distance):
                 raise ValueError("target must be a finite (4, 4) homogeneous transform")
             seed = self.check_seed(seed)
-            if distance > robot.max_reach + self.tolerances.position:
+            if distance > robot.max_reach + self._reach_slack():
                 return self._out_of_reach(target, seed, distance, start)
         generations = 0
+        exact = self._region is EXACT
+        # with a region the swarm's cost is the distance outside it (LM's weighted residual):
+        # its results compare by that, not by the exact pose's objective
+        rot_scale = self.local.rotation_scale
+
+        def rank(result):
+            if exact:
+                return result.success, -result.cost
+            return (result.success, -(result.position_error ** 2
+                                      + (rot_scale * result.orientation_error) ** 2))
 
         def keep(result):
             nonlocal best
-            if best is None or (result.success, -result.cost) > (best.success, -best.cost):
+            if best is None or rank(result) > rank(best):
                 best = result
             return result.success
 
@@ -372,23 +387,28 @@ class IkSolver:
             return deadline is not None and time.perf_counter() > deadline
 
         memetic = self._memetic_cfg if params.memetic_every else None
-        if self._region is not EXACT:   # the swarm has no region: the batch's best answers
-            return dataclasses.replace(best, reason=f"{best.reason}; not reached: the swarm "
-                                       f"fallback has no PoseTolerance yet")
+        # with a region the swarm's cost is the distance outside it, in the local solver's
+        # settings (the memetic step's hold the same region): pso.run_swarm
+        region = None if exact else self._local_cfg
         for attempt in range(1 + params.restarts):
             if out_of_time():
                 break
             outcome = run_swarm(robot, target, params, self.rng, self.kernel_rng, seed,
                                 deadline, time.perf_counter, memetic,
-                                self.tolerances.position_only)
+                                self.tolerances.position_only, region=region)
             generations += outcome.generations
-            reason = ("desired error reached" if outcome.cost < params.desired_error
-                      else "a memetic step met the tolerances" if outcome.solved
-                      else "maximum generations reached")
+            if exact:
+                reason = ("desired error reached" if outcome.cost < params.desired_error
+                          else "a memetic step met the tolerances" if outcome.solved
+                          else "maximum generations reached")
+            else:
+                reason = ("the swarm reached the region" if outcome.solved
+                          else "maximum generations reached outside the region")
             q = outcome.q
             if params.refine:
                 polish = solve_batch(robot, target, q[None], self.local, self.tolerances,
-                                     deadline=deadline, clock=time.perf_counter)
+                                     deadline=deadline, clock=time.perf_counter,
+                                     region=self._region)
                 q = polish.q
                 reason += ", then local solver"
             if attempt:
@@ -426,7 +446,7 @@ class IkSolver:
         k, cfg, rows, out = self._batch
         middle = self._batch_middle
         if self._region is not EXACT:   # the box reaches farther by its half-widths
-            middle = (middle[0] + float(np.linalg.norm(self._region.position)), *middle[1:])
+            middle = (robot.max_reach + self._reach_slack(), *middle[1:])
         kernels.solve_first(*self._batch_head, target, seed if seeded else self._no_seed, seeded,
                             *middle, k, self._batch_cap if deadline is None
                             else LM_CHUNK, self._objective, out)

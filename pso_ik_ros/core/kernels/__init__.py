@@ -79,14 +79,14 @@ from .layout import (C_DAMPING, C_MAX_STEP, C_ROT_SCALE, C_POS_TOL, C_ORI_TOL, C
 from .rng import uniforms, uniform
 from .chain import LANES, sincos, fk, fk_jacobian, frames
 from .pose import (pose_errors, quaternions, rotation_matrices, pose_costs, region_residual,
-    region_jacobian, rotation_vector)
+    region_jacobian, rotation_vector, region_lane_costs, within_tolerances)
 from .lm import (SLOW_RATIO, SLOW_PENALTY, FAST_SEED_ITERATIONS, DAMPING_DOWN, DAMPING_MIN,
     DAMPING_UP, RESTART_DAMPING, lm_init, lm_run)
 from .first import nearest_rows, target_distance, check_seed, solve_first, first_batch
 from .collision import capsule_distances, clearances, COLLISION_OFFSET, CLEARANCE_STEP
 from .goals import LIMIT_SOFTNESS, MANIPULABILITY_STEP, Goal, GOALS, goal_costs, modes_run
 from .smoothing import self_motion, smooth_path
-from .swarm import swarm_costs, swarm_run
+from .swarm import swarm_costs, swarm_region_costs, swarm_run
 
 from . import chain, collision, first, goals, layout, linalg, lm, pose, rng, smoothing, swarm
 
@@ -112,9 +112,10 @@ __all__ = ['C_DAMPING', 'C_MAX_STEP', 'C_ROT_SCALE', 'C_POS_TOL', 'C_ORI_TOL', '
            'G_GENERATION', 'G_W', 'G_COST', 'G_SOLVED', 'uniforms', 'uniform', 'LANES', 'sincos',
            'fk', 'fk_jacobian', 'frames', 'pose_errors', 'quaternions', 'rotation_matrices',
            'pose_costs', 'region_residual', 'region_jacobian', 'rotation_vector',
+           'region_lane_costs', 'within_tolerances',
            'SLOW_RATIO', 'SLOW_PENALTY', 'FAST_SEED_ITERATIONS', 'DAMPING_DOWN',
            'DAMPING_MIN', 'DAMPING_UP', 'RESTART_DAMPING', 'lm_init', 'lm_run', 'nearest_rows',
            'target_distance', 'check_seed', 'solve_first', 'first_batch', 'capsule_distances',
            'clearances', 'COLLISION_OFFSET', 'CLEARANCE_STEP', 'LIMIT_SOFTNESS',
            'MANIPULABILITY_STEP', 'Goal', 'GOALS', 'goal_costs', 'modes_run', 'self_motion',
-           'smooth_path', 'swarm_costs', 'swarm_run']
+           'smooth_path', 'swarm_costs', 'swarm_region_costs', 'swarm_run']

@@ -6,12 +6,11 @@ import numpy as np
 from numba import njit
 
 from .chain import lane_chain, chain_jacobian, chain_scratch, lane_tip
-from .layout import (BUDGET_USED, C_DAMPING, C_MAX_ITER, C_MAX_STEP, C_ORI_TOL, C_POS_TOL,
-    C_POSITION_ONLY, C_REGION, C_RESTART, C_ROT_SCALE, EVERY, EXHAUSTED, FAST, FIRST, JIT,
-    S_ANGLE, S_COST, S_DAMPING, S_ITERATIONS, S_POSITION, S_PRIORITY, S_SIZE, S_SLOW, S_SOLVED,
-    ZERO_I64)
+from .layout import (BUDGET_USED, C_DAMPING, C_MAX_ITER, C_MAX_STEP, C_POSITION_ONLY, C_REGION,
+    C_RESTART, C_ROT_SCALE, EVERY, EXHAUSTED, FAST, FIRST, JIT, S_ANGLE, S_COST, S_DAMPING,
+    S_ITERATIONS, S_POSITION, S_PRIORITY, S_SIZE, S_SLOW, S_SOLVED, ZERO_I64)
 from .linalg import cholesky_solve, damped_gram
-from .pose import pose_residual, project_rows, region_residual
+from .pose import pose_residual, project_rows, region_residual, within_tolerances
 from .rng import uniform
 
 # A row whose step cut its cost by less than this factor is slow: its priority grows by
@@ -49,8 +48,7 @@ def _score(target, cfg, tips, err, scal, r):
         cost, position, angle = pose_residual(target, tips[r], cfg[C_ROT_SCALE],
                                               cfg[C_POSITION_ONLY] > 0.0, err[r])
     scal[r, S_COST], scal[r, S_POSITION], scal[r, S_ANGLE] = cost, position, angle
-    ok = position <= cfg[C_POS_TOL] and (cfg[C_POSITION_ONLY] > 0.0 or angle <= cfg[C_ORI_TOL])
-    scal[r, S_SOLVED] = 1.0 if ok else 0.0
+    scal[r, S_SOLVED] = 1.0 if within_tolerances(cfg, position, angle) else 0.0
 
 
 @njit(**JIT)

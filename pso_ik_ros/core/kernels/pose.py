@@ -8,8 +8,9 @@ import numpy as np
 from numba import njit
 
 from .chain import LANES
-from .layout import (C_BOX, C_CONE, C_REGION, C_ROT_BOUND, CONV_PAPER, JIT, OBJ_INVARIANT,
-    OBJ_MATRIX, OBJ_QUATERNION, REGION_CONE, TRUE_B)
+from .layout import (C_BOX, C_CONE, C_ORI_TOL, C_POS_TOL, C_POSITION_ONLY, C_REGION,
+    C_ROT_BOUND, C_ROT_SCALE, CONV_PAPER, JIT, OBJ_INVARIANT, OBJ_MATRIX, OBJ_QUATERNION,
+    REGION_CONE, TRUE_B)
 
 # ------------------------------------------------------------------------------- residuals
 
@@ -168,6 +169,30 @@ def region_residual(target, tip, cfg, rot_scale, position_only, err, proj):
         return pos2, math.sqrt(pos2), angle
     return (pos2 + err[3] * err[3] + err[4] * err[4] + err[5] * err[5], math.sqrt(pos2),
             angle)
+
+
+@njit(**JIT)
+def within_tolerances(cfg, position, angle):
+    """The solution test of LM settings cfg: position [m] <= cfg[C_POS_TOL] and angle [rad]
+    <= cfg[C_ORI_TOL] (the angle not tested with cfg[C_POSITION_ONLY])."""
+    return position <= cfg[C_POS_TOL] and (cfg[C_POSITION_ONLY] > 0.0 or angle <= cfg[C_ORI_TOL])
+
+
+@njit(**JIT)
+def region_lane_costs(target, t, count, cfg, out):
+    """The swarm's cost with a region (cfg[C_REGION] > 0): for lanes 0 .. count of t (12, P),
+    into out, the cost of :func:`region_residual` (|err|^2 [m^2], the orientation weighted by
+    cfg[C_ROT_SCALE] [m/rad]: the distance outside the region that the memetic LM step
+    minimises), or -inf for a lane inside the region to the tolerances
+    (:func:`within_tolerances`): solved, as a memetic row that meets them."""
+    tip, err, proj = np.empty((3, 4)), np.empty(6), np.empty((2, 3, 3))
+    rot_scale, position_only = cfg[C_ROT_SCALE], cfg[C_POSITION_ONLY] > 0.0
+    for p in range(count):
+        for e in range(12):
+            tip[e // 4, e % 4] = t[e, p]
+        cost, position, angle = region_residual(target, tip, cfg, rot_scale, position_only, err,
+                                                proj)
+        out[p] = -np.inf if within_tolerances(cfg, position, angle) else cost
 
 
 @njit(**JIT)

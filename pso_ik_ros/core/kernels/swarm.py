@@ -6,11 +6,11 @@ from numba import njit
 
 from .chain import lane_chain
 from .first import nearest_rows
-from .layout import (C_MAX_ITER, FALSE_B, FIRST_I64, G_COST, G_GENERATION, G_SOLVED, G_W, JIT,
-    P_C1, P_C2, P_DESIRED, P_MAX_GEN, P_MEMETIC_ELITE, P_MEMETIC_EVERY, P_SCALAR_R, P_W_MIN,
-    P_W_STEP, WS_CHAIN, ZERO_I64)
+from .layout import (C_MAX_ITER, C_REGION, FALSE_B, FIRST_I64, G_COST, G_GENERATION, G_SOLVED,
+    G_W, JIT, P_C1, P_C2, P_DESIRED, P_MAX_GEN, P_MEMETIC_ELITE, P_MEMETIC_EVERY, P_SCALAR_R,
+    P_W_MIN, P_W_STEP, WS_CHAIN, ZERO_I64)
 from .lm import lm_init_with, lm_run_with, lm_workspace
-from .pose import lane_costs
+from .pose import lane_costs, region_lane_costs
 from .rng import uniforms
 
 @njit(**JIT)
@@ -20,6 +20,17 @@ def swarm_costs(links, prismatic, target, objective, conversion, weight, x, cost
     t, cs = np.empty((12, count)), np.empty((2, count))
     lane_chain(links, prismatic, x, t, cs, np.empty((0, 12, count)))
     lane_costs(target, t, count, objective, conversion, weight, cost)
+
+
+@njit(**JIT)
+def swarm_region_costs(links, prismatic, target, cfg, x, cost):
+    """The cost with the region of LM settings cfg (cfg[C_REGION] > 0) of every particle
+    x (P, n) into cost (P,): [m^2], -inf inside the region to the tolerances
+    (:func:`.pose.region_lane_costs`)."""
+    count = x.shape[0]
+    t, cs = np.empty((12, count)), np.empty((2, count))
+    lane_chain(links, prismatic, x, t, cs, np.empty((0, 12, count)))
+    region_lane_costs(target, t, count, cfg, cost)
 
 
 @njit(**JIT)
@@ -35,7 +46,10 @@ def swarm_run(links, prismatic, limits, target, objective, conversion, weight, p
     lowered by pso[P_W_STEP] down to pso[P_W_MIN]. Every pso[P_MEMETIC_EVERY] generations the
     best pso[P_MEMETIC_ELITE] personal bests take cfg[C_MAX_ITER] LM steps (state rows mq ...);
     improved ones replace those particles; one inside tolerance ends the swarm (G_SOLVED).
-    Returns the generations run in this call."""
+    With a region in cfg (cfg[C_REGION] > 0) the cost is the distance outside it instead of
+    the objective (:func:`.pose.region_lane_costs`, [m^2]), and a particle inside it to the
+    tolerances (cost -inf) ends the swarm the same way (pso[P_DESIRED] is then the caller's
+    0: no finite cost stops it). Returns the generations run in this call."""
     p_count, n = x.shape
     lower, upper = limits[0], limits[1]
     cost = np.empty(p_count)
@@ -47,6 +61,7 @@ def swarm_run(links, prismatic, limits, target, objective, conversion, weight, p
     elite_count = min(int(pso[P_MEMETIC_ELITE]), p_count)
     elite = np.empty(elite_count, np.int64)
     work = lm_workspace(n)
+    region = cfg[C_REGION] > 0.0
     ran = 0
     while ran < generations:
         if state[G_COST] < pso[P_DESIRED] or state[G_GENERATION] >= pso[P_MAX_GEN] \
@@ -65,7 +80,10 @@ def swarm_run(links, prismatic, limits, target, objective, conversion, weight, p
                 v[p, j] = vj
                 x[p, j] = min(max(x[p, j] + vj, lower[j]), upper[j])
         lane_chain(links, prismatic, x, t, cs, none)
-        lane_costs(target, t, p_count, objective, conversion, weight, cost)
+        if region:
+            region_lane_costs(target, t, p_count, cfg, cost)
+        else:
+            lane_costs(target, t, p_count, objective, conversion, weight, cost)
         for p in range(p_count):
             if cost[p] < best_cost[p]:
                 best_cost[p] = cost[p]
@@ -82,7 +100,10 @@ def swarm_run(links, prismatic, limits, target, objective, conversion, weight, p
                                  mscal, rng, elite_count, elite_count * int(cfg[C_MAX_ITER]),
                                  FIRST_I64, work)
             lane_chain(links, prismatic, mq, t, cs, none)
-            lane_costs(target, t, elite_count, objective, conversion, weight, cost)
+            if region:
+                region_lane_costs(target, t, elite_count, cfg, cost)
+            else:
+                lane_costs(target, t, elite_count, objective, conversion, weight, cost)
             for k in range(elite_count):
                 c = cost[k]
                 if k == solved:              # the goal is met whatever the cost says
@@ -98,7 +119,7 @@ def swarm_run(links, prismatic, limits, target, objective, conversion, weight, p
         if best_cost[g] < state[G_COST]:
             state[G_COST] = best_cost[g]
             global_x[:] = best_x[g]
-        if solved >= 0:
+        if state[G_COST] == -np.inf:     # a memetic row or (region) a particle met the goal
             state[G_SOLVED] = 1.0
             break
         state[G_W] = max(w - pso[P_W_STEP], pso[P_W_MIN])
