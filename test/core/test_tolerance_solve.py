@@ -293,17 +293,12 @@ def test_distance_mode_uses_the_free_spin(robot):
     assert np.linalg.norm(fixed.q - q) > 0.1
 
 
-def test_the_paper_preset_refuses_a_tolerance_by_name():
+def test_a_tolerance_that_is_not_a_pose_tolerance_is_refused():
     robot = load_robot("sia20d")
-    solver = IkSolver(robot, PsoParams.preset("paper"), rng=0)
     target = own_fk(robot, robot.home)
-    with pytest.raises(ValueError, match="not supported by the swarm of preset 'paper'"):
-        solver.solve(target, tolerance=PoseTolerance.free_spin())
-    with pytest.raises(ValueError, match="PoseTolerance"):
-        solver.solve_many(target, 2, tolerance=PoseTolerance(cone=0.1))
-    assert solver.solve(target, tolerance=EXACT).q.shape == (7,)    # the exact pose still runs
-    with pytest.raises(ValueError, match="tolerance must be a PoseTolerance"):
-        IkSolver(robot, rng=0).solve(target, tolerance=0.01)
+    for params in (PsoParams.preset("paper"), PsoParams.preset("default")):
+        with pytest.raises(ValueError, match="tolerance must be a PoseTolerance"):
+            IkSolver(robot, params, rng=0).solve(target, tolerance=0.01)
 
 
 def test_the_collision_path_keeps_the_region():
@@ -363,3 +358,146 @@ def test_the_lm_step_uses_the_freedom_on_a_three_joint_arm(tol):
         assert out.success
         position, _ = own_outside(tol, target, own_fk(arm, out.q))
         assert position <= POS_TOL
+
+
+# ------------------------------------------------------------------ the swarm with a region
+# The swarm's cost is the distance outside the region (the LM's weighted residual) and it stops
+# only when a particle is inside to the solver's tolerances. The paper preset is a plain swarm:
+# on an exact pose it gets to about 0.1 mm (its desired error), not to 1 µm, so its regions
+# below keep a width in every fixed direction (a box, a tilt or a cone); the default preset's
+# swarm (memetic LM steps, each best polished) reaches exact positions and tilts.
+
+# the default preset made to fall back to its swarm: one random start, one LM step
+FALLBACK = dict(starts=1, start_library=0, start_iterations=1)
+
+
+def spun(robot, rng, angle=1.0):
+    """(q, the pose at q spun by ``angle`` [rad] about the tool's z): q is inside every
+    region that frees the spin."""
+    q = rng.uniform(robot.lower, robot.upper) * 0.8
+    target = own_fk(robot, q)
+    target[:3, :3] = target[:3, :3] @ rot([0, 0, 1], angle)
+    return q, target
+
+
+@pytest.mark.parametrize("preset", ["paper", "default"])
+def test_the_swarm_without_a_region_is_bit_identical_with_none_exact_and_zeros(robot, preset):
+    """The swarm's exact path (the paper preset; the default preset forced into its swarm
+    fallback): the same rng gives the same q, cost and generations with tolerance None, EXACT
+    and a zero PoseTolerance."""
+    params = (PsoParams.preset("paper") if preset == "paper"
+              else PsoParams.preset("default", **FALLBACK))
+    rng = np.random.default_rng(20)
+    targets = [spun(robot, rng)[1] for _ in range(3)]
+    plain, zero, explicit = (IkSolver(robot, params, rng=21) for _ in range(3))
+    for target in targets:
+        a = plain.solve(target)
+        b = zero.solve(target, tolerance=EXACT)
+        c = explicit.solve(target, tolerance=PoseTolerance(position=(0, 0, 0)))
+        assert a.generations > 0                            # the swarm ran
+        for other in (b, c):
+            np.testing.assert_array_equal(a.q, other.q)
+            assert (a.cost, a.generations, a.reason) == (other.cost, other.generations,
+                                                         other.reason)
+
+
+def test_the_paper_preset_solves_cone_targets_from_cold(robot):
+    """No seed: the plain swarm (300 generations at most, no restart) ends inside a 2 cm box
+    and a 0.3 rad cone about the spun pose of a known q on about 9 of 10 targets (35 and 38
+    of 40 on the two robots when this was written): at least 6 of 8 here, every success inside
+    by this file's FK and every miss outside it."""
+    rng = np.random.default_rng(22)
+    solver = IkSolver(robot, params=PsoParams.preset("paper"), rng=23)
+    tol = PoseTolerance(position=(0.02,) * 3, cone=0.3)
+    solved = 0
+    for _ in range(8):
+        q, target = spun(robot, rng)
+        assert max(own_outside(tol, target, own_fk(robot, q))) < 1e-9
+        result = solver.solve(target, tolerance=tol)
+        assert 0 < result.generations <= 300
+        if result.success:
+            assert_inside(robot, tol, target, result)
+            solved += 1
+        else:
+            position, angle = own_outside(tol, target, own_fk(robot, result.q))
+            assert position > POS_TOL or angle > ORI_TOL
+    assert solved >= 6, solved
+
+
+@pytest.mark.parametrize("tol", [PoseTolerance(position=(0.01,) * 3,
+                                               rotation=(0.05, 0.05, math.pi)),
+                                 PoseTolerance(position=(0.005,) * 3, cone=0.1)],
+                         ids=["free-spin", "cone"])
+def test_the_paper_preset_solves_free_spin_and_cone_targets_from_a_nearby_seed(robot, tol):
+    """Seeded as on a path (0.05 rad from a known solution q whose pose, spun 1 rad about the
+    tool's z, is the target): the seed itself is outside the region's box, and the answer is
+    inside the region by this file's FK."""
+    rng = np.random.default_rng(24)
+    solver = IkSolver(robot, params=PsoParams.preset("paper"), rng=25)
+    for _ in range(4):
+        q, target = spun(robot, rng)
+        seed = np.clip(q + rng.uniform(-0.05, 0.05, robot.dof), robot.lower, robot.upper)
+        result = solver.solve(target, seed, tolerance=tol)
+        assert_inside(robot, tol, target, result)
+        assert result.generations > 0
+
+
+def test_the_paper_preset_reaches_a_free_spin_where_the_fixed_spin_is_out_of_reach(robot):
+    """Every joint within q +- 0.15 rad (band_robot): the tool turns at most 1.2 rad from its
+    orientation at q, so with the target the pose at q spun 1.5 rad about the tool's z, a
+    region that fixes the spin (rotation bounds (0.02, 0.02, 0): within 0.03 rad of the
+    target) is out of reach by 0.27 rad at least; freeing the spin (0.02, 0.02, pi) q itself
+    is inside. The paper preset must solve the free one and miss the fixed one."""
+    rng = np.random.default_rng(8)
+    q = rng.uniform(robot.lower + 0.2, robot.upper - 0.2)
+    small = band_robot(robot, q, 0.15)
+    target = own_fk(robot, q)
+    target[:3, :3] = target[:3, :3] @ rot([0, 0, 1], 1.5)
+    free = PoseTolerance(position=(0.005,) * 3, rotation=(0.02, 0.02, math.pi))
+    fixed = PoseTolerance(position=(0.005,) * 3, rotation=(0.02, 0.02, 0.0))
+    assert max(own_outside(free, target, own_fk(small, q))) < 1e-9
+    result = IkSolver(small, params=PsoParams.preset("paper"), rng=1).solve(target,
+                                                                            tolerance=free)
+    assert_inside(small, free, target, result)
+    missed = IkSolver(small, params=PsoParams.preset("paper"), rng=1).solve(target,
+                                                                            tolerance=fixed)
+    assert not missed.success and missed.generations == 300
+    assert own_outside(fixed, target, own_fk(small, missed.q))[1] > 0.25
+
+
+@pytest.mark.parametrize("tol", [PoseTolerance.free_spin(), PoseTolerance(cone=0.05)],
+                         ids=["free-spin", "cone"])
+def test_the_default_presets_swarm_fallback_ends_inside_the_region(robot, tol):
+    """The first batch made to miss (one random start, one LM step): the swarm (memetic steps,
+    its best polished by LM) takes over and its answer is inside the region, the position and
+    the tilt exact, by this file's FK."""
+    rng = np.random.default_rng(26)
+    solver = IkSolver(robot, PsoParams.preset("default", **FALLBACK), rng=27)
+    for _ in range(3):
+        _, target = spun(robot, rng)
+        result = solver.solve(target, tolerance=tol)
+        assert_inside(robot, tol, target, result)
+        assert result.generations > 0 and "swarm" in result.reason, result.reason
+        assert not result.reason.startswith("Levenberg-Marquardt")
+
+
+def test_the_memetic_step_steps_into_the_region(robot):
+    """run_swarm with memetic LM settings that hold a free spin: the memetic step (every 5
+    generations) ends the swarm inside the region, exact position and tilt, by this file's FK;
+    region settings that disagree with the memetic ones are refused."""
+    from pso_ik_ros.core import Tolerances
+    from pso_ik_ros.core.local import LocalParams, lm_config
+    from pso_ik_ros.core.pso import run_swarm
+    free = PoseTolerance.free_spin()
+    _, target = spun(robot, np.random.default_rng(28))
+    params = PsoParams.preset("default", memetic_every=5, memetic_elite=3)
+    memetic = lm_config(LocalParams(max_iterations=3), Tolerances(), region=free)
+    out = run_swarm(robot, target, params, np.random.default_rng(0), np.array([7], np.uint64),
+                    memetic=memetic)
+    assert out.solved and out.generations % 5 == 0 and out.cost == -math.inf
+    position, angle = own_outside(free, target, own_fk(robot, out.q))
+    assert position <= POS_TOL and angle <= ORI_TOL, (position, angle)
+    cone = lm_config(LocalParams(), Tolerances(), region=PoseTolerance(cone=0.1))
+    with pytest.raises(ValueError, match="memetic and region settings differ"):
+        run_swarm(robot, target, params, np.random.default_rng(0), np.array([7], np.uint64),
+                  memetic=memetic, region=cone)
