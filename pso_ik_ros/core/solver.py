@@ -26,9 +26,10 @@ class IkSolver:
     the orientation: a symmetric tool, in the search and in the test) make the solver's
     :attr:`tolerances`, the solution test that decides ``success``, separate from the cost
     (default 1 um and 1e-5 rad, TRAC-IK's 1e-5 order; the paper preset still stops by its own
-    desired error). ``rng``: seed or ``numpy.random.Generator``. ``timeout`` [s]: the time
-    budget of one solve (None: none); the best found so far is returned when it runs out,
-    ``success`` saying whether it meets the tolerances. ``search``: the settings of the modes'
+    desired error, but in a solve's region by these tolerances: :func:`.pso.run_swarm`).
+    ``rng``: seed or ``numpy.random.Generator``. ``timeout`` [s]: the time budget of one solve
+    (None: none); the best found so far is returned when it runs out, ``success`` saying
+    whether it meets the tolerances. ``search``: the settings of the modes'
     search over the solution set. ``collision``: a :class:`.collision.CollisionModel` (None:
     geometry is ignored); with it every answer keeps ``collision_margin`` [m] of clearance (a
     solve's ``avoid_collisions`` false skips that). Both are attributes the caller may replace
