@@ -53,7 +53,7 @@ STAGES = ("solve", "paths", "modes", "swarm", "paper")
 STAGE_KERNELS = {"solve": ("solve_first", "clearances", "lm_run"),
                  "paths": ("smooth_path", "self_motion"),
                  "modes": ("modes_run", "goal_costs"),
-                 "swarm": ("swarm_run", "swarm_costs"),
+                 "swarm": ("swarm_run", "swarm_costs", "swarm_region_costs"),
                  "paper": ("target_distance",)}
 STAGE_SECONDS = {"solve": 30, "paths": 12, "modes": 2, "swarm": 4, "paper": 1}
 # seconds between the "still compiling" lines
@@ -208,7 +208,9 @@ def _stage_modes(robot) -> None:
 
 
 def _stage_swarm(robot) -> None:
-    """A target no start reaches within its cap: the swarm, its memetic step, the polish."""
+    """A target no start reaches within its cap: the swarm, its memetic step, the polish; then
+    the same into a region (the swarm's region cost)."""
+    from .pose_tolerance import PoseTolerance
     from .pso import PsoParams
     from .solver import IkSolver
     mid, _, _, target = _scene(robot)
@@ -217,6 +219,7 @@ def _stage_swarm(robot) -> None:
     far = target.copy()
     far[:3, 3] *= 0.999 * robot.max_reach / max(np.linalg.norm(far[:3, 3]), 1e-9)
     swarm.solve(far, seed=mid)
+    swarm.solve(far, seed=mid, tolerance=PoseTolerance(cone=0.1))
 
 
 def _stage_paper(robot) -> None:
