@@ -77,6 +77,12 @@ class PoseTolerance:
         return not any(self.position) and not any(self.rotation) and self.cone == 0.0
 
     @property
+    def reach(self) -> float:
+        """How far [m] a position inside the box may lie from the target's: the length of the
+        half-widths (inf with a free axis, 0 for the exact pose)."""
+        return math.hypot(*self.position)
+
+    @property
     def position_free(self) -> bool:
         """Every position axis free (orientation-only)."""
         return all(math.isinf(v) for v in self.position)

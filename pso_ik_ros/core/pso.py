@@ -129,6 +129,16 @@ class SwarmOutcome:
     cost: float
     generations: int
     solved: bool = False
+    region: bool = False         # the cost was the distance outside a region [m^2]
+
+    def reason(self, desired_error: float) -> str:
+        """What ended the swarm, in words (``desired_error``: the params' own)."""
+        if self.region:
+            return ("the swarm reached the region" if self.solved
+                    else "maximum generations reached outside the region")
+        return ("desired error reached" if self.cost < desired_error
+                else "a memetic step met the tolerances" if self.solved
+                else "maximum generations reached")
 
 
 # the LM settings' columns that make the swarm's region cost: the solution test, rotation scale
@@ -229,4 +239,4 @@ def run_swarm(robot, target: np.ndarray, params: PsoParams, rng: np.random.Gener
         if ran < step or (deadline is not None and clock() > deadline):
             break
     return SwarmOutcome(global_x, float(state[kernels.G_COST]), int(state[kernels.G_GENERATION]),
-                        bool(state[kernels.G_SOLVED]))
+                        bool(state[kernels.G_SOLVED]), region is not None)

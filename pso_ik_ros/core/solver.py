@@ -26,14 +26,14 @@ class IkSolver:
     the orientation: a symmetric tool, in the search and in the test) make the solver's
     :attr:`tolerances`, the solution test that decides ``success``, separate from the cost
     (default 1 um and 1e-5 rad, TRAC-IK's 1e-5 order; the paper preset still stops by its own
-    desired error, but in a solve's region by these tolerances: :func:`.pso.run_swarm`).
-    ``rng``: seed or ``numpy.random.Generator``. ``timeout`` [s]: the time budget of one solve
-    (None: none); the best found so far is returned when it runs out, ``success`` saying
-    whether it meets the tolerances. ``search``: the settings of the modes'
-    search over the solution set. ``collision``: a :class:`.collision.CollisionModel` (None:
-    geometry is ignored); with it every answer keeps ``collision_margin`` [m] of clearance (a
-    solve's ``avoid_collisions`` false skips that). Both are attributes the caller may replace
-    between solves (new world obstacles: :meth:`.collision.CollisionModel.with_obstacles`).
+    desired error, in a region by these). ``rng``: seed or ``numpy.random.Generator``.
+    ``timeout`` [s]: the time budget of one solve (None: none); the best found so far is
+    returned when it runs out, ``success`` saying whether it meets the tolerances.
+    ``search``: the settings of the modes' search over the solution set. ``collision``: a
+    :class:`.collision.CollisionModel` (None: geometry is ignored); with it every answer keeps
+    ``collision_margin`` [m] of clearance (a solve's ``avoid_collisions`` false skips that).
+    Both are attributes the caller may replace between solves (new world obstacles:
+    :meth:`.collision.CollisionModel.with_obstacles`).
     """
 
     def __init__(self, robot: Robot, params: PsoParams | None = None, rng=None, *,
@@ -103,14 +103,6 @@ class IkSolver:
         for cfg in (self._batch_cfg, self._local_cfg, self._memetic_cfg):
             set_region(cfg, region)
         return before
-
-    def _reach_slack(self) -> float:
-        """How much farther than the arm's reach a target may lie [m]: the position tolerance,
-        plus the length of the region's box half-widths (inf with a free axis)."""
-        slack = self.tolerances.position
-        if self._region is not EXACT:
-            slack += float(np.linalg.norm(self._region.position))
-        return slack
 
     @property
     def tolerances(self) -> Tolerances:
@@ -364,19 +356,14 @@ class IkSolver:
             if math.isnan(distance):
                 raise ValueError("target must be a finite (4, 4) homogeneous transform")
             seed = self.check_seed(seed)
-            if distance > robot.max_reach + self._reach_slack():
+            if distance > robot.max_reach + self.tolerances.position + self._region.reach:
                 return self._out_of_reach(target, seed, distance, start)
         generations = 0
-        exact = self._region is EXACT
-        # with a region the swarm's cost is the distance outside it (LM's weighted residual):
-        # its results compare by that, not by the exact pose's objective
-        rot_scale = self.local.rotation_scale
+        exact, w = self._region is EXACT, self.local.rotation_scale
 
-        def rank(result):
-            if exact:
-                return result.success, -result.cost
-            return (result.success, -(result.position_error ** 2
-                                      + (rot_scale * result.orientation_error) ** 2))
+        def rank(r):    # with a region: by the distance outside it (the swarm's cost)
+            return r.success, -(r.cost if exact else r.position_error ** 2
+                                + (w * r.orientation_error) ** 2)
 
         def keep(result):
             nonlocal best
@@ -388,9 +375,7 @@ class IkSolver:
             return deadline is not None and time.perf_counter() > deadline
 
         memetic = self._memetic_cfg if params.memetic_every else None
-        # with a region the swarm's cost is the distance outside it, in the local solver's
-        # settings (the memetic step's hold the same region): pso.run_swarm
-        region = None if exact else self._local_cfg
+        region = None if exact else self._local_cfg    # the swarm's region cost: run_swarm
         for attempt in range(1 + params.restarts):
             if out_of_time():
                 break
@@ -398,13 +383,7 @@ class IkSolver:
                                 deadline, time.perf_counter, memetic,
                                 self.tolerances.position_only, region=region)
             generations += outcome.generations
-            if exact:
-                reason = ("desired error reached" if outcome.cost < params.desired_error
-                          else "a memetic step met the tolerances" if outcome.solved
-                          else "maximum generations reached")
-            else:
-                reason = ("the swarm reached the region" if outcome.solved
-                          else "maximum generations reached outside the region")
+            reason = outcome.reason(params.desired_error)
             q = outcome.q
             if params.refine:
                 polish = solve_batch(robot, target, q[None], self.local, self.tolerances,
@@ -447,7 +426,7 @@ class IkSolver:
         k, cfg, rows, out = self._batch
         middle = self._batch_middle
         if self._region is not EXACT:   # the box reaches farther by its half-widths
-            middle = (robot.max_reach + self._reach_slack(), *middle[1:])
+            middle = (middle[0] + self._region.reach, *middle[1:])
         kernels.solve_first(*self._batch_head, target, seed if seeded else self._no_seed, seeded,
                             *middle, k, self._batch_cap if deadline is None
                             else LM_CHUNK, self._objective, out)
