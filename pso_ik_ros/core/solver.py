@@ -26,13 +26,14 @@ class IkSolver:
     the orientation: a symmetric tool, in the search and in the test) make the solver's
     :attr:`tolerances`, the solution test that decides ``success``, separate from the cost
     (default 1 um and 1e-5 rad, TRAC-IK's 1e-5 order; the paper preset still stops by its own
-    desired error). ``rng``: seed or ``numpy.random.Generator``. ``timeout`` [s]: the time
-    budget of one solve (None: none); the best found so far is returned when it runs out,
-    ``success`` saying whether it meets the tolerances. ``search``: the settings of the modes'
-    search over the solution set. ``collision``: a :class:`.collision.CollisionModel` (None:
-    geometry is ignored); with it every answer keeps ``collision_margin`` [m] of clearance (a
-    solve's ``avoid_collisions`` false skips that). Both are attributes the caller may replace
-    between solves (new world obstacles: :meth:`.collision.CollisionModel.with_obstacles`).
+    desired error, in a region by these). ``rng``: seed or ``numpy.random.Generator``.
+    ``timeout`` [s]: the time budget of one solve (None: none); the best found so far is
+    returned when it runs out, ``success`` saying whether it meets the tolerances.
+    ``search``: the settings of the modes' search over the solution set. ``collision``: a
+    :class:`.collision.CollisionModel` (None: geometry is ignored); with it every answer keeps
+    ``collision_margin`` [m] of clearance (a solve's ``avoid_collisions`` false skips that).
+    Both are attributes the caller may replace between solves (new world obstacles:
+    :meth:`.collision.CollisionModel.with_obstacles`).
     """
 
     def __init__(self, robot: Robot, params: PsoParams | None = None, rng=None, *,
@@ -91,18 +92,15 @@ class IkSolver:
         # is the one object for every exact region, so `is EXACT` tests it (fast, every solve)
 
     def _use_region(self, tolerance: PoseTolerance | None) -> PoseTolerance:
-        """Write a solve's region (None: EXACT) into the kernels' settings; returns the one
-        before. ValueError when the swarm is the solver (starts = 0): it has no region yet."""
+        """Write a solve's region (None: EXACT) into the kernels' settings (the first batch's,
+        the local solver's, the memetic step's; the swarm's cost takes the local solver's);
+        returns the one before."""
         region = EXACT if tolerance is None else tolerance
         if not isinstance(region, PoseTolerance):
             raise ValueError(f"tolerance must be a PoseTolerance or None, got {tolerance!r}")
         region = EXACT if region.exact else region
-        if not region.exact and self.params.starts == 0:
-            name = "'paper'" if self.params == PsoParams.preset("paper") else "(starts = 0)"
-            raise ValueError(f"a PoseTolerance is not supported by the swarm of preset {name} "
-                             f"yet (tolerance {region})")
         before, self._region = self._region, region
-        for cfg in (self._batch_cfg, self._local_cfg):
+        for cfg in (self._batch_cfg, self._local_cfg, self._memetic_cfg):
             set_region(cfg, region)
         return before
 
@@ -359,13 +357,18 @@ class IkSolver:
             if math.isnan(distance):
                 raise ValueError("target must be a finite (4, 4) homogeneous transform")
             seed = self.check_seed(seed)
-            if distance > robot.max_reach + self.tolerances.position:
+            if distance > robot.max_reach + self.tolerances.position + self._region.reach:
                 return self._out_of_reach(target, seed, distance, start)
         generations = 0
+        exact, w = self._region is EXACT, self.local.rotation_scale
+
+        def rank(r):    # with a region: by the distance outside it (the swarm's cost)
+            return r.success, -(r.cost if exact else r.position_error ** 2
+                                + (w * r.orientation_error) ** 2)
 
         def keep(result):
             nonlocal best
-            if best is None or (result.success, -result.cost) > (best.success, -best.cost):
+            if best is None or rank(result) > rank(best):
                 best = result
             return result.success
 
@@ -373,23 +376,20 @@ class IkSolver:
             return deadline is not None and time.perf_counter() > deadline
 
         memetic = self._memetic_cfg if params.memetic_every else None
-        if self._region is not EXACT:   # the swarm has no region: the batch's best answers
-            return dataclasses.replace(best, reason=f"{best.reason}; not reached: the swarm "
-                                       f"fallback has no PoseTolerance yet")
+        region = None if exact else self._local_cfg    # the swarm's region cost: run_swarm
         for attempt in range(1 + params.restarts):
             if out_of_time():
                 break
             outcome = run_swarm(robot, target, params, self.rng, self.kernel_rng, seed,
                                 deadline, time.perf_counter, memetic,
-                                self.tolerances.position_only)
+                                self.tolerances.position_only, region=region)
             generations += outcome.generations
-            reason = ("desired error reached" if outcome.cost < params.desired_error
-                      else "a memetic step met the tolerances" if outcome.solved
-                      else "maximum generations reached")
+            reason = outcome.reason(params.desired_error)
             q = outcome.q
             if params.refine:
                 polish = solve_batch(robot, target, q[None], self.local, self.tolerances,
-                                     deadline=deadline, clock=time.perf_counter)
+                                     deadline=deadline, clock=time.perf_counter,
+                                     region=self._region)
                 q = polish.q
                 reason += ", then local solver"
             if attempt:
@@ -427,7 +427,7 @@ class IkSolver:
         k, cfg, rows, out = self._batch
         middle = self._batch_middle
         if self._region is not EXACT:   # the box reaches farther by its half-widths
-            middle = (middle[0] + float(np.linalg.norm(self._region.position)), *middle[1:])
+            middle = (middle[0] + self._region.reach, *middle[1:])
         kernels.solve_first(*self._batch_head, target, seed if seeded else self._no_seed, seeded,
                             *middle, k, self._batch_cap if deadline is None
                             else LM_CHUNK, self._objective, out)
