@@ -260,8 +260,7 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
     everything: a plan repeats for a given solver rng. ``tolerance``: one region about every
     pose, in its frame (:class:`.PoseTolerance`; None or EXACT: the exact poses): every point
     anywhere inside (the rungs, the tracking, the repairs and the smoothing range over its
-    freedom), each edge checked outside it (:func:`.edges.edge_deviation`); ValueError for a
-    preset whose swarm has no region (the paper's)."""
+    freedom), each edge checked outside it (:func:`.edges.edge_deviation`)."""
     started = time.perf_counter()
     params = params or PlannerParams()
     targets = np.asarray(targets, dtype=float)
@@ -427,8 +426,7 @@ def _smooth(robot, tolerances: Tolerances, targets, q, weights, seed, params,
 def _greedy(solver, targets, seed, params, started, stop, progress, region) -> PathPlan:
     """Each pose solved by the full solver seeded with the previous answer (the paper's
     elitism), for presets without the local solver; ends at the first pose missed or reached
-    by a step over max_joint_step. ``region``: each solve's tolerance (a solver whose swarm
-    has none refuses it by name, :meth:`.IkSolver.solve`)."""
+    by a step over max_joint_step. ``region``: each solve's tolerance."""
     q, why = [], ""
     previous = seed
     for i, target in enumerate(targets):

@@ -258,11 +258,19 @@ def test_zero_tolerance_is_bit_identical_to_none():
         assert plan.tolerance is EXACT and plan.max_angular_deviation == 0.0
 
 
-def test_the_paper_preset_refuses_a_tolerance_by_name():
-    _, targets = seam(5)
-    solver = IkSolver(SIA, PsoParams.preset("paper"), rng=0)
-    with pytest.raises(ValueError, match="not supported by the swarm of preset 'paper'"):
-        plan_path(solver, targets, tolerance=FREE)
+def test_the_paper_preset_plans_greedily_inside_the_region():
+    """The paper's preset (the swarm alone, each pose seeded by the one before) with a region:
+    the seam spun -0.5 .. 0.5 rad about the tool, free spin in a 1 mm box (the plain swarm
+    meets 1 µm where the region leaves some width, :mod:`.pso`), every point inside by FK; a
+    tolerance that is not a PoseTolerance is refused by name."""
+    q, base = seam(5)
+    targets = np.array([spin_about_z(pose, a) for pose, a in
+                        zip(base, np.linspace(-0.5, 0.5, len(base)))])
+    tol = PoseTolerance(position=(1e-3,) * 3, rotation=(0.0, 0.0, math.pi))
+    plan = plan_path(IkSolver(SIA, PsoParams.preset("paper"), rng=0), targets, seed=q[0],
+                     tolerance=tol)
+    assert plan.reason.startswith("greedy"), plan.reason
+    assert_plan_inside(SIA, plan, targets, tol, edges=False)
     with pytest.raises(ValueError, match="tolerance must be a PoseTolerance"):
         plan_path(IkSolver(SIA, rng=0), targets, tolerance=0.01)
 
