@@ -132,6 +132,26 @@ def spun_line(points=20, turn=0.1):
     return targets
 
 
+# with max_joint_step this small, the zigzag's fixed spins are out of reach (zigzag_line)
+ZIGZAG_JOINT_STEP = 0.3
+
+
+def zigzag_line(robot=SIA, points=10, spin=1.5):
+    """A line from home along y, 1 cm apart, the poses spun about their own z by +spin and
+    -spin in turn. At the fixed spins consecutive tool orientations are 2 spin = 3 rad apart;
+    the geodesic angle between two FK orientations is at most the sum of |joint changes| (each
+    joint turns the tool about a unit axis), so a plan needs a joint step of at least
+    3 / dof = 0.43 rad (SIA20D), more than ZIGZAG_JOINT_STEP: the fixed path fails at pose 1.
+    With the spin free the unspun line, 1 cm steps, is a path."""
+    targets = spun_line(points, 0.0)
+    for i, target in enumerate(targets):
+        angle = spin if i % 2 == 0 else -spin
+        c, s = math.cos(angle), math.sin(angle)
+        target[:3, :3] = target[:3, :3] @ np.array([[c, -s, 0.0], [s, c, 0.0], [0, 0, 1.0]])
+    assert 2 * spin / robot.dof > ZIGZAG_JOINT_STEP
+    return targets
+
+
 def path_points(trajectory, count):
     """The joints (count, n) of a trajectory's last ``count`` points: the Path's poses."""
     return np.array([p.positions for p in trajectory.points[len(trajectory.points) - count:]])

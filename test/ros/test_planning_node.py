@@ -16,7 +16,7 @@ from pso_ik_ros.core import line_path, square_path
 from pso_ik_ros.launching import wait_for
 
 from checks import (SIA, assert_still_serving, check_trajectory, check_trajectory_in_region,
-                    spun_line, tolerance_msg)
+                    spun_line, tolerance_msg, zigzag_line, ZIGZAG_JOINT_STEP)
 
 
 @pytest.fixture(scope="module")
@@ -110,6 +110,26 @@ def test_plan_path_refuses_a_bad_tolerance_by_name_and_keeps_serving(planning, f
     status = response.status
     assert status.message.startswith(words), status.message
     assert not status.published and not response.trajectory.points and status.solved == 0
+    assert_still_serving(client)
+
+
+def test_a_path_out_of_reach_at_the_fixed_spin_is_planned_with_it_free(planning):
+    """The zigzag (checks.zigzag_line) with max_joint_step 0.3 rad: provably no path at the
+    fixed spins (refused at pose 1), a complete one inside the region with the spin free."""
+    _, client, plan, _ = planning
+    targets = zigzag_line()
+    msg = path_message(targets, "base_link")
+    assert all(r.successful for r in client.set_parameters(max_joint_step=ZIGZAG_JOINT_STEP))
+    try:
+        fixed = call(client, plan, msg, seed=SIA.home.tolist()).status
+        region = dict(rotation=(0.0, 0.0, math.pi))
+        free = call(client, plan, msg, seed=SIA.home.tolist(), tolerance=tolerance_msg(**region))
+    finally:
+        assert all(r.successful for r in client.set_parameters(max_joint_step=0.5))
+    assert fixed.first_failed_index == 1 and fixed.solved == 1, fixed.message
+    assert free.status.fraction == 1.0 and free.status.published, free.status.message
+    q = check_trajectory_in_region(SIA, free.trajectory, targets, region, free.status)
+    assert np.max(np.abs(np.diff(q, axis=0))) <= ZIGZAG_JOINT_STEP
     assert_still_serving(client)
 
 

@@ -16,7 +16,7 @@ from pso_ik_ros.core.pose_tolerance import EXACT, PoseTolerance
 from pso_ik_ros.serving import SolveRequest
 
 from checks import (SIA, assert_still_serving, check_solution, check_trajectory_in_region,
-                    joint_positions, spun_line, tolerance_msg)
+                    joint_positions, tolerance_msg, zigzag_line, ZIGZAG_JOINT_STEP)
 
 PI = math.pi
 
@@ -129,22 +129,26 @@ def test_a_bad_path_tolerance_parameter_is_refused_by_name(sia, values, words):
 
 
 def test_the_path_topic_plans_within_the_path_tolerance_parameters(sia):
-    """path_tolerance.rotation [0, 0, pi] (set at run time): a Path on ~/path is planned with
-    the spin free, every point inside by our FK, the status saying so; set back to zeros, the
-    same Path is planned at the fixed poses."""
+    """path_tolerance.rotation [0, 0, pi], set at run time: the zigzag (checks.zigzag_line, out
+    of reach at the fixed spins with max_joint_step 0.3 rad) on ~/path is planned with the spin
+    free, every point inside by our FK, the status saying so; set back to zeros, the same Path
+    fails at pose 1."""
     _, client = sia
-    targets = spun_line()
+    targets = zigzag_line()
     region = dict(rotation=(0.0, 0.0, PI))
-    assert all(r.successful for r in client.set_parameters(path_tolerance__rotation=[0.0, 0.0, PI]))
+    assert all(r.successful for r in client.set_parameters(
+        path_tolerance__rotation=[0.0, 0.0, PI], max_joint_step=ZIGZAG_JOINT_STEP))
     try:
         status, trajectory = client.send_path(path_message(targets, "base_link"))
         assert status.published and status.fraction == 1.0, status.message
         check_trajectory_in_region(SIA, trajectory, targets, region, status)
         assert status.tolerance.rotation.z == pytest.approx(PI)
-    finally:
         assert all(r.successful for r in client.set_parameters(
             path_tolerance__rotation=[0.0, 0.0, 0.0]))
-    status, trajectory = client.send_path(path_message(targets, "base_link"))
-    assert status.published and status.tolerance.rotation.z == 0.0, status.message
-    check_trajectory_in_region(SIA, trajectory, targets, {}, status)
+        status, trajectory = client.send_path(path_message(targets, "base_link"))
+    finally:
+        assert all(r.successful for r in client.set_parameters(
+            path_tolerance__rotation=[0.0, 0.0, 0.0], max_joint_step=0.5))
+    assert not status.published and status.first_failed_index == 1, status.message
+    assert status.tolerance.rotation.z == 0.0 and trajectory is None
     assert_still_serving(client)
