@@ -175,7 +175,7 @@ REPAIR_SEARCH = SearchParams(particles=6, max_generations=3)
 DEVIATION_ROUNDS, COLLISION_ROUNDS = 3, 6
 
 
-def _ladder(layers, seed, params, weights, forbidden):
+def ladder(layers, seed, params, weights, forbidden):
     """Dynamic programming over the rungs: layers[i] (M_i, n) the nodes of pose i. Returns
     the node index of the least-cost path at every pose it reaches (from pose 0 on) and its
     cost; the path stops where no edge (every joint step within max_joint_step, not in
@@ -325,7 +325,7 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
     anchors, forbidden, rounds = 0, {}, 0
     while True:
         stacked = [np.array(layer).reshape(-1, robot.dof) for layer in layers]
-        path, _ = _ladder(stacked, seed, params, weights, forbidden)
+        path, _ = ladder(stacked, seed, params, weights, forbidden)
         reached = len(path)
         if reached < poses and anchors < params.anchors and reached > 0:
             # 3. a new rung where the graph breaks, tracked both ways

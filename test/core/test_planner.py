@@ -21,7 +21,7 @@ from pso_ik_ros.core.loading import flat_parameters
 from pso_ik_ros.core.local import LocalParams
 from pso_ik_ros.core.edges import segment_deviation
 from pso_ik_ros.core.planner import (BURST_MARGIN, BURST_RATIO, PathPlan, PlanAborted,
-                                     PlannerParams, _ladder, _smooth, plan_path)
+                                     PlannerParams, ladder, _smooth, plan_path)
 from pso_ik_ros.core.tolerances import Tolerances
 from pso_ik_ros.core.tracking import Tracker, self_motion, track_rows
 
@@ -362,13 +362,13 @@ def hand_layers(last=((0.8, 0.0), (1.2, 0.0))):
 def test_ladder_takes_the_least_cost_path_steps_against_the_seed_distance():
     seed, weights = np.zeros(2), np.ones(2)
     # the smooth branch: 0.05 * 1 + 2 * 0.1^2 = 0.07 against 2 * 0.4^2 = 0.32 from the seed
-    path, cost = _ladder(hand_layers(), seed, PlannerParams(seed_weight=0.05), weights, {})
+    path, cost = ladder(hand_layers(), seed, PlannerParams(seed_weight=0.05), weights, {})
     assert path == [1, 1, 1] and cost == pytest.approx(0.07)
     # the seed's distance weighs more: the near but jerky branch
-    path, cost = _ladder(hand_layers(), seed, PlannerParams(seed_weight=1.0), weights, {})
+    path, cost = ladder(hand_layers(), seed, PlannerParams(seed_weight=1.0), weights, {})
     assert path == [0, 0, 0] and cost == pytest.approx(0.32)
     # joint weights: steps of joint 0 weigh nothing, so only the seed distance counts
-    path, cost = _ladder(hand_layers(), seed, PlannerParams(seed_weight=0.05),
+    path, cost = ladder(hand_layers(), seed, PlannerParams(seed_weight=0.05),
                          np.array([0.0, 1.0]), {})
     assert path == [0, 0, 0] and cost == pytest.approx(0.0)
 
@@ -376,17 +376,17 @@ def test_ladder_takes_the_least_cost_path_steps_against_the_seed_distance():
 def test_ladder_respects_max_joint_step_and_stops_where_no_edge_goes_on():
     seed, weights = np.zeros(2), np.ones(2)
     # steps of 0.4 are too big: only the smooth branch, whatever the seed is worth
-    path, _ = _ladder(hand_layers(), seed, PlannerParams(max_joint_step=0.3, seed_weight=1.0),
+    path, _ = ladder(hand_layers(), seed, PlannerParams(max_joint_step=0.3, seed_weight=1.0),
                       weights, {})
     assert path == [1, 1, 1]
     # every node of the last pose out of reach: the path ends at pose 1
-    path, cost = _ladder(hand_layers(last=((3.0, 0.0), (4.0, 0.0))), seed,
+    path, cost = ladder(hand_layers(last=((3.0, 0.0), (4.0, 0.0))), seed,
                          PlannerParams(seed_weight=0.05), weights, {})
     assert path == [1, 1] and cost == pytest.approx(0.06)
     # a pose without nodes ends it too; a first pose without nodes gives no path
-    path, _ = _ladder(hand_layers(last=np.zeros((0, 2))), seed, PlannerParams(), weights, {})
+    path, _ = ladder(hand_layers(last=np.zeros((0, 2))), seed, PlannerParams(), weights, {})
     assert len(path) == 2
-    path, cost = _ladder([np.zeros((0, 2))] + hand_layers()[1:], seed, PlannerParams(),
+    path, cost = ladder([np.zeros((0, 2))] + hand_layers()[1:], seed, PlannerParams(),
                          weights, {})
     assert path == [] and cost == np.inf
 
@@ -394,15 +394,15 @@ def test_ladder_respects_max_joint_step_and_stops_where_no_edge_goes_on():
 def test_ladder_honours_forbidden_edges():
     seed, weights, params = np.zeros(2), np.ones(2), PlannerParams(seed_weight=0.05)
     # the best edge into pose 2 forbidden: 1.1 -> 0.8 (0.05 + 0.01 + 0.09 = 0.15 < 0.32)
-    path, cost = _ladder(hand_layers(), seed, params, weights, {2: {(1, 1)}})
+    path, cost = ladder(hand_layers(), seed, params, weights, {2: {(1, 1)}})
     assert path == [1, 1, 0] and cost == pytest.approx(0.15)
-    path, cost = _ladder(hand_layers(), seed, params, weights, {2: {(1, 1), (1, 0)}})
+    path, cost = ladder(hand_layers(), seed, params, weights, {2: {(1, 1), (1, 0)}})
     assert path == [0, 0, 0] and cost == pytest.approx(0.32)
     # the one edge left (0.4 -> 1.2) is over max_joint_step: the path ends at pose 1
-    path, cost = _ladder(hand_layers(), seed, params, weights, {2: {(1, 1), (1, 0), (0, 0)}})
+    path, cost = ladder(hand_layers(), seed, params, weights, {2: {(1, 1), (1, 0), (0, 0)}})
     assert path == [1, 1] and cost == pytest.approx(0.06)
     everything = {2: {(a, b) for a in range(2) for b in range(2)}}
-    path, cost = _ladder(hand_layers(), seed, params, weights, everything)
+    path, cost = ladder(hand_layers(), seed, params, weights, everything)
     assert path == [1, 1] and cost == pytest.approx(0.06)
 
 
@@ -422,7 +422,7 @@ def test_ladder_matches_a_brute_force_search_on_random_layers():
                 for b in range(len(layers[i])):
                     if rng.random() < 0.2:
                         forbidden.setdefault(i, set()).add((a, b))
-        path, cost = _ladder(layers, seed, params, weights, forbidden)
+        path, cost = ladder(layers, seed, params, weights, forbidden)
         expected, expected_cost = brute_force(layers, seed, params, weights, forbidden)
         assert len(path) == len(expected), trial
         assert cost == pytest.approx(expected_cost, rel=1e-12, abs=1e-12), trial
