@@ -122,14 +122,17 @@ def obstacle_on(model, q, names):
     return None
 
 
-def paths(name: str, count: int, seed: int) -> str:
-    """The box-on-the-forearm scenes of one robot: a table row."""
+def box_scenes(name: str, count: int, seed: int):
+    """The box-on-the-arm scenes of one robot, ``count`` of them (fewer when 50 x count draws
+    do not give them): yields (robot, world: the collision model with the box, targets (30, 4,
+    4) [m], start (n,) [rad]). Each is a straight tool line between two clear configurations
+    whose free plan (no box) is complete, the box on the arm at that plan's middle point
+    (:func:`obstacle_on`)."""
     robot = load_robot(name)
     model = collision_from_params(robot, flat_parameters(name))
     arm = [e.name for e in model.elements if e.body >= 2]
     rng = np.random.default_rng(seed)
-    around = failed = through = scenes = tries = 0
-    times, named, pointwise = [], 0, 0
+    scenes = tries = 0
     while scenes < count and tries < 50 * count:
         tries += 1
         start = random_configurations(robot, 1, rng)[0]
@@ -144,6 +147,15 @@ def paths(name: str, count: int, seed: int) -> str:
         world = obstacle_on(model, free.q, arm)
         if world is None:
             continue                     # every place on the arm is too near an end
+        scenes += 1
+        yield robot, world, targets, start
+
+
+def paths(name: str, count: int, seed: int) -> str:
+    """The box-on-the-forearm scenes of one robot (:func:`box_scenes`): a table row."""
+    around = failed = through = scenes = 0
+    times, named, pointwise = [], 0, 0
+    for robot, world, targets, start in box_scenes(name, count, seed):
         scenes += 1
         solver = IkSolver(robot, rng=seed, timeout=TIMEOUT, collision=world,
                           collision_margin=MARGIN)
