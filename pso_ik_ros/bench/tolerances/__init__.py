@@ -37,11 +37,13 @@ tolerance (their exact pose is inside it). Times: wall clock (time.perf_counter)
 call. "Outside": the distance outside the tolerance, median / max over the solved answers, and
 over every answer with joints.
 
-Paths (`--sets paths`: seam paths free against fixed, the box scenes, the Descartes baseline)
-are the second part of the bench and need the planner with a tolerance: not built yet.
+Paths (`--sets paths`): seam paths planned at the fixed spin and with it free, the
+Descartes-style spin grid on the same seams, and the avoidance bench's box scenes; see the
+paths section.
 
-The modules: :mod:`.cases` (targets and seeds), :mod:`.measure` (the solvers and the timed run;
-the adaptors are the peers bench's), :mod:`.report`; this one is the command line.
+The modules: :mod:`.cases` (targets, seeds and seams), :mod:`.measure` (the single-pose solvers
+and the timed run; the adaptors are the peers bench's), :mod:`.report`, :mod:`.planning` (the
+paths part and its checks), :mod:`.paths_report`; this one is the command line.
 """
 from __future__ import annotations
 
@@ -50,16 +52,18 @@ import sys
 import time
 
 from ..common import ROBOTS, emit, names
-from .cases import CONE_ANGLE, CONE_BOX, POSE_SETS, SETS, TOLERANCES, Cases, pose_cases
+from . import planning
+from .cases import (CONE_ANGLE, CONE_BOX, POSE_SETS, SEAM_FAMILIES, SETS, TOLERANCES, Cases,
+                    Seam, pose_cases, seam_case, seam_poses)
 from .measure import SOLVERS, SPIN_GRID, SpinGrid, ToleranceRow, run_benchmark
+from .planning import PLANNERS, PathsRun, edge_errors, grid_plan, point_errors, run_paths
 from .report import done_when, markdown
 
-__all__ = ["main", "CONE_ANGLE", "CONE_BOX", "POSE_SETS", "SETS", "TOLERANCES", "Cases",
-           "pose_cases", "SOLVERS",
-           "SPIN_GRID", "SpinGrid", "ToleranceRow", "run_benchmark", "done_when", "markdown"]
-
-PATHS_LATER = ("--sets paths: not built yet; the Paths part of issue 23 item 5 (seam paths, "
-               "box scenes, the Descartes baseline) needs plan_path(..., tolerance=)")
+__all__ = ["main", "CONE_ANGLE", "CONE_BOX", "POSE_SETS", "SEAM_FAMILIES", "SETS",
+           "TOLERANCES", "Cases", "Seam", "pose_cases", "seam_case", "seam_poses", "SOLVERS",
+           "SPIN_GRID", "SpinGrid", "ToleranceRow", "run_benchmark", "done_when", "markdown",
+           "planning", "PLANNERS", "PathsRun", "edge_errors", "grid_plan", "point_errors",
+           "run_paths"]
 
 
 def main(argv=None) -> int:
@@ -71,7 +75,20 @@ def main(argv=None) -> int:
                         help=f"spin angles of TRAC-IK's grid (default {SPIN_GRID}: every 10°)")
     parser.add_argument("--robots", default=",".join(ROBOTS), help="comma-separated")
     parser.add_argument("--sets", default=",".join(SETS),
-                        help="comma-separated from: poses (paths: to come)")
+                        help=f"comma-separated from: {', '.join(SETS)}")
+    parser.add_argument("--seams", type=int, default=40,
+                        help="seam paths per family and robot (default 40)")
+    parser.add_argument("--grid-seams", type=int, default=10,
+                        help="of those, the first this many also planned by the Descartes-style "
+                             "grid (default 10)")
+    parser.add_argument("--memory-seams", type=int, default=2,
+                        help="of those, the first this many planned again under tracemalloc, "
+                             "ours free and the grid (default 2)")
+    parser.add_argument("--grid-solutions", type=int, default=planning.GRID_SOLUTIONS,
+                        help="solutions per spun pose of the grid (default "
+                             f"{planning.GRID_SOLUTIONS})")
+    parser.add_argument("--boxes", type=int, default=40,
+                        help="box scenes per robot (default 40, the avoidance bench's)")
     parser.add_argument("--solvers", default=",".join(SOLVERS),
                         help=f"comma-separated from: {', '.join(SOLVERS)}")
     parser.add_argument("--seed", type=int, default=0)
@@ -80,17 +97,26 @@ def main(argv=None) -> int:
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     robots = names(parser, "robot", args.robots, ROBOTS, required=True)
-    if "paths" in args.sets.split(","):
-        parser.error(PATHS_LATER)
-    names(parser, "set", args.sets, SETS, required=True)
+    sets = names(parser, "set", args.sets, SETS, required=True)
     solvers = names(parser, "solver", args.solvers, SOLVERS, required=True)
-    if args.targets < 1 or args.spin_grid < 1:
-        parser.error(f"--targets and --spin-grid must be >= 1, got {args.targets} and "
-                     f"{args.spin_grid}")
+    if args.targets < 1 or args.spin_grid < 1 or args.seams < 1 or args.grid_solutions < 1:
+        parser.error(f"--targets, --spin-grid, --seams and --grid-solutions must be >= 1, got "
+                     f"{args.targets}, {args.spin_grid}, {args.seams} and "
+                     f"{args.grid_solutions}")
+    if min(args.grid_seams, args.memory_seams, args.boxes) < 0:
+        parser.error(f"--grid-seams, --memory-seams and --boxes must be >= 0, got "
+                     f"{args.grid_seams}, {args.memory_seams} and {args.boxes}")
     command = "pso-ik-bench tolerances " + " ".join(sys.argv[1:] if argv is None else argv)
     started = time.perf_counter()
-    rows, setups, _ = run_benchmark(robots, POSE_SETS, args.targets, args.spin_grid, args.seed,
-                                    solvers, progress=not args.no_progress)
+    rows, setups = [], []
+    if "poses" in sets:
+        rows, setups, _ = run_benchmark(robots, POSE_SETS, args.targets, args.spin_grid,
+                                        args.seed, solvers, progress=not args.no_progress)
+    paths = None
+    if "paths" in sets:
+        paths = run_paths(robots, args.seams, args.grid_seams, args.memory_seams, args.boxes,
+                          args.spin_grid, args.grid_solutions, args.seed,
+                          progress=not args.no_progress)
     emit(markdown(command, __doc__.split("\n", 2)[2], rows, setups, args.spin_grid,
-                  time.perf_counter() - started), args.output)
+                  time.perf_counter() - started, paths, planning.__doc__), args.output)
     return 0

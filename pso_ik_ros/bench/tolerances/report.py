@@ -6,10 +6,11 @@ import statistics
 
 import numpy as np
 
-from ..common import ROBOTS, percentiles_ms, run_time_line
+from ..common import ROBOTS, machine_line, percentiles_ms, run_time_line
 from ..peers.checks import Setup
 from ..peers.report import versions_line
 from .measure import OURS_TOLERANCE, SOLVERS, TRAC_GRID, ToleranceRow
+from .paths_report import sections
 
 DONE_TIME_RATIO = 0.5      # ours' median time at most this times the spin grid's
 
@@ -110,13 +111,19 @@ def setup_list(setups: list[Setup]) -> str:
 
 
 def markdown(command: str, method: str, rows: list[ToleranceRow], setups: list[Setup],
-             grid: int, seconds: float) -> str:
-    """The whole page; ``method``: the bench's docstring; ``seconds``: the run time."""
-    text = [f"`{command}`", "", versions_line(setups), "", method.strip(), "",
-            done_when(rows), "", results_table(rows), "",
-            f"The spin grid (TRAC-IK at N = {grid} spins of each target, every "
-            f"{360 / grid:.3g}°, in turn until one answers; all N are solved to time the "
-            f"worst case):", "", grid_table(rows, grid), "", "Solvers:", "",
-            setup_list(setups), "", run_time_line(seconds)]
+             grid: int, seconds: float, paths=None, paths_method: str = "") -> str:
+    """The whole page; ``method``: the bench's docstring; ``seconds``: the run time;
+    ``paths``: the paths part's :class:`.planning.PathsRun` (None: not run), ``paths_method``
+    its docstring."""
+    text = [f"`{command}`", "", versions_line(setups) if setups else machine_line() + ".", "",
+            method.strip(), ""]
+    if rows:
+        text += ["## Single poses", "", done_when(rows), "", results_table(rows), "",
+                 f"The spin grid (TRAC-IK at N = {grid} spins of each target, every "
+                 f"{360 / grid:.3g}°, in turn until one answers; all N are solved to time the "
+                 f"worst case):", "", grid_table(rows, grid), "", "Solvers:", "",
+                 setup_list(setups), ""]
+    if paths is not None:
+        text += sections(paths, paths_method) + [""]
+    text.append(run_time_line(seconds))
     return "\n".join(text) + "\n"
-
