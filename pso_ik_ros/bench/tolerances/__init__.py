@@ -78,9 +78,9 @@ def main(argv=None) -> int:
                         help=f"comma-separated from: {', '.join(SETS)}")
     parser.add_argument("--seams", type=int, default=40,
                         help="seam paths per family and robot (default 40)")
-    parser.add_argument("--grid-seams", type=int, default=10,
+    parser.add_argument("--grid-seams", type=int, default=20,
                         help="of those, the first this many also planned by the Descartes-style "
-                             "grid (default 10)")
+                             "grid (default 20)")
     parser.add_argument("--memory-seams", type=int, default=2,
                         help="of those, the first this many planned again under tracemalloc, "
                              "ours free and the grid (default 2)")

@@ -76,8 +76,9 @@ class PathOutcome:
     every check passes; the largest joint step [rad], the points' largest distance outside
     the tolerance [m, rad], the edges' largest deviation [m, rad], the time [s], the plan's
     reason (empty when complete), the joint near a limit at the last point reached (1-based,
-    0: none), the peak memory of a second, traced run [bytes] (None: not traced) and, for the
-    grid, the IK calls and the solutions found."""
+    0: none), the peak memory of a second, traced run [bytes] (None: not traced), for the
+    grid the IK calls and the solutions found, in a box scene the clearances and the outcome;
+    the joints planned."""
 
     planner: str
     robot: str
@@ -101,6 +102,7 @@ class PathOutcome:
     clearance: float = math.inf      # box scenes: the points' least clearance [m]
     edge_clearance: float = math.inf  # box scenes: the edge samples' least clearance [m]
     outcome: str = ""                # box scenes: AROUND / FAILED / UNCHECKED / THROUGH
+    q: np.ndarray | None = None      # (reached, n) [rad] the joints planned
 
 
 @dataclass
@@ -192,7 +194,7 @@ def judge_path(robot, planner, seam_like, targets, q, complete, seconds, reason,
                        verified, seconds, float(np.max(steps, initial=0.0)),
                        float(np.max(position, initial=0.0)), float(np.max(angle, initial=0.0)),
                        float(np.max(edge_p, initial=0.0)), float(np.max(edge_a, initial=0.0)),
-                       "" if complete else reason, at_limit)
+                       "" if complete else reason, at_limit, q=q)
 
 
 def grid_plan(solver: IkSolver, targets: np.ndarray, start: np.ndarray, params: PlannerParams,
@@ -379,7 +381,7 @@ def reason_kind(reason: str) -> str:
     return re.sub(r"-?\d+(\.\d+)?(e-?\d+)?", "#", tail)
 
 
-def run_paths(robots, seams: int = 40, grid_seams: int = 10, memory_seams: int = 2,
+def run_paths(robots, seams: int = 40, grid_seams: int = 20, memory_seams: int = 2,
               boxes: int = 40, grid: int = 36, solutions: int = GRID_SOLUTIONS, seed: int = 0,
               progress: bool = False) -> PathsRun:
     """The paths part on every robot: the kernels warmed up first (untimed), then the seams
