@@ -235,6 +235,7 @@ def test_the_grid_plans_at_the_spins_of_its_grid():
                                                    2)
     assert calls == 12 * len(seam.targets) and nodes >= len(q)
     assert reason == "" and len(q) == len(seam.targets), reason
+    used = set()
     for target, joints in zip(seam.targets, q):
         pose = geometry.own_fk(robot, joints)
         assert np.linalg.norm(pose[:3, 3] - target[:3, 3]) <= POS_TOL
@@ -243,6 +244,8 @@ def test_the_grid_plans_at_the_spins_of_its_grid():
         spin = math.atan2(relative[1, 0], relative[0, 0])
         steps = spin / (math.pi / 6)
         assert abs(steps - round(steps)) * math.pi / 6 <= 2 * ORI_TOL    # a spin of the grid
+        used.add(round(steps) % 12)
+    assert len(used) >= 2, used       # the grid spins the targets: more than one spin is used
 
 
 def test_verified_free_spin_plans_are_inside_by_the_tests_own_fk():
