@@ -7,6 +7,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .costs import pose_errors
+
+TURN_LENGTH = 0.3                    # [m/rad] a turn of the tool as tool motion (:func:`jerks`)
+
 
 def _plane_axes(normal, first_direction) -> tuple[np.ndarray, np.ndarray]:
     """Orthonormal in-plane axes (u, v) with u along first_direction and v = normal x u."""
@@ -99,3 +103,20 @@ def polyline_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
         return np.linalg.norm(points - polyline[0], axis=1)
     return np.min(segment_distance(points[:, None], polyline[None, :-1], polyline[None, 1:]),
                   axis=1)
+
+
+def jerks(q: np.ndarray, targets: np.ndarray, ratio: float, margin: float) -> np.ndarray:
+    """How far each step of the joint path q (N, n) [rad] (max over joints) is over ``ratio`` x
+    the path's median step (a burst) or x the step its edge's tool motion takes at the path's
+    best rate [rad/m] (a hump: near a singularity the rate rises), + ``margin`` [rad]; > 0 is
+    jerky. Tool motion between targets (N, 4, 4): the distance [m] + TURN_LENGTH x the turn
+    [rad]. Returns (N - 1,) [rad]."""
+    if len(q) < 2:
+        return np.zeros(0)
+    steps = np.max(np.abs(np.diff(q, axis=0)), axis=1)
+    position, turn = pose_errors(targets[1:], targets[:-1])
+    motion = position + TURN_LENGTH * turn
+    moving = motion > 0
+    rate = np.min(steps[moving] / motion[moving], initial=np.inf)
+    hump = np.multiply(rate, motion, out=np.full_like(motion, np.inf), where=moving)
+    return steps - ratio * np.minimum(np.median(steps), hump) - margin

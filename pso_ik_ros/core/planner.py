@@ -12,6 +12,8 @@ ROS-Industrial Descartes' ladder graph over fast, diverse IK:
    configuration);
 3. where no path goes on, a new rung of distinct solutions of that pose is tracked backward
    to the start and forward to the end, and the search runs again (``anchors`` times at most);
+   a jerky path (:func:`.paths.jerks`: a burst, or a hump near a singularity) is ranked by its
+   steps alone (no seed distance), then gets such a rung at its worst pose;
 4. a smoothing pass moves each point of the chosen path in its pose's null space towards its
    neighbours (:func:`.kernels.smooth_path`), keeping every pose;
 5. each edge is checked where a controller goes, at joint-space interpolation points: the
@@ -34,7 +36,7 @@ from __future__ import annotations
 
 import functools
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -42,7 +44,7 @@ from . import kernels
 from .costs import pose_errors
 from .local import LocalParams, lm_config
 from .modes import Goals, SearchParams, distinct_rows
-from .paths import segment_distance
+from .paths import jerks, segment_distance
 from .solver import IkResult, IkSolver
 from .targets import random_configurations
 from .tolerances import Tolerances
@@ -147,7 +149,8 @@ class PathPlan:
 GREEDY_PULL = 0.02
 # the LM settings that bring a rung's far starts to its pose
 FAR_START_STEPS = LocalParams(max_iterations=30, max_step=0.5)
-# a step over BURST_RATIO x the path's median step + BURST_MARGIN [rad] is a burst
+# a step over BURST_RATIO x the path's median step, or over that x what its tool motion takes
+# at the path's best rate (a hump: :func:`.paths.jerks`), + BURST_MARGIN [rad] is jerky
 BURST_RATIO, BURST_MARGIN = 3.0, 0.02
 # the repair of a tracked solution that came too close: nearest the previous point, clear
 REPAIR_GOALS = Goals(distance=1.0)
@@ -258,11 +261,12 @@ def _crossing(model, q: np.ndarray, step: float):
                  f"({model.describe(where[cut - 1])})"), edges
 
 
-def _anchor(solver, target, seed, params) -> np.ndarray:
+def _anchor(solver, target, seed, params, library=True) -> np.ndarray:
     """A rung: up to ``branches`` solutions of one pose, ``distinct`` apart. Half are the
     nearest to ``seed`` (:meth:`.IkSolver.solve_many` in distance mode, the nearest first);
-    the rest come from far: the library's starts and random ones, all tracked to the pose at
-    once, so that the rung also holds branches of other families."""
+    the rest come from far: the library's starts (unless not ``library``: they give the same
+    rung each time) and random ones, all tracked to the pose at once, so that the rung also
+    holds branches of other families."""
     robot = solver.robot
     near = solver.solve_many(target, max(1, params.branches // 2), seed=seed,
                              timeout=params.anchor_timeout, distinct=params.distinct,
@@ -271,7 +275,7 @@ def _anchor(solver, target, seed, params) -> np.ndarray:
     count = params.branches - len(kept)
     if count > 0:
         starts = random_configurations(robot, 2 * count, solver.rng)
-        if solver.params.starts:
+        if solver.params.starts and library:
             starts = np.concatenate([solver.starts(target, solver.params.starts), starts])
         q, ok = track_rows(robot, target, starts, FAR_START_STEPS, solver.tolerances,
                            limit_gain=0.0)
@@ -345,10 +349,10 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
         if own:
             add(track(np.array(own), 0, +1))
         add(track(np.array(own + [rung[0]]), 0, +1, GREEDY_PULL))
-    anchors, forbidden, rounds = 0, {}, 0
+    anchors, forbidden, rounds, ranking = 0, {}, 0, params
     while True:
         stacked = [np.array(layer).reshape(-1, robot.dof) for layer in layers]
-        path, _ = _ladder(stacked, seed, params, weights, forbidden)
+        path, _ = _ladder(stacked, seed, ranking, weights, forbidden)
         reached = len(path)
         if reached < poses and anchors < params.anchors and reached > 0:
             # 3. a new rung where the graph breaks, tracked both ways
@@ -372,15 +376,16 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
         if model is not None:            # a smoothed point that lost its margin goes back
             lost = model.clearance(q)[0] < margin
             q[lost] = rough[lost]
-        # a burst (a step far above the path's typical one) gets a rung of its own: another
-        # branch through that pose may be smooth where this one is not
-        steps = np.max(np.abs(np.diff(q, axis=0)), axis=1) if reached > 1 else np.zeros(1)
-        burst = int(np.argmax(steps))
-        if steps[burst] > BURST_RATIO * np.median(steps) + BURST_MARGIN \
-                and anchors < params.anchors:
+        # a jerky path is ranked by its steps alone (nearness to the seed buys no jerk), then
+        # its worst pose gets a rung: another branch through it may be smooth
+        over = jerks(q, targets[:reached], BURST_RATIO, BURST_MARGIN)
+        if over.max(initial=0.0) > 0 and ranking.seed_weight > 0:
+            ranking = replace(params, seed_weight=0.0)
+            continue
+        if over.max(initial=0.0) > 0 and anchors < params.anchors:
             anchors += 1
-            at = burst + 1 if burst + 1 < reached else burst
-            new = _anchor(solver, targets[at], q[at], params)
+            at = int(np.argmax(over)) + 1
+            new = _anchor(solver, targets[at], q[at], params, library=False)
             tried += len(new)
             if len(new):
                 add(track(new, at, -1))

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from pso_ik_ros.bench.avoidance import line
+from pso_ik_ros.bench.paths.cases import constructed_case
 from pso_ik_ros.core import (IkSolver, PsoParams, line_path, load_robot, pose_errors,
                              square_path)
 from pso_ik_ros.core import planner
@@ -19,6 +20,7 @@ from pso_ik_ros.core.collision import WORLD, Capsule, Element
 from pso_ik_ros.core.collision_sources import collision_from_params
 from pso_ik_ros.core.loading import flat_parameters
 from pso_ik_ros.core.local import LocalParams
+from pso_ik_ros.core.paths import TURN_LENGTH, jerks
 from pso_ik_ros.core.planner import (BURST_MARGIN, BURST_RATIO, PathPlan, PlanAborted,
                                      PlannerParams, _ladder, _smooth, plan_path,
                                      segment_deviation)
@@ -166,6 +168,50 @@ def test_feasible_by_construction_paths_complete_from_a_random_far_start(name, t
     assert numpy_deviation(robot, plan.q, targets, 9).max() <= 0.5e-3   # denser: still close
     assert "ladder graph" in plan.reason and plan.branches_tried >= 1
     assert all(np.isnan(r.cost) and r.reason == "planned" for r in plan.results)
+
+
+@pytest.mark.parametrize("bench_seed, case", [(0, 57), (2, 0), (2, 28)])
+def test_a_branch_whose_steps_rise_near_a_singularity_gives_way_to_a_smooth_one(bench_seed, case):
+    # the path bench's constructed SIA20D cases (its --seed, the case's index) where the graph
+    # kept a branch whose steps rise to 4.4-7.3 x the construction's (the seed's distance
+    # bought it, or no smoother branch was in the rungs); the bound is the bench's
+    rng = np.random.default_rng([bench_seed, 0, 0])       # the bench's draws: sia20d, constructed
+    for _ in range(case + 1):
+        targets, start, q_true = constructed_case(SIA, rng)
+    plan = plan_path(IkSolver(SIA, rng=0, timeout=0.05), targets, seed=start)
+    steps = check_plan(plan, targets)
+    assert steps.max() <= 3.0 * np.abs(np.diff(q_true, axis=0)).max() + 0.02
+
+
+def test_jerks_are_steps_over_the_median_or_over_the_best_rate_per_tool_motion():
+    def path(steps, travel, turn=0.0):
+        """A 7-joint path of these steps [rad] (all joints alike), its targets moving the tool
+        by ``travel`` [m] along x and turning it by ``turn`` [rad] about z per edge."""
+        q = np.concatenate([[0.0], np.cumsum(steps)])[:, None] * np.ones(7)
+        angle = np.concatenate([[0.0], np.cumsum(np.full(len(steps), turn))])
+        targets = np.repeat(np.eye(4)[None], len(q), axis=0)
+        targets[:, 0, 3] = np.concatenate([[0.0], np.cumsum(travel)])
+        targets[:, 0, 0] = targets[:, 1, 1] = np.cos(angle)
+        targets[:, 1, 0], targets[:, 0, 1] = np.sin(angle), -np.sin(angle)
+        return q, targets
+
+    def expected(steps, motion):                         # by hand, the docstring's words
+        rate = np.min(steps / motion)
+        return steps - BURST_RATIO * np.minimum(np.median(steps), rate * motion) - BURST_MARGIN
+
+    travel = np.array([0.02] * 5 + [0.005] * 15)         # [m]: the tool slows down 4 x
+    even = np.full(20, 0.01)                             # even steps: the rate rises 4 x
+    over = jerks(*path(even, travel), BURST_RATIO, BURST_MARGIN)
+    np.testing.assert_allclose(over, expected(even, travel))
+    assert np.all(over <= 0)                             # 0.01 <= 3 x 0.0025 + 0.02: smooth
+    rising = np.array([0.01] * 5 + [0.06] * 15)          # 24 x the best rate, the median 0.06
+    over = jerks(*path(rising, travel), BURST_RATIO, BURST_MARGIN)
+    np.testing.assert_allclose(over, expected(rising, travel))
+    assert np.all(over[5:] > 0) and np.all(over[:5] <= 0)   # a hump, not a burst
+    assert np.all(rising <= BURST_RATIO * np.median(rising) + BURST_MARGIN)
+    over = jerks(*path(rising, travel, turn=0.1), BURST_RATIO, BURST_MARGIN)   # + a turn
+    np.testing.assert_allclose(over, expected(rising, travel + TURN_LENGTH * 0.1))  # m/rad
+    assert len(jerks(*path(rising[:0], travel[:0]), 3.0, 0.0)) == 0   # one point: no step
 
 
 @pytest.mark.parametrize("trial", [0, 6])
