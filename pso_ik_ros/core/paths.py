@@ -105,12 +105,13 @@ def polyline_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
                   axis=1)
 
 
-def jerks(q: np.ndarray, targets: np.ndarray, ratio: float, margin: float) -> np.ndarray:
+def jerks(q: np.ndarray, targets: np.ndarray, ratio: float, margin: float,
+          hump_margin: float) -> np.ndarray:
     """How far each step of the joint path q (N, n) [rad] (max over joints) is over ``ratio`` x
-    the path's median step (a burst) or x the step its edge's tool motion takes at the path's
-    best rate [rad/m] (a hump: near a singularity the rate rises), + ``margin`` [rad]; > 0 is
-    jerky. Tool motion between targets (N, 4, 4): the distance [m] + TURN_LENGTH x the turn
-    [rad]. Returns (N - 1,) [rad]."""
+    the path's median step + ``margin`` (a burst) or ``ratio`` x the step its edge's tool motion
+    takes at the path's best rate [rad/m] + ``hump_margin`` (a hump: near a singularity the
+    rate rises) [rad]; > 0 is jerky. Tool motion between targets (N, 4, 4): the distance [m] +
+    TURN_LENGTH x the turn [rad]. Returns (N - 1,) [rad]."""
     if len(q) < 2:
         return np.zeros(0)
     steps = np.max(np.abs(np.diff(q, axis=0)), axis=1)
@@ -119,4 +120,5 @@ def jerks(q: np.ndarray, targets: np.ndarray, ratio: float, margin: float) -> np
     moving = motion > 0
     rate = np.min(steps[moving] / motion[moving], initial=np.inf)
     hump = np.multiply(rate, motion, out=np.full_like(motion, np.inf), where=moving)
-    return steps - ratio * np.minimum(np.median(steps), hump) - margin
+    return steps - np.minimum(ratio * np.median(steps) + margin,
+                              ratio * hump + hump_margin)

@@ -149,9 +149,9 @@ class PathPlan:
 GREEDY_PULL = 0.02
 # the LM settings that bring a rung's far starts to its pose
 FAR_START_STEPS = LocalParams(max_iterations=30, max_step=0.5)
-# a step over BURST_RATIO x the path's median step, or over that x what its tool motion takes
-# at the path's best rate (a hump: :func:`.paths.jerks`), + BURST_MARGIN [rad] is jerky
-BURST_RATIO, BURST_MARGIN = 3.0, 0.02
+# a step over BURST_RATIO x the path's median step + BURST_MARGIN [rad], or over that x what
+# its tool motion takes at the path's best rate + HUMP_MARGIN (:func:`.paths.jerks`), is jerky
+BURST_RATIO, BURST_MARGIN, HUMP_MARGIN = 3.0, 0.02, 0.005
 # the repair of a tracked solution that came too close: nearest the previous point, clear
 REPAIR_GOALS = Goals(distance=1.0)
 REPAIR_SEARCH = SearchParams(particles=6, max_generations=3)
@@ -378,7 +378,7 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
             q[lost] = rough[lost]
         # a jerky path is ranked by its steps alone (nearness to the seed buys no jerk), then
         # its worst pose gets a rung: another branch through it may be smooth
-        over = jerks(q, targets[:reached], BURST_RATIO, BURST_MARGIN)
+        over = jerks(q, targets[:reached], BURST_RATIO, BURST_MARGIN, HUMP_MARGIN)
         if over.max(initial=0.0) > 0 and ranking.seed_weight > 0:
             ranking = replace(params, seed_weight=0.0)
             continue

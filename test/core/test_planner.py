@@ -21,8 +21,8 @@ from pso_ik_ros.core.collision_sources import collision_from_params
 from pso_ik_ros.core.loading import flat_parameters
 from pso_ik_ros.core.local import LocalParams
 from pso_ik_ros.core.paths import TURN_LENGTH, jerks
-from pso_ik_ros.core.planner import (BURST_MARGIN, BURST_RATIO, PathPlan, PlanAborted,
-                                     PlannerParams, _ladder, _smooth, plan_path,
+from pso_ik_ros.core.planner import (BURST_MARGIN, BURST_RATIO, HUMP_MARGIN, PathPlan,
+                                     PlanAborted, PlannerParams, _ladder, _smooth, plan_path,
                                      segment_deviation)
 from pso_ik_ros.core.tolerances import Tolerances
 from pso_ik_ros.core.tracking import Tracker, self_motion, track_rows
@@ -200,21 +200,26 @@ def test_jerks_are_steps_over_the_median_or_over_the_best_rate_per_tool_motion()
 
     def expected(steps, motion):                         # by hand, the docstring's words
         rate = np.min(steps / motion)
-        return steps - BURST_RATIO * np.minimum(np.median(steps), rate * motion) - BURST_MARGIN
+        return steps - np.minimum(BURST_RATIO * np.median(steps) + BURST_MARGIN,
+                                  BURST_RATIO * rate * motion + HUMP_MARGIN)
+
+    def over(*args, **kwargs):
+        return jerks(*path(*args, **kwargs), BURST_RATIO, BURST_MARGIN, HUMP_MARGIN)
 
     travel = np.array([0.02] * 5 + [0.005] * 15)         # [m]: the tool slows down 4 x
     even = np.full(20, 0.01)                             # even steps: the rate rises 4 x
-    over = jerks(*path(even, travel), BURST_RATIO, BURST_MARGIN)
-    np.testing.assert_allclose(over, expected(even, travel))
-    assert np.all(over <= 0)                             # 0.01 <= 3 x 0.0025 + 0.02: smooth
-    rising = np.array([0.01] * 5 + [0.06] * 15)          # 24 x the best rate, the median 0.06
-    over = jerks(*path(rising, travel), BURST_RATIO, BURST_MARGIN)
-    np.testing.assert_allclose(over, expected(rising, travel))
-    assert np.all(over[5:] > 0) and np.all(over[:5] <= 0)   # a hump, not a burst
-    assert np.all(rising <= BURST_RATIO * np.median(rising) + BURST_MARGIN)
-    over = jerks(*path(rising, travel, turn=0.1), BURST_RATIO, BURST_MARGIN)   # + a turn
-    np.testing.assert_allclose(over, expected(rising, travel + TURN_LENGTH * 0.1))  # m/rad
-    assert len(jerks(*path(rising[:0], travel[:0]), 3.0, 0.0)) == 0   # one point: no step
+    np.testing.assert_allclose(over(even, travel), expected(even, travel))
+    assert np.all(over(even, travel) <= 0)               # 0.01 <= 3 x 0.0025 + 0.005: smooth
+    rising = np.array([0.01] * 5 + [0.03] * 15)          # 12 x the best rate, the median 0.03
+    np.testing.assert_allclose(over(rising, travel), expected(rising, travel))
+    assert np.all(over(rising, travel)[5:] > 0) and np.all(over(rising, travel)[:5] <= 0)
+    assert np.all(rising <= BURST_RATIO * np.median(rising) + BURST_MARGIN)   # not a burst
+    burst = np.array([0.01] * 19 + [0.06])               # one step over 3 x the median + 0.02
+    travel = np.full(20, 0.005)
+    assert np.flatnonzero(over(burst, travel) > 0).tolist() == [19]
+    np.testing.assert_allclose(over(burst, travel, turn=0.1),     # a turn is TURN_LENGTH m/rad
+                               expected(burst, travel + TURN_LENGTH * 0.1))
+    assert len(over(burst[:0], travel[:0])) == 0         # a single point has no steps
 
 
 @pytest.mark.parametrize("trial", [0, 6])
