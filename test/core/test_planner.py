@@ -214,6 +214,9 @@ def test_jerks_are_steps_over_the_median_or_over_the_best_rate_per_tool_motion()
     np.testing.assert_allclose(over(rising, travel), expected(rising, travel))
     assert np.all(over(rising, travel)[5:] > 0) and np.all(over(rising, travel)[:5] <= 0)
     assert np.all(rising <= BURST_RATIO * np.median(rising) + BURST_MARGIN)   # not a burst
+    # the bench's seed-0 SIA20D case 113 had this shape (its best rate above the construction's:
+    # 4.55 x its step at the end) and was let through with the burst's margin of 0.02 rad
+    assert over(np.linspace(0.0164, 0.0638, 79), np.full(79, 0.01)).max() > 0
     burst = np.array([0.01] * 19 + [0.06])               # one step over 3 x the median + 0.02
     travel = np.full(20, 0.005)
     assert np.flatnonzero(over(burst, travel) > 0).tolist() == [19]
