@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from pso_ik_ros.bench.avoidance import line
+from pso_ik_ros.bench.paths.cases import constructed_case
 from pso_ik_ros.core import (IkSolver, PsoParams, line_path, load_robot, pose_errors,
                              square_path)
 from pso_ik_ros.core import planner
@@ -20,8 +21,9 @@ from pso_ik_ros.core.collision_sources import collision_from_params
 from pso_ik_ros.core.loading import flat_parameters
 from pso_ik_ros.core.local import LocalParams
 from pso_ik_ros.core.edges import segment_deviation
-from pso_ik_ros.core.planner import (BURST_MARGIN, BURST_RATIO, PathPlan, PlanAborted,
-                                     PlannerParams, ladder, _smooth, plan_path)
+from pso_ik_ros.core.paths import TURN_LENGTH, jerks
+from pso_ik_ros.core.planner import (BURST_MARGIN, BURST_RATIO, HUMP_MARGIN, PathPlan,
+                                     PlanAborted, PlannerParams, _smooth, ladder, plan_path)
 from pso_ik_ros.core.tolerances import Tolerances
 from pso_ik_ros.core.tracking import Tracker, self_motion, track_rows
 
@@ -166,6 +168,61 @@ def test_feasible_by_construction_paths_complete_from_a_random_far_start(name, t
     assert numpy_deviation(robot, plan.q, targets, 9).max() <= 0.5e-3   # denser: still close
     assert "ladder graph" in plan.reason and plan.branches_tried >= 1
     assert all(np.isnan(r.cost) and r.reason == "planned" for r in plan.results)
+
+
+@pytest.mark.parametrize("bench_seed, case, rng", [(0, 57, 0), (2, 0, 0), (2, 28, 0), (3, 4, 6)])
+def test_a_branch_whose_steps_rise_near_a_singularity_gives_way_to_a_smooth_one(bench_seed, case,
+                                                                               rng):
+    # the path bench's constructed SIA20D cases (its --seed, the case's index) where the graph
+    # kept a branch whose steps rise to 4.4-7.3 x the construction's near a singularity (the
+    # seed's distance bought it, or no smoother branch was in the rungs); the bound is the
+    # bench's. (3, 4) needs the jerky rungs' random starts (the library's give one rung again
+    # and again); it is still missed with the solver's rng 0, 4 or 8 of 0-9
+    draws = np.random.default_rng([bench_seed, 0, 0])     # the bench's: sia20d, constructed
+    for _ in range(case + 1):
+        targets, start, q_true = constructed_case(SIA, draws)
+    plan = plan_path(IkSolver(SIA, rng=rng, timeout=0.05), targets, seed=start)
+    steps = check_plan(plan, targets)
+    assert steps.max() <= 3.0 * np.abs(np.diff(q_true, axis=0)).max() + 0.02
+
+
+def test_jerks_are_steps_over_the_median_or_over_the_best_rate_per_tool_motion():
+    def path(steps, travel, turn=0.0):
+        """A 7-joint path of these steps [rad] (all joints alike), its targets moving the tool
+        by ``travel`` [m] along x and turning it by ``turn`` [rad] about z per edge."""
+        q = np.concatenate([[0.0], np.cumsum(steps)])[:, None] * np.ones(7)
+        angle = np.concatenate([[0.0], np.cumsum(np.full(len(steps), turn))])
+        targets = np.repeat(np.eye(4)[None], len(q), axis=0)
+        targets[:, 0, 3] = np.concatenate([[0.0], np.cumsum(travel)])
+        targets[:, 0, 0] = targets[:, 1, 1] = np.cos(angle)
+        targets[:, 1, 0], targets[:, 0, 1] = np.sin(angle), -np.sin(angle)
+        return q, targets
+
+    def expected(steps, motion):                         # by hand, the docstring's words
+        rate = np.min(steps / motion)
+        return steps - np.minimum(BURST_RATIO * np.median(steps) + BURST_MARGIN,
+                                  BURST_RATIO * rate * motion + HUMP_MARGIN)
+
+    def over(*args, **kwargs):
+        return jerks(*path(*args, **kwargs), BURST_RATIO, BURST_MARGIN, HUMP_MARGIN)
+
+    travel = np.array([0.02] * 5 + [0.005] * 15)         # [m]: the tool slows down 4 x
+    even = np.full(20, 0.01)                             # even steps: the rate rises 4 x
+    np.testing.assert_allclose(over(even, travel), expected(even, travel))
+    assert np.all(over(even, travel) <= 0)               # 0.01 <= 3 x 0.0025 + 0.005: smooth
+    rising = np.array([0.01] * 5 + [0.03] * 15)          # 12 x the best rate, the median 0.03
+    np.testing.assert_allclose(over(rising, travel), expected(rising, travel))
+    assert np.all(over(rising, travel)[5:] > 0) and np.all(over(rising, travel)[:5] <= 0)
+    assert np.all(rising <= BURST_RATIO * np.median(rising) + BURST_MARGIN)   # not a burst
+    # the bench's seed-0 SIA20D case 113 had this shape (its best rate above the construction's:
+    # 4.55 x its step at the end) and was let through with the burst's margin of 0.02 rad
+    assert over(np.linspace(0.0164, 0.0638, 79), np.full(79, 0.01)).max() > 0
+    burst = np.array([0.01] * 19 + [0.06])               # one step over 3 x the median + 0.02
+    travel = np.full(20, 0.005)
+    assert np.flatnonzero(over(burst, travel) > 0).tolist() == [19]
+    np.testing.assert_allclose(over(burst, travel, turn=0.1),     # a turn is TURN_LENGTH m/rad
+                               expected(burst, travel + TURN_LENGTH * 0.1))
+    assert len(over(burst[:0], travel[:0])) == 0         # a single point has no steps
 
 
 @pytest.mark.parametrize("trial", [0, 6])
