@@ -8,6 +8,7 @@ is one compiled kernel (:func:`.kernels.lm_run`); this module holds its settings
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,13 +57,22 @@ def set_region(cfg: np.ndarray, region: PoseTolerance) -> None:
     (the residual to the exact pose, the kernels' original path); any other makes every row's
     residual, errors (S_POSITION [m], S_ANGLE [rad]) and solved flag the distance outside the
     region (:func:`.kernels.region_residual`), the tolerances then applying to that distance."""
+    cfg[kernels.C_REGION:kernels.C_CONE + 1] = _region_columns(region)
+
+
+@functools.lru_cache(maxsize=64)
+def _region_columns(region: PoseTolerance) -> np.ndarray:
+    """cfg[C_REGION .. C_CONE] of a region (a solver writes them every solve: computed once)."""
+    columns = np.zeros(kernels.C_CONE + 1 - kernels.C_REGION)
     if region.exact:
-        cfg[kernels.C_REGION] = kernels.REGION_EXACT
-        return
-    cfg[kernels.C_REGION] = kernels.REGION_CONE if region.cone > 0.0 else kernels.REGION_BOUNDS
-    cfg[kernels.C_BOX:kernels.C_BOX + 3] = region.position
-    cfg[kernels.C_ROT_BOUND:kernels.C_ROT_BOUND + 3] = region.rotation
-    cfg[kernels.C_CONE] = region.cone
+        columns[0] = kernels.REGION_EXACT
+    else:
+        columns[0] = kernels.REGION_CONE if region.cone > 0.0 else kernels.REGION_BOUNDS
+        columns[kernels.C_BOX - kernels.C_REGION:][:3] = region.position
+        columns[kernels.C_ROT_BOUND - kernels.C_REGION:][:3] = region.rotation
+        columns[kernels.C_CONE - kernels.C_REGION] = region.cone
+    columns.flags.writeable = False
+    return columns
 
 
 def region_errors(target: np.ndarray, pose: np.ndarray, region: PoseTolerance

@@ -88,21 +88,23 @@ class IkSolver:
         objective = "position" if tolerances.position_only else p.objective
         weight = p.matrix_weight if p.objective == "matrix" else p.quaternion_weight
         self._objective = (*kernel_objective(objective, p.quaternion_conversion), weight)
-        self._region = EXACT            # the solve's region, in the cfgs (_use_region); EXACT
-        # is the one object for every exact region, so `is EXACT` tests it (fast, every solve)
+        self._region = EXACT            # the last solve's region, in the cfgs (_use_region);
+        # EXACT is the one object for every exact region, so `is EXACT` tests it (fast)
 
-    def _use_region(self, tolerance: PoseTolerance | None) -> PoseTolerance:
-        """Write a solve's region (None: EXACT) into the kernels' settings (the first batch's,
-        the local solver's, the memetic step's; the swarm's cost takes the local solver's);
-        returns the one before."""
+    def _use_region(self, tolerance: PoseTolerance | None) -> None:
+        """Put a solve's region (None: EXACT) in the kernels' settings (the first batch's, the
+        local solver's, the memetic step's; the swarm's cost takes the local solver's). It
+        stays there until a solve with another: written only when it changes."""
         region = EXACT if tolerance is None else tolerance
+        if region is self._region:
+            return
         if not isinstance(region, PoseTolerance):
             raise ValueError(f"tolerance must be a PoseTolerance or None, got {tolerance!r}")
         region = EXACT if region.exact else region
-        before, self._region = self._region, region
-        for cfg in (self._batch_cfg, self._local_cfg, self._memetic_cfg):
-            set_region(cfg, region)
-        return before
+        if region != self._region:
+            self._region = region
+            for cfg in (self._batch_cfg, self._local_cfg, self._memetic_cfg):
+                set_region(cfg, region)
 
     @property
     def tolerances(self) -> Tolerances:
@@ -151,11 +153,8 @@ class IkSolver:
         if mode == "speed" or not Goals.of(mode).searches:    # the common case, at once
             model = self.collision_checks(avoid_collisions)
             if (tolerance is not None and tolerance is not EXACT) or self._region is not EXACT:
-                before = self._use_region(tolerance)
-                try:
-                    return self._speed(target, seed, timeout, model)
-                finally:
-                    self._use_region(before)
+                self._use_region(tolerance)
+                return self._speed(target, seed, timeout, model)
             if model is None:                                 # _speed, one call fewer
                 return self._solve(target, seed, timeout)
             return self._clear_first(target, seed, timeout, model, time.perf_counter())
@@ -183,15 +182,9 @@ class IkSolver:
         When no solution is found, the one best result (``success`` false) comes back.
         ``avoid_collisions``: every solution keeps the margin (with the solver's model).
         ``tolerance``: every solution inside that region (see :meth:`solve`)."""
-        if (tolerance is None or tolerance is EXACT) and self._region is EXACT:
-            return self._solve_many(target, count, seed, timeout, distinct, mode, generations,
-                                    avoid_collisions)
-        before = self._use_region(tolerance)
-        try:
-            return self._solve_many(target, count, seed, timeout, distinct, mode, generations,
-                                    avoid_collisions)
-        finally:
-            self._use_region(before)
+        self._use_region(tolerance)
+        return self._solve_many(target, count, seed, timeout, distinct, mode, generations,
+                                avoid_collisions)
 
     def _solve_many(self, target, count, seed, timeout, distinct, mode, generations,
                     avoid_collisions) -> list[IkResult]:

@@ -275,6 +275,34 @@ def test_a_free_spin_reaches_what_the_fixed_spin_cannot(robot):
     assert not strong.solve(target).success
 
 
+def test_one_solver_switches_between_a_region_and_the_exact_pose(robot):
+    """The same solver (a node's, serving mixed requests): the band robot's target spun 1.5
+    rad (out of reach fixed, test_a_free_spin_reaches_what_the_fixed_spin_cannot) is solved
+    free, refused fixed, free again (solve and solve_many); and a reachable exact target
+    solved right after a region solve is reached exactly, by the test's own FK."""
+    rng = np.random.default_rng(8)
+    q = rng.uniform(robot.lower + 0.2, robot.upper - 0.2)
+    small = band_robot(robot, q, 0.15)
+    spun_target = own_fk(robot, q)
+    spun_target[:3, :3] = spun_target[:3, :3] @ rot([0, 0, 1], 1.5)
+    seed = np.clip(q + rng.uniform(-0.1, 0.1, robot.dof), small.lower, small.upper)
+    free = PoseTolerance.free_spin()
+    solver = IkSolver(small, rng=1, timeout=0.2)
+    assert_inside(small, free, spun_target, solver.solve(spun_target, seed, tolerance=free))
+    assert not solver.solve(spun_target, seed).success
+    assert not solver.solve_many(spun_target, 2, seed, distinct=0.1)[0].success
+    again = solver.solve_many(spun_target, 2, seed, distinct=0.1, tolerance=free)
+    assert all(r.success for r in again)
+    for r in again:
+        assert_inside(small, free, spun_target, r)
+    exact_target = own_fk(robot, seed)               # reachable exactly, near the spun one
+    solver.solve(spun_target, seed, tolerance=PoseTolerance(cone=0.3))
+    result = solver.solve(exact_target, q)
+    assert result.success
+    position, angle = own_outside(EXACT, exact_target, own_fk(small, result.q))
+    assert position <= 1e-6 and angle <= 1e-5
+
+
 def test_distance_mode_uses_the_free_spin(robot):
     """The pose at q spun about the tool's z, seeded at q: with the spin free the distance
     mode's answer is q itself (cost 0); with it fixed the cost is no lower."""
