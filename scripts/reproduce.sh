@@ -7,7 +7,7 @@
 # `bash scripts/speed_before_after.sh REV`. Run it on a quiet machine: the times are wall-clock.
 #
 # Time: the pages record 365 s (about 6 minutes) of it, the sum of peers.md's, modes.md's and
-# paths.md's "Run time" lines (60 + 100 + 18 s), the stress pages' wall times (17 + 43 + 13 s),
+# paths.md's "Run time" lines (60 + 100 + 18 s) (plus tolerances.md's, not counted here), the stress pages' wall times (17 + 43 + 13 s),
 # cold-start.md's four processes (74 s) and the per-run times of results-*.md and sweep/ (40 s).
 # On top of that, unmeasured: setting up the three venvs on a first run and compiling the kernels
 # once (45 s in docs/demo-output.md), and the pages that record no run time: loop.md, latency.md,
@@ -47,6 +47,9 @@ bash scripts/setup_peers.sh
 .venv-peers/bin/pso-ik-bench peers --no-progress --output docs/peers.md --plot docs/figures/peers.png
 # Redundancy modes against TRAC-IK's solve types, same targets, seeds and budgets.
 .venv-peers/bin/pso-ik-bench modes --no-progress --output docs/modes.md --plot docs/figures/modes.png
+# Semi-constrained goals: single poses (free spin, cone) against TRAC-IK fixed and over a spin
+# grid and ik_LM's mask; seams and box scenes free against fixed, and a Descartes-style grid.
+.venv-peers/bin/pso-ik-bench tolerances --no-progress --output docs/tolerances.md
 # Our capsule distances against coal on the same primitives.
 .venv-peers/bin/pso-ik-bench collision --output docs/collision-distances.md
 # Through the node over DDS (the ROS venv), on loopback, in a domain of this run's own.
