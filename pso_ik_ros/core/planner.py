@@ -13,7 +13,7 @@ ROS-Industrial Descartes' ladder graph over fast, diverse IK:
 3. where no path goes on, a new rung of distinct solutions of that pose is tracked backward
    to the start and forward to the end, and the search runs again (``anchors`` times at most);
    a jerky path (:func:`.paths.jerks`: a burst, or a hump near a singularity) is ranked by its
-   steps alone (no seed distance), then gets such a rung at its worst pose;
+   steps alone (no seed distance), then gets such rungs at its worst pose and either side;
 4. a smoothing pass moves each point of the chosen path in its pose's null space towards its
    neighbours (:func:`.kernels.smooth_path`), keeping every pose;
 5. each edge is checked where a controller goes, at joint-space interpolation points: the
@@ -171,6 +171,9 @@ FAR_START_STEPS = LocalParams(max_iterations=30, max_step=0.5)
 # a step over BURST_RATIO x the path's median step + BURST_MARGIN [rad], or over that x what
 # its tool motion takes at the path's best rate + HUMP_MARGIN (:func:`.paths.jerks`), is jerky
 BURST_RATIO, BURST_MARGIN, HUMP_MARGIN = 3.0, 0.02, 0.005
+# a jerky path's rungs: its worst pose and this many poses either side (a branch that breaks
+# at a singular pose is joined smoothly by one that went through it further off)
+JERK_AROUND = 4
 # the repair of a tracked solution that came too close: nearest the previous point, clear
 REPAIR_GOALS = Goals(distance=1.0)
 REPAIR_SEARCH = SearchParams(particles=6, max_generations=3)
@@ -311,6 +314,15 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
             for i in np.flatnonzero(np.isfinite(branch[:, 0])):
                 layers[i].append(branch[i])
 
+    def grow(pose, near, library=True):  # a new rung about near (n,) [rad], tracked both ways
+        nonlocal tried
+        new = _anchor(solver, targets[pose], near, params, region, library)
+        tried += len(new)
+        if len(new):
+            add(track(new, pose, -1))
+            add(track(new, pose, +1, report=report))
+        return len(new)
+
     # 1. the first rung, tracked forward
     rung = _anchor(solver, targets[0], seed, params, region)
     tried = len(rung)
@@ -334,12 +346,7 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
         if reached < poses and anchors < params.anchors and reached > 0:
             # 3. a new rung where the graph breaks, tracked both ways
             anchors += 1
-            new = _anchor(solver, targets[reached], stacked[reached - 1][path[-1]], params,
-                          region)
-            tried += len(new)
-            if len(new):
-                add(track(new, reached, -1))
-                add(track(new, reached, +1, report=report))
+            if grow(reached, stacked[reached - 1][path[-1]]):
                 continue
         if not reached:
             why = "no solution of the first pose"
@@ -355,7 +362,7 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
             lost = model.clearance(q)[0] < margin
             q[lost] = rough[lost]
         # a jerky path is ranked by its steps alone (nearness to the seed buys no jerk), then
-        # its worst pose gets a rung: another branch through it may be smooth
+        # its worst pose and JERK_AROUND either side get rungs: another branch may be smooth
         over = jerks(q, targets[:reached], BURST_RATIO, BURST_MARGIN, HUMP_MARGIN)
         if over.max(initial=0.0) > 0 and ranking.seed_weight > 0:
             ranking = replace(params, seed_weight=0.0)
@@ -363,11 +370,8 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
         if over.max(initial=0.0) > 0 and anchors < params.anchors:
             anchors += 1
             at = int(np.argmax(over)) + 1
-            new = _anchor(solver, targets[at], q[at], params, region, library=False)
-            tried += len(new)
-            if len(new):
-                add(track(new, at, -1))
-                add(track(new, at, +1))
+            if sum(grow(i, q[i], library=False) for i in sorted(
+                    {min(max(at + k, 0), reached - 1) for k in (-JERK_AROUND, 0, JERK_AROUND)})):
                 continue
         # 5. where the controller goes: edges whose tool strays are dropped
         deviation, angular = edge_deviation(robot, q, targets[:reached], params.deviation_step,
