@@ -24,6 +24,7 @@ from pso_ik_ros.core.edges import segment_deviation
 from pso_ik_ros.core.paths import TURN_LENGTH, jerks
 from pso_ik_ros.core.planner import (BURST_MARGIN, BURST_RATIO, HUMP_MARGIN, PathPlan,
                                      PlanAborted, PlannerParams, _smooth, ladder, plan_path)
+from pso_ik_ros.core.pose_tolerance import PoseTolerance
 from pso_ik_ros.core.tolerances import Tolerances
 from pso_ik_ros.core.tracking import Tracker, self_motion, track_rows
 
@@ -170,20 +171,48 @@ def test_feasible_by_construction_paths_complete_from_a_random_far_start(name, t
     assert all(np.isnan(r.cost) and r.reason == "planned" for r in plan.results)
 
 
-@pytest.mark.parametrize("bench_seed, case, rng", [(0, 57, 0), (2, 0, 0), (2, 28, 0), (3, 4, 6)])
-def test_a_branch_whose_steps_rise_near_a_singularity_gives_way_to_a_smooth_one(bench_seed, case,
-                                                                               rng):
-    # the path bench's constructed SIA20D cases (its --seed, the case's index) where the graph
-    # kept a branch whose steps rise to 4.4-7.3 x the construction's near a singularity (the
-    # seed's distance bought it, or no smoother branch was in the rungs); the bound is the
-    # bench's. (3, 4) needs the jerky rungs' random starts (the library's give one rung again
-    # and again); it is still missed with the solver's rng 0, 4 or 8 of 0-9
+def bench_case(bench_seed, case):
+    """The path bench's constructed SIA20D case (its --seed, the case's index): (targets
+    (80, 4, 4) [m], start (7,) [rad], the construction's joints (80, 7) [rad])."""
     draws = np.random.default_rng([bench_seed, 0, 0])     # the bench's: sia20d, constructed
     for _ in range(case + 1):
         targets, start, q_true = constructed_case(SIA, draws)
+    return targets, start, q_true
+
+
+@pytest.mark.parametrize("bench_seed, case, rng", [(0, 57, 0), (2, 0, 0), (2, 28, 0), (3, 4, 6),
+                                                   (3, 4, 0), (3, 8, 1), (0, 84, 0)])
+def test_a_branch_whose_steps_rise_near_a_singularity_gives_way_to_a_smooth_one(bench_seed, case,
+                                                                               rng):
+    # the path bench's constructed SIA20D cases where the graph kept a branch whose steps rise
+    # to 4.4-11 x the construction's near a singularity (the seed's distance bought it, or no
+    # smoother branch was in the rungs); the bound is the bench's. (3, 4) needs the jerky rungs'
+    # random starts (the library's give one rung again and again); (3, 4, 0) and (3, 8, 1)
+    # needed the rungs either side of the worst pose (5.1 and 9.1 x with one at it alone);
+    # (0, 84) crosses the wrist singularity (joint 5 through 0 near pose 8): every first-rung
+    # branch ends there, and one rung at the jump joined a new branch 0.157 rad off (11 x)
+    targets, start, q_true = bench_case(bench_seed, case)
     plan = plan_path(IkSolver(SIA, rng=rng, timeout=0.05), targets, seed=start)
     steps = check_plan(plan, targets)
     assert steps.max() <= 3.0 * np.abs(np.diff(q_true, axis=0)).max() + 0.02
+
+
+@pytest.mark.parametrize("bench_seed, case, rng", [(3, 8, 2), (3, 8, 5)])
+def test_the_step_bound_holds_with_a_free_spin_too(bench_seed, case, rng):
+    # the same construction planned with the tool free to spin about its z axis: the graph rode
+    # a branch of 7.7-7.9 x the construction's steps with one rung at the worst pose alone
+    targets, start, q_true = bench_case(bench_seed, case)
+    plan = plan_path(IkSolver(SIA, rng=rng, timeout=0.05), targets, seed=start,
+                     tolerance=PoseTolerance.free_spin())
+    assert plan.complete and len(plan.q) == len(targets)
+    reached = np.array([SIA.fk(q) for q in plan.q])       # our own FK: on the point, tool z on
+    np.testing.assert_array_less(                         # the target's, any spin about it
+        np.linalg.norm(reached[:, :3, 3] - targets[:, :3, 3], axis=1), 1e-6)
+    tilt = np.arccos(np.clip(np.sum(reached[:, :3, 2] * targets[:, :3, 2], axis=1), -1, 1))
+    np.testing.assert_array_less(tilt, 1e-5)
+    assert np.all(SIA.lower <= plan.q) and np.all(plan.q <= SIA.upper)
+    steps = np.abs(np.diff(plan.q, axis=0)).max()
+    assert steps <= 3.0 * np.abs(np.diff(q_true, axis=0)).max() + 0.02
 
 
 def test_jerks_are_steps_over_the_median_or_over_the_best_rate_per_tool_motion():
