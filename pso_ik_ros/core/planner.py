@@ -73,8 +73,8 @@ class PlannerParams:
                                          # nearer the seed is worth one 0.22 rad step, so a
                                          # smooth branch wins over a near but jerky one
     joint_weights: tuple | None = None   # weight of each joint's squared step (None: all 1)
-    iterations: int = 40                 # Levenberg-Marquardt iterations per pose and branch
-                                         # (near a singularity a pose may need many)
+    iterations: int = 80                 # Levenberg-Marquardt iterations per pose and branch
+                                         # (a nearly singular pose needs many; 40 ended all)
     anchors: int = 4                     # rungs of new solutions added where the graph breaks
     anchor_generations: int = 3          # search generations of one rung's solve_many (a count,
                                          # not a time: plans repeat for a given rng)

@@ -171,13 +171,25 @@ def test_feasible_by_construction_paths_complete_from_a_random_far_start(name, t
     assert all(np.isnan(r.cost) and r.reason == "planned" for r in plan.results)
 
 
-def bench_case(bench_seed, case):
-    """The path bench's constructed SIA20D case (its --seed, the case's index): (targets
-    (80, 4, 4) [m], start (7,) [rad], the construction's joints (80, 7) [rad])."""
-    draws = np.random.default_rng([bench_seed, 0, 0])     # the bench's: sia20d, constructed
+def bench_case(bench_seed, case, robot=SIA):
+    """The path bench's constructed case (its --seed, the case's index): (targets (80, 4, 4)
+    [m], start (n,) [rad], the construction's joints (80, n) [rad])."""
+    draws = np.random.default_rng([bench_seed, list(ROBOTS.values()).index(robot), 0])
     for _ in range(case + 1):
-        targets, start, q_true = constructed_case(SIA, draws)
+        targets, start, q_true = constructed_case(robot, draws)
     return targets, start, q_true
+
+
+def test_a_branch_through_a_nearly_singular_pose_goes_on():
+    # the bench's constructed SDA20D case (0, 183): every solution of pose 50 is nearly
+    # singular (the smallest singular value of the Jacobian 1e-3), Levenberg-Marquardt creeps
+    # there; with 40 iterations a pose every branch ended at pose 49 and no rung's start
+    # reached 1e-6 m (solver rng 1; 2 of rng 0-9 failed)
+    targets, start, q_true = bench_case(0, 183, SDA)
+    assert np.linalg.svd(SDA.jacobian(q_true[50]), compute_uv=False).min() < 2e-3
+    plan = plan_path(IkSolver(SDA, rng=1, timeout=0.05), targets, seed=start)
+    steps = check_plan(plan, targets, SDA)
+    assert steps.max() <= 3.0 * np.abs(np.diff(q_true, axis=0)).max() + 0.02
 
 
 @pytest.mark.parametrize("bench_seed, case, rng", [(0, 57, 0), (2, 0, 0), (2, 28, 0), (3, 4, 6),
