@@ -171,9 +171,7 @@ FAR_START_STEPS = LocalParams(max_iterations=30, max_step=0.5)
 # a step over BURST_RATIO x the path's median step + BURST_MARGIN [rad], or over that x what
 # its tool motion takes at the path's best rate + HUMP_MARGIN (:func:`.paths.jerks`), is jerky
 BURST_RATIO, BURST_MARGIN, HUMP_MARGIN = 3.0, 0.02, 0.005
-# a jerky path's rungs: its worst pose and this many poses either side (a branch that breaks
-# at a singular pose is joined smoothly by one that went through it further off)
-JERK_AROUND = 4
+JERK_AROUND = 4                      # a jerky path's rungs: its worst pose and 4 either side
 # the repair of a tracked solution that came too close: nearest the previous point, clear
 REPAIR_GOALS = Goals(distance=1.0)
 REPAIR_SEARCH = SearchParams(particles=6, max_generations=3)
@@ -338,7 +336,7 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
         if own:
             add(track(np.array(own), 0, +1))
         add(track(np.array(own + [rung[0]]), 0, +1, GREEDY_PULL))
-    anchors, forbidden, rounds, ranking = 0, {}, 0, params
+    anchors, forbidden, rounds, ranking, seeded = 0, {}, 0, params, None
     while True:
         stacked = [np.array(layer).reshape(-1, robot.dof) for layer in layers]
         path, _ = ladder(stacked, seed, ranking, weights, forbidden)
@@ -361,15 +359,17 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
         if model is not None:            # a smoothed point that lost its margin goes back
             lost = model.clearance(q)[0] < margin
             q[lost] = rough[lost]
-        # a jerky path is ranked by its steps alone (nearness to the seed buys no jerk), then
-        # its worst pose and JERK_AROUND either side get rungs: another branch may be smooth
+        # jerky: ranked by its steps alone (unless jerkier so), then rungs about its worst pose
         over = jerks(q, targets[:reached], BURST_RATIO, BURST_MARGIN, HUMP_MARGIN)
-        if over.max(initial=0.0) > 0 and ranking.seed_weight > 0:
-            ranking = replace(params, seed_weight=0.0)
+        if over.max(initial=0.0) > 0 and seeded is None and params.seed_weight > 0:
+            ranking, seeded = replace(params, seed_weight=0.0), over.max()
+            continue
+        if ranking is not params and over.max(initial=0.0) > seeded:
+            ranking = params
             continue
         if over.max(initial=0.0) > 0 and anchors < params.anchors:
-            anchors += 1
-            at = int(np.argmax(over)) + 1
+            # (and both rankings again: the new branches may be near the seed)
+            anchors, at, ranking, seeded = anchors + 1, int(np.argmax(over)) + 1, params, None
             if sum(grow(i, q[i], library=False) for i in sorted(
                     {min(max(at + k, 0), reached - 1) for k in (-JERK_AROUND, 0, JERK_AROUND)})):
                 continue
