@@ -13,7 +13,7 @@ ROS-Industrial Descartes' ladder graph over fast, diverse IK:
 3. where no path goes on, a new rung of distinct solutions of that pose is tracked backward
    to the start and forward to the end, and the search runs again (``anchors`` times at most);
    a jerky path (:func:`.paths.jerks`: a burst, or a hump near a singularity) is ranked by its
-   steps alone (no seed distance), then gets such rungs at its worst pose and either side;
+   steps alone (unless jerkier so), then gets such rungs at its worst pose and either side;
 4. a smoothing pass moves each point of the chosen path in its pose's null space towards its
    neighbours (:func:`.kernels.smooth_path`), keeping every pose;
 5. each edge is checked where a controller goes, at joint-space interpolation points: the
