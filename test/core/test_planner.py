@@ -199,10 +199,11 @@ def test_a_branch_whose_steps_rise_near_a_singularity_gives_way_to_a_smooth_one(
     # the path bench's constructed SIA20D cases where the graph kept a branch whose steps rise
     # to 4.4-11 x the construction's near a singularity (the seed's distance bought it, or no
     # smoother branch was in the rungs); the bound is the bench's. (3, 4) needs the jerky rungs'
-    # random starts (the library's give one rung again and again); (3, 4, 0) and (3, 8, 1)
-    # needed the rungs either side of the worst pose (5.1 and 9.1 x with one at it alone);
+    # random starts (the library's give one rung again and again); (3, 4, 0), (3, 8, 1) and
+    # (0, 84, 0) gave 5.1, 9.1 and 11 x with one jerky rung at the worst pose alone, ranked
+    # once without the seed ((3, 4, 0) still fails with no rungs either side, JERK_AROUND = 0);
     # (0, 84) crosses the wrist singularity (joint 5 through 0 near pose 8): every first-rung
-    # branch ends there, and one rung at the jump joined a new branch 0.157 rad off (11 x)
+    # branch ends there, and one rung at the jump joined a new branch 0.157 rad off
     targets, start, q_true = bench_case(bench_seed, case)
     plan = plan_path(IkSolver(SIA, rng=rng, timeout=0.05), targets, seed=start)
     steps = check_plan(plan, targets)
