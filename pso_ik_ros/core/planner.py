@@ -172,6 +172,7 @@ FAR_START_STEPS = LocalParams(max_iterations=30, max_step=0.5)
 # its tool motion takes at the path's best rate + HUMP_MARGIN (:func:`.paths.jerks`), is jerky
 BURST_RATIO, BURST_MARGIN, HUMP_MARGIN = 3.0, 0.02, 0.005
 JERK_AROUND = 4                      # a jerky path's rungs: its worst pose and 4 either side
+JERK_SMALL = 0.01                    # [rad] a jerk this small gets no rungs (a square's corner)
 # the repair of a tracked solution that came too close: nearest the previous point, clear
 REPAIR_GOALS = Goals(distance=1.0)
 REPAIR_SEARCH = SearchParams(particles=6, max_generations=3)
@@ -367,7 +368,7 @@ def plan_path(solver: IkSolver, targets, seed=None, params: PlannerParams | None
         if ranking is not params and over.max(initial=0.0) > seeded:
             ranking = params
             continue
-        if over.max(initial=0.0) > 0 and anchors < params.anchors:
+        if over.max(initial=0.0) > JERK_SMALL and anchors < params.anchors:
             # (and both rankings again: the new branches may be near the seed)
             anchors, at, ranking, seeded = anchors + 1, int(np.argmax(over)) + 1, params, None
             if sum(grow(i, q[i], library=False) for i in sorted(

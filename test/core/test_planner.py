@@ -876,3 +876,17 @@ def test_track_rows_moves_every_row_on_its_own():
     q, ok = track_rows(SIA, targets[0], outside[None], LocalParams(), Tolerances(),
                        limit_gain=0.0)
     assert np.all(SIA.within_limits(q))
+
+
+def test_a_small_jerk_gets_no_rungs_the_paper_square_from_home():
+    """The SIA20D's square from home has a corner 0.007 rad over the hump threshold (3x the
+    path's best rate): under JERK_SMALL it gets no rungs (they found nothing smoother and cost
+    10x the plan), and the plan starts at home, every step within 0.1 rad, by our FK."""
+    robot = load_robot("sia20d")
+    targets = square_path(robot.fk(robot.home))
+    plan = plan_path(IkSolver(robot, rng=0), targets, seed=robot.home)
+    assert plan.complete and "0 rungs added" in plan.reason, plan.reason
+    q = plan.q
+    assert np.abs(np.diff(np.vstack([robot.home, q]), axis=0)).max() < 0.1
+    position, angle = pose_errors(targets, robot.fk(q))
+    assert position.max() <= 1e-6 and angle.max() <= 1e-5
