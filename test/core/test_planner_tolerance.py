@@ -17,6 +17,8 @@ from pso_ik_ros.core.edges import edge_deviation, segment_deviation
 from pso_ik_ros.core.planner import PlannerParams, _smooth, plan_path
 from pso_ik_ros.core.robot import DHRobot
 
+from test_tolerance_solve import own_outside, own_rotvec   # the region's geometry, one copy
+
 POS_TOL, ORI_TOL = 1e-6, 1e-5
 SIA = load_robot("sia20d")
 FREE = PoseTolerance.free_spin()
@@ -29,32 +31,6 @@ def rot(axis, angle):
     axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
-
-
-def own_rotvec(m):
-    """The rotation vector of m: the axis is its eigenvector of eigenvalue 1, the angle from
-    the trace and the skew part's norm, the sign from the skew part."""
-    skew = np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])
-    angle = math.atan2(np.linalg.norm(skew) / 2, (np.trace(m) - 1) / 2)
-    if angle < 1e-12:
-        return np.zeros(3)
-    values, vectors = np.linalg.eig(m)
-    axis = np.real(vectors[:, np.argmin(np.abs(values - 1))])
-    if axis @ skew < 0:
-        axis = -axis
-    return axis / np.linalg.norm(axis) * angle
-
-
-def own_outside(tol: PoseTolerance, target, pose):
-    """(distance outside the box [m], outside the rotation bounds or the cone [rad])."""
-    rd = target[:3, :3]
-    e = rd.T @ (target[:3, 3] - pose[:3, 3])
-    position = np.linalg.norm(np.maximum(np.abs(e) - np.array(tol.position), 0.0))
-    if tol.cone > 0:
-        z = np.clip(pose[:3, 2] @ rd[:, 2], -1.0, 1.0)
-        return position, max(math.acos(z) - tol.cone, 0.0)
-    phi = own_rotvec(rd.T @ pose[:3, :3])
-    return position, np.linalg.norm(np.maximum(np.abs(phi) - np.array(tol.rotation), 0.0))
 
 
 def own_slerp(ra, rb, t):

@@ -254,16 +254,23 @@ def band_robot(robot, q, band):
                                upper=np.minimum(robot.upper, q + band), home=q.copy())
 
 
-def test_a_free_spin_reaches_what_the_fixed_spin_cannot(robot):
-    """Every joint within q +- 0.15 rad: the tool turns by at most 0.15 dof <= 1.2 rad from its
-    orientation at q, so the pose at q spun by 1.5 rad about the tool's z is out of reach
-    (and a strong search agrees), but with the spin free q itself is a solution."""
+def spun_band_case(robot):
+    """(q, the robot with every joint within q +- 0.15 rad, the pose at q spun 1.5 rad about
+    the tool's z, a seed within 0.1 rad of q)."""
     rng = np.random.default_rng(8)
     q = rng.uniform(robot.lower + 0.2, robot.upper - 0.2)
     small = band_robot(robot, q, 0.15)
     target = own_fk(robot, q)
     target[:3, :3] = target[:3, :3] @ rot([0, 0, 1], 1.5)
     seed = np.clip(q + rng.uniform(-0.1, 0.1, robot.dof), small.lower, small.upper)
+    return q, small, target, seed
+
+
+def test_a_free_spin_reaches_what_the_fixed_spin_cannot(robot):
+    """Every joint within q +- 0.15 rad: the tool turns by at most 0.15 dof <= 1.2 rad from its
+    orientation at q, so the pose at q spun by 1.5 rad about the tool's z is out of reach
+    (and a strong search agrees), but with the spin free q itself is a solution."""
+    q, small, target, seed = spun_band_case(robot)
     free = PoseTolerance.free_spin()
     result = IkSolver(small, rng=1).solve(target, seed, tolerance=free)
     assert_inside(small, free, target, result)
@@ -280,12 +287,7 @@ def test_one_solver_switches_between_a_region_and_the_exact_pose(robot):
     rad (out of reach fixed, test_a_free_spin_reaches_what_the_fixed_spin_cannot) is solved
     free, refused fixed, free again (solve and solve_many); and a reachable exact target
     solved right after a region solve is reached exactly, by the test's own FK."""
-    rng = np.random.default_rng(8)
-    q = rng.uniform(robot.lower + 0.2, robot.upper - 0.2)
-    small = band_robot(robot, q, 0.15)
-    spun_target = own_fk(robot, q)
-    spun_target[:3, :3] = spun_target[:3, :3] @ rot([0, 0, 1], 1.5)
-    seed = np.clip(q + rng.uniform(-0.1, 0.1, robot.dof), small.lower, small.upper)
+    q, small, spun_target, seed = spun_band_case(robot)
     free = PoseTolerance.free_spin()
     solver = IkSolver(small, rng=1, timeout=0.2)
     assert_inside(small, free, spun_target, solver.solve(spun_target, seed, tolerance=free))

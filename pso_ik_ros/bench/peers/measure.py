@@ -124,19 +124,27 @@ def _run_set(robot, set_name, poses, peers, table, slow_targets, progress) -> No
             _timed(robot, poses[i], peers[name], robot.mid, table[name])
 
 
-def _timed(robot, target, peer, seed, row) -> np.ndarray | None:
-    """One timed solve judged by our FK into ``row``; the joints if usable as the next seed."""
-    start = time.perf_counter()
-    q = peer.solve(target, seed)
-    elapsed = time.perf_counter() - start
-    ok, position, angle, inside = judge(robot, target, q)
+def record(robot, target, q, elapsed, row, region=None) -> tuple[bool, bool, bool]:
+    """An answer q (n,) [rad] (or None) of a solve that took ``elapsed`` [s], judged by our FK
+    (outside ``region``, a PoseTolerance, when given) into ``row``: (solved, inside the limits,
+    whether it had errors to record)."""
+    ok, position, angle, inside = judge(robot, target, q, region)
     row.times.append(elapsed)
     row.solved += ok
     row.no_answer += q is None
     row.outside_limits += not inside
-    if not math.isnan(position):
+    recorded = not math.isnan(position)
+    if recorded:
         row.position_errors.append(position)
         row.orientation_errors.append(angle)
+    return ok, inside, recorded
+
+
+def _timed(robot, target, peer, seed, row) -> np.ndarray | None:
+    """One timed solve judged by our FK into ``row``; the joints if usable as the next seed."""
+    start = time.perf_counter()
+    q = peer.solve(target, seed)
+    _, inside, _ = record(robot, target, q, time.perf_counter() - start, row)
     if q is None or not inside:
         return None
     return np.clip(np.asarray(q, float), robot.lower, robot.upper)

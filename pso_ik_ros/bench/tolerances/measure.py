@@ -12,10 +12,10 @@ import numpy as np
 
 from ...core import load_robot, urdf_from_robot
 from ..common import ROBOTS, progress_bar
-from ..peers import Peer, Row, judge, setup_peer, trac_ik_with
+from ..peers import Peer, Row, setup_peer, trac_ik_with
 from ..peers.adapters import TRAC_IK_TIMEOUT, ours, rtb_lm_with
 from ..peers.checks import Setup
-from ..peers.measure import solver_seed
+from ..peers.measure import record, solver_seed
 from .cases import POSE_SETS, TOLERANCES, Cases, pose_cases, spin_z
 
 SPIN_GRID = 36                     # spin angles of the Descartes-style grid (every 10 degrees)
@@ -152,12 +152,6 @@ def _run_set(robot, chosen: Cases, peers: dict[str, Peer], table, grid: int,
                 start = time.perf_counter()
                 q = peers[name].solve(target, q0)
                 elapsed = time.perf_counter() - start
-            ok, position, angle, inside = judge(robot, target, q, chosen.tolerance)
-            row.times.append(elapsed)
-            row.solved += ok
-            row.no_answer += q is None
-            row.outside_limits += not inside
-            if not math.isnan(position):
-                row.position_errors.append(position)
-                row.orientation_errors.append(angle)
+            ok, _, recorded = record(robot, target, q, elapsed, row, chosen.tolerance)
+            if recorded:
                 row.success.append(ok)
