@@ -6,9 +6,9 @@
 # from CI (`CI=true bash .ci/run`); nor docs/speed-before-after.md: a comparison of two commits,
 # `bash scripts/speed_before_after.sh REV`. Run it on a quiet machine: the times are wall-clock.
 #
-# Time: the pages record 365 s (about 6 minutes) of it, the sum of peers.md's, modes.md's and
-# paths.md's "Run time" lines (60 + 100 + 18 s) (plus tolerances.md's, not counted here), the stress pages' wall times (17 + 43 + 13 s),
-# cold-start.md's four processes (74 s) and the per-run times of results-*.md and sweep/ (40 s).
+# Time: the pages record 635 s (about 11 minutes) of it, the sum of peers.md's, modes.md's,
+# paths.md's and tolerances.md's "Run time" lines (60 + 100 + 28 + 260 s), the stress pages'
+# wall times (17 + 43 + 13 s), cold-start.md's four processes (74 s) and the per-run times of results-*.md and sweep/ (40 s).
 # On top of that, unmeasured: setting up the three venvs on a first run and compiling the kernels
 # once (45 s in docs/demo-output.md), and the pages that record no run time: loop.md, latency.md,
 # latency-timeout.md, avoidance.md, collision-distances.md, timing-comparison.md,
