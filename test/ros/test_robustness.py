@@ -305,10 +305,12 @@ def test_a_solve_in_progress_keeps_the_world_it_started_with(start_node):
                                  "--log-level", "pso_ik_kept_world:=debug")
     objects, markers = world_topics(client, "pso_ik_kept_world")
     target = impossible_orientation(np.random.default_rng(4))
+    taken = process.log().count("solve_ik: taken")      # the readiness probe's solves
     future = client.client.call_async(SolveIK.Request(target=matrix_to_pose(target)))
-    # the node's debug line as the service callback begins: the solve has the world it has now
-    assert wait_for(lambda: "solve_ik: taken" in process.log(), 30.0, client.spin), \
-        process.log()
+    # the node's debug line as this request's callback begins: the solve has the world it has
+    # now (counted: a line from an earlier solve would let the ball in before this one)
+    assert wait_for(lambda: process.log().count("solve_ik: taken") > taken, 30.0,
+                    client.spin), process.log()
     assert not future.done()
     model = Model()
     msg = CollisionObject(id="dome", operation=CollisionObject.ADD)
