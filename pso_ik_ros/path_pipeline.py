@@ -129,8 +129,8 @@ class PathPipeline:
         """The one planning function of the ~/path topic, the ~/plan_path service and the
         ~/plan_cartesian_path action: checks the Path, plans it from ``start`` (the robot's
         state, (n,) [rad]) within ``tolerance`` about every pose (None: the path_tolerance.*
-        parameters, the topic's) (:func:`.core.plan_path`), fills ``status`` (with the tool
-        poses reached), publishes the markers,
+        parameters, the topic's) (:func:`.core.plan_path`), fills ``status`` (with a tolerance,
+        the tool poses reached), publishes the markers,
         and returns the timed trajectory from ``start`` (point 0, at time 0), through an
         approach segment when the first pose's solution is more than start_tolerance away, to
         the solved points (all of them, or with ``partial`` the solved prefix of an incomplete
@@ -190,7 +190,8 @@ class PathPipeline:
             status.max_position_error = max(r.position_error for r in results)
             status.max_orientation_error = max(r.orientation_error for r in results)
         reached = self.robot.fk(np.array(solved)) if solved else np.zeros((0, 4, 4))
-        status.reached = [matrix_to_pose(pose) for pose in reached]
+        if not tolerance.exact:          # the fixed poses are the requested ones: not repeated
+            status.reached = [matrix_to_pose(pose) for pose in reached]
         flags = np.arange(len(target_array)) < len(solved)
         self._markers_pub.publish(path_markers(target_array, reached, flags,
                                                self.robot.base_frame))

@@ -21,8 +21,9 @@ float64 max_orientation_error
 # The region about every pose the Path was planned with (PoseTolerance.msg): the request's
 # tolerance, or for the ~/path topic the path_tolerance.* parameters; all zeros: fixed poses.
 PoseTolerance tolerance
-# The tool pose reached at each pose solved, by the node's FK, in the robot's base frame: with a
-# tolerance, where in the region each point is (e.g. the spin chosen about the tool's z axis).
+# With a non-zero tolerance: the tool pose reached at each pose solved, by the node's FK, in the
+# robot's base frame: where in the region each point is (e.g. the spin chosen about the tool's z
+# axis). Empty for the fixed poses (they are the Path's own): a long Path's status stays small.
 geometry_msgs/Pose[] reached
 # Wall-clock time spent solving the Path [s].
 float64 solve_time

@@ -151,4 +151,5 @@ def test_the_path_topic_plans_within_the_path_tolerance_parameters(sia):
             path_tolerance__rotation=[0.0, 0.0, 0.0], max_joint_step=0.5))
     assert not status.published and status.first_failed_index == 1, status.message
     assert status.tolerance.rotation.z == 0.0 and trajectory is None
+    assert not status.reached                  # the fixed poses are not repeated back
     assert_still_serving(client)
