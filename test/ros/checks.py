@@ -1,5 +1,7 @@
 """Checks shared by the node tests: every answer is confirmed by our own forward kinematics."""
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,7 +11,13 @@ from shape_msgs.msg import SolidPrimitive
 
 from pso_ik_interfaces.msg import CollisionObject, PoseTolerance
 from pso_ik_ros.conversions import matrix_to_pose, pose_to_matrix
-from pso_ik_ros.core import line_path, load_robot, pose_errors
+from pso_ik_ros.core import PoseTolerance as Region, line_path, load_robot, pose_errors
+
+# the region's geometry written once for the tests, in the core's test file
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+from reuse import module_of  # noqa: E402
+
+OWN_GEOMETRY = module_of("core", "test_tolerance_solve")
 
 SIA = load_robot("sia20d")
 SDA = load_robot("sda20d")
@@ -66,39 +74,11 @@ def check_trajectory(robot, trajectory, targets, tolerance=(1e-6, 1e-5)):
     return q, times
 
 
-def rotation_vector(rotation):
-    """The rotation vector [rad] of a (3, 3) rotation matrix (the test's own, from its angle and
-    skew part; not near pi, where that is ill-conditioned)."""
-    angle = float(np.arccos(np.clip((np.trace(rotation) - 1.0) / 2.0, -1.0, 1.0)))
-    assert angle < np.pi - 1e-3, "rotation_vector: too near pi for this test"
-    if angle < 1e-12:
-        return np.zeros(3)
-    skew = np.array([rotation[2, 1] - rotation[1, 2], rotation[0, 2] - rotation[2, 0],
-                     rotation[1, 0] - rotation[0, 1]])
-    return angle * skew / (2.0 * np.sin(angle))
-
-
-def region_distance(target, pose, position=(0.0, 0.0, 0.0), rotation=(0.0, 0.0, 0.0),
-                    cone=0.0):
-    """How far the tool pose (4, 4) is outside the region about ``target`` (4, 4), by the
-    test's own geometry: the offset in the target's frame outside the box half-widths [m], and
-    the angle [rad] outside the cone (the tool z from the target z) or outside the rotation
-    bounds (the rotation vector of R_target^T R_tool, TRAC-IK's per-component bounds)."""
-    offset = target[:3, :3].T @ (pose[:3, 3] - target[:3, 3])
-    outside = float(np.linalg.norm(np.maximum(np.abs(offset) - np.asarray(position), 0.0)))
-    if cone > 0.0:
-        tilt = float(np.arccos(np.clip(target[:3, 2] @ pose[:3, 2], -1.0, 1.0)))
-        return outside, max(tilt - cone, 0.0)
-    relative = target[:3, :3].T @ pose[:3, :3]
-    bounds = np.minimum(np.asarray(rotation, dtype=float), np.pi)
-    free = np.flatnonzero(bounds >= np.pi)
-    if len(free) == 1 and not np.delete(bounds, free).any():
-        # a free spin about one axis, the rest fixed: inside when the tool's axis is the
-        # target's (exact near a spin of pi, where a rotation vector is not)
-        axis = int(free[0])
-        return outside, float(np.arccos(np.clip(relative[axis, axis], -1.0, 1.0)))
-    vector = rotation_vector(relative)
-    return outside, float(np.linalg.norm(np.maximum(np.abs(vector) - bounds, 0.0)))
+def region_distance(target, pose, **region):
+    """How far the tool pose (4, 4) is outside the region (PoseTolerance fields) about
+    ``target``, by the core tests' own geometry (test/core/test_tolerance_solve.py's
+    own_outside: no code of the node's): [m] outside the box, [rad] outside the bounds or cone."""
+    return OWN_GEOMETRY.own_outside(Region(**region), target, pose)
 
 
 def check_trajectory_in_region(robot, trajectory, targets, region, status=None,
