@@ -3,8 +3,9 @@ batched Levenberg-Marquardt with active-set limits and restarts, the swarm, self
 
 One module per concept, named after the Python side it serves: :mod:`.layout` (every packed
 index), :mod:`.rng`, :mod:`.chain`, :mod:`.pose`, :mod:`.linalg`, :mod:`.lm`, :mod:`.first`,
-:mod:`.collision`, :mod:`.goals`, :mod:`.smoothing`, :mod:`.swarm`. This package re-exports
-their names (``kernels.fk``, ``kernels.C_MAX_ITER``); :data:`MODULES` lists the modules.
+:mod:`.collision`, :mod:`.goals`, :mod:`.smoothing`, :mod:`.swarm`, :mod:`.tree` (several
+tips). This package re-exports their names (``kernels.fk``, ``kernels.C_MAX_ITER``);
+:data:`MODULES` lists the modules.
 
 Each kernel is the one implementation of its idea: the modules of :mod:`..core` that call
 them (``chain``, ``costs``, ``rotations``, ``collision``, ``local``, ``solver``, ``pso``,
@@ -87,11 +88,14 @@ from .collision import capsule_distances, clearances, COLLISION_OFFSET, CLEARANC
 from .goals import LIMIT_SOFTNESS, MANIPULABILITY_STEP, Goal, GOALS, goal_costs, modes_run
 from .smoothing import self_motion, smooth_path
 from .swarm import swarm_costs, swarm_region_costs, swarm_run
+from .tree import tips_fk_jacobian
 
-from . import chain, collision, first, goals, layout, linalg, lm, pose, rng, smoothing, swarm
+from . import (chain, collision, first, goals, layout, linalg, lm, pose, rng, smoothing, swarm,
+               tree)
 
 # the kernel modules, in the order they import each other
-MODULES = (layout, rng, linalg, chain, pose, lm, first, collision, goals, smoothing, swarm)
+MODULES = (layout, rng, linalg, chain, pose, lm, first, collision, goals, smoothing, swarm,
+           tree)
 
 __all__ = ['C_DAMPING', 'C_MAX_STEP', 'C_ROT_SCALE', 'C_POS_TOL', 'C_ORI_TOL', 'C_POSITION_ONLY',
            'C_RESTART', 'C_MAX_ITER', 'C_REGION', 'C_BOX', 'C_ROT_BOUND', 'C_CONE', 'C_SIZE',
