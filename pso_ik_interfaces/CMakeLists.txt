@@ -15,10 +15,14 @@ find_package(action_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/SolveIK.srv"
   "srv/PlanPath.srv"
+  "srv/SolveMultiIK.srv"
+  "srv/PlanDualPath.srv"
   "msg/PathStatus.msg"
   "msg/CollisionObject.msg"
   "msg/PoseTolerance.msg"
+  "msg/DualPathStatus.msg"
   "action/PlanCartesianPath.action"
+  "action/PlanDualPath.action"
   DEPENDENCIES builtin_interfaces geometry_msgs nav_msgs sensor_msgs shape_msgs std_msgs
     trajectory_msgs action_msgs
 )
