@@ -207,6 +207,22 @@ class DualServer:
                              f"its limits [{tree.lower[j]:.6g}, {tree.upper[j]:.6g}]")
         return q
 
+    def widen(self, points: np.ndarray, velocities: np.ndarray, accelerations: np.ndarray):
+        """A trajectory of the first tip's joints (M, n_0) over every joint of the tree: the
+        other joints held where they are now (velocity and acceleration 0), so that a
+        controller of all the robot's joints takes it. (names, points, velocities,
+        accelerations), each (M, N)."""
+        tree = self.tree
+        now = self.state.current(self._serving().config["joint_state_timeout"]).q
+        index = tree.index[0]
+        out = []
+        for values, rest in ((points, now), (velocities, np.zeros(tree.dof)),
+                             (accelerations, np.zeros(tree.dof))):
+            full = np.tile(rest, (len(points), 1))
+            full[:, index] = values
+            out.append(full)
+        return (tree.joint_names, *out)
+
     # ------------------------------------------------------------------ ~/solve_multi_ik
 
     def _on_solve(self, request, response):
@@ -323,10 +339,8 @@ class DualServer:
                                   tree.max_acceleration * config["acceleration_scaling"],
                                   start_time=0.0)
         status.duration = timed.duration
-        trajectory = joint_trajectory(tree.joint_names, q, timed.times, timed.velocities,
-                                      timed.accelerations)
-        trajectory.header.stamp = self._now()
-        trajectory.header.frame_id = self.tree.base_frame
+        trajectory = joint_trajectory(tree.joint_names, q, timed.times, tree.base_frame,
+                                      timed.velocities, timed.accelerations)
         self.state.trajectory_ended_at(q[-1])
         return trajectory, status
 

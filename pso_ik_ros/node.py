@@ -32,6 +32,7 @@ from pso_ik_interfaces.msg import CollisionObject, PathStatus
 from pso_ik_interfaces.srv import SolveIK
 
 from .conversions import joint_state, matrix_to_pose
+from .dual import DualServer
 from .core.collision import CollisionModel
 from .core.solver import COLLISION_REASONS
 from .core.warmup import STAGES, start_background, warm_up
@@ -166,6 +167,14 @@ class PsoIkNode(Node):
             .to_msg(), wait_for_kernels=self._wait_for_kernels, stopping=self._stopping,
             in_flight=self._in_flight, rng=planning_rng)
         self.paths = self._planning.pipeline
+        # a robot with several tips: ~/solve_multi_ik and the dual paths, on a helper node
+        self._dual = None if loaded.tree is None else DualServer(
+            name=self.get_fully_qualified_name(), namespace=self.get_namespace(),
+            context=self.context, log=log, tree=loaded.tree, collision=loaded.tree_collision,
+            serving=self.serving, now=lambda: self.get_clock().now().to_msg(),
+            stopping=self._stopping, in_flight=self._in_flight, rng=planning_rng.spawn(1)[0])
+        if self._dual is not None:
+            self.paths.widen = self._dual.widen        # trajectories over every joint
         self._path_thread = threading.Thread(target=self._path_worker, name="pso_ik paths",
                                              daemon=True)
         self._path_thread.start()
@@ -385,6 +394,8 @@ class PsoIkNode(Node):
         idle = self._in_flight.wait_idle(timeout)
         self._path_thread.join(timeout)
         planning = self._planning.stop(timeout)
+        if self._dual is not None:
+            planning = self._dual.stop(timeout) and planning
         warmed = self._warming.join(WARMUP_JOIN_TIMEOUT)    # the stage loading now, if any
         return idle and planning and warmed and not self._path_thread.is_alive()
 

@@ -98,9 +98,9 @@ _ROBOT = [
 _PSO_DEFAULTS = PsoParams()
 
 SPECS: tuple[Spec, ...] = (
-    Spec("robot_config", str, "sia20d", "built-in robot (sia20d, sda20d) or params-file path; "
-         "robot.* parameters override it, and replace it when they include robot.joint_names",
-         read_only=True),
+    Spec("robot_config", str, "sia20d", "built-in robot (sia20d, sda20d, sda20d_dual: both arms "
+         "and the torso) or params-file path; robot.* parameters override a serial one, and "
+         "replace it when they include robot.joint_names", read_only=True),
     Spec("robot_description", str, "", "the robot's URDF (expanded XML, as robot_state_publisher "
          "takes it); when set it defines the robot and robot_config and the DH robot.* are not "
          "used. Empty with base_link and tip_link set: read from the robot_description topic "
@@ -131,6 +131,9 @@ SPECS: tuple[Spec, ...] = (
     *(Spec(f"goal_weights.{goal.name}", float, 0.0, f"weight in mode custom of the "
            f"{goal.name} goal, {goal.meaning}", check=_non_negative, range=">= 0")
       for goal in GOALS),
+    Spec("multi_timeout", float, 0.02, "time budget of a ~/solve_multi_ik solve, and of each "
+         "point of a dual path, when the request gives none [s] (robots with several tips)",
+         check=_positive, range="> 0"),
     Spec("search_timeout", float, 0.005, "time budget of a solve in a mode other than speed, "
          "or with max_solutions > 1 [s] (TRAC-IK's default 5 ms): the search uses all of it",
          check=_positive, range="> 0"),

@@ -56,6 +56,9 @@ class PathPipeline:
         self._serving, self._log, self._markers_pub, self._now = serving, log, markers_pub, now
         self._wait_for_kernels, self._stopping, self._rng = wait_for_kernels, stopping, rng
         self.execution = execution
+        # a robot with several tips: (names, points, velocities, accelerations) of a trajectory
+        # of this robot's joints widened to every joint, the others held (DualServer.widen)
+        self.widen = None
 
     def start_of(self, request, config: NodeConfig) -> Start:
         """Where a request starts (its seed, its seed_state, else the current state; see
@@ -116,7 +119,10 @@ class PathPipeline:
             return (f"no joint_states within joint_state_timeout = "
                     f"{config['joint_state_timeout']:g} s: the arm's state is unknown (the "
                     f"trajectory was planned from the {now.source} state)")
-        joint, gap = farthest_joint(np.asarray(planned.trajectory.points[0].positions), now.q)
+        names = list(planned.trajectory.joint_names)     # widened: every joint of a tree
+        first = np.asarray(planned.trajectory.points[0].positions)
+        first = first[[names.index(j) for j in self.robot.joint_names]]
+        joint, gap = farthest_joint(first, now.q)
         if gap > config["start_tolerance"]:
             return (f"the trajectory starts {gap:.4g} rad from the arm's state in "
                     f"{self.robot.joint_names[joint]}, more than start_tolerance = "
@@ -210,9 +216,13 @@ class PathPipeline:
             points, timed = self._from_start(start.q, approach, q, timed)
         except ValueError as exc:                   # core.approach.ApproachRefused included
             return self.refuse(status, str(exc))
-        trajectory = joint_trajectory(self.robot.joint_names, points, timed.times,
-                                      self.robot.base_frame, timed.velocities,
-                                      timed.accelerations)
+        names, velocities, accelerations = (self.robot.joint_names, timed.velocities,
+                                            timed.accelerations)
+        if self.widen is not None:
+            names, points, velocities, accelerations = self.widen(points, velocities,
+                                                                  accelerations)
+        trajectory = joint_trajectory(names, points, timed.times, self.robot.base_frame,
+                                      velocities, accelerations)
         if approach is not None:
             status.approach_max_joint_move = approach.max_joint_move
             status.approach_duration = approach.duration

@@ -23,7 +23,8 @@ from .core import ConfigError, collision_sources, robot_from_params, robot_from_
 from .core.collision import CollisionModel
 from .core.collision_sources import collision_from_params, collision_from_urdf, \
     srdf_disabled_pairs
-from .core.loading import flat_parameters
+from .core.loading import flat_parameters, tree_from_params
+from .core.tree import RobotTree
 from .params import BY_NAME
 
 ROBOT_SHOWN = ("robot.name", "robot.base_frame", "robot.tool_frame", "robot.joint_names",
@@ -49,12 +50,17 @@ class StartupError(RuntimeError):
 
 
 class LoadedRobot(NamedTuple):
-    """What :func:`load_robot` loaded."""
+    """What :func:`load_robot` loaded. For a robot with several tips (``tree``, a
+    :class:`.core.tree.RobotTree`), ``robot`` is its first tip's serial robot (``~/solve_ik`` and
+    the Paths move it; the other tips' joints stay where they are) and ``collision`` that
+    robot's own model; ``tree_collision`` is the whole tree's."""
 
     robot: object                          # core.Robot
     collision: CollisionModel | None       # the robot's own model, None: no geometry
     shown: dict                            # robot.* not given -> the loaded value (plain types)
     log: list                              # (severity, text): "info" or "warning"
+    tree: RobotTree | None = None          # several tips: the whole robot
+    tree_collision: CollisionModel | None = None
 
 
 def resolve_mesh(filename: str) -> bytes:
@@ -74,6 +80,10 @@ def load_robot(values: dict, declare: Callable[[str, str, str], object],
     ``wait_for_description(timeout)`` returns (urdf, topic name) from the robot_description
     topic. StartupError naming what is wrong."""
     log: list = []
+    if not values["robot_description"] and not (values["base_link"] or values["tip_link"]):
+        tree = _tree(values["robot_config"], values, log)
+        if tree is not None:
+            return tree
     try:
         robot, source, srdf = _robot(values, declare, wait_for_description, log)
         collision = _collision(values, robot, source, srdf, log)
@@ -81,6 +91,38 @@ def load_robot(values: dict, declare: Callable[[str, str, str], object],
         exc.log = log + exc.log
         raise
     return LoadedRobot(robot, collision, _shown(values, robot, source), log)
+
+
+def _tree(config: str, values: dict, log: list) -> LoadedRobot | None:
+    """A robot_config with several tips (``robot.tree``, e.g. sda20d_dual), or None: the tree,
+    its first tip as the serial robot, and both collision models. The robot.* parameters do not
+    apply to a tree (its file defines it); StartupError naming what is wrong."""
+    try:
+        flat = flat_parameters(config)
+        if "robot.tree.first" not in flat:
+            return None
+        tree = tree_from_params(flat, source=f"robot_config {config!r}")
+        first = tree.tips[0]
+        own = collision_from_params(first, flat_parameters(flat["robot.tree.first"]),
+                                    source=f"robot_config {flat['robot.tree.first']!r}")
+        whole = collision_from_params(tree, flat, source=f"robot_config {config!r}")
+    except (ConfigError, ValueError) as exc:
+        raise StartupError(f"robot: {exc}") from exc
+    given = sorted(name for name, value in values.items()
+                   if name.startswith("robot.") and value is not None)
+    if given:
+        raise StartupError(f"parameters {', '.join(given)} do not apply to robot_config "
+                           f"{config!r}, a robot with several tips (its file defines it)")
+    log.append(("info", f"robot {tree.name} from robot_config {config!r}: {tree.dof} joints, "
+                        f"tips {', '.join(tree.tip_names)}; ~/solve_ik, ~/path and ~/plan_path "
+                        f"move tip {first.tool_frame} ({first.dof} joints: "
+                        f"{', '.join(first.joint_names)}), the other joints stay where they "
+                        f"are; ~/solve_multi_ik and ~/plan_dual_path move all of them"))
+    for name, model in ((f"{first.name} ({first.tool_frame})", own), (tree.name, whole)):
+        if model is not None:
+            log.append(("info", f"collision model of {name}: {len(model.elements)} elements, "
+                                f"{len(model.pairs)} element pairs checked"))
+    return LoadedRobot(first, own, _shown(values, first, ("tree",)), log, tree, whole)
 
 
 def _robot(values, declare, wait_for_description, log):
