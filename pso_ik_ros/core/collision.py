@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernels
+from .tree import RobotTree
 
 
 @dataclass(frozen=True)
@@ -113,7 +114,9 @@ WORLD = -1          # the body of world obstacles: fixed, in the base frame, che
 class Element:
     """Named collision geometry on one body of the chain: ``body`` 0 is the base (fixed; a
     dual-arm robot's pedestal lives here), j >= 1 the body moved by joints 0 .. j - 1 (j = n:
-    the last, in the tool frame), WORLD (-1) a world obstacle in the base frame."""
+    the last, in the tool frame), WORLD (-1) a world obstacle in the base frame. On a
+    :class:`.tree.RobotTree`, body j + 1 is the link tree joint j moves (a tip's last joint:
+    its tool frame; :meth:`.tree.RobotTree.body_poses`)."""
 
     name: str
     body: int
@@ -123,15 +126,23 @@ class Element:
 class CollisionModel:
     """The capsules of a robot's elements and the pairs that are checked.
 
-    Pairs of elements on the same body or on consecutive bodies (adjacent links) are never
-    checked, nor two fixed ones (base, world); ``disabled`` names more (MoveIt's
-    ``<disable_collisions>``). ``clearance(q)`` is the compiled :func:`.kernels.clearances`.
+    ``robot`` is a serial :class:`.robot.Robot` or a :class:`.tree.RobotTree` (several tips on
+    a shared trunk; q then holds the tree's N joints). Pairs of elements on the same body or on
+    adjacent bodies (a body and the one it hangs from: consecutive bodies of a chain, a joint's
+    parent and child links in a tree) are never checked, nor two fixed ones (base, world);
+    ``disabled`` names more (MoveIt's ``<disable_collisions>``). ``clearance(q)`` is the
+    compiled :func:`.kernels.clearances` of a chain, :func:`.kernels.tree_clearances` of a
+    tree.
     """
 
     def __init__(self, robot, elements, disabled=()):
         self.robot = robot
         self.elements = tuple(elements)
         self.disabled = tuple(tuple(pair) for pair in disabled)
+        self.tree = isinstance(robot, RobotTree)
+        # the body each body hangs from (-1: none): a chain's previous one, a tree's by joints
+        parent = (robot.body_parent if self.tree
+                  else np.arange(-1, robot.dof, dtype=np.int64))
         names = [e.name for e in self.elements]
         if len(set(names)) != len(names):
             raise ValueError("collision elements must have distinct names")
@@ -160,7 +171,7 @@ class CollisionModel:
         for i in range(len(owner)):
             for j in range(i + 1, len(owner)):
                 ei, ej = self.elements[owner[i]], self.elements[owner[j]]
-                if _skipped(ei.body, ej.body) or frozenset((ei.name, ej.name)) in off:
+                if _skipped(ei.body, ej.body, parent) or frozenset((ei.name, ej.name)) in off:
                     continue
                 first.append(i)
                 second.append(j)
@@ -198,6 +209,10 @@ class CollisionModel:
         the closest capsule pair (-1: none checked). (P,), (P,)."""
         q = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
         out, closest = np.empty(len(q)), np.empty(len(q), dtype=np.int64)
+        if self.tree:
+            kernels.tree_clearances(self.robot.kernel_args, self.robot.body_args, q,
+                                    self.kernel_args, out, closest)
+            return out, closest
         links, prismatic = self.robot.kernel_args
         kernels.clearances(links, prismatic, q, self.kernel_args, out, closest)
         return out, closest
@@ -223,6 +238,8 @@ class CollisionModel:
 
     def body_poses(self, q: np.ndarray) -> np.ndarray:
         """Each body's pose (n + 1, 4, 4) in the base frame for one configuration q (n,)."""
+        if self.tree:
+            return self.robot.body_poses(np.asarray(q, dtype=float))
         frames = self.robot.frames(np.asarray(q, dtype=float)[None])[0]
         return np.concatenate([np.eye(4)[None], frames[1:]])
 
@@ -234,14 +251,14 @@ class CollisionModel:
                 for c in transformed(list(e.capsules), poses[max(e.body, 0)])]
 
 
-def _skipped(first: int, second: int) -> bool:
-    """Whether a pair of bodies is never checked: the same or consecutive moving bodies (or
-    base), or two fixed ones (base and world)."""
+def _skipped(first: int, second: int, parent: np.ndarray) -> bool:
+    """Whether a pair of bodies is never checked: the same body, adjacent ones (one hangs from
+    the other: ``parent`` (n + 1,), -1 for the base), or two fixed ones (base and world)."""
     if first <= 0 and second <= 0:
         return True
     if first == WORLD or second == WORLD:
         return False
-    return abs(first - second) <= 1
+    return first == second or parent[first] == second or parent[second] == first
 
 
 NO_COLLISION = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0),

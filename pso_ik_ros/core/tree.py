@@ -30,6 +30,11 @@ class RobotTree:
     tool frames (``tips[k].tool_frame``). Joint arrays (N,) of the tree: ``lower``, ``upper``,
     ``home``, ``max_velocity`` [rad/s], ``max_acceleration`` [rad/s^2] (None where a tip has
     none). ``index[k]`` (n_k,): the tree's joint of tip k's joint i.
+
+    Bodies (the collision model's, :meth:`body_poses`): body 0 is the base, body j + 1 the
+    link that tree joint j moves (for a tip's last joint: that tip's tool frame);
+    ``body_parent`` (N + 1,): the body each body hangs from (-1 for the base), by the joints'
+    parents in the tips. A shared joint's link is the one of the first tip that has it.
     """
 
     name: str
@@ -42,6 +47,7 @@ class RobotTree:
     max_velocity: np.ndarray | None = field(init=False)
     max_acceleration: np.ndarray | None = field(init=False)
     index: tuple[np.ndarray, ...] = field(init=False)
+    body_parent: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
         tips = tuple(self.tips)
@@ -90,6 +96,17 @@ class RobotTree:
                 np.ascontiguousarray(np.concatenate(index)),
                 np.cumsum([0] + [len(i) for i in index]).astype(np.int64))
         object.__setattr__(self, "_args", args)
+        # body j + 1 rides on tree joint j: tip k's frame i + 1 in the first tip k that has it
+        # (i its place there; i + 1 == n_k: that tip's tool frame); body 0 is the base
+        body_tip, body_frame = np.full(n + 1, -1, np.int64), np.zeros(n + 1, np.int64)
+        parent = np.zeros(n + 1, np.int64)
+        for k in reversed(range(len(tips))):
+            for i, j in enumerate(index[k]):
+                body_tip[j + 1], body_frame[j + 1] = k, i + 1
+                parent[j + 1] = 0 if i == 0 else index[k][i - 1] + 1
+        parent[0] = -1
+        object.__setattr__(self, "_bodies", (body_tip, body_frame))
+        object.__setattr__(self, "body_parent", parent)
 
     @property
     def dof(self) -> int:
@@ -150,6 +167,28 @@ class RobotTree:
         batch = q.shape[:-1]
         return (poses.reshape(batch + poses.shape[1:]),
                 jac.reshape(batch + jac.shape[1:]) if with_jacobian else None)
+
+    @property
+    def body_args(self) -> tuple[np.ndarray, np.ndarray]:
+        """(body_tip, body_frame) (N + 1,) int64: body b is frame ``body_frame[b]`` of tip
+        ``body_tip[b]``'s :meth:`.Robot.frames` (its tool frame when that is n_k); body 0 (tip
+        -1) is the base. As :func:`.kernels.tree_clearances` takes them."""
+        return self._bodies
+
+    def body_poses(self, q: np.ndarray) -> np.ndarray:
+        """Every body's pose in the base frame: q (N,) -> (N + 1, 4, 4), or (P, N) ->
+        (P, N + 1, 4, 4); body 0 the base (identity), body j + 1 the link tree joint j moves
+        (its frame before the next joint moves, turned so that z is that joint's axis, as
+        :meth:`.Robot.frames`; a tip's tool frame after its last joint). Metres."""
+        q = np.asarray(q, dtype=float)
+        flat = q.reshape(-1, self.dof)
+        out = np.tile(np.eye(4), (len(flat), self.dof + 1, 1, 1))
+        body_tip, body_frame = self._bodies
+        for k, tip in enumerate(self.tips):
+            frames = tip.frames(flat[:, self.index[k]])
+            mine = np.flatnonzero(body_tip == k)
+            out[:, mine] = frames[:, body_frame[mine]]
+        return out[0] if q.ndim == 1 else out.reshape(q.shape[:-1] + out.shape[1:])
 
     def tip_configuration(self, q: np.ndarray, k: int) -> np.ndarray:
         """Tip k's joints of tree configurations q (..., N) -> (..., n_k)."""

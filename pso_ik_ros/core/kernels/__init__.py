@@ -84,7 +84,8 @@ from .pose import (pose_errors, quaternions, rotation_matrices, pose_costs, regi
 from .lm import (SLOW_RATIO, SLOW_PENALTY, FAST_SEED_ITERATIONS, DAMPING_DOWN, DAMPING_MIN,
     DAMPING_UP, RESTART_DAMPING, lm_init, lm_run)
 from .first import nearest_rows, target_distance, check_seed, solve_first, first_batch
-from .collision import capsule_distances, clearances, COLLISION_OFFSET, CLEARANCE_STEP
+from .collision import (capsule_distances, clearances, tree_clearances, COLLISION_OFFSET,
+                        CLEARANCE_STEP)
 from .goals import LIMIT_SOFTNESS, MANIPULABILITY_STEP, Goal, GOALS, goal_costs, modes_run
 from .smoothing import self_motion, smooth_path
 from .swarm import swarm_costs, swarm_region_costs, swarm_run
@@ -120,6 +121,6 @@ __all__ = ['C_DAMPING', 'C_MAX_STEP', 'C_ROT_SCALE', 'C_POS_TOL', 'C_ORI_TOL', '
            'SLOW_RATIO', 'SLOW_PENALTY', 'FAST_SEED_ITERATIONS', 'DAMPING_DOWN',
            'DAMPING_MIN', 'DAMPING_UP', 'RESTART_DAMPING', 'lm_init', 'lm_run', 'nearest_rows',
            'target_distance', 'check_seed', 'solve_first', 'first_batch', 'capsule_distances',
-           'clearances', 'COLLISION_OFFSET', 'CLEARANCE_STEP', 'LIMIT_SOFTNESS',
+           'clearances', 'tree_clearances', 'COLLISION_OFFSET', 'CLEARANCE_STEP', 'LIMIT_SOFTNESS',
            'MANIPULABILITY_STEP', 'Goal', 'GOALS', 'goal_costs', 'modes_run', 'self_motion',
-           'smooth_path', 'swarm_costs', 'swarm_region_costs', 'swarm_run']
+           'smooth_path', 'swarm_costs', 'swarm_region_costs', 'swarm_run', 'tips_fk_jacobian']

@@ -77,11 +77,25 @@ def _clearance(links, prismatic, q, collision, t, cs, fr, wa, wb, pose):
                 pose[e] = fr[j, e, 0]
             else:
                 pose[e] = t[e, 0]
-        for r in range(3):
-            wa[c, r] = pose[4 * r] * a[c, 0] + pose[4 * r + 1] * a[c, 1] \
-                + pose[4 * r + 2] * a[c, 2] + pose[4 * r + 3]
-            wb[c, r] = pose[4 * r] * b[c, 0] + pose[4 * r + 1] * b[c, 1] \
-                + pose[4 * r + 2] * b[c, 2] + pose[4 * r + 3]
+        _place(pose, a, b, c, wa, wb)
+    return _closest(wa, wb, radius, first, second)
+
+
+@njit(inline="always", **JIT)
+def _place(pose, a, b, c, wa, wb):
+    """Capsule c's end points a[c], b[c] (in its body's frame) moved by pose (12,) (the top
+    three rows of its body's pose, row by row) into wa[c], wb[c] [m]."""
+    for r in range(3):
+        wa[c, r] = pose[4 * r] * a[c, 0] + pose[4 * r + 1] * a[c, 1] \
+            + pose[4 * r + 2] * a[c, 2] + pose[4 * r + 3]
+        wb[c, r] = pose[4 * r] * b[c, 0] + pose[4 * r + 1] * b[c, 1] \
+            + pose[4 * r + 2] * b[c, 2] + pose[4 * r + 3]
+
+
+@njit(inline="always", **JIT)
+def _closest(wa, wb, radius, first, second):
+    """(smallest signed distance [m], its pair k or -1) over the capsule pairs (first[k],
+    second[k]) of capsules already placed in the base frame (wa, wb (C, 3))."""
     lowest, which = np.inf, -1
     for k in range(first.shape[0]):
         i, j = first[k], second[k]
@@ -110,6 +124,50 @@ def clearances(links, prismatic, q, collision, out, closest):
     for p in range(q.shape[0]):
         out[p], closest[p] = _clearance(links, prismatic, q[p:p + 1], collision, t, cs, fr, wa,
                                         wb, pose)
+
+
+@njit(**JIT)
+def tree_clearances(tree, bodies, q, collision, out, closest):
+    """:func:`clearances` of a kinematic tree's configurations q (P, N) [rad]: tree = (links,
+    link_start, prismatic, index, index_start) (:attr:`..tree.RobotTree.kernel_args`, tip k's
+    chain and its joints in the tree), bodies = (body_tip, body_frame) (N + 1,)
+    (:attr:`..tree.RobotTree.body_args`): body b > 0 rides on frame body_frame[b] of tip
+    body_tip[b]'s chain (its tool frame when that is n_k); body 0 (the base) and -1 (the world)
+    are fixed. out (P,) [m], closest (P,) as :func:`clearances`."""
+    links, link_start, prismatic, index, index_start = tree
+    body_tip, body_frame = bodies
+    body, a, b, radius, first, second = collision
+    widest = 0
+    for k in range(link_start.shape[0] - 1):
+        widest = max(widest, index_start[k + 1] - index_start[k])
+    t, cs, fr = chain_scratch(widest)
+    wa, wb, pose = np.empty((a.shape[0], 3)), np.empty((a.shape[0], 3)), np.empty(12)
+    qk = np.empty((1, widest))
+    for p in range(q.shape[0]):
+        if first.shape[0] == 0:
+            out[p], closest[p] = np.inf, -1
+            continue
+        for c in range(a.shape[0]):
+            if body[c] <= 0:
+                for e in range(12):
+                    pose[e] = 1.0 if e in (0, 5, 10) else 0.0
+                _place(pose, a, b, c, wa, wb)
+        for k in range(link_start.shape[0] - 1):
+            i0, i1 = index_start[k], index_start[k + 1]
+            nk = i1 - i0
+            for i in range(nk):
+                qk[0, i] = q[p, index[i0 + i]]
+            lane_chain(links[link_start[k]:link_start[k + 1]], prismatic[i0:i1], qk[:, :nk], t,
+                       cs, fr[:nk])
+            for c in range(a.shape[0]):
+                j = body[c]
+                if j <= 0 or body_tip[j] != k:
+                    continue
+                f = body_frame[j]
+                for e in range(12):
+                    pose[e] = fr[f, e, 0] if f < nk else t[e, 0]
+                _place(pose, a, b, c, wa, wb)
+        out[p], closest[p] = _closest(wa, wb, radius, first, second)
 
 
 # cost added to any configuration closer than the margin: a clear one always ranks first
