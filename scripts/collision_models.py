@@ -2,6 +2,7 @@
 config/sda20d.yaml) from ROS-Industrial's Motoman SIA20D description.
 
     python scripts/collision_models.py /path/to/ros-industrial/motoman
+    python scripts/collision_models.py --dual      # config/sda20d_dual.yaml, from sda20d.yaml
 
 Source: ``motoman_sia20d_support`` (github.com/ros-industrial/motoman, BSD): its URDF, its
 collision STL meshes (Yaskawa's CAD, simplified) and the SRDF of ``motoman_sia20d_moveit_config``.
@@ -16,6 +17,10 @@ Its base pedestal, torso and the left arm are not in any stored description: the
 torso sizes are OUR ESTIMATES, written below with the reasoning, and the left arm is the right
 arm's capsules at its home configuration mirrored through the torso's middle plane, fixed to
 the torso (it turns with the turntable).
+
+``--dual`` writes the block of the 15-joint ``sda20d_dual`` (:func:`sda20d_dual`) from
+config/sda20d.yaml's: pedestal, torso and right arm as they are, and a moving left arm whose
+capsules are the right arm's mirrored in the torso's sagittal plane, on the left arm's bodies.
 """
 from __future__ import annotations
 
@@ -26,7 +31,9 @@ import numpy as np
 
 from pso_ik_ros.core import load_robot
 from pso_ik_ros.core.collision import Capsule, CollisionModel, Element, transformed
-from pso_ik_ros.core.collision_sources import collision_from_urdf, srdf_disabled_pairs
+from pso_ik_ros.core.collision_sources import (collision_from_params, collision_from_urdf,
+                                               srdf_disabled_pairs)
+from pso_ik_ros.core.loading import flat_parameters
 from pso_ik_ros.core.urdf import robot_from_urdf
 
 SIA_SIGNS = np.array([1, 1, 1, -1, -1, -1, 1.0])   # URDF joint = sign * DH joint
@@ -92,6 +99,54 @@ def sda20d(arm: list[Element], disabled):
     return [pedestal, torso, *left, *right], pairs
 
 
+def sda20d_dual(tree=None):
+    """The dual-arm SDA20D's elements and disabled pairs, from config/sda20d.yaml's model:
+    ``base_link`` (body 0) and ``torso`` (body 1) as they are, the right arm on bodies 2 .. 8
+    as it is, and the left arm on its own bodies (9 .. 15): each right capsule mirrored in the
+    plane z = 0 of DH frame 1 (the frame after the turntable, where the mirror of
+    :func:`pso_ik_ros.core.tree.mirrored_robot` lies), moved into the left body's frame. The
+    transform is constant (checked here on random configurations to 1e-9 m); it negates the
+    local z of the joint-frame bodies (the mirrored chain's joint axes are -z, turned to z by
+    half a turn about x) and y of the tool body. Disabled pairs: the right arm's and their
+    left copies. The fixed left arm of sda20d.yaml (body 1) is dropped: it moves now."""
+    single = load_robot("sda20d")
+    tree = tree or load_robot("sda20d_dual")
+    model = collision_from_params(single, flat_parameters("sda20d"))
+    right_tip, left_tip = tree.index
+    kept = [e for e in model.elements if e.body == 0 or e.name == "torso"
+            or e.name.startswith("arm_right_")]
+    mirror = np.diag([1.0, 1.0, -1.0, 1.0])
+
+    def world_mirror(q):            # K S K^-1, K = DH frame 1 (after the turntable)
+        k = tree.tips[0].frames(tree.tip_configuration(q, 0))[1]
+        return k @ mirror @ np.linalg.inv(k)
+
+    def left_body(e):
+        return int(left_tip[int(np.flatnonzero(right_tip == e.body - 1)[0])]) + 1
+
+    home = tree.home
+    poses = tree.body_poses(home)
+    left = []
+    for e in kept:
+        if not e.name.startswith("arm_right_"):
+            continue
+        body = left_body(e)
+        move = np.linalg.inv(poses[body]) @ world_mirror(home) @ poses[e.body]
+        left.append(Element(e.name.replace("arm_right_", "arm_left_"), body,
+                            tuple(transformed(list(e.capsules), move))))
+    rng = np.random.default_rng(0)
+    for q in rng.uniform(tree.lower, tree.upper, (20, tree.dof)):
+        q[left_tip[1:]] = q[right_tip[1:]]             # equal arm values: mirror images
+        p = tree.body_poses(q)
+        for r, lf in zip([e for e in kept if e.name.startswith("arm_right_")], left):
+            for cr, cl in zip(transformed(list(r.capsules), world_mirror(q) @ p[r.body]),
+                              transformed(list(lf.capsules), p[lf.body])):
+                assert np.allclose([cr.a, cr.b], [cl.a, cl.b], atol=1e-9), (r.name, lf.name)
+    pairs = [pair for pair in model.disabled if all(n.startswith("arm_right_") for n in pair)]
+    pairs += [tuple(n.replace("arm_right_", "arm_left_") for n in pair) for pair in pairs]
+    return [*kept[:2], *left, *kept[2:]], pairs
+
+
 def section(elements, disabled) -> str:
     """The ``robot.collision`` YAML block of a params file."""
     lines = ["      collision:", "        elements: [" + ", ".join(e.name for e in elements) + "]"]
@@ -106,6 +161,10 @@ def section(elements, disabled) -> str:
 
 
 def main() -> None:
+    if sys.argv[1:] == ["--dual"]:
+        print("# --- config/sda20d_dual.yaml")
+        print(section(*sda20d_dual()))
+        return
     root = Path(sys.argv[1] if len(sys.argv) > 1 else ".")
     arm, disabled = sia20d(root)
     names = {e.name for e in arm}

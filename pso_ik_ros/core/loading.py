@@ -1,7 +1,9 @@
 """Which robot a name or a file means: a built-in name (``config/<name>.yaml``), a ROS 2 params
 file with DH rows under ``robot`` (:func:`~.robot.robot_from_params`), or one with a URDF in
-``robot_description`` (:func:`~.urdf.robot_from_description`). Above :mod:`.robot` and
-:mod:`.urdf`: it imports both, neither imports it."""
+``robot_description`` (:func:`~.urdf.robot_from_description`; ``tip_links`` there: a
+:class:`~.tree.RobotTree`), or a tree built from one of those and its mirror image under
+``robot.tree`` (:func:`tree_from_params`). Above :mod:`.robot`, :mod:`.tree` and :mod:`.urdf`:
+it imports them, none imports it."""
 from __future__ import annotations
 
 import os
@@ -9,10 +11,13 @@ import sysconfig
 from pathlib import Path
 from typing import Any
 
-from .robot import ConfigError, Robot, flatten_parameters, robot_from_params
+import numpy as np
+
+from .robot import ConfigError, FieldReader, Robot, flatten_parameters, robot_from_params
+from .tree import RobotTree, mirrored_robot
 from .urdf import robot_from_description
 
-BUILTIN_ROBOTS = ("sia20d", "sda20d")
+BUILTIN_ROBOTS = ("sia20d", "sda20d", "sda20d_dual")
 
 
 def builtin_config_path(name: str) -> Path:
@@ -41,10 +46,12 @@ def robot_file(name_or_path: str | os.PathLike) -> Path:
     return path
 
 
-def load_robot(name_or_path: str | os.PathLike) -> Robot:
-    """Load a robot from a built-in name (``"sia20d"``, ``"sda20d"``) or a params-file path:
-    DH rows under ``robot`` (a :class:`DHRobot`), or a URDF in ``robot_description`` with
-    ``base_link`` and ``tip_link`` (see :func:`~.urdf.robot_from_description`).
+def load_robot(name_or_path: str | os.PathLike) -> Robot | RobotTree:
+    """Load a robot from a built-in name (``"sia20d"``, ``"sda20d"``; ``"sda20d_dual"``: a
+    :class:`~.tree.RobotTree`) or a params-file path: DH rows under ``robot`` (a
+    :class:`DHRobot`), a URDF in ``robot_description`` with ``base_link`` and ``tip_link`` (a
+    Robot) or ``tip_links`` (a RobotTree; see :func:`~.urdf.robot_from_description`), or
+    ``robot.tree`` (a RobotTree, :func:`tree_from_params`).
 
     Raises :class:`ConfigError` naming the field when the file is not a valid robot description.
     """
@@ -52,7 +59,49 @@ def load_robot(name_or_path: str | os.PathLike) -> Robot:
     params = read_ros_parameters(path)
     if "robot_description" in params:           # a URDF robot: robot_description, base/tip_link
         return robot_from_description(params, source=str(path))
+    if "tree" in (params.get("robot") or {}) or "robot.tree.first" in params:
+        return tree_from_params(params, source=str(path))
     return robot_from_params(params, source=str(path))
+
+
+def tree_from_params(params, source: str = "parameters") -> RobotTree:
+    """A two-tip :class:`~.tree.RobotTree` from ``robot.tree`` parameters (nested or flat):
+
+    - ``robot.tree.first``: tip 0, a robot :func:`load_robot` knows (a built-in name or a
+      params file of one serial robot);
+    - ``robot.tree.mirror.trunk`` (int), ``.normal`` (3 numbers), ``.rename`` ([old, new]):
+      tip 1 is :func:`~.tree.mirrored_robot` (first, trunk, normal, rename), the first's arm
+      beyond its first ``trunk`` joints mirrored in the plane of that normal;
+    - ``robot.name``, ``robot.home`` (one value per tree joint, optional).
+
+    :class:`ConfigError` names the field that is wrong."""
+    flat = flatten_parameters(params)
+    get = FieldReader(flat, source)
+    first_name = get.string("robot.tree.first")
+    first = load_robot(first_name)
+    if not isinstance(first, Robot):
+        raise ConfigError(f"{source}: robot.tree.first {first_name!r} must be a serial robot, "
+                          f"it is a tree")
+    trunk = flat.get("robot.tree.mirror.trunk")
+    if isinstance(trunk, bool) or not isinstance(trunk, int):
+        raise ConfigError(f"{source}: robot.tree.mirror.trunk must be an integer (the shared "
+                          f"joints), got {trunk!r}")
+    normal = get.vector("robot.tree.mirror.normal", 3, what="the mirror plane's normal x, y, z")
+    if np.linalg.norm(normal) < 1e-9:
+        raise ConfigError(f"{source}: robot.tree.mirror.normal must not be zero")
+    rename = flat.get("robot.tree.mirror.rename")
+    if (not isinstance(rename, (list, tuple)) or len(rename) != 2
+            or not all(isinstance(r, str) and r for r in rename)):
+        raise ConfigError(f"{source}: robot.tree.mirror.rename must be two names [old, new], "
+                          f"got {rename!r}")
+    try:
+        second = mirrored_robot(first, trunk, normal, (rename[0], rename[1]))
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: robot.tree.mirror: {exc}") from exc
+    n = len(first.joint_names) + len(first.joint_names) - trunk
+    return RobotTree(get.string("robot.name", default="robot"), (first, second),
+                     home=get.vector("robot.home", n, default=None, what="one per tree joint"),
+                     base_frame=first.base_frame)
 
 
 def flat_parameters(name_or_path: str | os.PathLike) -> dict[str, Any]:
