@@ -14,7 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .core import BUILTIN_ROBOTS, ConfigError, load_robot, urdf_from_robot
+from .core import BUILTIN_ROBOTS, ConfigError, RobotTree, load_robot, urdf_from_robot, urdf_from_tree
 
 
 def main(argv=None) -> int:
@@ -29,7 +29,9 @@ def main(argv=None) -> int:
     if args.radius <= 0:
         parser.error("--radius must be > 0 (metres)")
     try:
-        text = urdf_from_robot(load_robot(args.robot), radius=args.radius)
+        robot = load_robot(args.robot)
+        write = urdf_from_tree if isinstance(robot, RobotTree) else urdf_from_robot
+        text = write(robot, radius=args.radius)
     except (ConfigError, ValueError) as exc:
         print(f"pso-ik-urdf: {exc}", file=sys.stderr)
         return 2

@@ -26,7 +26,9 @@ from .tolerances import Tolerances
 from .pose_tolerance import EXACT, PoseTolerance
 from .timing import (TimedPath, peak_velocity_ratio, sample_quintic, time_from_stamps,
                      time_parameterize, velocity_limited_times)
-from .urdf import robot_from_description, robot_from_urdf, urdf_from_robot
+from .urdf import (robot_from_description, robot_from_urdf, tree_from_urdf, urdf_from_robot,
+                   urdf_from_tree)
+from .tree import RobotTree, mirrored_robot
 
 __all__ = [
     "BUILTIN_ROBOTS", "ConfigError", "DHRobot", "IkResult", "IkSolver", "LocalParams",
@@ -40,5 +42,5 @@ __all__ = [
     "SearchParams", "PathPlan", "PlanAborted", "PlannerParams", "plan_path",
     "make_goal_cost", "PoseTolerance", "EXACT",
     "Approach", "ApproachRefused", "plan_approach",
-    "Tolerances",
+    "Tolerances", "RobotTree", "mirrored_robot", "tree_from_urdf", "urdf_from_tree",
 ]

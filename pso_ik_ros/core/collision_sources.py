@@ -232,6 +232,9 @@ def load_collision_model(robot, name_or_path, find_package: Callable[[str], str]
     params = read_ros_parameters(robot_file(name_or_path))
     if "robot_description" not in params:
         return collision_from_params(robot, flatten_parameters(params), str(name_or_path)), []
+    if "tip_links" in params:
+        raise ConfigError(f"{name_or_path}: the collision model of a URDF with tip_links (a "
+                          f"tree) is not read yet; give robot.collision elements or none")
     srdf = params.get("robot_description_semantic") or ""
     model, warnings = collision_from_urdf(params["robot_description"], robot,
                                           params["base_link"], params["tip_link"],

@@ -17,6 +17,7 @@ import numpy as np
 from .chain import PRISMATIC, REVOLUTE, Chain
 from .robot import ConfigError, FieldReader, Robot, flatten_parameters
 from .rotations import matrix_from_rpy, rpy_from_matrix
+from .tree import RobotTree
 
 # A continuous joint has no limits in URDF; the solver needs a box, and one turn covers every
 # orientation of the joint, so it searches [-pi, pi] rad.
@@ -99,12 +100,46 @@ def robot_from_urdf(urdf_xml: str | bytes, base_link: str, tip_link: str, *,
                  tool=fixed if trailing_fixed else None)
 
 
-def robot_from_description(params: Mapping[str, Any], source: str = "parameters") -> Robot:
+def robot_from_description(params: Mapping[str, Any],
+                           source: str = "parameters") -> Robot | RobotTree:
     """A Robot from ROS parameters ``robot_description`` (the URDF text), ``base_link`` and
-    ``tip_link`` (nested or flat mapping, as a params file or the node has them)."""
-    get = FieldReader(flatten_parameters(params), source)
+    ``tip_link`` (nested or flat mapping, as a params file or the node has them); with
+    ``tip_links`` (a list of links) instead, a :class:`~.tree.RobotTree`
+    (:func:`tree_from_urdf`)."""
+    flat = flatten_parameters(params)
+    get = FieldReader(flat, source)
+    if "tip_links" in flat:
+        if "tip_link" in flat:
+            raise ConfigError(f"{source}: give tip_link (one chain) or tip_links (a tree), "
+                              f"not both")
+        return tree_from_urdf(get.string("robot_description"), get.string("base_link"),
+                              get.names("tip_links"), source=f"{source}: robot_description")
     return robot_from_urdf(get.string("robot_description"), get.string("base_link"),
                            get.string("tip_link"), source=f"{source}: robot_description")
+
+
+def tree_from_urdf(urdf_xml: str | bytes, base_link: str, tip_links, *, name: str | None = None,
+                   source: str = "URDF") -> RobotTree:
+    """A :class:`~.tree.RobotTree` of a URDF: tip k's chain is ``robot_from_urdf(urdf_xml,
+    base_link, tip_links[k])``, the tree's joints their union by name (a shared trunk once).
+
+    :class:`ConfigError` naming the tip: fewer than two tips, a tip listed twice, a link not in
+    the URDF, a tip not below ``base_link`` (the tips share no base); and whatever
+    :func:`robot_from_urdf` refuses in a chain."""
+    tips = list(tip_links)
+    if len(tips) < 2:
+        raise ConfigError(f"{source}: tip_links needs two or more links, got {tips!r} (one "
+                          f"chain: tip_link)")
+    twice = sorted({t for t in tips if tips.count(t) > 1})
+    if twice:
+        raise ConfigError(f"{source}: tip_links lists {twice[0]!r} twice ({tips!r})")
+    chains = []
+    for k, tip in enumerate(tips):
+        try:
+            chains.append(robot_from_urdf(urdf_xml, base_link, tip, name=name, source=source))
+        except ConfigError as exc:
+            raise ConfigError(f"tip_links[{k}] {tip!r}: {exc}") from exc
+    return RobotTree(name or chains[0].name, tuple(chains), base_frame=base_link)
 
 
 def chain_joints(root: ET.Element, base_link: str, tip_link: str, source: str) -> list:
@@ -217,50 +252,117 @@ def urdf_from_robot(robot: Robot, radius: float = 0.04) -> str:
     that :func:`robot_from_urdf` reads back as "not given".
     """
     chain, n = robot.chain, robot.dof
-    root = ET.Element("robot", name=robot.name)
-    root.append(ET.Comment(f" {robot.name}, kinematics written by pso-ik-urdf (pso_ik_ros); "
-                           f"visuals are plain cylinders, effort=0 means unknown "))
-    material = ET.SubElement(root, "material", name="pso_ik_grey")
-    ET.SubElement(material, "color", rgba="0.65 0.67 0.7 1")
-
-    # Fixed joints after the last moving one: its link's own offset (a DH row's), then the tool.
-    fixed = [(t, f"{robot.name}_{what}_joint") for t, what in ((chain.after[-1], "flange"),
-                                                               (robot.tool, "tool"))
-             if t is not None and not np.allclose(t, np.eye(4), rtol=0, atol=1e-15)]
-    trailing = [t for t, _ in fixed]
     names = [robot.base_frame] + [f"{robot.name}_link_{i}" for i in range(1, n + 1)]
-    names += [f"{robot.name}_flange"] * (len(trailing) == 2)
-    if trailing:
+    fixed, names = _trailing(robot, names, robot.name, f"{robot.name}_flange")
+    outgoing = [chain.base] + list(chain.after[:-1]) + [t for t, _ in fixed]
+    links = [(name, [outgoing[k]] if k < len(outgoing) else [],
+              chain.axes[k - 1] if 1 <= k <= n else None) for k, name in enumerate(names)]
+    moving = [(robot.joint_names[i], chain.kinds[i], outgoing[i], names[i], names[i + 1],
+               chain.axes[i], robot.lower[i], robot.upper[i],
+               0.0 if robot.max_velocity is None else robot.max_velocity[i]) for i in range(n)]
+    fixed_joints = [(jname, transform, names[n + j], names[n + j + 1])
+                    for j, (transform, jname) in enumerate(fixed)]
+    return _write_urdf(robot.name, links, moving, fixed_joints, radius, "urdf_from_robot")
+
+
+def urdf_from_tree(tree: RobotTree, radius: float = 0.04) -> str:
+    """A URDF document of a :class:`~.tree.RobotTree`: every tree joint once (a shared trunk's
+    link carries both arms), each tip's chain ending at its ``tool_frame`` as
+    :func:`urdf_from_robot` writes one chain, so that ``robot_from_urdf(text, base_frame,
+    tip)`` gives each tip's kinematics back (placo and TRAC-IK read it).
+
+    Links: the base, ``<tree name>_link_<j + 1>`` for tree joint j (a tip's last link: its
+    ``tool_frame`` when nothing fixed follows), then each tip's flange and tool links. ValueError
+    when two tips disagree on a shared joint (its parent, origin or axis)."""
+    base = tree.base_frame
+    first: dict[int, tuple] = {}
+    for k, tip in enumerate(tree.tips):
+        chain = tip.chain
+        for i, j in enumerate(tree.index[k]):
+            j = int(j)
+            parent = -1 if i == 0 else int(tree.index[k][i - 1])
+            origin = chain.base if i == 0 else chain.after[i - 1]
+            seen = first.setdefault(j, (k, i, parent, origin, chain.axes[i], chain.kinds[i]))
+            if seen[2] != parent or not np.allclose(seen[3], origin, rtol=0, atol=1e-12) \
+                    or not np.allclose(seen[4], chain.axes[i], rtol=0, atol=1e-12):
+                raise ValueError(f"urdf_from_tree: tips {seen[0]} and {k} disagree on shared "
+                                 f"joint {tree.joint_names[j]!r} (parent, origin or axis)")
+    link = [f"{tree.name}_link_{j + 1}" for j in range(tree.dof)]
+    trailing = []
+    for k, tip in enumerate(tree.tips):
+        last = int(tree.index[k][-1])
+        names = [link[last]]
+        fixed, names = _trailing(tip, names, tip.tool_frame, f"{tip.tool_frame}_flange")
+        link[last] = names[0]
+        trailing.append((fixed, names))
+    outgoing: dict[str, list] = {base: []}
+    for j in range(tree.dof):
+        k, i, parent, origin, axis, kind = first[j]
+        outgoing.setdefault(base if parent < 0 else link[parent], []).append(origin)
+        outgoing.setdefault(link[j], [])
+    for fixed, names in trailing:
+        for (transform, _), name in zip(fixed, names):
+            outgoing.setdefault(name, []).append(transform)
+    axes = {link[j]: first[j][4] for j in range(tree.dof)}
+    order = [base] + link + [name for _, names in trailing for name in names[1:]]
+    links = [(name, outgoing.get(name, []), axes.get(name)) for name in order]
+    speed = tree.max_velocity
+    moving = [(tree.joint_names[j], first[j][5], first[j][3],
+               base if first[j][2] < 0 else link[first[j][2]], link[j], first[j][4],
+               tree.lower[j], tree.upper[j], 0.0 if speed is None else speed[j])
+              for j in range(tree.dof)]
+    fixed_joints = [(jname, transform, names[m], names[m + 1]) for fixed, names in trailing
+                    for m, (transform, jname) in enumerate(fixed)]
+    return _write_urdf(tree.name, links, moving, fixed_joints, radius, "urdf_from_tree")
+
+
+def _trailing(robot: Robot, names: list[str], prefix: str, flange: str):
+    """The fixed joints after a chain's last moving one ((transform, joint name): the last
+    link's own offset, a DH row's, then the tool; identities left out) and the link names
+    ``names`` (ending at the last moving joint's link) extended to the tool frame."""
+    fixed = [(t, f"{prefix}_{what}_joint") for t, what in ((robot.chain.after[-1], "flange"),
+                                                          (robot.tool, "tool"))
+             if t is not None and not np.allclose(t, np.eye(4), rtol=0, atol=1e-15)]
+    names = names + [flange] * (len(fixed) == 2)
+    if fixed:
         names.append(robot.tool_frame)
     else:
         names[-1] = robot.tool_frame
-    if len(set(names)) != len(names):
-        raise ValueError(f"urdf_from_robot: link names collide: {names}")
+    return fixed, names
 
-    # The fixed transform that leads out of each link: link 0 -> joint 1, ..., then the tip.
-    outgoing = [chain.base] + list(chain.after[:-1]) + trailing
-    for k, link_name in enumerate(names):
+
+def _write_urdf(name: str, links, moving, fixed, radius: float, caller: str) -> str:
+    """The URDF text of links (name, outgoing transforms (4, 4) to the joints that leave it,
+    its joint axis (3,) or None), moving joints (name, kind, origin, parent, child, axis,
+    lower, upper, velocity) and fixed joints (name, origin, parent, child)."""
+    names = [link for link, _, _ in links]
+    if len(set(names)) != len(names):
+        raise ValueError(f"{caller}: link names collide: {names}")
+    root = ET.Element("robot", name=name)
+    root.append(ET.Comment(f" {name}, kinematics written by pso-ik-urdf (pso_ik_ros); "
+                           f"visuals are plain cylinders, effort=0 means unknown "))
+    material = ET.SubElement(root, "material", name="pso_ik_grey")
+    ET.SubElement(material, "color", rgba="0.65 0.67 0.7 1")
+    for link_name, outgoing, axis in links:
         link = ET.SubElement(root, "link", name=link_name)
-        if k < len(outgoing):
-            _cylinder(link, np.zeros(3), outgoing[k][:3, 3], radius)
-        if 1 <= k <= n:                                      # the joint that moves this link
-            axis = chain.axes[k - 1]
+        for transform in outgoing:
+            _cylinder(link, np.zeros(3), transform[:3, 3], radius)
+        if axis is not None:                                 # the joint that moves this link
             _cylinder(link, -radius * axis, radius * axis, 1.25 * radius)
-    for i in range(n):
-        kind = "prismatic" if chain.kinds[i] == PRISMATIC else "revolute"
-        joint = ET.SubElement(root, "joint", name=robot.joint_names[i], type=kind)
-        _write_origin(joint, outgoing[i])
-        ET.SubElement(joint, "parent", link=names[i])
-        ET.SubElement(joint, "child", link=names[i + 1])
-        ET.SubElement(joint, "axis", xyz=_text(chain.axes[i]))
-        speed = 0.0 if robot.max_velocity is None else robot.max_velocity[i]
-        ET.SubElement(joint, "limit", lower=_text([robot.lower[i]]), upper=_text([robot.upper[i]]),
+    for jname, kind, origin, parent, child, axis, lower, upper, speed in moving:
+        joint = ET.SubElement(root, "joint", name=jname,
+                              type="prismatic" if kind == PRISMATIC else "revolute")
+        _write_origin(joint, origin)
+        ET.SubElement(joint, "parent", link=parent)
+        ET.SubElement(joint, "child", link=child)
+        ET.SubElement(joint, "axis", xyz=_text(axis))
+        ET.SubElement(joint, "limit", lower=_text([lower]), upper=_text([upper]),
                       effort="0", velocity=_text([speed]))
-    for j, (transform, jname) in enumerate(fixed):
+    for jname, transform, parent, child in fixed:
         joint = ET.SubElement(root, "joint", name=jname, type="fixed")
         _write_origin(joint, transform)
-        ET.SubElement(joint, "parent", link=names[n + j])
-        ET.SubElement(joint, "child", link=names[n + j + 1])
+        ET.SubElement(joint, "parent", link=parent)
+        ET.SubElement(joint, "child", link=child)
     ET.indent(root)
     return '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 

@@ -415,7 +415,9 @@ def main(argv=None) -> int:
     for name in args.robots or list(BUILTIN_ROBOTS):
         def say(line, name=name):
             print(f"[warmup] {name}: {line}", flush=True)
-        warm_up(load_robot(name), stages, say)
+        robot = load_robot(name)
+        for part in getattr(robot, "tips", (robot,)):     # a RobotTree: each tip's chain
+            warm_up(part, stages, say)
     return 0
 
 

@@ -33,5 +33,8 @@ def warm_kernels():
     solve (the time budget) must not count numba loading them from its cache."""
     from pso_ik_ros.core.loading import BUILTIN_ROBOTS, load_robot
     from pso_ik_ros.core.warmup import warm_up
+    from pso_ik_ros.core.tree import RobotTree
     for name in BUILTIN_ROBOTS:
-        warm_up(load_robot(name))
+        robot = load_robot(name)
+        if not isinstance(robot, RobotTree):        # a tree's tips are built-in robots too
+            warm_up(robot)
