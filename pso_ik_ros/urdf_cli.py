@@ -14,7 +14,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from .core import BUILTIN_ROBOTS, ConfigError, RobotTree, load_robot, urdf_from_robot, urdf_from_tree
+from .core import (BUILTIN_ROBOTS, ConfigError, RobotTree, load_robot, urdf_from_robot,
+                   urdf_from_tree)
 
 
 def main(argv=None) -> int:
