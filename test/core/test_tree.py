@@ -58,6 +58,22 @@ def own_fk(q):
     return np.array([right, left])
 
 
+TURN = np.diag([1.0, -1.0, -1.0, 1.0])   # half a turn about x: the mirrored axis -z to z
+
+
+def own_body_poses(q):
+    """The collision bodies (16, 4, 4) of a tree configuration q (15,), by the test's own FK:
+    body 0 the base, 1 .. 8 the right arm's DH frames 1 .. 8 (8: the tool plate), 9 .. 15 the
+    left arm's: the mirrored frames K S K^-1 F_i N (i = 2 .. 8), turned half a turn about x
+    where the mirrored joint axis (-z) is turned to z (the chain frames' convention), not the
+    tool frame."""
+    q = np.asarray(q, dtype=float)
+    right, left = own_right_frames(q[RIGHT]), own_right_frames(q[LEFT])
+    m = own_mirror(q[0])
+    mirrored = [m @ left[i] @ N @ (TURN if i < 8 else np.eye(4)) for i in range(2, 9)]
+    return np.concatenate([np.eye(4)[None], right[1:], np.array(mirrored)])
+
+
 def own_jacobian(q, tip, h=1e-6):
     """Tip's geometric Jacobian (6, 15) by central differences of :func:`own_fk`."""
     jac = np.zeros((6, 15))
@@ -131,19 +147,11 @@ def test_body_poses_are_the_links_each_joint_moves(tree):
     as the test's own FK: the right arm's DH frames 1 .. 8; the left arm's are the mirrored
     frames K S K^-1 F N, turned half a turn about x where the mirrored joint axis (-z) is
     turned to z (the chain frames' convention), not for the tool frame."""
-    turn = np.diag([1.0, -1.0, -1.0, 1.0])
     q = random_q(tree, 5, 4)
     poses = tree.body_poses(q)
     assert poses.shape == (5, 16, 4, 4)
     for row, pose in zip(q, poses):
-        right = own_right_frames(row[RIGHT])
-        left = own_right_frames(row[LEFT])
-        m = own_mirror(row[0])
-        np.testing.assert_allclose(pose[0], np.eye(4), atol=0)
-        np.testing.assert_allclose(pose[1:9], right[1:], rtol=0, atol=1e-12)
-        for i in range(2, 9):                            # left frames 2 .. 8 -> bodies 9 .. 15
-            want = m @ left[i] @ N @ (turn if i < 8 else np.eye(4))
-            np.testing.assert_allclose(pose[i + 7], want, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(pose, own_body_poses(row), rtol=0, atol=1e-12)
     np.testing.assert_allclose(tree.body_poses(q[0]), poses[0], atol=0)
     np.testing.assert_array_equal(tree.body_parent,
                                   [-1, 0, 1, 2, 3, 4, 5, 6, 7, 1, 9, 10, 11, 12, 13, 14])
