@@ -239,3 +239,17 @@ def test_mirrored_robot_of_the_builtin_is_tip_1(tree):
     left = mirrored_robot(load_robot("sda20d"), 1, [0, 0, 1], ("arm_right_", "arm_left_"))
     q = random_q(tree, 10, 7)
     np.testing.assert_allclose(left.fk(q[:, LEFT]), tree.fk(q)[:, 1], rtol=0, atol=0)
+
+
+def test_a_shared_joints_body_is_the_first_tips_link(tree):
+    """A mirror in another plane (normal x of frame 1): the two tips' frames after the shared
+    turntable differ; its body (1) is tip 0's, DH frame 1, and the other arm hangs from it."""
+    right = tree.tips[0]
+    other = mirrored_robot(right, 1, [1, 0, 0], ("arm_right_", "arm_left_"))
+    skew = RobotTree("skew", (right, other))
+    q = random_q(tree, 5, 8)
+    assert not np.allclose(other.frames(q[:, LEFT])[:, 1], right.frames(q[:, RIGHT])[:, 1])
+    poses = skew.body_poses(q)
+    for row, pose in zip(q, poses):
+        np.testing.assert_allclose(pose[1], own_right_frames(row[RIGHT])[1], rtol=0, atol=1e-12)
+    assert skew.body_parent[9] == 1
