@@ -19,8 +19,9 @@ trajectory output onto the controller's input (and leave execute false):
         -r /pso_ik/joint_trajectory:=/arm_controller/joint_trajectory
 
 Arguments:
-  robot            built-in robot (sia20d, sda20d) or the path of a params file (config/*.yaml
-                   form: a DH ``robot:`` block, or ``robot_description`` + base_link/tip_link)
+  robot            built-in robot (sia20d, sda20d, sda20d_dual: both arms and the torso) or the
+                   path of a params file (config/*.yaml form: a DH ``robot:`` block,
+                   ``robot_description`` + base_link/tip_link, or a ``robot.tree``)
   namespace        namespace of every node started ('' = none): the service is then
                    /<namespace>/pso_ik/solve_ik
   state_publisher  start robot_state_publisher with the robot's URDF: for a DH robot the text
@@ -54,7 +55,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 PACKAGE = "pso_ik_ros"
-BUILTIN_ROBOTS = ("sia20d", "sda20d")
+BUILTIN_ROBOTS = ("sia20d", "sda20d", "sda20d_dual")
 
 
 def _params_file(robot: str, share: str) -> str:
@@ -69,13 +70,21 @@ def _params_file(robot: str, share: str) -> str:
 
 def _robot_description(params_file: str):
     """(URDF text, base frame) of the robot in ``params_file``."""
-    from pso_ik_ros.core import flat_parameters, load_robot, urdf_from_robot
+    from pso_ik_ros.core import (RobotTree, flat_parameters, load_robot, urdf_from_robot,
+                                 urdf_from_tree)
 
     robot = load_robot(params_file)
     urdf = flat_parameters(params_file).get("robot_description")
     if not urdf:                                  # a DH robot: what `pso-ik-urdf FILE` prints
-        urdf = urdf_from_robot(robot)
+        urdf = (urdf_from_tree if isinstance(robot, RobotTree) else urdf_from_robot)(robot)
     return urdf, robot.base_frame
+
+
+def _is_tree(params_file: str) -> bool:
+    """Whether the robot file describes a robot with several tips (robot.tree: sda20d_dual)."""
+    from pso_ik_ros.core import flat_parameters
+
+    return "robot.tree.first" in flat_parameters(params_file)
 
 
 def _rviz_config(share: str, namespace: str, base_frame: str) -> str:
@@ -120,9 +129,12 @@ def _launch_setup(context, *args, **kwargs):
 
     actions = [
         LogInfo(msg=f"pso_ik: robot {robot!r} from {params_file}; controller {controller}"),
+        # a robot with several tips is read by the node itself (robot_config): its file holds
+        # the tree, which no node parameter declares
         Node(package=PACKAGE, executable="pso_ik_node", name="pso_ik", namespace=namespace,
-             parameters=[params_file, overrides], remappings=remappings, output="screen",
-             emulate_tty=True),
+             parameters=([{"robot_config": params_file}] if _is_tree(params_file)
+                         else [params_file]) + [overrides],
+             remappings=remappings, output="screen", emulate_tty=True),
     ]
     if controller == "mock":
         actions.append(Node(package=PACKAGE, executable="mock_joint_trajectory_controller",
@@ -153,7 +165,7 @@ def _launch_setup(context, *args, **kwargs):
 def generate_launch_description():
     return LaunchDescription([
         DeclareLaunchArgument("robot", default_value="sia20d",
-                              description="built-in robot (sia20d, sda20d) or params-file path"),
+                              description="built-in robot (sia20d, sda20d, sda20d_dual) or params-file path"),
         DeclareLaunchArgument("namespace", default_value="",
                               description="namespace of the nodes ('' = none)"),
         DeclareLaunchArgument("rviz", default_value="false", choices=["true", "false"],
