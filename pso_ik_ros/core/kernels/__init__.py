@@ -4,8 +4,8 @@ batched Levenberg-Marquardt with active-set limits and restarts, the swarm, self
 One module per concept, named after the Python side it serves: :mod:`.layout` (every packed
 index), :mod:`.rng`, :mod:`.chain`, :mod:`.pose`, :mod:`.linalg`, :mod:`.lm`, :mod:`.first`,
 :mod:`.collision`, :mod:`.goals`, :mod:`.smoothing`, :mod:`.swarm`, :mod:`.tree` (several
-tips). This package re-exports their names (``kernels.fk``, ``kernels.C_MAX_ITER``);
-:data:`MODULES` lists the modules.
+tips), :mod:`.multi` (LM over several tips' goals). This package re-exports their names
+(``kernels.fk``, ``kernels.C_MAX_ITER``); :data:`MODULES` lists the modules.
 
 Each kernel is the one implementation of its idea: the modules of :mod:`..core` that call
 them (``chain``, ``costs``, ``rotations``, ``collision``, ``local``, ``solver``, ``pso``,
@@ -76,7 +76,8 @@ from .layout import (C_DAMPING, C_MAX_STEP, C_ROT_SCALE, C_POS_TOL, C_ORI_TOL, C
     M_DESCENT_STEPS, M_STEP_MIN, M_STEP_MAX, M_FIRST_ITER, M_SIZE,
     MS_GENERATION, MS_BEST, K_MARGIN, K_WEIGHT, K_SIZE, CM_BODY, CM_A, CM_B, CM_RADIUS, CM_FIRST,
     CM_SECOND, P_W_STEP, P_W_MIN, P_C1, P_C2, P_SCALAR_R, P_DESIRED, P_MAX_GEN, P_MEMETIC_EVERY,
-    P_MEMETIC_ELITE, P_SIZE, G_GENERATION, G_W, G_COST, G_SOLVED)
+    P_MEMETIC_ELITE, P_SIZE, G_GENERATION, G_W, G_COST, G_SOLVED, MU_ITERATIONS, MU_ATTEMPTS,
+    MU_BEST_COST, MU_SOLVED, MU_SIZE)
 from .rng import uniforms, uniform
 from .chain import LANES, sincos, fk, fk_jacobian, frames
 from .pose import (pose_errors, quaternions, rotation_matrices, pose_costs, region_residual,
@@ -89,13 +90,14 @@ from .goals import LIMIT_SOFTNESS, MANIPULABILITY_STEP, Goal, GOALS, goal_costs,
 from .smoothing import self_motion, smooth_path
 from .swarm import swarm_costs, swarm_region_costs, swarm_run
 from .tree import tips_fk_jacobian
+from .multi import multi_evaluate, multi_run, multi_scratch
 
-from . import (chain, collision, first, goals, layout, linalg, lm, pose, rng, smoothing, swarm,
-               tree)
+from . import (chain, collision, first, goals, layout, linalg, lm, multi, pose, rng, smoothing,
+               swarm, tree)
 
 # the kernel modules, in the order they import each other
 MODULES = (layout, rng, linalg, chain, pose, lm, first, collision, goals, smoothing, swarm,
-           tree)
+           tree, multi)
 
 __all__ = ['C_DAMPING', 'C_MAX_STEP', 'C_ROT_SCALE', 'C_POS_TOL', 'C_ORI_TOL', 'C_POSITION_ONLY',
            'C_RESTART', 'C_MAX_ITER', 'C_REGION', 'C_BOX', 'C_ROT_BOUND', 'C_CONE', 'C_SIZE',
@@ -122,4 +124,6 @@ __all__ = ['C_DAMPING', 'C_MAX_STEP', 'C_ROT_SCALE', 'C_POS_TOL', 'C_ORI_TOL', '
            'target_distance', 'check_seed', 'solve_first', 'first_batch', 'capsule_distances',
            'clearances', 'COLLISION_OFFSET', 'CLEARANCE_STEP', 'LIMIT_SOFTNESS',
            'MANIPULABILITY_STEP', 'Goal', 'GOALS', 'goal_costs', 'modes_run', 'self_motion',
-           'smooth_path', 'swarm_costs', 'swarm_region_costs', 'swarm_run']
+           'smooth_path', 'swarm_costs', 'swarm_region_costs', 'swarm_run', 'tips_fk_jacobian',
+           'MU_ITERATIONS', 'MU_ATTEMPTS', 'MU_BEST_COST', 'MU_SOLVED', 'MU_SIZE',
+           'multi_evaluate', 'multi_run', 'multi_scratch']

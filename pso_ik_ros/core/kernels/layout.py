@@ -155,3 +155,10 @@ G_GENERATION = 0       # generations run
 G_W = 1                # the inertia w now
 G_COST = 2             # the global best cost
 G_SOLVED = 3           # 1: a memetic step met the goal
+
+# the multi-tip LM's state (multi.multi_run), (MU_SIZE,) float64, counted up across calls
+MU_ITERATIONS = 0      # LM steps taken
+MU_ATTEMPTS = 1        # starts taken (the seed's included)
+MU_BEST_COST = 2       # the lowest stacked cost seen [m^2] (inf: none yet)
+MU_SOLVED = 3          # 1: a start met every goal
+MU_SIZE = 4

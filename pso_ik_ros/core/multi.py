@@ -1,0 +1,410 @@
+"""Inverse kinematics of a kinematic tree (:class:`.tree.RobotTree`) with goals on several tips
+at once (issue 24): a pose goal per tip (:class:`TipGoal`, each with a weight and optionally a
+region, :class:`.pose_tolerance.PoseTolerance`) and a relative goal (:class:`RelativeGoal`: tip
+b's pose in tip a's frame, a part held by both hands), solved as one problem over all the
+tree's joints (the SDA20D's turntable and both arms: 15).
+
+The search (:class:`MultiIkSolver`): compiled Levenberg-Marquardt on the stacked weighted
+residuals of every goal (:func:`.kernels.multi_run`; the serial LM's residual, rotation scale,
+region residual, active-set limits and damping), from the seed first (tracking a path: a seed
+near its solution converges in a few steps), then from random configurations inside the
+limits until every goal is met, clear of collisions with a model, or the budget ends. Units:
+metres and radians.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import kernels
+from .local import LocalParams, lm_config
+from .pose_tolerance import EXACT, PoseTolerance
+from .tolerances import Tolerances
+from .tree import RobotTree
+
+MODES = ("speed", "distance", "manipulability", "limits")
+# starts of one solve at most when it has no timeout (the seed's included)
+DEFAULT_ATTEMPTS = 200
+# solutions a mode other than speed compares (found within the budget; fewer at its end)
+MODE_SOLUTIONS = 8
+# starts per kernel call, between checks of the clock and of collisions
+CHUNK = 4
+# LM steps of one start at most; longer ones restart from random joints
+START_ITERATIONS = 40
+# how far a target's rotation may be from orthonormal, its last row from (0, 0, 0, 1)
+RIGID_TOLERANCE = 1e-6
+
+
+def _rigid(what: str, pose) -> np.ndarray:
+    """``pose`` as a contiguous (4, 4) float array; ValueError naming ``what`` unless it is a
+    finite rigid transform (orthonormal rotation of determinant +1, last row (0, 0, 0, 1))."""
+    try:
+        t = np.array(pose, dtype=float, order="C")
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a (4, 4) homogeneous transform, got {pose!r}") from None
+    if t.shape != (4, 4):
+        raise ValueError(f"{what} must be a (4, 4) homogeneous transform, got shape {t.shape}")
+    if not np.all(np.isfinite(t)):
+        raise ValueError(f"{what} contains NaN or inf")
+    r = t[:3, :3]
+    if (np.max(np.abs(t[3] - (0.0, 0.0, 0.0, 1.0))) > RIGID_TOLERANCE
+            or np.max(np.abs(r.T @ r - np.eye(3))) > RIGID_TOLERANCE
+            or np.linalg.det(r) < 0.0):
+        raise ValueError(f"{what} is not a rigid transform (its rotation must be orthonormal "
+                         f"with determinant +1, its last row (0, 0, 0, 1))")
+    return t
+
+
+def _weight(what: str, weight) -> float:
+    w = float(weight)
+    if not (math.isfinite(w) and w > 0.0):
+        raise ValueError(f"{what}: weight must be a finite number > 0, got {weight!r}")
+    return w
+
+
+@dataclass(frozen=True, eq=False)
+class TipGoal:
+    """Tip ``tip`` (a tip link of the tree) at ``target`` (4, 4) [m] in the base frame; its
+    residual rows are ``weight`` times the serial LM's. ``tolerance``: the region about the
+    target that counts as reached (None: the exact pose)."""
+
+    tip: str
+    target: np.ndarray
+    weight: float = 1.0
+    tolerance: PoseTolerance | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class RelativeGoal:
+    """Tip ``tip_b``'s pose in tip ``tip_a``'s frame is ``pose`` (4, 4) [m] (T_a^-1 T_b), with
+    ``weight`` on its residual rows: two hands holding one part."""
+
+    tip_a: str
+    tip_b: str
+    pose: np.ndarray
+    weight: float = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class MultiGoals:
+    """The goals of one solve: a pose goal per tip (each tip at most once; a tip without one
+    is free) and at most one relative goal."""
+
+    tips: tuple[TipGoal, ...] = ()
+    relative: RelativeGoal | None = None
+
+
+@dataclass(frozen=True)
+class MultiIkResult:
+    """One multi-tip solution. q (N,) [rad]: every joint of the tree, inside the limits;
+    success: every goal within the solver's tolerances (and, with a collision model and
+    avoidance, clearance >= collision_margin); position_errors, orientation_errors (G,) [m],
+    [rad]: each tip goal's, in the goals' order (``tips`` names them; with a region: the
+    distance outside it); relative_error: (position [m], angle [rad]) of tip b in tip a's
+    frame against the relative goal, None without one; clearance [m] (inf unchecked);
+    message: what was found, for a person; solve_time [s]; reason: what ended the search
+    (``solved``, ``timeout``, ``starts``: DEFAULT_ATTEMPTS without a timeout); mode, and
+    goal_cost: the mode's cost of q, lower is better (``distance``: ||q - seed|| [rad],
+    ``manipulability``: -sum over tips of sqrt(det(J_k J_k^T)), ``limits``: -the smallest
+    joint margin as a fraction of its range, ``speed``: 0)."""
+
+    q: np.ndarray
+    success: bool
+    position_errors: np.ndarray
+    orientation_errors: np.ndarray
+    relative_error: tuple[float, float] | None
+    clearance: float
+    message: str
+    solve_time: float
+    reason: str
+    mode: str = "speed"
+    goal_cost: float = 0.0
+    tips: tuple[str, ...] = field(default=())
+
+
+@dataclass(frozen=True, eq=False)
+class _Packed:
+    """Goals as the kernel takes them (see :mod:`.kernels.multi`)."""
+
+    goal_tip: np.ndarray
+    targets: np.ndarray
+    goal_cfg: np.ndarray
+    weights: np.ndarray
+    relative: np.ndarray
+    rel_pose: np.ndarray
+    names: tuple[str, ...]
+
+
+class MultiIkSolver:
+    """IK of a :class:`.tree.RobotTree` with goals on several tips (see the module).
+
+    ``position_tolerance`` [m] and ``orientation_tolerance`` [rad]: every goal's solution test
+    (the relative goal's too). ``rng``: seed or ``numpy.random.Generator`` (the restarts repeat
+    for a given one). ``timeout`` [s]: the budget of one solve (None: DEFAULT_ATTEMPTS starts at
+    most). ``collision``: any object with ``clearance(Q (P, N)) -> (clearance (P,) [m],
+    closest (P,))`` and ``describe(q) -> str``; with it (and a solve's ``avoid_collisions``)
+    an answer must keep ``collision_margin`` [m]: one that collides is not a success, the
+    search goes on. ``local``: the LM's damping, step and rotation scale (its
+    ``max_iterations`` is replaced by START_ITERATIONS per start).
+    """
+
+    def __init__(self, tree: RobotTree, rng=None, *, position_tolerance: float = 1e-6,
+                 orientation_tolerance: float = 1e-5, timeout: float | None = None,
+                 collision=None, collision_margin: float = 0.01,
+                 local: LocalParams | None = None):
+        if not isinstance(tree, RobotTree):
+            raise ValueError(f"MultiIkSolver: tree must be a RobotTree, got {type(tree).__name__}")
+        if timeout is not None and not timeout > 0:
+            raise ValueError(f"MultiIkSolver: timeout must be > 0 s, or None, got {timeout!r}")
+        if not (math.isfinite(collision_margin) and collision_margin >= 0):
+            raise ValueError(f"MultiIkSolver: collision_margin must be a finite number >= 0 "
+                             f"[m], got {collision_margin!r}")
+        self.tree = tree
+        self.tolerances = Tolerances(position_tolerance, orientation_tolerance)
+        self.timeout = timeout
+        self.collision = collision
+        self.collision_margin = float(collision_margin)
+        self.local = local if local is not None else LocalParams()
+        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        self.kernel_rng = np.array([self.rng.integers(2 ** 63)], dtype=np.uint64)
+        params = LocalParams(START_ITERATIONS, self.local.damping, self.local.max_step,
+                             self.local.rotation_scale)
+        self._cfg = lm_config(params, self.tolerances)
+        self._region_cfg: dict[PoseTolerance, np.ndarray] = {EXACT: self._cfg}
+
+    # ------------------------------------------------------------------ checks
+
+    def _goal_cfg(self, tolerance: PoseTolerance | None) -> np.ndarray:
+        region = EXACT if tolerance is None or tolerance.exact else tolerance
+        cfg = self._region_cfg.get(region)
+        if cfg is None:
+            cfg = lm_config(LocalParams(START_ITERATIONS, self.local.damping,
+                                        self.local.max_step, self.local.rotation_scale),
+                            self.tolerances, region=region)
+            self._region_cfg[region] = cfg
+        return cfg
+
+    def pack(self, goals: MultiGoals) -> _Packed:
+        """The goals checked and packed for the kernel; ValueError naming a bad one (an
+        unknown tip, a tip listed twice, a NaN or non-rigid target, a bad weight or
+        tolerance, no goal at all)."""
+        if not isinstance(goals, MultiGoals):
+            raise ValueError(f"goals must be a MultiGoals, got {type(goals).__name__}")
+        tree = self.tree
+        tips = tuple(goals.tips)
+        if not tips and goals.relative is None:
+            raise ValueError("goals: no tip goal and no relative goal: nothing to solve")
+        seen: list[str] = []
+        count = len(tips)
+        goal_tip = np.empty(count, dtype=np.int64)
+        targets = np.empty((count, 4, 4))
+        goal_cfg = np.empty((count, kernels.C_SIZE))
+        weights = np.ones(count + 1)
+        for g, goal in enumerate(tips):
+            if not isinstance(goal, TipGoal):
+                raise ValueError(f"goals.tips[{g}] must be a TipGoal, got "
+                                 f"{type(goal).__name__}")
+            if goal.tip in seen:
+                raise ValueError(f"goals: tip {goal.tip!r} is listed twice")
+            seen.append(goal.tip)
+            goal_tip[g] = tree.tip_index(goal.tip)
+            targets[g] = _rigid(f"target of tip {goal.tip!r}", goal.target)
+            weights[g] = _weight(f"goal of tip {goal.tip!r}", goal.weight)
+            if goal.tolerance is not None and not isinstance(goal.tolerance, PoseTolerance):
+                raise ValueError(f"tolerance of tip {goal.tip!r} must be a PoseTolerance or "
+                                 f"None, got {goal.tolerance!r}")
+            goal_cfg[g] = self._goal_cfg(goal.tolerance)
+        relative = np.zeros(3, dtype=np.int64)
+        rel_pose = np.eye(4)
+        rel = goals.relative
+        if rel is not None:
+            if not isinstance(rel, RelativeGoal):
+                raise ValueError(f"goals.relative must be a RelativeGoal or None, got "
+                                 f"{type(rel).__name__}")
+            if rel.tip_a == rel.tip_b:
+                raise ValueError(f"relative goal: tip_a and tip_b are both {rel.tip_a!r}")
+            relative[:] = (1, tree.tip_index(rel.tip_a), tree.tip_index(rel.tip_b))
+            rel_pose = _rigid(f"relative pose of {rel.tip_b!r} in {rel.tip_a!r}", rel.pose)
+            weights[count] = _weight("relative goal", rel.weight)
+        return _Packed(goal_tip, targets, goal_cfg, weights, relative, rel_pose, tuple(seen))
+
+    def check_seed(self, seed) -> np.ndarray | None:
+        """The seed as a (N,) float array inside the limits, or None; ValueError saying what is
+        wrong with it."""
+        if seed is None:
+            return None
+        tree = self.tree
+        q = np.asarray(seed, dtype=float)
+        if q.shape != (tree.dof,):
+            raise ValueError(f"seed has {q.size} values, the tree has {tree.dof} joints")
+        out = np.empty(tree.dof)
+        status = kernels.check_seed(np.ascontiguousarray(q), tree.limits, 1e-9, out)
+        if status == -2:
+            raise ValueError("seed contains NaN or inf")
+        if status >= 0:
+            raise ValueError(f"seed[{status}] = {q[status]:.6g} rad is outside the limits of "
+                             f"{tree.joint_names[status]} [{tree.lower[status]:.6g}, "
+                             f"{tree.upper[status]:.6g}] rad")
+        return out
+
+    # ------------------------------------------------------------------ solving
+
+    def solve(self, goals: MultiGoals, seed=None, timeout: float | None = None,
+              mode: str = "speed", avoid_collisions: bool = True) -> MultiIkResult:
+        """Joints that meet every goal: LM from ``seed`` (N,) [rad] first, then from random
+        starts. ``mode``: ``speed`` answers the first solution; ``distance`` (nearest the
+        seed, or mid-range without one), ``manipulability`` and ``limits`` the best of up to
+        MODE_SOLUTIONS solutions found within the budget. ``timeout`` [s] overrides the
+        solver's. Without a solution: the closest configuration found, ``success`` false.
+        ValueError naming a bad goal, seed or mode."""
+        return self.solve_many(goals, 1, seed, timeout, mode=mode,
+                               avoid_collisions=avoid_collisions, distinct=0.0)[0]
+
+    def solve_many(self, goals: MultiGoals, count: int, seed=None,
+                   timeout: float | None = None, mode: str = "speed",
+                   avoid_collisions: bool = True, distinct: float = 0.5
+                   ) -> list[MultiIkResult]:
+        """Up to ``count`` solutions, each pair at least ``distinct`` [rad] apart (max over
+        joints), best first by the mode's goal cost (``speed``: in the order found, the seed's
+        first); the search stops when ``count`` are found (other modes: at least
+        MODE_SOLUTIONS) or the budget ends. None found: the one closest result."""
+        if mode not in MODES:
+            raise ValueError(f"unknown mode {mode!r} (modes: {', '.join(MODES)})")
+        if isinstance(count, bool) or not (isinstance(count, int) and count >= 1):
+            raise ValueError(f"count must be an integer >= 1, got {count!r}")
+        if not (math.isfinite(distinct) and distinct >= 0):
+            raise ValueError(f"distinct must be a finite number >= 0 [rad], got {distinct!r}")
+        if timeout is not None and not timeout > 0:
+            raise ValueError(f"timeout must be > 0 s, or None, got {timeout!r}")
+        start = time.perf_counter()
+        packed = self.pack(goals)
+        seed = self.check_seed(seed)
+        budget = self.timeout if timeout is None else timeout
+        deadline = None if budget is None else start + budget
+        model = self.collision if avoid_collisions else None
+        wanted = count if mode == "speed" else max(count, MODE_SOLUTIONS)
+        found, colliding, best_q, reason = self._search(packed, seed, deadline, model, wanted,
+                                                        distinct)
+        ref = self.tree.mid if seed is None else seed
+        if not found:
+            q = colliding[0] if colliding else best_q
+            clear = colliding[1] if colliding else self._clearance(model, q)
+            why = f"no solution ({reason})"
+            if colliding:
+                why = (f"every solution found collides ({reason}); closest: "
+                       f"{model.describe(q)}, clearance {clear:.4g} m")
+            return [self._result(packed, q, False, clear, why, reason, mode, ref, start)]
+        if mode != "speed":
+            found.sort(key=lambda item: self.goal_cost(mode, item[0], ref))
+        chosen: list[tuple[np.ndarray, float]] = []
+        for q, clear in found:
+            if all(np.max(np.abs(q - other)) >= distinct for other, _ in chosen):
+                chosen.append((q, clear))
+            if len(chosen) == count:
+                break
+        what = f"{len(found)} solution{'s' if len(found) > 1 else ''} found ({reason})"
+        return [self._result(packed, q, True, clear, what, reason, mode, ref, start)
+                for q, clear in chosen]
+
+    def solve_path(self, goals: list[MultiGoals], seed=None, timeout: float | None = None,
+                   avoid_collisions: bool = True) -> list[MultiIkResult]:
+        """One ``speed`` solve per goal of a path, each seeded with the previous answer (the
+        first with ``seed``): a tracked pose converges from its seed in a few LM steps."""
+        results = []
+        for g in goals:
+            results.append(self.solve(g, seed, timeout, avoid_collisions=avoid_collisions))
+            seed = results[-1].q
+        return results
+
+    def _search(self, packed: _Packed, seed, deadline, model, wanted: int, distinct: float):
+        """The starts, in chunks of CHUNK per kernel call. Returns (solutions: [(q, clearance)]
+        in the order found, clear of collisions with a model; the first colliding solution
+        (q, clearance) or None; the lowest-cost configuration seen; what ended the search)."""
+        tree = self.tree
+        q = self.tree.mid.copy() if seed is None else seed.copy()
+        best_q = q.copy()
+        errors = np.empty((len(packed.names) + 1, 2))
+        state = np.zeros(kernels.MU_SIZE)
+        state[kernels.MU_BEST_COST] = np.inf
+        found: list[tuple[np.ndarray, float]] = []
+        colliding = None
+        random_first = seed is None
+        args = (tree.kernel_args, tree.limits, packed.goal_tip, packed.targets, packed.goal_cfg,
+                packed.weights, packed.relative, packed.rel_pose, self._cfg)
+        reason = "starts"
+        while state[kernels.MU_ATTEMPTS] < DEFAULT_ATTEMPTS or deadline is not None:
+            chunk = CHUNK if deadline is not None else int(
+                min(CHUNK, DEFAULT_ATTEMPTS - state[kernels.MU_ATTEMPTS]))
+            answer = kernels.multi_run(*args, q, best_q, errors, state, self.kernel_rng,
+                                       np.int64(chunk), np.bool_(random_first))
+            random_first = True
+            if answer >= 0:
+                clear = self._clearance(model, q)
+                if clear >= self.collision_margin or model is None:
+                    if all(np.max(np.abs(q - other)) >= max(distinct, 1e-6)
+                           for other, _ in found):
+                        found.append((q.copy(), clear))
+                    if len(found) >= wanted:
+                        reason = "solved"
+                        break
+                elif colliding is None:
+                    colliding = (q.copy(), clear)
+            if deadline is not None and time.perf_counter() > deadline:
+                reason = "timeout"
+                break
+        return found, colliding, best_q, reason
+
+    def _clearance(self, model, q: np.ndarray) -> float:
+        """The clearance [m] of q (N,) by ``model`` (inf without one)."""
+        if model is None:
+            return math.inf
+        clearance, _ = model.clearance(q[None])
+        return float(clearance[0])
+
+    # ------------------------------------------------------------------ answers
+
+    def goal_cost(self, mode: str, q: np.ndarray, ref: np.ndarray) -> float:
+        """The mode's cost of q (N,), lower is better (see :class:`MultiIkResult`)."""
+        tree = self.tree
+        if mode == "distance":
+            return float(np.linalg.norm(q - ref))
+        if mode == "limits":
+            span = tree.upper - tree.lower
+            return -float(np.min(np.minimum(q - tree.lower, tree.upper - q) / span))
+        if mode == "manipulability":
+            _, jac = tree.fk_and_jacobian(q)
+            return -float(sum(math.sqrt(max(np.linalg.det(j @ j.T), 0.0)) for j in jac))
+        return 0.0
+
+    def errors(self, goals: MultiGoals, q) -> tuple[np.ndarray, np.ndarray,
+                                                    tuple[float, float] | None]:
+        """Each tip goal's (position [m], angle [rad]) errors at q (N,), and the relative
+        goal's (None without one), by the kernel's residual (with a region: outside it)."""
+        return self._errors(self.pack(goals), np.asarray(q, dtype=float))
+
+    def _errors(self, packed: _Packed, q: np.ndarray):
+        count = len(packed.names)
+        errors = np.empty((count + 1, 2))
+        kernels.multi_evaluate(self.tree.kernel_args, packed.goal_tip, packed.targets,
+                               packed.goal_cfg, packed.weights, packed.relative,
+                               packed.rel_pose, self._cfg, np.ascontiguousarray(q), errors,
+                               kernels.multi_scratch(len(self.tree.tips), self.tree.dof,
+                                                     count))
+        rel = (float(errors[count, 0]), float(errors[count, 1])) if packed.relative[0] else None
+        return errors[:count, 0].copy(), errors[:count, 1].copy(), rel
+
+    def _result(self, packed, q, success, clear, what, reason, mode, ref, start):
+        position, angle, rel = self._errors(packed, q)
+        parts = [f"{name}: {p:.3g} m, {a:.3g} rad" for name, p, a in
+                 zip(packed.names, position, angle)]
+        if rel is not None:
+            parts.append(f"relative: {rel[0]:.3g} m, {rel[1]:.3g} rad")
+        message = f"{what}; " + "; ".join(parts)
+        if math.isfinite(clear):
+            message += f"; clearance {clear:.4g} m"
+        return MultiIkResult(q.copy(), bool(success), position, angle, rel, clear, message,
+                             time.perf_counter() - start, reason, mode,
+                             self.goal_cost(mode, q, ref), packed.names)
