@@ -34,6 +34,9 @@ MODE_SOLUTIONS = 8
 CHUNK = 4
 # LM steps of one start at most; longer ones restart from random joints
 START_ITERATIONS = 40
+# null-space descent of a mode's cost from its best solution: steps at most, first step [rad]
+DESCENT_STEPS = 30
+DESCENT_STEP = 0.2
 # how far a target's rotation may be from orthonormal, its last row from (0, 0, 0, 1)
 RIGID_TOLERANCE = 1e-6
 
@@ -299,6 +302,7 @@ class MultiIkSolver:
             return [self._result(packed, q, False, clear, why, reason, mode, ref, start)]
         if mode != "speed":
             found.sort(key=lambda item: self.goal_cost(mode, item[0], ref))
+            found[0] = self._descend(packed, mode, ref, *found[0], model, deadline)
         chosen: list[tuple[np.ndarray, float]] = []
         for q, clear in found:
             if all(np.max(np.abs(q - other)) >= distinct for other, _ in chosen):
@@ -357,6 +361,44 @@ class MultiIkSolver:
                 break
         return found, colliding, best_q, reason
 
+    def _descend(self, packed: _Packed, mode: str, ref, q, clear, model, deadline):
+        """Null-space descent of the mode's cost from solution q (N,): a step down its gradient
+        (forward differences) projected onto the null space of the goals' stacked weighted
+        Jacobian (with a region, its projected rows: the region's freedom is used), then LM
+        back onto the goals from there (one start); kept if it is solved, clear and cheaper,
+        the step grown x1.5, else halved. Returns the best (q, clearance)."""
+        tree, count = self.tree, len(packed.names)
+        scratch = kernels.multi_scratch(len(tree.tips), tree.dof, count)
+        errors, state = np.empty((count + 1, 2)), np.zeros(kernels.MU_SIZE)
+        spare = np.empty(tree.dof)
+        args = (tree.kernel_args, tree.limits, packed.goal_tip, packed.targets, packed.goal_cfg,
+                packed.weights, packed.relative, packed.rel_pose, self._cfg)
+        h, step = 1e-6, DESCENT_STEP
+        cost = self.goal_cost(mode, q, ref)
+        for _ in range(DESCENT_STEPS):
+            if step < 1e-4 or (deadline is not None and time.perf_counter() > deadline):
+                break
+            probe = q + h * np.vstack([np.zeros(tree.dof), np.eye(tree.dof)])
+            costs = self.goal_costs(mode, probe, ref)
+            g = (costs[1:] - costs[0]) / h
+            _, m, _ = kernels.multi_evaluate(*args[:1], *args[2:], q, errors, scratch)
+            jw = scratch[4][:m]
+            g = g - jw.T @ np.linalg.solve(jw @ jw.T + 1e-9 * np.eye(m), jw @ g)
+            largest = np.max(np.abs(g))
+            if largest < 1e-9:
+                break
+            cand = np.clip(q - step * g / largest, tree.lower, tree.upper)
+            state[kernels.MU_BEST_COST] = np.inf
+            solved = kernels.multi_run(*args, cand, spare, errors, state, self.kernel_rng,
+                                       np.int64(1), np.bool_(False)) >= 0
+            c_clear = self._clearance(model, cand) if solved else -math.inf
+            c_cost = self.goal_cost(mode, cand, ref) if solved else math.inf
+            if solved and (model is None or c_clear >= self.collision_margin) and c_cost < cost:
+                q, clear, cost, step = cand, c_clear, c_cost, step * 1.5
+            else:
+                step *= 0.5
+        return q, clear
+
     def _clearance(self, model, q: np.ndarray) -> float:
         """The clearance [m] of q (N,) by ``model`` (inf without one)."""
         if model is None:
@@ -368,16 +410,22 @@ class MultiIkSolver:
 
     def goal_cost(self, mode: str, q: np.ndarray, ref: np.ndarray) -> float:
         """The mode's cost of q (N,), lower is better (see :class:`MultiIkResult`)."""
+        return float(self.goal_costs(mode, np.asarray(q, dtype=float)[None], ref)[0])
+
+    def goal_costs(self, mode: str, q: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        """The mode's cost of configurations q (P, N) -> (P,); ``ref`` (N,): the distance's
+        reference [rad]."""
         tree = self.tree
         if mode == "distance":
-            return float(np.linalg.norm(q - ref))
+            return np.linalg.norm(q - ref, axis=1)
         if mode == "limits":
             span = tree.upper - tree.lower
-            return -float(np.min(np.minimum(q - tree.lower, tree.upper - q) / span))
+            return -np.min(np.minimum(q - tree.lower, tree.upper - q) / span, axis=1)
         if mode == "manipulability":
-            _, jac = tree.fk_and_jacobian(q)
-            return -float(sum(math.sqrt(max(np.linalg.det(j @ j.T), 0.0)) for j in jac))
-        return 0.0
+            _, jac = tree.fk_and_jacobian(q)                    # (P, T, 6, N)
+            det = np.linalg.det(jac @ np.swapaxes(jac, -1, -2))
+            return -np.sqrt(np.maximum(det, 0.0)).sum(axis=1)
+        return np.zeros(len(q))
 
     def errors(self, goals: MultiGoals, q) -> tuple[np.ndarray, np.ndarray,
                                                     tuple[float, float] | None]:
