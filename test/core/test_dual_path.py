@@ -1,0 +1,239 @@
+"""The two-tip path planner (core.dual_path) on the SDA20D's two arms and torso: a box held by
+both hands along a line and arcs (the relative pose held at every point and between points),
+a path that leaves the reach, two synchronised tip paths, stop(). Judged by the test's own FK
+(tree.fk), its own relative pose (numpy) and its own joint-linear samples (0.02 rad)."""
+import math
+
+import numpy as np
+import pytest
+
+from pso_ik_ros.core import load_robot
+from pso_ik_ros.core.collision_sources import load_collision_model
+from pso_ik_ros.core.dual_path import DualPathParams, plan_dual_path
+from pso_ik_ros.core.multi import MultiIkSolver
+
+POSITION, ANGLE = 1e-6 + 1e-9, 1e-5 + 1e-9      # the solver's tolerances [m], [rad]
+BETWEEN_POSITION, BETWEEN_ANGLE = 5e-4, math.radians(0.5)   # done-when between points
+SAMPLE = 0.02                                   # [rad] joint motion between own samples
+STEP = 0.5                                      # [rad] max_joint_step asked
+# both hands on a box 0.36 m wide in front of the torso, palms facing (found once by
+# MultiIkSolver in distance mode from home; at equal joint values the arms are mirror images)
+ARM = [-0.285, 0.928, -0.055, 1.605, 0.077, 0.611, -1.952]
+Q0 = np.array([0.0] + ARM + ARM)
+BOX = np.array([[1.0, 0, 0, 0.6], [0, 1.0, 0, 0], [0, 0, 1.0, 1.0], [0, 0, 0, 1.0]])
+
+
+@pytest.fixture(scope="module")
+def tree():
+    return load_robot("sda20d_dual")
+
+
+@pytest.fixture(scope="module")
+def model(tree):
+    found, _ = load_collision_model(tree, "sda20d_dual")
+    assert found is not None
+    return found
+
+
+def solver_of(tree, model, rng=5):
+    return MultiIkSolver(tree, rng, collision=model)
+
+
+def rot_z(angle):
+    c, s = math.cos(angle), math.sin(angle)
+    out = np.eye(4)
+    out[:2, :2] = [[c, -s], [s, c]]
+    return out
+
+
+def grasps_of(tree):
+    return np.linalg.inv(BOX) @ tree.fk(Q0)          # (2, 4, 4): each hand in the box frame
+
+
+def own_relative(poses):
+    """Tip 1 in tip 0's frame of poses (..., 2, 4, 4), by numpy."""
+    return np.linalg.inv(poses[..., 0, :, :]) @ poses[..., 1, :, :]
+
+
+def own_errors(a, b):
+    """(position [m], angle [rad]) between poses a, b (..., 4, 4)."""
+    position = np.linalg.norm(a[..., :3, 3] - b[..., :3, 3], axis=-1)
+    r = np.swapaxes(a[..., :3, :3], -1, -2) @ b[..., :3, :3]
+    cos = np.clip((np.trace(r, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
+    sin = np.linalg.norm(np.stack([r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0],
+                                   r[..., 1, 0] - r[..., 0, 1]], -1), axis=-1) / 2.0
+    return position, np.arctan2(sin, cos)
+
+
+def own_samples(q):
+    """Every row of q (M, N) and joint-linear samples between consecutive rows, no joint moving
+    more than SAMPLE between two."""
+    out = [q[:1]]
+    for a, b in zip(q[:-1], q[1:]):
+        n = max(1, math.ceil(np.max(np.abs(b - a)) / SAMPLE))
+        t = np.arange(1, n + 1) / n
+        out.append(a + t[:, None] * (b - a))
+    return np.concatenate(out)
+
+
+def check_points(tree, plan, targets, count):
+    """The plan's waypoint rows reach targets[:count] on both tips by our FK, in order."""
+    assert plan.solved == count
+    rows = np.asarray(plan.waypoint_rows)
+    assert len(rows) == count and np.all(np.diff(rows) > 0)
+    poses = tree.fk(plan.q[rows])
+    position, angle = own_errors(poses, targets[:count])
+    assert position.max() <= POSITION and angle.max() <= ANGLE, (position.max(), angle.max())
+    assert np.all(tree.within_limits(plan.q))
+
+
+def check_held(tree, model, plan, relative):
+    """Relative pose at every row (solver tolerance) and every sample (0.5 mm / 0.5 deg),
+    clear of collisions, joint steps within STEP."""
+    position, angle = own_errors(own_relative(tree.fk(plan.q)), relative)
+    assert position.max() <= POSITION and angle.max() <= ANGLE, (position.max(), angle.max())
+    samples = own_samples(plan.q)
+    position, angle = own_errors(own_relative(tree.fk(samples)), relative)
+    assert position.max() <= BETWEEN_POSITION and angle.max() <= BETWEEN_ANGLE, (
+        position.max(), math.degrees(angle.max()))
+    check_clear_and_bounded(model, plan)
+
+
+def check_clear_and_bounded(model, plan):
+    samples = own_samples(plan.q)
+    assert model.clearance(samples)[0].min() > 0.0
+    assert np.max(np.abs(np.diff(plan.q, axis=0))) <= STEP + 1e-12
+
+
+def object_targets(objects, grasps):
+    return np.einsum("pij,kjl->pkil", objects, grasps)
+
+
+def line(count=200, offset=(0.0, 0.0, 0.25)):
+    out = np.tile(BOX, (count, 1, 1))
+    out[:, :3, 3] += np.linspace(0.0, 1.0, count)[:, None] * np.asarray(offset)
+    return out
+
+
+def turn(count=200, angle=math.radians(60)):
+    """The box carried about the torso's axis (base z): needs the turntable."""
+    return np.array([rot_z(a) @ BOX for a in np.linspace(0.0, angle, count)])
+
+
+def swing(count=200, radius=0.15, angle=math.pi / 2):
+    """The box along a quarter circle in front of the torso, turning half as much."""
+    out = []
+    for a in np.linspace(0.0, angle, count):
+        b = rot_z(0.5 * a) @ np.eye(4)
+        b[:3, 3] = BOX[:3, 3] + radius * np.array([math.cos(a) - 1.0, math.sin(a), 0.0])
+        out.append(b)
+    return np.array(out)
+
+
+def plan(tree, model, targets, relative, **kw):
+    stop, progress = kw.pop("stop", None), kw.pop("progress", None)
+    return plan_dual_path(solver_of(tree, model), tree.tip_names, targets, Q0, relative=relative,
+                          params=DualPathParams(max_joint_step=STEP, **kw), stop=stop,
+                          progress=progress)
+
+
+def test_the_start_holds_the_box_clear(tree, model):
+    poses = tree.fk(Q0)
+    assert np.allclose(poses[:, :3, 3], [[0.6, -0.18, 1.0], [0.6, 0.18, 1.0]], atol=5e-3)
+    assert model.clearance(Q0[None])[0][0] > 0.01
+
+
+@pytest.mark.parametrize("path", [line, turn, swing])
+def test_an_object_path_of_200_points_is_carried_by_both_hands(tree, model, path):
+    grasps = grasps_of(tree)
+    relative = np.linalg.inv(grasps[0]) @ grasps[1]
+    targets = object_targets(path(), grasps)
+    result = plan(tree, model, targets, relative)
+    assert result.first_failed_index == -1 and result.reason == "complete", result.message
+    check_points(tree, result, targets, len(targets))
+    check_held(tree, model, result, relative)
+    if path is turn:                 # the torso turns: both arms share it
+        assert abs(result.q[-1, 0] - Q0[0]) > 0.3
+
+
+def test_a_coarse_object_path_gets_intermediate_points_that_hold_the_grasp(tree, model):
+    grasps = grasps_of(tree)
+    relative = np.linalg.inv(grasps[0]) @ grasps[1]
+    targets = object_targets(swing(5), grasps)
+    result = plan(tree, model, targets, relative)
+    assert result.first_failed_index == -1, result.message
+    check_points(tree, result, targets, len(targets))
+    check_held(tree, model, result, relative)
+    # the case needs them: straight joint-linear edges between the waypoints alone stray
+    alone = own_samples(result.q[result.waypoint_rows])
+    position, angle = own_errors(own_relative(tree.fk(alone)), relative)
+    assert position.max() > BETWEEN_POSITION or angle.max() > BETWEEN_ANGLE
+
+
+def test_an_object_point_out_of_reach_ends_the_plan_there(tree, model):
+    grasps = grasps_of(tree)
+    relative = np.linalg.inv(grasps[0]) @ grasps[1]
+    objects = line()
+    objects[120:, 0, 3] += 3.0               # 3 m further out from point 120 on
+    targets = object_targets(objects, grasps)
+    result = plan(tree, model, targets, relative)
+    assert result.reason == "failed"
+    assert result.first_failed_index == 120
+    assert "point 120 is not solved" in result.message, result.message
+    assert result.fraction == pytest.approx(120 / 200)
+    check_points(tree, result, targets, 120)
+    check_held(tree, model, result, relative)
+
+
+def test_two_synchronised_tip_paths(tree, model):
+    start = tree.fk(Q0)
+    count = 100
+    right = np.tile(start[0], (count, 1, 1))
+    right[:, 2, 3] -= np.linspace(0.0, 0.15, count)                 # right hand down 15 cm
+    left = np.array([rot_z(a) @ start[1] for a in np.linspace(0.0, math.radians(15), count)])
+    targets = np.stack([right, left], axis=1)
+    result = plan(tree, model, targets, None)
+    assert result.first_failed_index == -1, result.message
+    check_points(tree, result, targets, count)
+    check_clear_and_bounded(model, result)
+    # not an object: the hands' relative pose changes along the way
+    first, last = own_relative(tree.fk(result.q[[0, -1]]))
+    position, _ = own_errors(first, last)
+    assert position > 0.05
+
+
+def test_stop_aborts_and_progress_counts_up(tree, model):
+    grasps = grasps_of(tree)
+    relative = np.linalg.inv(grasps[0]) @ grasps[1]
+    targets = object_targets(line(), grasps)
+    calls, seen = [0], []
+
+    def stop():
+        calls[0] += 1
+        return calls[0] > 30
+
+    result = plan(tree, model, targets, relative, stop=stop,
+                  progress=lambda done, total: seen.append((done, total)))
+    assert result.reason == "stopped" and result.solved == 0 and len(result.q) == 0
+    assert calls[0] == 31
+    assert seen and all(total == 200 for _, total in seen)
+    assert [d for d, _ in seen] == sorted({d for d, _ in seen}) and seen[-1][0] < 200
+
+
+def test_bad_inputs_are_refused_by_name(tree, model):
+    solver = solver_of(tree, model)
+    targets = object_targets(line(3), grasps_of(tree))
+    with pytest.raises(ValueError, match="unknown tip"):
+        plan_dual_path(solver, ("arm_right_tool0", "nope"), targets, Q0)
+    with pytest.raises(ValueError, match="two distinct tips"):
+        plan_dual_path(solver, ("arm_right_tool0",) * 2, targets, Q0)
+    with pytest.raises(ValueError, match="targets must be"):
+        plan_dual_path(solver, tree.tip_names, targets[:, 0], Q0)
+    bad = targets.copy()
+    bad[1, 0, 0, 3] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        plan_dual_path(solver, tree.tip_names, bad, Q0)
+    with pytest.raises(ValueError, match="seed"):
+        plan_dual_path(solver, tree.tip_names, targets, Q0[:-1])
+    with pytest.raises(ValueError, match="max_joint_step"):
+        DualPathParams(max_joint_step=0.0)
