@@ -237,3 +237,34 @@ def test_bad_inputs_are_refused_by_name(tree, model):
         plan_dual_path(solver, tree.tip_names, targets, Q0[:-1])
     with pytest.raises(ValueError, match="max_joint_step"):
         DualPathParams(max_joint_step=0.0)
+
+
+def test_max_joint_step_refuses_a_step_no_solution_can_make(tree, model):
+    # the box jumps 0.1 m from point 1 to 2; a step of at most s rad per joint moves a hand by
+    # at most s times the sum over its 8 joints of their distance to it (< 1.5 m each): 12 s
+    step = 0.005
+    grasps = grasps_of(tree)
+    relative = np.linalg.inv(grasps[0]) @ grasps[1]
+    objects = line(4, (0.0, 0.0, 0.003))
+    objects[2:, 2, 3] += 0.1
+    targets = object_targets(objects, grasps)
+    assert 12 * step < 0.1
+    result = plan_dual_path(solver_of(tree, model), tree.tip_names, targets, Q0,
+                            relative=relative, params=DualPathParams(max_joint_step=step))
+    assert result.first_failed_index == 2 and result.reason == "failed", result.message
+    assert "max_joint_step = 0.005 rad" in result.message
+    check_points(tree, result, targets, 2)
+    assert np.max(np.abs(np.diff(result.q, axis=0))) <= step + 1e-12
+
+
+def test_a_start_away_from_the_path_is_reported_as_the_first_step(tree, model):
+    grasps = grasps_of(tree)
+    relative = np.linalg.inv(grasps[0]) @ grasps[1]
+    targets = object_targets(line(50), grasps)
+    result = plan_dual_path(solver_of(tree, model), tree.tip_names, targets, tree.home,
+                            relative=relative, params=DualPathParams(max_joint_step=STEP))
+    assert result.first_failed_index == -1, result.message
+    check_points(tree, result, targets, 50)
+    check_held(tree, model, result, relative)
+    assert result.first_step == pytest.approx(np.max(np.abs(result.q[0] - tree.home)))
+    assert result.first_step > 0.5          # home's hands are 1.5 m apart: not the box's
