@@ -270,6 +270,7 @@ def plan_dual_path(solver: MultiIkSolver, names, targets, seed, relative=None,
             report(1)
             track(q, 0, +1)
         anchors, rounds, forbidden = 0, 0, {}
+        bridges, best = {}, None      # (edge, node, node) -> rows between; the best prefix
         while True:
             stacked = [np.array(layer).reshape(-1, tree.dof) for layer in layers]
             path, _ = ladder(stacked, seed, params, weights, forbidden)
@@ -291,18 +292,26 @@ def plan_dual_path(solver: MultiIkSolver, names, targets, seed, relative=None,
             for e in range(reached - 1):
                 if stop is not None and stop():
                     raise Stopped(e)
-                between = _bridge(solver, goals_of, relative, model, params, nodes[e],
-                                  nodes[e + 1], targets[e], targets[e + 1], params.insert_depth)
+                key = (e, path[e], path[e + 1])
+                if key not in bridges:
+                    bridges[key] = _bridge(solver, goals_of, relative, model, params, nodes[e],
+                                           nodes[e + 1], targets[e], targets[e + 1],
+                                           params.insert_depth)
+                between = bridges[key]
                 if between is None:
                     cut, why = e + 1, _edge_words(tree, tips, relative, model, params,
                                                   nodes[e], nodes[e + 1], e)
                     break
                 rows += between + [nodes[e + 1]]
                 marks.append(len(rows) - 1)
+            if best is None or cut > best[2]:
+                best = (rows, marks, cut, why, reached, nodes)
             if cut < reached and rounds < params.edge_rounds:
                 rounds += 1
                 forbidden.setdefault(cut, set()).add((path[cut - 1], path[cut]))
                 continue
+            # the furthest prefix of any round (a dropped edge may leave a shorter one)
+            rows, marks, cut, why, reached, nodes = best
             break
     except Stopped as stopped:
         return _plan(tree, tips, targets, relative, model, seed, params, [], [], 0, "stopped",

@@ -268,3 +268,44 @@ def test_a_start_away_from_the_path_is_reported_as_the_first_step(tree, model):
     check_held(tree, model, result, relative)
     assert result.first_step == pytest.approx(np.max(np.abs(result.q[0] - tree.home)))
     assert result.first_step > 0.5          # home's hands are 1.5 m apart: not the box's
+
+
+class JointWall:
+    """The real model, plus a wall in joint space: configurations within WALL rad (Euclidean)
+    of the straight joint segment qa -> qb, between 20 % and 80 % along it, collide (-1 m)."""
+
+    WALL = 0.01
+
+    def __init__(self, model, qa, qb):
+        self.model, self.qa, self.d = model, qa, qb - qa
+
+    def on_wall(self, q):
+        q = np.atleast_2d(q)
+        t = (q - self.qa) @ self.d / (self.d @ self.d)
+        off = np.linalg.norm(q - (self.qa + t[:, None] * self.d), axis=1)
+        return (t >= 0.2) & (t <= 0.8) & (off < self.WALL)
+
+    def clearance(self, q):
+        clear, closest = self.model.clearance(q)
+        return np.where(self.on_wall(q), -1.0, clear), closest
+
+    def describe(self, q):
+        return "the joint wall" if self.on_wall(q)[0] else self.model.describe(q)
+
+
+def test_an_edge_through_a_collision_between_clear_points_gets_points_around_it(tree, model):
+    # two tip paths of 2 points, 0.74 rad apart: without the wall the straight edge is taken
+    targets = object_targets(swing(2), grasps_of(tree))
+    free = plan_dual_path(MultiIkSolver(tree, 1, collision=model), tree.tip_names, targets, Q0,
+                          params=DualPathParams(max_joint_step=2.0))
+    assert free.first_failed_index == -1 and len(free.q) == 2, free.message
+    qa, qb = free.q
+    wall = JointWall(model, qa, qb)
+    assert wall.on_wall(own_samples(free.q)).any()
+    result = plan_dual_path(MultiIkSolver(tree, 1, collision=wall), tree.tip_names, targets,
+                            Q0, params=DualPathParams(max_joint_step=2.0))
+    assert result.first_failed_index == -1, result.message
+    check_points(tree, result, targets, 2)
+    assert np.allclose(result.q[result.waypoint_rows], free.q)     # the same two solutions
+    assert not wall.on_wall(own_samples(result.q)).any()
+    assert wall.clearance(own_samples(result.q))[0].min() > 0.0
