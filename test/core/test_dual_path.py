@@ -309,3 +309,18 @@ def test_an_edge_through_a_collision_between_clear_points_gets_points_around_it(
     assert np.allclose(result.q[result.waypoint_rows], free.q)     # the same two solutions
     assert not wall.on_wall(own_samples(result.q)).any()
     assert wall.clearance(own_samples(result.q))[0].min() > 0.0
+
+
+def test_an_edge_that_cannot_hold_the_grasp_ends_the_plan_before_it(tree, model):
+    # 2 points a quarter circle apart, no intermediate points allowed: the straight joint edge
+    # lets the box slip (centimetres) on every branch; the prefix is the seed's own solution
+    grasps = grasps_of(tree)
+    relative = np.linalg.inv(grasps[0]) @ grasps[1]
+    targets = object_targets(swing(2), grasps)
+    result = plan_dual_path(solver_of(tree, model), tree.tip_names, targets, Q0,
+                            relative=relative,
+                            params=DualPathParams(max_joint_step=2.0, insert_depth=0))
+    assert result.first_failed_index == 1 and result.reason == "failed", result.message
+    assert "between points 0 and 1" in result.message and "relative pose" in result.message
+    check_points(tree, result, targets, 1)
+    assert np.max(np.abs(result.q[0] - Q0)) <= 1e-6
