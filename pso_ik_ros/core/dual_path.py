@@ -333,11 +333,18 @@ def plan_dual_path(solver: MultiIkSolver, names, targets, seed, relative=None,
 
 
 def _why(solver, goals, near) -> str:
-    """What the solver says of one point's goals from ``near``."""
+    """What the solver says of one point's goals from ``near``; with a relative goal, whether
+    the point's own targets disagree with it."""
     r = solver.solve(goals, seed=near, timeout=0.05)
-    if r.success:
-        return f"solved only by a far solution ({r.message})"
-    return r.message
+    words = f"solved only by a far solution ({r.message})" if r.success else r.message
+    rel = goals.relative
+    if rel is not None:
+        pair = np.array([goals.tips[0].target, goals.tips[1].target])
+        position, angle = relative_errors(pair, rel.pose)
+        if not solver.tolerances.met(float(position), float(angle)):
+            words += (f"; its targets put {rel.tip_b} {float(position):.3g} m, "
+                      f"{float(angle):.3g} rad from the relative pose in {rel.tip_a}'s frame")
+    return words
 
 
 def _edge_check(tree, tips, relative, model, params, qa, qb) -> bool:

@@ -324,3 +324,17 @@ def test_an_edge_that_cannot_hold_the_grasp_ends_the_plan_before_it(tree, model)
     assert "between points 0 and 1" in result.message and "relative pose" in result.message
     check_points(tree, result, targets, 1)
     assert np.max(np.abs(result.q[0] - Q0)) <= 1e-6
+
+
+def test_targets_that_disagree_with_the_grasp_fail_at_the_first_such_point(tree, model):
+    # no configuration meets both tip targets and a relative pose they do not have
+    grasps = grasps_of(tree)
+    relative = np.linalg.inv(grasps[0]) @ grasps[1]
+    targets = object_targets(line(10), grasps)
+    targets[6:, 1, 2, 3] += 0.05             # the left hand 5 cm higher from point 6 on
+    result = plan(tree, model, targets, relative)
+    assert result.first_failed_index == 6 and result.reason == "failed", result.message
+    assert "point 6 is not solved" in result.message
+    assert "0.05 m, " in result.message and "from the relative pose" in result.message
+    check_points(tree, result, targets, 6)
+    check_held(tree, model, result, relative)
