@@ -119,10 +119,11 @@ class DualServer:
     collision model (None: none); ``stopping`` set at shutdown; ``rng`` seeds the solvers."""
 
     def __init__(self, *, name: str, namespace: str, context, log, tree, collision, serving,
-                 now, stopping: threading.Event, in_flight, rng):
+                 now, stopping: threading.Event, in_flight, rng, wait_for_kernels=None):
         self.tree, self.collision = tree, collision
         self._serving, self._now, self._stopping = serving, now, stopping
         self._in_flight, self._rng, self._context = in_flight, rng, context
+        self._wait_for_kernels = wait_for_kernels or (lambda stage, what: "")
         self._rng_lock = threading.Lock()
         self._local = threading.local()
         base = name.rsplit("/", 1)[-1]
@@ -239,13 +240,15 @@ class DualServer:
             response.success, response.message = False, f"refused: {exc}"
             self.log.warning(f"solve_multi_ik {response.message}")
             return response
+        waited = self._wait_for_kernels("multi", "a solve_multi_ik")
         with self._in_flight:
             result = self._solver().solve(asked.goals, seed=asked.seed, timeout=asked.timeout,
                                           mode=asked.mode,
                                           avoid_collisions=not request.ignore_collisions)
         tree = self.tree
         response.success = bool(result.success)
-        response.message = ("solved" if result.success else "not solved") + f": {result.message}"
+        response.message = (("solved" if result.success else "not solved")
+                            + f": {result.message}{waited}")
         response.solution = joint_state(tree.joint_names, result.q, self._now())
         poses = tree.fk(result.q)
         response.tip_links = list(asked.tip_links)
@@ -320,6 +323,7 @@ class DualServer:
             self.log.warning(f"plan_dual_path {status.message}")
             return None, status
         status.seed_source = start.source
+        waited = self._wait_for_kernels("multi", "a dual path")
         begun = time.perf_counter()
         with self._in_flight:
             plan = plan_dual_path(self._solver(), names, targets, start.q, relative=relative,
@@ -330,7 +334,7 @@ class DualServer:
                       "max_orientation_error", "max_relative_position_error",
                       "max_relative_orientation_error", "max_joint_step", "clearance"):
             setattr(status, field, type(getattr(status, field))(getattr(plan, field)))
-        status.message = plan.message
+        status.message = plan.message + waited
         if not plan.solved:
             return None, status
         q = np.concatenate([start.q[None], plan.q])

@@ -139,8 +139,9 @@ class PsoIkNode(Node):
         first = ["solve", "paper"] if config["pso.preset"] == "paper" else ["solve"]
         progress = log.get_child("kernels").info
         warm_up(self.robot, stages=first, progress=progress)      # logs its own summary
-        warming = self._warming = start_background(
-            self.robot, [s for s in STAGES if s not in first], progress, stop=self._stopping)
+        later = [s for s in STAGES if s not in first and (s != "multi" or loaded.tree)]
+        warming = self._warming = start_background(self.robot, later, progress,
+                                                   stop=self._stopping)
         self._wait_for_kernels = functools.partial(wait_for_kernels, warming, log, self._stopping)
         self._serving = self._build(config, self.collision)   # builds the start library now
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -172,7 +173,8 @@ class PsoIkNode(Node):
             name=self.get_fully_qualified_name(), namespace=self.get_namespace(),
             context=self.context, log=log, tree=loaded.tree, collision=loaded.tree_collision,
             serving=self.serving, now=lambda: self.get_clock().now().to_msg(),
-            stopping=self._stopping, in_flight=self._in_flight, rng=planning_rng.spawn(1)[0])
+            stopping=self._stopping, in_flight=self._in_flight, rng=planning_rng.spawn(1)[0],
+            wait_for_kernels=self._wait_for_kernels)
         if self._dual is not None:
             self.paths.widen = self._dual.widen        # trajectories over every joint
         self._path_thread = threading.Thread(target=self._path_worker, name="pso_ik paths",

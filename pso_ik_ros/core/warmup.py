@@ -20,7 +20,11 @@ kernel signature serving uses:
 - ``"modes"``: the redundancy modes' search (``mode`` other than ``speed``, ``solve_many`` /
   ``max_solutions``), also the last resort of a default solve whose restarted rows all collide;
 - ``"swarm"``: the swarm with its memetic step and polish (a target no library start reaches);
-- ``"paper"``: the paper preset (no library, the paper's cost).
+- ``"paper"``: the paper preset (no library, the paper's cost);
+- ``"multi"``: several tips at once (:class:`.multi.MultiIkSolver` on a tree, with its collision
+  model, a relative goal, a region, a mode; a short :func:`.dual_path.plan_dual_path`). The
+  kernels' signatures do not depend on the robot, so a serial robot warms it on the built-in
+  ``sda20d_dual``; only a node serving a tree runs it in the background.
 
 The node's contract:
 
@@ -47,15 +51,16 @@ from numba.core.registry import CPUDispatcher
 
 from . import kernels
 
-STAGES = ("solve", "paths", "modes", "swarm", "paper")
+STAGES = ("solve", "paths", "modes", "swarm", "paper", "multi")
 # the kernels a stage's cold compile is told by (cache index present and current), and about
 # how long it compiles on a 2-core machine [s] (docs/cold-start.md), for the first-start line
 STAGE_KERNELS = {"solve": ("solve_first", "clearances", "lm_run"),
                  "paths": ("smooth_path", "self_motion"),
                  "modes": ("modes_run", "goal_costs"),
                  "swarm": ("swarm_run", "swarm_costs", "swarm_region_costs"),
-                 "paper": ("target_distance",)}
-STAGE_SECONDS = {"solve": 30, "paths": 12, "modes": 2, "swarm": 4, "paper": 1}
+                 "paper": ("target_distance",),
+                 "multi": ("tips_fk_jacobian", "multi_run", "tree_clearances")}
+STAGE_SECONDS = {"solve": 30, "paths": 12, "modes": 2, "swarm": 4, "paper": 1, "multi": 15}
 # seconds between the "still compiling" lines
 TICK = 5.0
 
@@ -234,8 +239,44 @@ def _stage_paper(robot) -> None:
         solver.starts(target, 2)
 
 
+def _stage_multi(robot) -> None:
+    """Both tips of a tree at once: a solve with its collision model (the seed, and restarts
+    from a seed far off), a relative goal with a region, a mode, solve_many, and a 4-point
+    carried object; a serial robot warms the built-in sda20d_dual."""
+    from .collision_sources import load_collision_model
+    from .dual_path import plan_dual_path
+    from .loading import load_robot
+    from .multi import MultiGoals, MultiIkSolver, RelativeGoal, TipGoal
+    from .pose_tolerance import PoseTolerance
+    from .tree import RobotTree
+    tree = robot if isinstance(robot, RobotTree) else load_robot("sda20d_dual")
+    try:
+        model = load_collision_model(tree, "sda20d_dual") if tree.name == "sda20d_dual" \
+            else None
+    except Exception:  # noqa: BLE001 - the kernels warm without geometry too
+        model = None
+    home = tree.home if tree.home is not None else tree.mid
+    poses = tree.fk(home)
+    names = tree.tip_names
+    goals = MultiGoals(tuple(TipGoal(n, p) for n, p in zip(names, poses)))
+    solver = MultiIkSolver(tree, 0, timeout=0.5, collision=model)
+    solver.solve(goals, seed=home)
+    solver.solve(goals, seed=tree.mid + 0.3 * (tree.upper - tree.mid))
+    solver.solve(goals, seed=home, mode="distance")
+    solver.solve_many(goals, 2, seed=home)
+    if len(names) > 1:
+        held = MultiGoals((TipGoal(names[0], poses[0], tolerance=PoseTolerance(cone=0.1)),),
+                          RelativeGoal(names[0], names[1],
+                                       np.linalg.inv(poses[0]) @ poses[1]))
+        solver.solve(held, seed=home)
+        targets = np.repeat(poses[None, :2], 4, axis=0)
+        targets[:, :, 2, 3] += np.linspace(0.0, 0.01, 4)[:, None]
+        plan_dual_path(solver, names[:2], targets, home,
+                       relative=np.linalg.inv(poses[0]) @ poses[1])
+
+
 _RUNNERS = {"solve": _stage_solve, "paths": _stage_paths, "modes": _stage_modes,
-            "swarm": _stage_swarm, "paper": _stage_paper}
+            "swarm": _stage_swarm, "paper": _stage_paper, "multi": _stage_multi}
 
 
 def _check(stages) -> tuple:
@@ -416,8 +457,12 @@ def main(argv=None) -> int:
         def say(line, name=name):
             print(f"[warmup] {name}: {line}", flush=True)
         robot = load_robot(name)
+        serial = [s for s in stages if s != "multi"]
         for part in getattr(robot, "tips", (robot,)):     # a RobotTree: each tip's chain
-            warm_up(part, stages, say)
+            if serial:
+                warm_up(part, serial, say)
+        if "multi" in stages and hasattr(robot, "tips"):  # and the tree itself
+            warm_up(robot, ["multi"], say)
     return 0
 
 
