@@ -1,0 +1,70 @@
+"""The dual bench's robot and targets: the 15-DOF SDA20D tree, random dual targets (every tip's
+pose at random configurations, collision-free when a model is given) and their seeds (other
+random configurations), the same for every solver."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...core import load_robot
+from ...core.targets import random_configurations
+from ...core.tree import RobotTree, mirrored_robot
+
+TREE = "sda20d_dual"
+DRAWS = 1000          # configurations drawn per try when a collision model rejects some
+
+
+def dual_tree() -> RobotTree:
+    """The SDA20D as one 15-DOF tree: the built-in ``sda20d_dual`` when the loader has it
+    (issue 24, H1), else the contract's construction: the paper's right arm with the
+    turntable, and its mirror image in the torso's sagittal plane (``mirrored_robot(right, 1,
+    [0, 0, 1], ("arm_right_", "arm_left_"))``)."""
+    try:
+        tree = load_robot(TREE)
+    except Exception:           # not built in yet: the contract's construction
+        tree = None
+    if isinstance(tree, RobotTree):
+        return tree
+    right = load_robot("sda20d")
+    left = mirrored_robot(right, 1, [0, 0, 1], ("arm_right_", "arm_left_"))
+    return RobotTree(TREE, (right, left))
+
+
+@dataclass
+class DualCases:
+    """configurations (M, N) [rad] whose tip poses are the targets (M, T, 4, 4) [m]; seeds
+    (M, N) [rad], another random configuration per target; clearance (M,) [m] of the
+    configurations (NaN without a collision model)."""
+
+    configurations: np.ndarray
+    targets: np.ndarray
+    seeds: np.ndarray
+    clearance: np.ndarray
+
+
+def collision_free(tree, count: int, rng, collision=None) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` random configurations (count, N) in the limits, with clearance > 0 by
+    ``collision.clearance`` when a model is given, and their clearances (count,) [m] (NaN
+    without a model). RuntimeError after 100 draws of DRAWS without enough."""
+    rng = np.random.default_rng(rng)
+    if collision is None:
+        return random_configurations(tree, count, rng), np.full(count, np.nan)
+    kept, clear = [], []
+    for _ in range(100):
+        draw = random_configurations(tree, DRAWS, rng)
+        distance = np.asarray(collision.clearance(draw)[0], dtype=float)
+        kept.append(draw[distance > 0])
+        clear.append(distance[distance > 0])
+        if sum(len(k) for k in kept) >= count:
+            return np.concatenate(kept)[:count], np.concatenate(clear)[:count]
+    raise RuntimeError(f"collision_free: fewer than {count} collision-free configurations in "
+                       f"{100 * DRAWS} draws")
+
+
+def dual_cases(tree, count: int, seed: int, collision=None) -> DualCases:
+    """``count`` dual targets and seeds; targets from stream ``seed``, seeds from ``seed + 1``
+    (a seed never is the target's own configuration)."""
+    q, clearance = collision_free(tree, count, seed, collision)
+    seeds, _ = collision_free(tree, count, seed + 1, collision)
+    return DualCases(q, tree.fk(q), seeds, clearance)
