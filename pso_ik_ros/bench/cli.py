@@ -5,7 +5,8 @@ Path bench (:mod:`.paths`), ``pso-ik-bench modes ...`` the redundancy modes (:mo
 ``pso-ik-bench avoidance`` collision avoidance off against on (:mod:`.avoidance`),
 ``pso-ik-bench loop ...`` the robot in the loop through the node over DDS (:mod:`.loop`),
 ``pso-ik-bench tolerances ...`` semi-constrained goals against TRAC-IK and ik_LM
-(:mod:`.tolerances`)."""
+(:mod:`.tolerances`), ``pso-ik-bench dual ...`` the 15-DOF SDA20D against placo and the per-arm
+workaround (:mod:`.dual`)."""
 from __future__ import annotations
 
 import sys
@@ -34,6 +35,9 @@ def main(argv=None) -> int:
     if argv and argv[0] == "tolerances":         # pso-ik-bench tolerances ...: bench/tolerances/
         from . import tolerances
         return tolerances.main(argv[1:])
+    if argv and argv[0] == "dual":               # pso-ik-bench dual ...: bench/dual/
+        from . import dual
+        return dual.main(argv[1:])
     from . import paper
     return paper.main(argv)
 

@@ -19,6 +19,7 @@ from .cases import DualCases, dual_cases
 from .solvers import BUDGET, FACTORIES, SOLVERS, DualPeer
 from .urdf import tree_urdf
 
+WARM_OFFSET = 10.0               # [m] the unreachable warm-up target: the tips moved this far
 FK_CHECKS = 5                    # random configurations of each peer's FK cross-check
 
 
@@ -97,8 +98,9 @@ def fk_disagreement(tree, fk, rng, count: int = FK_CHECKS) -> float:
 def setup_peer(name, factory, tree, urdf, seed, workdir, budget, collision,
                check_seed) -> tuple[DualPeer | None, Setup]:
     """Build one peer, cross-check its FK against ours (excluded beyond FK_TOLERANCE) and
-    solve one untimed target (home's tip poses from mid-range); the peer is None unless
-    usable."""
+    solve two untimed targets from mid-range: home's tip poses, and the same moved 10 m away
+    (unreachable: a solver's give-up path runs once before the timing too); the peer is None
+    unless usable."""
     try:
         peer = factory(tree, urdf, seed, workdir, budget, collision)
     except Unavailable as exc:
@@ -112,7 +114,10 @@ def setup_peer(name, factory, tree, urdf, seed, workdir, budget, collision,
         setup.status = f"excluded: its FK differs from ours by {gap:.3g} (> {FK_TOLERANCE:g})"
         return None, setup
     warm = tree.home if tree.home is not None else tree.mid
-    peer.solve(tree.fk(warm), tree.mid)
+    far = tree.fk(warm)
+    peer.solve(far.copy(), tree.mid.copy())
+    far[:, :3, 3] += WARM_OFFSET
+    peer.solve(far, tree.mid.copy())
     return peer, setup
 
 

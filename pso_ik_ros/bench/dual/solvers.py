@@ -74,7 +74,7 @@ def ours(tree, urdf, seed, workdir, budget, collision=None) -> DualPeer:
 
 def placo_peer(tree, urdf, seed, workdir, budget, collision=None,
                iterations: int = PLACO_ITERATIONS) -> DualPeer:
-    """placo's KinematicsSolver on the tree's URDF: floating base masked, joint limits on, a
+    """The placo KinematicsSolver on the tree's URDF: floating base masked, joint limits on, a
     soft frame task (weights 1, 1) per tip; from the seed, ``solve(True)`` (one QP step,
     applied) until every tip is within the tolerances by placo's own FK, ``iterations`` steps
     or ``budget`` [s]."""

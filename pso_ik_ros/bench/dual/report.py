@@ -1,0 +1,153 @@
+"""The dual report: the done-when check, one row per solver (solve rate, times, error per tip
+by our FK, clearance), how each solver was set up, the carried-object part, and the run time."""
+from __future__ import annotations
+
+import math
+import statistics
+
+import numpy as np
+
+from ..common import percentiles_ms, run_time_line
+from ..peers.checks import Setup
+from ..peers.report import versions_line
+from .carry import HELD, CarryRun
+from .measure import DualRow
+from .solvers import ARM_OURS, ARM_TRAC_IK, OURS, PLACO
+
+DONE_RATE = 0.995            # issue 24: >= 99.5 % solved
+DONE_MEDIAN = 0.002          # [s] at a median <= 2 ms
+
+
+def _tip_errors(row: DualRow, k: int) -> str:
+    """Tip k's position [mm] and orientation [mrad] errors, ``median / max`` over the answers
+    with joints; – when none."""
+    position = [e[k] for e in row.position_errors if np.isfinite(e[k])]
+    angle = [e[k] for e in row.orientation_errors if np.isfinite(e[k])]
+    if not position:
+        return "–"
+    return (f"{1e3 * statistics.median(position):.2g} / {1e3 * max(position):.2g} mm; "
+            f"{1e3 * statistics.median(angle):.2g} / {1e3 * max(angle):.2g} mrad")
+
+
+def _clearance(row: DualRow) -> str:
+    values = [c for c in row.clearance if np.isfinite(c)]
+    if not values:
+        return "–"
+    hits = sum(c <= 0 for c in values)
+    return (f"{1e3 * min(values):.3g} / {1e3 * statistics.median(values):.3g} mm"
+            f"{f', {hits} in collision' if hits else ''}")
+
+
+def results_table(rows: list[DualRow]) -> str:
+    tips = rows[0].tips if rows else ()
+    lines = ["| Solver | Solved | Median [ms] | p90 [ms] | " +
+             " | ".join(f"{tip}: median / max" for tip in tips) +
+             " | Clearance: min / median | Note |",
+             "|---|---|---|---|" + "---|" * len(tips) + "---|---|"]
+    for r in rows:
+        if r.status != "ok" or not r.poses:
+            note = r.status if r.status != "ok" else "no targets"
+            lines.append(f"| {r.solver} | – | – | – | " + "– | " * len(tips) + f"– | {note} |")
+            continue
+        median, p90 = percentiles_ms(r.times, (50, 90))
+        notes = []
+        if r.no_answer:
+            notes.append(f"{r.no_answer} returned no joints")
+        if r.outside_limits:
+            notes.append(f"{r.outside_limits} outside our limits")
+        lines.append(f"| {r.solver} | {r.solved}/{r.poses} ({100 * r.solved / r.poses:.1f} %) | "
+                     f"{median:.3g} | {p90:.3g} | " +
+                     " | ".join(_tip_errors(r, k) for k in range(len(tips))) +
+                     f" | {_clearance(r)} | {'; '.join(notes)} |")
+    return "\n".join(lines)
+
+
+def done_when(rows: list[DualRow]) -> str:
+    """Issue 24's dual-target line, with the numbers: ours >= 99.5 % at a median <= 2 ms, a
+    solve rate >= placo's and both per-arm workarounds', at a median <= placo's."""
+    find = {r.solver: r for r in rows if r.status == "ok" and r.poses}
+    ours = find.get(OURS)
+    if ours is None:
+        return ("Done when (issue 24, dual targets): **not judged** (ours has no row in this "
+                "run).")
+    median = statistics.median(ours.times)
+    checks = [(f"ours solved {ours.solved}/{ours.poses} (needed >= {100 * DONE_RATE:g} %)",
+               ours.solved >= DONE_RATE * ours.poses),
+              (f"median {1e3 * median:.3g} ms (needed <= {1e3 * DONE_MEDIAN:g} ms)",
+               median <= DONE_MEDIAN)]
+    for name in (PLACO, ARM_OURS, ARM_TRAC_IK):
+        peer = find.get(name)
+        if peer is None:
+            checks.append((f"{name}: no row", False))
+            continue
+        checks.append((f"{name} solved {peer.solved}/{peer.poses}", ours.solved >= peer.solved))
+        if name == PLACO:
+            theirs = statistics.median(peer.times)
+            checks.append((f"placo's median {1e3 * theirs:.3g} ms", median <= theirs))
+    verdict = "HOLDS" if all(ok for _, ok in checks) else "does NOT hold"
+    return "\n".join([f"Done when (issue 24, dual targets): \"≥ 99.5 % solved at 1 µm / 1e-5 rad "
+                      f"on both tips, median ≤ 2 ms; the solve rate ≥ placo's and the per-arm "
+                      f"workaround's, at a median ≤ placo's\": **{verdict}**.", ""] +
+                     [f"- {text}: {'holds' if ok else 'does NOT hold'}." for text, ok in checks])
+
+
+def setup_list(setups: list[Setup]) -> str:
+    lines = []
+    for s in setups:
+        check = s.status if s.status != "ok" else (
+            f"FK within {s.fk_gap:.1g} of ours" if s.fk_gap else "FK agrees exactly")
+        lines.append(f"- **{s.solver}**" + (f" ({s.version})" if s.version else "") +
+                     (f": {s.note}" if s.note else "") + f". {check}.")
+    return "\n".join(lines)
+
+
+def _worst(results, attribute: str) -> str:
+    values = [getattr(r, attribute) for r in results if np.isfinite(getattr(r, attribute)[0])]
+    if not values:
+        return "–"
+    return (f"{1e3 * max(v[0] for v in values):.3g} mm; "
+            f"{math.degrees(max(v[1] for v in values)):.3g}°")
+
+
+def carry_section(run: CarryRun | None, method: str) -> list[str]:
+    """The carried-object part: its method, then one row per path kind (or why not run)."""
+    if run is None:
+        return []
+    text = ["## Carried object", "", method.strip(), ""]
+    if run.status != "ok":
+        return text + [f"Not measured: {run.status}.", ""]
+    text += ["| Path | Completed | Relative error at the waypoints: max | Between them: max | "
+             f"Held within {1e3 * HELD[0]:g} mm / {math.degrees(HELD[1]):g}° | Largest joint "
+             "step [rad] | Plan time median / p90 [ms] | Clearance min [mm] |",
+             "|---|---|---|---|---|---|---|---|"]
+    for kind in dict.fromkeys(r.kind for r in run.results):
+        mine = [r for r in run.results if r.kind == kind]
+        done = sum(r.completed for r in mine)
+        held = sum(r.completed and all(e <= h for e, h in zip(r.point_relative, HELD)) and all(
+            e <= h for e, h in zip(r.between_relative, HELD)) for r in mine)
+        steps = [r.largest_step for r in mine if np.isfinite(r.largest_step)]
+        median, p90 = percentiles_ms([r.plan_time for r in mine], (50, 90))
+        clear = [r.clearance for r in mine if np.isfinite(r.clearance)]
+        clearance = f"{1e3 * min(clear):.3g}" if clear else "–"
+        text.append(f"| {kind} | {done}/{len(mine)} | {_worst(mine, 'point_relative')} | "
+                    f"{_worst(mine, 'between_relative')} | {held}/{len(mine)} | "
+                    f"{max(steps):.3g} | {median:.3g} / {p90:.3g} | "
+                    f"{clearance} |" if steps else
+                    f"| {kind} | {done}/{len(mine)} | – | – | {held}/{len(mine)} | – | "
+                    f"{median:.3g} / {p90:.3g} | – |")
+    return text + [""]
+
+
+def markdown(command: str, method: str, rows: list[DualRow], setups: list[Setup],
+             seconds: float, collision_note: str, carry: CarryRun | None = None,
+             carry_method: str = "") -> str:
+    """The whole page; ``method``: the bench's docstring; ``collision_note``: which collision
+    model judged the clearance (or that none did)."""
+    text = [f"`{command}`", "", versions_line(setups) + ".", "", method.strip(), "",
+            f"Collision model: {collision_note}", "", "## Dual targets", "", done_when(rows), "",
+            results_table(rows), "", "Errors by our FK over every answer with joints (median / "
+            "max); clearance by the collision model over the answers.", "", "Solvers:", "",
+            setup_list(setups), ""]
+    text += carry_section(carry, carry_method)
+    text.append(run_time_line(seconds))
+    return "\n".join(text) + "\n"
