@@ -26,8 +26,11 @@ setup(
         # measured
         "peers": ["pytracik>=0.0.3", "roboticstoolbox-python>=1.5.0", "ikpy>=4.2.1",
                   "pyswarms>=1.3.0",
-                  # pso-ik-bench collision: coal, FCL's successor, beside our distance kernel
-                  "coal>=3.0.3"],
+                  # pso-ik-bench collision: coal, FCL's successor, beside our distance kernel;
+                  # 3.0.2 since placo 0.10.2 (pin 3.8.0, cmeel-boost 1.89) pins it there
+                  "coal>=3.0.2",
+                  # pso-ik-bench dual: whole-body QP kinematics on the 15-DOF tree
+                  "placo>=0.10.2"],
     },
     zip_safe=True,
     maintainer="pso_ik_ros developers",

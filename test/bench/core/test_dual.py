@@ -1,0 +1,149 @@
+"""pso-ik-bench dual without the peers: the tree's URDF against our FK, a tiny run judged by our
+FK (the targets' own configurations solve, the same moved by 1e-4 rad on one left-arm joint fail,
+a solver with a wrong FK is excluded), the per-arm workaround's merge, the page's structure, and
+the carried-object judge."""
+import numpy as np
+import pytest
+
+from pso_ik_ros.bench import dual
+from pso_ik_ros.bench.dual import carry
+from pso_ik_ros.bench.dual.solvers import ARM_OURS, OURS, DualPeer
+from pso_ik_ros.core import robot_from_urdf
+from pso_ik_ros.core.costs import pose_errors
+
+TARGETS = 5
+WRONG_JOINT = "arm_left_joint_4_u"
+WRONG_BY = 1e-4              # [rad]: far beyond 1e-6 m at the left tool
+
+
+@pytest.fixture(scope="module")
+def tree():
+    return dual.dual_tree()
+
+
+def brute_fk(tree, k, q):
+    """Tip k's pose by the test's own product of the tip's URDF chain (our URDF reader)."""
+    return robot_from_urdf(dual.tree_urdf(tree), tree.base_frame,
+                           tree.tip_names[k]).fk(q[tree.index[k]])
+
+
+def test_tree_urdf_and_the_arm_beyond_the_torso_match_our_fk(tree):
+    rng = np.random.default_rng(3)
+    for q in tree.lower + rng.random((5, tree.dof)) * (tree.upper - tree.lower):
+        poses = tree.fk(q)
+        for k, tip in enumerate(tree.tips):
+            assert np.max(np.abs(brute_fk(tree, k, q) - poses[k])) < 1e-9
+            arm = dual.arm_beyond_trunk(tip, "trunk")
+            idx = tree.index[k]
+            split = dual.torso_transform(tip, q[idx[0]]) @ arm.fk(q[idx[1:]])
+            assert np.max(np.abs(split - poses[k])) < 1e-9
+    # one URDF, the trunk once: 15 moving joints
+    assert dual.tree_urdf(tree).count('type="revolute"') == tree.dof
+
+
+def answers(cases, name, change=None):
+    """A solver that answers each target's own configuration (found by its target), moved by
+    ``change`` (q -> q) when given; its FK is ours, or ``fk`` when given."""
+    def make(tree, urdf, seed, workdir, budget, collision=None, fk=None):
+        def solve(targets, q0):
+            for q, own in zip(cases.configurations, cases.targets):
+                if np.array_equal(own, targets):
+                    return q if change is None else change(q.copy())
+            return None                               # the warm-up targets
+        return DualPeer(name, fk or tree.fk, solve, "test")
+    return make
+
+
+def test_a_tiny_run_is_judged_by_our_fk_and_the_page_has_its_parts(tree):
+    cases = dual.dual_cases(tree, TARGETS, 0)
+    # seeds near each answer with the torso kept: the per-arm workaround must solve every one
+    near = cases.configurations.copy()
+    near[:, 1:] += 0.05 * np.sign(tree.mid[1:] - near[:, 1:])
+    cases = dual.DualCases(cases.configurations, cases.targets, near, cases.clearance)
+    wrong_joint = tree.joint_names.index(WRONG_JOINT)
+
+    def moved(q):
+        q[wrong_joint] += WRONG_BY * (1 if q[wrong_joint] < tree.mid[wrong_joint] else -1)
+        return q
+
+    def shifted_fk(q):
+        poses = tree.fk(q)
+        poses[1, 0, 3] += 1e-6
+        return poses
+
+    own, wrong = answers(cases, "own"), answers(cases, "wrong", moved)
+    factories = {"own": own, "wrong": wrong,
+                 "bad-fk": lambda *a, **k: own(*a, fk=shifted_fk, **k)}
+    solvers = [OURS, ARM_OURS, "own", "wrong", "bad-fk"]
+    rows, setups, _ = dual.run_benchmark(tree, TARGETS, 0, solvers, budget=1.0,
+                                         factories=factories, cases=cases)
+    by = {r.solver: r for r in rows}
+    assert by["own"].solved == TARGETS
+    assert by["wrong"].solved == 0 and by["wrong"].poses == TARGETS
+    left_errors = [e[1] for e in by["wrong"].position_errors]
+    assert min(left_errors) > 1e-6                   # the left tip, by our FK
+    assert max(e[0] for e in by["wrong"].position_errors) < 1e-9   # the right one untouched
+    assert by["bad-fk"].status.startswith("excluded: its FK differs") and not by["bad-fk"].poses
+    assert by[ARM_OURS].status == "ok" and by[ARM_OURS].solved == TARGETS
+    for q, target in zip(cases.configurations, cases.targets):   # the judge on its own
+        assert dual.judge(tree, target, q)[0] and not dual.judge(tree, target, moved(q))[0]
+    try:
+        import pso_ik_ros.core.multi  # noqa: F401
+    except ImportError:
+        assert by[OURS].status.startswith("not available: pso_ik_ros.core.multi")
+    else:
+        assert by[OURS].status == "ok" and by[OURS].poses == TARGETS
+
+    page = dual.markdown("pso-ik-bench dual --targets 5", "method", rows, setups, 1.0,
+                         "none (test).", carry.CarryRun("not there (test)"), "carry method")
+    assert page.startswith("`pso-ik-bench dual --targets 5`\n\nMachine: ")
+    for part in ("## Dual targets", "Done when (issue 24, dual targets)", "Collision model: none",
+                 "| Solver | Solved | Median [ms] | p90 [ms] | arm_right_tool0: median / max | "
+                 "arm_left_tool0: median / max |", f"| wrong | 0/{TARGETS} (0.0 %) |",
+                 f"| own | {TARGETS}/{TARGETS} (100.0 %) |", "| bad-fk | – |",
+                 "## Carried object", "Not measured: not there (test).", "Run time: 1 s."):
+        assert part in page, part
+
+
+def test_carried_object_judge_holds_the_grasps_by_our_fk(tree):
+    cases = carry.carry_cases(tree, 1, 0, waypoints=20)
+    assert [c.kind for c in cases] == list(carry.KINDS)
+    for case in cases:
+        targets = case.tip_targets()
+        assert np.max(np.abs(tree.fk(case.start) - targets[0])) < 1e-12
+        # the grasps are rigid: tip 1 in tip 0's frame is the same at every waypoint
+        relative = np.linalg.solve(targets[:, 0], targets[:, 1])
+        assert np.max(np.abs(relative - relative[0])) < 1e-12
+    line = cases[0]
+    still = np.repeat(line.start[None], 20, axis=0)
+    held = carry.judge_path(tree, line, still, True, 0.0)
+    assert not held.completed                        # the object moved, the robot did not
+    assert held.tip_error[0] > 0.1 * carry.LINE_LENGTH
+    assert held.point_relative[0] < 1e-12 and held.largest_step == 0.0
+    # a left-arm joint swept by 0.5 rad over the path: the grasp slips, between points too
+    swept = still.copy()
+    swept[:, tree.joint_names.index(WRONG_JOINT)] += np.linspace(0, 0.5, 20) * \
+        np.sign(tree.mid - line.start)[tree.joint_names.index(WRONG_JOINT)]
+    slipped = carry.judge_path(tree, line, swept, True, 0.0)
+    assert slipped.point_relative[0] > carry.HELD[0]
+    assert slipped.between_relative[0] > 0 and slipped.largest_step == pytest.approx(0.5 / 19)
+    samples = carry.between(swept)
+    assert len(samples) == 19      # ceil(0.0263 / 0.02) = 2 pieces a segment: 1 sample inside
+    walk = np.empty((2 * len(swept) - 1, tree.dof))
+    walk[0::2], walk[1::2] = swept, samples          # waypoint, its sample, next waypoint, ...
+    assert np.max(np.abs(np.diff(walk, axis=0))) <= carry.SAMPLE_STEP + 1e-12
+    # the planner call: a stub that answers the seed at every waypoint
+    calls = []
+
+    def stub(tree_, object_poses, grasps, seed, *, collision=None, timeout=None):
+        calls.append((object_poses.shape, grasps.shape, seed.shape))
+        return type("Answer", (), {"q": np.repeat(seed[None], len(object_poses), axis=0),
+                                   "success": True, "message": "stub"})()
+
+    run = carry.run_carry(tree, 1, 0, planner=stub, waypoints=20)
+    assert run.status == "ok" and [r.kind for r in run.results] == list(carry.KINDS)
+    assert calls == [((20, 4, 4), (2, 4, 4), (tree.dof,))] * 2
+    assert not any(r.completed for r in run.results)
+    errors = pose_errors(cases[1].tip_targets()[:, 0], tree.fk(np.repeat(cases[1].start[None],
+                                                                         20, axis=0))[:, 0])
+    assert run.results[1].tip_error[0] == pytest.approx(float(np.max(errors[0])))
