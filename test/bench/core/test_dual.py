@@ -147,3 +147,20 @@ def test_carried_object_judge_holds_the_grasps_by_our_fk(tree):
     errors = pose_errors(cases[1].tip_targets()[:, 0], tree.fk(np.repeat(cases[1].start[None],
                                                                          20, axis=0))[:, 0])
     assert run.results[1].tip_error[0] == pytest.approx(float(np.max(errors[0])))
+
+
+@pytest.mark.parametrize("name", ["placo", "per-arm-trac-ik"])
+def test_the_peers_model_is_ours_and_solves_from_near_seeds(tree, name, tmp_path):
+    """In .venv-peers: placo's model of the tree's URDF and TRAC-IK's of each arm agree with our
+    FK to 1e-9, and from seeds 0.05 rad off the answer (torso kept) each solves all, by our FK."""
+    pytest.importorskip("placo" if name == "placo" else "pytracik")
+    cases = dual.dual_cases(tree, TARGETS, 1)
+    near = cases.configurations.copy()
+    near[:, 1:] += 0.05 * np.sign(tree.mid[1:] - near[:, 1:])
+    peer = dual.FACTORIES[name](tree, dual.tree_urdf(tree), 0, str(tmp_path), 1.0)
+    rng = np.random.default_rng(4)
+    for q in tree.lower + rng.random((5, tree.dof)) * (tree.upper - tree.lower):
+        assert np.max(np.abs(peer.fk(q)[:, :3] - tree.fk(q)[:, :3])) < 1e-9
+    solved = [dual.judge(tree, target, peer.solve(target, seed))[0]
+              for target, seed in zip(cases.targets, near)]
+    assert all(solved), solved
