@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...core import load_robot
+from ...core.loading import BUILTIN_ROBOTS
 from ...core.targets import random_configurations
 from ...core.tree import RobotTree, mirrored_robot
 
@@ -20,11 +21,11 @@ def dual_tree() -> RobotTree:
     (issue 24, H1), else the contract's construction: the paper's right arm with the
     turntable, and its mirror image in the torso's sagittal plane (``mirrored_robot(right, 1,
     [0, 0, 1], ("arm_right_", "arm_left_"))``)."""
-    try:
+    if TREE in BUILTIN_ROBOTS:
         tree = load_robot(TREE)
-    except Exception:           # not built in yet: the contract's construction
-        tree = None
-    if isinstance(tree, RobotTree):
+        if not isinstance(tree, RobotTree):
+            raise TypeError(f"dual_tree: load_robot({TREE!r}) gave a {type(tree).__name__}, "
+                            f"not a RobotTree")
         return tree
     right = load_robot("sda20d")
     left = mirrored_robot(right, 1, [0, 0, 1], ("arm_right_", "arm_left_"))
