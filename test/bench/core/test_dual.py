@@ -164,3 +164,30 @@ def test_the_peers_model_is_ours_and_solves_from_near_seeds(tree, name, tmp_path
     solved = [dual.judge(tree, target, peer.solve(target, seed))[0]
               for target, seed in zip(cases.targets, near)]
     assert all(solved), solved
+
+
+class TipsApart:
+    """A stand-in collision model: clearance = the distance between the two tools - 0.5 m."""
+
+    def __init__(self, tree):
+        self.tree = tree
+
+    def clearance(self, q):
+        poses = self.tree.fk(np.atleast_2d(q))
+        gap = np.linalg.norm(poses[:, 0, :3, 3] - poses[:, 1, :3, 3], axis=-1) - 0.5
+        return gap, np.zeros(len(gap), dtype=np.int64)
+
+
+def test_with_a_collision_model_targets_are_clear_and_answers_get_their_clearance(tree):
+    model = TipsApart(tree)
+    cases = dual.dual_cases(tree, TARGETS, 0, collision=model)
+    assert np.all(model.clearance(cases.configurations)[0] > 0)
+    assert np.all(model.clearance(cases.seeds)[0] > 0)
+    assert np.allclose(cases.clearance, model.clearance(cases.configurations)[0])
+    rows, setups, _ = dual.run_benchmark(tree, TARGETS, 0, ["own"], budget=1.0, collision=model,
+                                         factories={"own": answers(cases, "own")}, cases=cases)
+    assert rows[0].solved == TARGETS
+    assert np.allclose(rows[0].clearance, cases.clearance)
+    page = dual.markdown("c", "m", rows, setups, 0.0, "TipsApart (test).")
+    assert f"| {1e3 * min(cases.clearance):.3g} / {1e3 * np.median(cases.clearance):.3g} mm |" \
+        in page
