@@ -167,14 +167,15 @@ def test_the_peers_model_is_ours_and_solves_from_near_seeds(tree, name, tmp_path
 
 
 class TipsApart:
-    """A stand-in collision model: clearance = the distance between the two tools - 0.5 m."""
+    """A stand-in collision model: clearance = the distance between the two tools - 1.8 m
+    (about the median distance at random configurations: half of them are "in collision")."""
 
     def __init__(self, tree):
         self.tree = tree
 
     def clearance(self, q):
         poses = self.tree.fk(np.atleast_2d(q))
-        gap = np.linalg.norm(poses[:, 0, :3, 3] - poses[:, 1, :3, 3], axis=-1) - 0.5
+        gap = np.linalg.norm(poses[:, 0, :3, 3] - poses[:, 1, :3, 3], axis=-1) - 1.8
         return gap, np.zeros(len(gap), dtype=np.int64)
 
 
