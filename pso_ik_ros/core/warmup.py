@@ -251,7 +251,7 @@ def _stage_multi(robot) -> None:
     from .tree import RobotTree
     tree = robot if isinstance(robot, RobotTree) else load_robot("sda20d_dual")
     try:
-        model = load_collision_model(tree, "sda20d_dual") if tree.name == "sda20d_dual" \
+        model = load_collision_model(tree, "sda20d_dual")[0] if tree.name == "sda20d_dual" \
             else None
     except Exception:  # noqa: BLE001 - the kernels warm without geometry too
         model = None
