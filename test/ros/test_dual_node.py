@@ -164,16 +164,15 @@ def carried_line(q_start, points=60, travel=(0.0, 0.0, 0.12)):
     return objects, grasps
 
 
+# both hands on a box 0.36 m wide in front of the torso, palms facing: at equal joint values
+# the arms are mirror images (the core's dual-path tests start here too)
+HELD_ARM = [-0.285, 0.928, -0.055, 1.605, 0.077, 0.611, -1.952]
+
+
 def held_start():
-    """Both hands in front of the chest, facing each other (a clear configuration found by the
-    test's own search: the tips 0.3-0.6 m apart at the same height)."""
-    for q in clear_configurations(400, seed=5):
-        right, left = tips_fk(q)
-        gap = np.linalg.norm(right[:3, 3] - left[:3, 3])
-        if 0.3 < gap < 0.6 and abs(right[2, 3] - left[2, 3]) < 0.1 and right[2, 3] > 1.0 \
-                and MODEL.clearance(q[None])[0][0] > 0.1:
-            return q
-    raise AssertionError("no start configuration found")
+    q = np.array([0.0] + HELD_ARM + HELD_ARM)
+    assert MODEL.clearance(q[None])[0][0] > MARGIN
+    return q
 
 
 def check_dual_trajectory(trajectory, status, q_start, tip_targets, held=None):
@@ -227,8 +226,8 @@ def test_plan_dual_path_follows_two_synchronized_paths(dual):
     _, client, _, plan, _ = dual
     q_start = held_start()
     right, left = tips_fk(q_start)
-    paths = [line_path(right, right @ _shifted(0.0, 0.0, 0.08), 20),
-             line_path(left, left @ _shifted(0.0, 0.0, -0.08), 20)]
+    paths = [line_path(right, (0.0, 0.0, 1.0), 0.06, 20),      # the hands apart: up, forward
+             line_path(left, (1.0, 0.0, 0.0), 0.06, 20)]
     request = PlanDualPath.Request(tip_links=[RIGHT, LEFT],
                                    tip_paths=[path_message(p, "base_link") for p in paths],
                                    seed=[float(x) for x in q_start])
@@ -236,12 +235,6 @@ def test_plan_dual_path_follows_two_synchronized_paths(dual):
     assert response.status.fraction == 1.0, response.status.message
     check_dual_trajectory(response.trajectory, response.status, q_start,
                           np.stack(paths, axis=1))
-
-
-def _shifted(x, y, z):
-    t = np.eye(4)
-    t[:3, 3] = (x, y, z)
-    return t
 
 
 def test_the_dual_action_plans_with_feedback(dual):
@@ -302,7 +295,7 @@ def test_solve_ik_moves_the_first_tip_and_paths_hold_the_other_arm(dual):
     assert list(response.solution.name) == list(first.joint_names)
     position, angle = pose_errors(target, first.fk(np.array(response.solution.position)))
     assert position <= TOL[0] and angle <= TOL[1]
-    targets = line_path(target, target @ _shifted(0.0, 0.05, 0.0), 10)
+    targets = line_path(target, (0.0, 0.0, 1.0), 0.05, 10)
     status, trajectory = client.send_path(path_message(targets, "base_link"))
     assert status.published, status.message
     assert list(trajectory.joint_names) == list(TREE.joint_names)
