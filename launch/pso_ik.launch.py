@@ -165,7 +165,8 @@ def _launch_setup(context, *args, **kwargs):
 def generate_launch_description():
     return LaunchDescription([
         DeclareLaunchArgument("robot", default_value="sia20d",
-                              description="built-in robot (sia20d, sda20d, sda20d_dual) or params-file path"),
+                              description="built-in robot (sia20d, sda20d, sda20d_dual) or "
+                                          "params-file path"),
         DeclareLaunchArgument("namespace", default_value="",
                               description="namespace of the nodes ('' = none)"),
         DeclareLaunchArgument("rviz", default_value="false", choices=["true", "false"],
