@@ -32,8 +32,10 @@ DEFAULT_ATTEMPTS = 200
 MODE_SOLUTIONS = 8
 # starts per kernel call, between checks of the clock and of collisions
 CHUNK = 4
-# LM steps of one start at most; longer ones restart from random joints
-START_ITERATIONS = 40
+# the LM of every start (LocalParams): 40 steps at most (then a random restart), steps of up
+# to 0.8 rad (measured on 500 random dual targets: 0.2 rad needs 5.3 starts and 200 steps a
+# solve, 0.5 rad 2.8 and 92, 0.8 rad 2.6 and 83, 1.0 rad 2.6 and 80 but slower per step)
+MULTI_LOCAL = LocalParams(max_iterations=40, max_step=0.8)
 # null-space descent of a mode's cost from its best solution: steps at most, first step [rad]
 DESCENT_STEPS = 30
 DESCENT_STEP = 0.2
@@ -150,8 +152,8 @@ class MultiIkSolver:
     most). ``collision``: any object with ``clearance(Q (P, N)) -> (clearance (P,) [m],
     closest (P,))`` and ``describe(q) -> str``; with it (and a solve's ``avoid_collisions``)
     an answer must keep ``collision_margin`` [m]: one that collides is not a success, the
-    search goes on. ``local``: the LM's damping, step and rotation scale (its
-    ``max_iterations`` is replaced by START_ITERATIONS per start).
+    search goes on. ``local``: the LM of every start (its ``max_iterations``: the steps of
+    one start; None: MULTI_LOCAL).
     """
 
     def __init__(self, tree: RobotTree, rng=None, *, position_tolerance: float = 1e-6,
@@ -170,12 +172,10 @@ class MultiIkSolver:
         self.timeout = timeout
         self.collision = collision
         self.collision_margin = float(collision_margin)
-        self.local = local if local is not None else LocalParams()
+        self.local = local if local is not None else MULTI_LOCAL
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         self.kernel_rng = np.array([self.rng.integers(2 ** 63)], dtype=np.uint64)
-        params = LocalParams(START_ITERATIONS, self.local.damping, self.local.max_step,
-                             self.local.rotation_scale)
-        self._cfg = lm_config(params, self.tolerances)
+        self._cfg = lm_config(self.local, self.tolerances)
         self._region_cfg: dict[PoseTolerance, np.ndarray] = {EXACT: self._cfg}
 
     # ------------------------------------------------------------------ checks
@@ -184,9 +184,7 @@ class MultiIkSolver:
         region = EXACT if tolerance is None or tolerance.exact else tolerance
         cfg = self._region_cfg.get(region)
         if cfg is None:
-            cfg = lm_config(LocalParams(START_ITERATIONS, self.local.damping,
-                                        self.local.max_step, self.local.rotation_scale),
-                            self.tolerances, region=region)
+            cfg = lm_config(self.local, self.tolerances, region=region)
             self._region_cfg[region] = cfg
         return cfg
 
