@@ -286,10 +286,15 @@ class MultiIkSolver:
         budget = self.timeout if timeout is None else timeout
         deadline = None if budget is None else start + budget
         model = self.collision if avoid_collisions else None
+        ref = self.tree.mid if seed is None else seed
+        far = self._out_of_reach(goals)
+        if far:
+            q = ref.copy()
+            return [self._result(packed, q, False, self._clearance(model, q), far,
+                                 "out of reach", mode, ref, start)]
         wanted = count if mode == "speed" else max(count, MODE_SOLUTIONS)
         found, colliding, best_q, reason = self._search(packed, seed, deadline, model, wanted,
                                                         distinct)
-        ref = self.tree.mid if seed is None else seed
         if not found:
             q = colliding[0] if colliding else best_q
             clear = colliding[1] if colliding else self._clearance(model, q)
@@ -310,6 +315,18 @@ class MultiIkSolver:
         what = f"{len(found)} solution{'s' if len(found) > 1 else ''} found ({reason})"
         return [self._result(packed, q, True, clear, what, reason, mode, ref, start)
                 for q, clear in chosen]
+
+    def _out_of_reach(self, goals: MultiGoals) -> str:
+        """Why a tip goal cannot be reached (its target, less its region's box, farther from
+        the base origin than the tip's reach, :attr:`.robot.Robot.max_reach`), or ''."""
+        for goal in goals.tips:
+            tip = self.tree.tips[self.tree.tip_index(goal.tip)]
+            region = EXACT if goal.tolerance is None else goal.tolerance
+            distance = float(np.linalg.norm(np.asarray(goal.target, dtype=float)[:3, 3]))
+            if distance - region.reach > tip.max_reach + self.tolerances.position:
+                return (f"out of reach: the target of tip {goal.tip!r} is {distance:.6g} m from "
+                        f"the base origin, the tip reaches at most {tip.max_reach:.6g} m")
+        return ""
 
     def solve_path(self, goals: list[MultiGoals], seed=None, timeout: float | None = None,
                    avoid_collisions: bool = True) -> list[MultiIkResult]:

@@ -296,6 +296,21 @@ def test_a_colliding_answer_is_not_success(tree):
     assert blocked.solve(goals, seed, avoid_collisions=False).success
 
 
+def test_a_target_out_of_reach_is_answered_at_once(tree):
+    """A target 5 m from the base (the arms reach 2.7 m from the base origin by the own chain's
+    fixed lengths): no success, the reason says so, the other arm's goal notwithstanding."""
+    right, left = tree.tip_names
+    chain = tree.tips[0].chain
+    reach = sum(np.linalg.norm(a[:3, 3]) for a in chain.after) + np.linalg.norm(chain.base[:3, 3])
+    far = np.eye(4)
+    far[:3, 3] = (5.0, 0.0, 1.0)
+    assert np.linalg.norm(far[:3, 3]) > reach
+    goals = MultiGoals((TipGoal(right, far), TipGoal(left, own_tip_fk(tree, np.zeros(15), 1))))
+    result = MultiIkSolver(tree, rng=0).solve(goals, np.zeros(tree.dof))
+    assert not result.success and result.reason == "out of reach"
+    assert f"tip '{right}'" in result.message
+
+
 # ------------------------------------------------------------------ refusals
 
 def test_bad_goals_are_refused_by_name(tree):
