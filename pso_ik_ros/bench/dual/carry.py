@@ -1,30 +1,35 @@
 """The carried object: an object held by both tips at fixed grasps, moved along a 200-waypoint
-path (a line or an arc), planned by issue 24's dual path planner (H4, ``core.dual_path``) and
-judged by OUR FK.
+path (a line or an arc), planned by issue 24's dual path planner and judged by OUR FK.
 
-The planner call this bench needs (:data:`PLANNER` names it)::
+The planner call (:data:`PLANNER`)::
 
-    plan_dual_path(tree, object_poses (W, 4, 4) [m], grasps (T, 4, 4) [m], seed (N,) [rad], *,
-                   collision=None, timeout=None [s]) -> result
-    result.q (W, N) [rad] or None, result.success (bool), result.message (str)
+    plan_dual_path(MultiIkSolver(tree, collision=model, collision_margin=0.01), tree.tip_names,
+                   targets (W, 2, 4, 4) [m], start (N,) [rad],
+                   relative=inv(grasps[0]) @ grasps[1])        # default DualPathParams
+    -> DualPathPlan: q (M, N) [rad] (the waypoints' rows and intermediate rows between them),
+       waypoint_rows (solved,), complete
 
 ``grasps[k]``: tip k's pose in the object's frame, so tip k's target at waypoint i is
-``object_poses[i] @ grasps[k]``, and tip b in tip a's frame is held at
-``inv(grasps[a]) @ grasps[b]`` all along.
+``object_poses[i] @ grasps[k]``, and tip 1 in tip 0's frame is held at
+``inv(grasps[0]) @ grasps[1]`` all along.
 
-Cases: at a random configuration (collision-free with a model) the object's frame is put at the
-middle of the tips' positions, turned as tip 0; the grasps follow. A **line** moves it by
-0.2 m (LINE_LENGTH) along a random direction, its orientation fixed; an **arc** turns it by 60°
-(ARC_ANGLE) about a random axis through a point 0.1 m (ARC_RADIUS) away, position and
-orientation along. The
-configuration is the planner's seed (it holds the object at the first waypoint).
+Cases (random grasps): a random configuration in the limits, clear by the collision model by
+at least 0.01 m, whose tool points are HANDS_APART (0.2 to 0.6 m) apart; the object's frame is
+at the middle of the tool points, turned as tip 0, and the grasps follow. A **line** moves it by
+0.2 m (LINE_LENGTH) along a random direction, its orientation fixed; an **arc** turns it by
+30° (ARC_ANGLE) about a random axis through a point 0.1 m (ARC_RADIUS) from the object's
+origin, position and orientation along (60°, a first guess, more often leaves the clear
+reachable set of a random grasp). The configuration is the planner's seed (it holds the object
+at the first waypoint).
 
-Measured per path: completion (the planner's success with W rows of joints inside our limits
-and every tip at its target within 1e-6 m / 1e-5 rad at every waypoint); the relative pose
-error between the tips (tip b in tip a's frame against the grasps') at every waypoint and
-between waypoints, along joint-linear interpolation sampled every 0.02 rad (SAMPLE_STEP) of
-the largest joint motion; the largest joint step between waypoints [rad]; the plan time; the
-smallest clearance at the waypoints and samples with a model.
+Measured per path, by our FK: completion (the plan complete, W waypoint rows inside our limits,
+every tip at its target within 1e-6 m / 1e-5 rad at every waypoint); the relative pose error
+between the tips (tip 1 in tip 0's frame against the grasps') at every waypoint, and between
+points: at the plan's intermediate rows and along joint-linear interpolation between
+consecutive rows sampled every 0.02 rad (SAMPLE_STEP) of the largest joint motion; the
+largest joint step between consecutive rows [rad]; the plan time (wall clock around the call);
+the smallest clearance at the rows and samples (a collision: clearance <= 0). Not the plan's
+self-reported figures: the bench's own judge.
 """
 from __future__ import annotations
 
@@ -36,19 +41,23 @@ from typing import Callable
 import numpy as np
 
 from ...core import pose_errors
+from ...core.multi import MultiGoals, RelativeGoal, TipGoal
 from ...core.rotations import axis_angle_matrix
 from ..common import ORIENTATION_TOLERANCE, POSITION_TOLERANCE
 from ..peers.checks import LIMIT_SLACK
-from .cases import collision_free
+from .cases import DRAWS, MARGIN
+from .solvers import multi_solver
 
 PLANNER = "pso_ik_ros.core.dual_path.plan_dual_path"
 KINDS = ("line", "arc")
 WAYPOINTS = 200
 LINE_LENGTH = 0.2            # [m]
 ARC_RADIUS = 0.1             # [m]
-ARC_ANGLE = math.radians(60.0)
-SAMPLE_STEP = 0.02           # [rad] joint-linear samples between waypoints, largest joint
+ARC_ANGLE = math.radians(30.0)
+HANDS_APART = (0.2, 0.6)     # [m] the tool points' distance at a grasp's configuration
+SAMPLE_STEP = 0.02           # [rad] joint-linear samples between rows, largest joint
 HELD = (0.5e-3, math.radians(0.5))   # [m, rad] issue 24's "held within 0.5 mm / 0.5°"
+FEASIBLE_S = 0.5             # [s] the search for any clear solution of a point a plan stops at
 
 
 @dataclass
@@ -90,14 +99,35 @@ def object_path(kind: str, start: np.ndarray, rng, waypoints: int = WAYPOINTS) -
     return poses
 
 
+def grasp_configurations(tree, count: int, rng, collision=None,
+                         margin: float = MARGIN) -> np.ndarray:
+    """``count`` random configurations (count, N) in the limits whose tool points are
+    HANDS_APART apart, with clearance >= ``margin`` [m] by ``collision`` when given.
+    RuntimeError after 100 draws of DRAWS without enough."""
+    rng = np.random.default_rng(rng)
+    kept = []
+    for _ in range(100):
+        draw = tree.lower + rng.random((DRAWS, tree.dof)) * (tree.upper - tree.lower)
+        tips = tree.fk(draw)
+        apart = np.linalg.norm(tips[:, 0, :3, 3] - tips[:, 1, :3, 3], axis=-1)
+        draw = draw[(apart >= HANDS_APART[0]) & (apart <= HANDS_APART[1])]
+        if collision is not None and len(draw):
+            clear = np.asarray(collision.clearance(draw)[0], dtype=float)
+            draw = draw[(clear > 0) & (clear >= margin)]
+        kept.append(draw)
+        if sum(len(k) for k in kept) >= count:
+            return np.concatenate(kept)[:count]
+    raise RuntimeError(f"grasp_configurations: fewer than {count} configurations with the "
+                       f"hands {HANDS_APART} m apart in {100 * DRAWS} draws")
+
+
 def carry_cases(tree, count: int, seed: int, collision=None,
                 waypoints: int = WAYPOINTS) -> list[CarryCase]:
     """``count`` paths per kind, from random grasps (stream ``seed + 2``)."""
     rng = np.random.default_rng(seed + 2)
     cases = []
     for kind in KINDS:
-        starts, _ = collision_free(tree, count, rng, collision)
-        for q in starts:
+        for q in grasp_configurations(tree, count, rng, collision):
             tips = tree.fk(q)
             frame = np.array(tips[0])
             frame[:3, 3] = tips[:, :3, 3].mean(axis=0)
@@ -108,25 +138,43 @@ def carry_cases(tree, count: int, seed: int, collision=None,
 
 @dataclass
 class CarryResult:
-    """One planned path judged by our FK; errors in m and rad (NaN without joints)."""
+    """One planned path judged by our FK; errors in m and rad (NaN without joints). solved:
+    waypoints with a row, in order; inserted: rows between waypoints; collisions: rows and
+    samples at clearance <= 0 by the model."""
 
     kind: str
     completed: bool
     plan_time: float                           # [s]
     message: str = ""
+    solved: int = 0
+    inserted: int = 0
     point_relative: tuple = (math.nan, math.nan)     # largest at the waypoints
-    between_relative: tuple = (math.nan, math.nan)   # largest at the samples between them
+    between_relative: tuple = (math.nan, math.nan)   # largest at rows and samples between them
     tip_error: tuple = (math.nan, math.nan)          # largest of every tip to its target
-    largest_step: float = math.nan             # [rad] between consecutive waypoints
-    clearance: float = math.nan                # [m] smallest, waypoints and samples
+    largest_step: float = math.nan             # [rad] between consecutive rows
+    clearance: float = math.nan                # [m] smallest, rows and samples
+    collisions: int = 0
+    failed_point: int = -1                     # the first waypoint without a row
+    failed_point_solvable: bool | None = None  # by a fresh solve from random starts (FEASIBLE_S)
+
+    def held_rows(self) -> bool:
+        """The relative pose within HELD at every planned waypoint and between them (the
+        planned prefix of an incomplete plan; false without rows)."""
+        return self.solved > 0 and all(e <= h for e, h in zip(self.point_relative, HELD)) and \
+            all(e <= h for e, h in zip(self.between_relative, HELD))
+
+    def held(self) -> bool:
+        """Completed, and held at every waypoint and between them."""
+        return self.completed and self.held_rows()
 
 
 def between(q: np.ndarray, step: float = SAMPLE_STEP) -> np.ndarray:
     """(S, N): joint-linear samples strictly between consecutive rows of q (W, N), each
-    segment cut into ceil(largest joint motion / step) pieces."""
+    segment cut into ceil(largest joint motion / step) pieces, at least 2 (its midpoint is
+    always sampled: steps under ``step`` are judged too)."""
     samples = []
     for a, b in zip(q[:-1], q[1:]):
-        pieces = max(1, math.ceil(float(np.max(np.abs(b - a))) / step))
+        pieces = max(2, math.ceil(float(np.max(np.abs(b - a))) / step))
         t = np.arange(1, pieces)[:, None] / pieces
         samples.append(a + t * (b - a))
     return np.concatenate(samples) if samples else np.empty((0, q.shape[1]))
@@ -141,36 +189,48 @@ def relative_errors(tree, case: CarryCase, q: np.ndarray, a: int = 0,
     return pose_errors(np.linalg.solve(case.grasps[a], case.grasps[b]), relative)
 
 
+def _largest(errors) -> tuple[float, float]:
+    return tuple(float(np.max(e)) if len(e) else 0.0 for e in errors)
+
+
 def judge_path(tree, case: CarryCase, q, success: bool, plan_time: float, message: str = "",
-               collision=None) -> CarryResult:
-    """A planner's answer (q (W, N) or None) for ``case``, judged by our FK."""
+               collision=None, waypoint_rows=None) -> CarryResult:
+    """A planner's answer for ``case`` judged by our FK: rows q (M, N) [rad] or None, and
+    which rows are the waypoints (``waypoint_rows`` (solved,), increasing; None: every row is
+    one, in order). ``success``: the planner's own word, needed for completion beside ours."""
     result = CarryResult(case.kind, False, plan_time, message)
     if q is None:
         return result
     q = np.asarray(q, dtype=float)
-    if q.shape != (len(case.object_poses), tree.dof) or not np.all(np.isfinite(q)):
-        result.message += f" (joints of shape {q.shape}, expected "\
-                          f"{(len(case.object_poses), tree.dof)})"
+    if q.ndim != 2 or q.shape[1] != tree.dof or not len(q) or not np.all(np.isfinite(q)):
+        result.message += f" (joints of shape {q.shape}, expected (M, {tree.dof}))"
         return result
+    rows = np.arange(len(q)) if waypoint_rows is None else np.asarray(waypoint_rows, dtype=int)
+    if not len(rows) or len(rows) > len(case.object_poses) or rows[0] != 0 or \
+            np.any(np.diff(rows) <= 0) or rows[-1] >= len(q):
+        result.message += f" (waypoint rows {rows.tolist()[:5]}... do not index {len(q)} rows)"
+        return result
+    result.solved, result.inserted = len(rows), len(q) - len(rows)
     inside = bool(np.all(q >= tree.lower - LIMIT_SLACK) and np.all(q <= tree.upper + LIMIT_SLACK))
-    position, angle = pose_errors(case.tip_targets(), tree.fk(q))
+    position, angle = pose_errors(case.tip_targets()[:len(rows)], tree.fk(q[rows]))
     result.tip_error = (float(np.max(position)), float(np.max(angle)))
-    result.point_relative = tuple(float(np.max(e)) for e in relative_errors(tree, case, q))
+    result.point_relative = _largest(relative_errors(tree, case, q[rows]))
     samples = between(q)
-    if len(samples):
-        result.between_relative = tuple(float(np.max(e))
-                                        for e in relative_errors(tree, case, samples))
+    others = np.concatenate([np.delete(q, rows, axis=0), samples])
+    result.between_relative = _largest(relative_errors(tree, case, others)) if len(others) \
+        else (0.0, 0.0)
     result.largest_step = float(np.max(np.abs(np.diff(q, axis=0)))) if len(q) > 1 else 0.0
     if collision is not None:
-        every = np.concatenate([q, samples])
-        result.clearance = float(np.min(collision.clearance(every)[0]))
-    result.completed = bool(success) and inside and \
+        clear = np.asarray(collision.clearance(np.concatenate([q, samples]))[0], dtype=float)
+        result.clearance = float(np.min(clear))
+        result.collisions = int(np.sum(clear <= 0))
+    result.completed = bool(success) and inside and len(rows) == len(case.object_poses) and \
         result.tip_error[0] <= POSITION_TOLERANCE and result.tip_error[1] <= ORIENTATION_TOLERANCE
     return result
 
 
 def dual_path_planner() -> Callable:
-    """H4's ``plan_dual_path``; ImportError while ``core.dual_path`` is not there."""
+    """``core.dual_path.plan_dual_path`` (issue 24)."""
     from ...core.dual_path import plan_dual_path
     return plan_dual_path
 
@@ -183,22 +243,50 @@ class CarryRun:
     results: list = field(default_factory=list)
 
 
-def run_carry(tree, count: int, seed: int, collision=None, timeout: float | None = None,
-              planner: Callable | None = None, waypoints: int = WAYPOINTS) -> CarryRun:
-    """``count`` paths per kind through ``planner`` (default: H4's), timed and judged."""
-    if planner is None:
-        try:
-            planner = dual_path_planner()
-        except ImportError as exc:
-            return CarryRun(f"{PLANNER} does not import ({exc}); issue 24's dual path "
-                            f"planner (H4) is not in this tree yet")
+def plan_case(tree, case: CarryCase, collision=None, rng=0, planner: Callable | None = None):
+    """``planner`` (default: ``plan_dual_path``) on one case, with a fresh MultiIkSolver
+    (:func:`.solvers.multi_solver`, seeded ``rng``, the model, no timeout of its own: the
+    planner's timeouts bound every solve). Returns (rows (M, N) or None, waypoint rows or
+    None, the planner's success, its message)."""
+    planner = planner or dual_path_planner()
+    solver = multi_solver(tree, rng, None, collision)
+    relative = np.linalg.solve(case.grasps[0], case.grasps[1])
+    plan = planner(solver, tree.tip_names, case.tip_targets(), case.start.copy(),
+                   relative=relative)
+    return (getattr(plan, "q", None), getattr(plan, "waypoint_rows", None),
+            bool(getattr(plan, "complete", False)), str(getattr(plan, "message", "")))
+
+
+def point_solvable(tree, case: CarryCase, i: int, collision=None, rng=0) -> bool:
+    """Whether waypoint i of ``case`` has any solution (both tips at their targets, tip 1 in
+    tip 0's frame at the grasps', clear by the model with the margin), by a MultiIkSolver
+    from random starts (no seed) for FEASIBLE_S: where a plan stops at a point that has one,
+    the planner missed it (a branch that could not go on); where none is found, the path
+    most likely leaves the clear reachable set there."""
+    solver = multi_solver(tree, rng, FEASIBLE_S, collision)
+    targets = case.tip_targets()[i]
+    goals = MultiGoals(tuple(TipGoal(n, t) for n, t in zip(tree.tip_names, targets)),
+                       RelativeGoal(tree.tip_names[0], tree.tip_names[1],
+                                    np.linalg.solve(case.grasps[0], case.grasps[1])))
+    return bool(solver.solve(goals).success)
+
+
+def run_carry(tree, count: int, seed: int, collision=None, planner: Callable | None = None,
+              waypoints: int = WAYPOINTS, progress=None) -> CarryRun:
+    """``count`` paths per kind through ``planner`` (default: ``plan_dual_path``), timed
+    (the solver's construction included) and judged. ``progress(kind, done, total)``."""
     run = CarryRun("ok")
-    for case in carry_cases(tree, count, seed, collision, waypoints):
+    cases = carry_cases(tree, count, seed, collision, waypoints)
+    for i, case in enumerate(cases):
         start = time.perf_counter()
-        answer = planner(tree, case.object_poses, case.grasps, case.start.copy(),
-                         collision=collision, timeout=timeout)
+        q, rows, success, message = plan_case(tree, case, collision, seed + 100 + i, planner)
         elapsed = time.perf_counter() - start
-        run.results.append(judge_path(tree, case, getattr(answer, "q", None),
-                                      bool(getattr(answer, "success", False)), elapsed,
-                                      str(getattr(answer, "message", "")), collision))
+        result = judge_path(tree, case, q, success, elapsed, message, collision, rows)
+        if not result.completed and result.solved < len(case.object_poses):
+            result.failed_point = result.solved
+            result.failed_point_solvable = point_solvable(tree, case, result.solved, collision,
+                                                          seed + 100 + i)
+        run.results.append(result)
+        if progress is not None:
+            progress(case.kind, i + 1, len(cases))
     return run

@@ -8,28 +8,37 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...core import load_robot
-from ...core.loading import BUILTIN_ROBOTS
+from ...core.collision_sources import load_collision_model
 from ...core.targets import random_configurations
-from ...core.tree import RobotTree, mirrored_robot
+from ...core.tree import RobotTree
 
 TREE = "sda20d_dual"
 DRAWS = 1000          # configurations drawn per try when a collision model rejects some
+MARGIN = 0.01         # [m] the clearance a drawn configuration keeps: the node's (and
+                      # MultiIkSolver's default) collision_margin, so a target's own
+                      # configuration is an answer the solver may give
 
 
 def dual_tree() -> RobotTree:
-    """The SDA20D as one 15-DOF tree: the built-in ``sda20d_dual`` when the loader has it
-    (issue 24, H1), else the contract's construction: the paper's right arm with the
-    turntable, and its mirror image in the torso's sagittal plane (``mirrored_robot(right, 1,
-    [0, 0, 1], ("arm_right_", "arm_left_"))``)."""
-    if TREE in BUILTIN_ROBOTS:
-        tree = load_robot(TREE)
-        if not isinstance(tree, RobotTree):
-            raise TypeError(f"dual_tree: load_robot({TREE!r}) gave a {type(tree).__name__}, "
-                            f"not a RobotTree")
-        return tree
-    right = load_robot("sda20d")
-    left = mirrored_robot(right, 1, [0, 0, 1], ("arm_right_", "arm_left_"))
-    return RobotTree(TREE, (right, left))
+    """The SDA20D as one 15-DOF tree: the built-in ``load_robot("sda20d_dual")`` (the paper's
+    right arm with the turntable, and its mirror image in the torso's sagittal plane)."""
+    tree = load_robot(TREE)
+    if not isinstance(tree, RobotTree):
+        raise TypeError(f"dual_tree: load_robot({TREE!r}) gave a {type(tree).__name__}, "
+                        f"not a RobotTree")
+    return tree
+
+
+def dual_collision_model(tree):
+    """The tree's own collision model, ``load_collision_model(tree, "sda20d_dual")`` (arm to
+    arm, arm to torso and base), and a line for the page saying which; ValueError when the
+    built-in file has none (it must: the bench judges clearance by it)."""
+    model, warnings = load_collision_model(tree, TREE)
+    if model is None:
+        raise ValueError(f"dual_collision_model: {TREE!r} has no collision model")
+    note = (f"{type(model).__name__} of the built-in {TREE} (core.collision_sources."
+            f"load_collision_model(tree, {TREE!r}))")
+    return model, note + (f"; warnings: {'; '.join(warnings)}." if warnings else ".")
 
 
 @dataclass
@@ -44,10 +53,12 @@ class DualCases:
     clearance: np.ndarray
 
 
-def collision_free(tree, count: int, rng, collision=None) -> tuple[np.ndarray, np.ndarray]:
-    """``count`` random configurations (count, N) in the limits, with clearance > 0 by
-    ``collision.clearance`` when a model is given, and their clearances (count,) [m] (NaN
-    without a model). RuntimeError after 100 draws of DRAWS without enough."""
+def collision_free(tree, count: int, rng, collision=None,
+                   margin: float = MARGIN) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` random configurations (count, N) in the limits, with clearance >= ``margin``
+    [m] (and > 0) by ``collision.clearance`` when a model is given, and their clearances
+    (count,) [m] (NaN without a model). RuntimeError after 100 draws of DRAWS without
+    enough."""
     rng = np.random.default_rng(rng)
     if collision is None:
         return random_configurations(tree, count, rng), np.full(count, np.nan)
@@ -55,8 +66,9 @@ def collision_free(tree, count: int, rng, collision=None) -> tuple[np.ndarray, n
     for _ in range(100):
         draw = random_configurations(tree, DRAWS, rng)
         distance = np.asarray(collision.clearance(draw)[0], dtype=float)
-        kept.append(draw[distance > 0])
-        clear.append(distance[distance > 0])
+        keep = (distance > 0) & (distance >= margin)
+        kept.append(draw[keep])
+        clear.append(distance[keep])
         if sum(len(k) for k in kept) >= count:
             return np.concatenate(kept)[:count], np.concatenate(clear)[:count]
     raise RuntimeError(f"collision_free: fewer than {count} collision-free configurations in "
@@ -64,8 +76,9 @@ def collision_free(tree, count: int, rng, collision=None) -> tuple[np.ndarray, n
 
 
 def dual_cases(tree, count: int, seed: int, collision=None) -> DualCases:
-    """``count`` dual targets and seeds; targets from stream ``seed``, seeds from ``seed + 1``
-    (a seed never is the target's own configuration)."""
+    """``count`` dual targets and seeds, both random configurations clear by ``collision``
+    (:func:`collision_free`); targets from stream ``seed``, seeds from ``seed + 1`` (a seed
+    never is the target's own configuration)."""
     q, clearance = collision_free(tree, count, seed, collision)
     seeds, _ = collision_free(tree, count, seed + 1, collision)
     return DualCases(q, tree.fk(q), seeds, clearance)

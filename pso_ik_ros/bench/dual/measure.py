@@ -17,7 +17,7 @@ from ..peers.checks import FK_TOLERANCE, LIMIT_SLACK, Setup
 from ..peers.measure import solver_seed
 from .cases import DualCases, dual_cases
 from .solvers import BUDGET, FACTORIES, SOLVERS, DualPeer
-from .urdf import tree_urdf
+from .urdf import urdf_from_tree
 
 WARM_OFFSET = 10.0               # [m] the unreachable warm-up target: the tips moved this far
 FK_CHECKS = 5                    # random configurations of each peer's FK cross-check
@@ -39,6 +39,7 @@ class DualRow:
     clearance: list = field(default_factory=list)
     no_answer: int = 0
     outside_limits: int = 0
+    unsolved_why: dict = field(default_factory=dict)          # the solver's word -> count
 
     @property
     def poses(self) -> int:
@@ -69,8 +70,9 @@ def judge(tree, targets, q, collision=None) -> tuple[bool, np.ndarray, np.ndarra
     return ok, np.asarray(position), np.asarray(angle), inside, clearance
 
 
-def record(tree, targets, q, elapsed, row: DualRow, collision=None) -> bool:
-    """One answer judged by :func:`judge` into ``row``; whether it solved."""
+def record(tree, targets, q, elapsed, row: DualRow, collision=None, why: str = "") -> bool:
+    """One answer judged by :func:`judge` into ``row`` (``why``: the solver's own word on an
+    answer our judge fails, counted); whether it solved."""
     ok, position, angle, inside, clearance = judge(tree, targets, q, collision)
     row.times.append(elapsed)
     row.success.append(ok)
@@ -79,6 +81,8 @@ def record(tree, targets, q, elapsed, row: DualRow, collision=None) -> bool:
     row.clearance.append(clearance)
     row.no_answer += q is None
     row.outside_limits += not inside
+    if not ok and why:
+        row.unsolved_why[why] = row.unsolved_why.get(why, 0) + 1
     return ok
 
 
@@ -129,7 +133,7 @@ def run_benchmark(tree, count: int, seed: int = 0, solvers=SOLVERS, budget: floa
     order. ``factories`` adds or replaces solvers by name."""
     factories = dict(FACTORIES, **(factories or {}))
     cases = cases if cases is not None else dual_cases(tree, count, seed, collision)
-    urdf = tree_urdf(tree)
+    urdf = urdf_from_tree(tree)
     rows = {name: DualRow(name, tree.tip_names) for name in solvers}
     setups, peers = [], {}
     with tempfile.TemporaryDirectory(prefix="pso-ik-dual-") as workdir:
@@ -147,6 +151,7 @@ def run_benchmark(tree, count: int, seed: int = 0, solvers=SOLVERS, budget: floa
             for name in shuffle.permutation(order) if order else ():
                 start = time.perf_counter()
                 q = peers[name].solve(cases.targets[i], cases.seeds[i].copy())
-                record(tree, cases.targets[i], q, time.perf_counter() - start, rows[name],
-                       collision)
+                elapsed = time.perf_counter() - start
+                why = peers[name].why() if peers[name].why is not None else ""
+                record(tree, cases.targets[i], q, elapsed, rows[name], collision, why)
     return [rows[name] for name in solvers], setups, cases

@@ -10,7 +10,7 @@ import numpy as np
 from ..common import percentiles_ms, run_time_line
 from ..peers.checks import Setup
 from ..peers.report import versions_line
-from .carry import HELD, CarryRun
+from .carry import FEASIBLE_S, HELD, CarryRun
 from .measure import DualRow
 from .solvers import ARM_OURS, ARM_TRAC_IK, OURS, PLACO
 
@@ -33,21 +33,47 @@ def _clearance(row: DualRow) -> str:
     values = [c for c in row.clearance if np.isfinite(c)]
     if not values:
         return "–"
-    hits = sum(c <= 0 for c in values)
-    return (f"{1e3 * min(values):.3g} / {1e3 * statistics.median(values):.3g} mm"
-            f"{f', {hits} in collision' if hits else ''}")
+    return f"{1e3 * min(values):.3g} / {1e3 * statistics.median(values):.3g} mm"
+
+
+def collisions(row: DualRow) -> int:
+    """Answers at clearance <= 0 by the model (solved or not)."""
+    return int(sum(c <= 0 for c in row.clearance if np.isfinite(c)))
+
+
+def solved_and_clear(row: DualRow) -> int:
+    """Solved answers not in collision (every solved one without a model)."""
+    return int(sum(ok and not c <= 0 for ok, c in zip(row.success, row.clearance)))
+
+
+def failures(row: DualRow) -> str:
+    """The unsolved answers by kind, by our judge: no joints, or by the worst tip's error
+    (within 1 mm and 1 mrad: a near miss; beyond: far); those outside our limits are in the
+    note."""
+    kinds = {"no joints": 0, "near miss (<= 1 mm, 1 mrad)": 0, "far (> 1 mm or 1 mrad)": 0}
+    for ok, p, a in zip(row.success, row.position_errors, row.orientation_errors):
+        if ok:
+            continue
+        if not np.all(np.isfinite(p)):
+            kinds["no joints"] += 1
+        elif np.max(p) <= 1e-3 and np.max(a) <= 1e-3:
+            kinds["near miss (<= 1 mm, 1 mrad)"] += 1
+        else:
+            kinds["far (> 1 mm or 1 mrad)"] += 1
+    return ", ".join(f"{n} {k}" for k, n in kinds.items() if n) or "none"
 
 
 def results_table(rows: list[DualRow]) -> str:
     tips = rows[0].tips if rows else ()
     lines = ["| Solver | Solved | Median [ms] | p90 [ms] | " +
              " | ".join(f"{tip}: median / max" for tip in tips) +
-             " | Clearance: min / median | Note |",
-             "|---|---|---|---|" + "---|" * len(tips) + "---|---|"]
+             " | Clearance: min / median | In collision | Solved and clear | Unsolved | Note |",
+             "|---|---|---|---|" + "---|" * len(tips) + "---|---|---|---|---|"]
     for r in rows:
         if r.status != "ok" or not r.poses:
             note = r.status if r.status != "ok" else "no targets"
-            lines.append(f"| {r.solver} | – | – | – | " + "– | " * len(tips) + f"– | {note} |")
+            lines.append(f"| {r.solver} | – | – | – | " + "– | " * len(tips) +
+                         f"– | – | – | – | {note} |")
             continue
         median, p90 = percentiles_ms(r.times, (50, 90))
         notes = []
@@ -55,10 +81,14 @@ def results_table(rows: list[DualRow]) -> str:
             notes.append(f"{r.no_answer} returned no joints")
         if r.outside_limits:
             notes.append(f"{r.outside_limits} outside our limits")
+        if r.unsolved_why:
+            notes.append("unsolved, the solver's reason: " + ", ".join(
+                f"{n} {why}" for why, n in sorted(r.unsolved_why.items())))
         lines.append(f"| {r.solver} | {r.solved}/{r.poses} ({100 * r.solved / r.poses:.1f} %) | "
                      f"{median:.3g} | {p90:.3g} | " +
                      " | ".join(_tip_errors(r, k) for k in range(len(tips))) +
-                     f" | {_clearance(r)} | {'; '.join(notes)} |")
+                     f" | {_clearance(r)} | {collisions(r)} | {solved_and_clear(r)} | "
+                     f"{failures(r) if r.solved < r.poses else '–'} | {'; '.join(notes)} |")
     return "\n".join(lines)
 
 
@@ -109,33 +139,79 @@ def _worst(results, attribute: str) -> str:
             f"{math.degrees(max(v[1] for v in values)):.3g}°")
 
 
+def _stops(results) -> str:
+    """Where the incomplete plans stopped, and whether that point has a clear solution at
+    all (:func:`.carry.point_solvable`)."""
+    stopped = [r for r in results if r.failed_point >= 0]
+    if not stopped:
+        return "–"
+    found = sum(bool(r.failed_point_solvable) for r in stopped)
+    points = ", ".join(str(r.failed_point) for r in stopped)
+    return (f"at points {points}; {found} of them solvable from random starts, "
+            f"{len(stopped) - found} not")
+
+
+def carry_table(run: CarryRun) -> list[str]:
+    text = ["| Path | Completed | Relative error at the waypoints: max | Between them: max | "
+            f"Held within {1e3 * HELD[0]:g} mm / {math.degrees(HELD[1]):g}° | Largest joint "
+            "step [rad] | Inserted rows | Plan time median / p90 [ms] | Clearance min [mm] | "
+            "Collisions | Incomplete: stopped |",
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for kind in dict.fromkeys(r.kind for r in run.results):
+        mine = [r for r in run.results if r.kind == kind]
+        done = sum(r.completed for r in mine)
+        held = sum(r.held() for r in mine)
+        steps = [r.largest_step for r in mine if np.isfinite(r.largest_step)]
+        median, p90 = percentiles_ms([r.plan_time for r in mine], (50, 90))
+        clear = [r.clearance for r in mine if np.isfinite(r.clearance)]
+        clearance = f"{1e3 * min(clear):.3g}" if clear else "–"
+        hits = sum(r.collisions for r in mine)
+        inserted = sum(r.inserted for r in mine)
+        text.append(f"| {kind} | {done}/{len(mine)} | {_worst(mine, 'point_relative')} | "
+                    f"{_worst(mine, 'between_relative')} | {held}/{len(mine)} | "
+                    f"{max(steps) if steps else math.nan:.3g} | {inserted} | "
+                    f"{median:.3g} / {p90:.3g} | {clearance} | {hits} | {_stops(mine)} |")
+    return text
+
+
+def carry_done_when(run: CarryRun) -> str:
+    """Issue 24's carried-object line, with the numbers: the relative pose within 0.5 mm / 0.5°
+    at every planned waypoint and between them (incomplete plans: their planned prefix), 0
+    collisions, and every incomplete plan stopped at a point with no clear solution found at
+    all (:func:`.carry.point_solvable`; one with a solution is the planner's miss)."""
+    results = run.results
+    if run.status != "ok" or not results:
+        return "Done when (issue 24, carried object): **not judged** (no paths in this run)."
+    done = sum(r.completed for r in results)
+    held = sum(r.held_rows() for r in results)
+    hits = sum(r.collisions for r in results)
+    stopped = [r for r in results if not r.completed]
+    missed = sum(bool(r.failed_point_solvable) for r in stopped)
+    checks = [(f"held within {1e3 * HELD[0]:g} mm / {math.degrees(HELD[1]):g}° at every "
+               f"planned waypoint and between them: {held}/{len(results)} paths (worst at the "
+               f"waypoints {_worst(results, 'point_relative')}, between "
+               f"{_worst(results, 'between_relative')})", held == len(results)),
+              (f"{hits} rows or samples in collision", hits == 0),
+              (f"completed {done}/{len(results)}; of the {len(stopped)} incomplete, {missed} "
+               f"stopped at a point that has a clear solution (the planner's miss), "
+               f"{len(stopped) - missed} at one where none was found in "
+               f"{FEASIBLE_S:g} s of random starts", missed == 0)]
+    verdict = "HOLDS" if all(ok for _, ok in checks) else "does NOT hold"
+    return "\n".join([f"Done when (issue 24, carried object): \"relative pose held within 0.5 "
+                      f"mm / 0.5° at every point and between points, with 0 collisions\": "
+                      f"**{verdict}**.", ""] +
+                     [f"- {text}: {'holds' if ok else 'does NOT hold'}." for text, ok in checks])
+
+
 def carry_section(run: CarryRun | None, method: str) -> list[str]:
-    """The carried-object part: its method, then one row per path kind (or why not run)."""
+    """The carried-object part: its method, the done-when check, one row per path kind (or
+    why not run)."""
     if run is None:
         return []
     text = ["## Carried object", "", method.strip(), ""]
     if run.status != "ok":
         return text + [f"Not measured: {run.status}.", ""]
-    text += ["| Path | Completed | Relative error at the waypoints: max | Between them: max | "
-             f"Held within {1e3 * HELD[0]:g} mm / {math.degrees(HELD[1]):g}° | Largest joint "
-             "step [rad] | Plan time median / p90 [ms] | Clearance min [mm] |",
-             "|---|---|---|---|---|---|---|---|"]
-    for kind in dict.fromkeys(r.kind for r in run.results):
-        mine = [r for r in run.results if r.kind == kind]
-        done = sum(r.completed for r in mine)
-        held = sum(r.completed and all(e <= h for e, h in zip(r.point_relative, HELD)) and all(
-            e <= h for e, h in zip(r.between_relative, HELD)) for r in mine)
-        steps = [r.largest_step for r in mine if np.isfinite(r.largest_step)]
-        median, p90 = percentiles_ms([r.plan_time for r in mine], (50, 90))
-        clear = [r.clearance for r in mine if np.isfinite(r.clearance)]
-        clearance = f"{1e3 * min(clear):.3g}" if clear else "–"
-        text.append(f"| {kind} | {done}/{len(mine)} | {_worst(mine, 'point_relative')} | "
-                    f"{_worst(mine, 'between_relative')} | {held}/{len(mine)} | "
-                    f"{max(steps):.3g} | {median:.3g} / {p90:.3g} | "
-                    f"{clearance} |" if steps else
-                    f"| {kind} | {done}/{len(mine)} | – | – | {held}/{len(mine)} | – | "
-                    f"{median:.3g} / {p90:.3g} | – |")
-    return text + [""]
+    return text + [carry_done_when(run), ""] + carry_table(run) + [""]
 
 
 def markdown(command: str, method: str, rows: list[DualRow], setups: list[Setup],

@@ -17,6 +17,7 @@ from typing import Callable
 import numpy as np
 
 from ...core import IkSolver, PsoParams, pose_errors, urdf_from_robot
+from ...core.multi import MultiGoals, MultiIkSolver, TipGoal
 from ..common import ORIENTATION_TOLERANCE, POSITION_TOLERANCE
 from ..peers.adapters import Unavailable, distribution_version, import_peer, trac_ik_with
 from .urdf import arm_beyond_trunk, torso_transform, trunk_length
@@ -25,6 +26,7 @@ OURS, PLACO, ARM_OURS, ARM_TRAC_IK = "ours", "placo", "per-arm-ours", "per-arm-t
 SOLVERS = (OURS, PLACO, ARM_OURS, ARM_TRAC_IK)
 BUDGET = 0.020               # [s] per dual solve, every solver (the per-arm ones split it)
 PLACO_ITERATIONS = 100       # placo's QP steps per solve at most (besides the budget)
+COLLISION_MARGIN = 0.01      # [m] ours keeps this clearance with a model: the node's default
 
 
 @dataclass
@@ -41,40 +43,41 @@ class DualPeer:
     solve: Callable[[np.ndarray, np.ndarray], np.ndarray | None]
     version: str
     note: str = ""
+    why: Callable[[], str] | None = None     # what ended its last solve, when it says
 
 
-def multi_solver(tree, seed, budget: float, collision=None):
-    """H2's ``MultiIkSolver`` on ``tree`` at the bench's tolerances and ``budget`` [s];
-    :class:`Unavailable` while ``pso_ik_ros.core.multi`` is not there. The ONE place the bench
-    builds it (the adapter of issue 24's contract)."""
-    try:
-        from ...core import multi
-    except ImportError as exc:
-        raise Unavailable(f"pso_ik_ros.core.multi does not import ({exc}); issue 24's "
-                          f"multi-tip solver (H2) is not in this tree yet") from exc
-    solver = multi.MultiIkSolver(tree, rng=seed, position_tolerance=POSITION_TOLERANCE,
-                                 orientation_tolerance=ORIENTATION_TOLERANCE, timeout=budget,
-                                 collision=collision)
-    return multi, solver
+def multi_solver(tree, seed, budget: float | None, collision=None) -> MultiIkSolver:
+    """``core.multi.MultiIkSolver`` on ``tree`` at the bench's tolerances, timeout ``budget``
+    [s] (None: its own bound on starts), ``collision`` with COLLISION_MARGIN (the node's). The
+    ONE place the bench builds it (the dual targets and the carried object)."""
+    return MultiIkSolver(tree, rng=seed, position_tolerance=POSITION_TOLERANCE,
+                         orientation_tolerance=ORIENTATION_TOLERANCE, timeout=budget,
+                         collision=collision, collision_margin=COLLISION_MARGIN)
 
 
 def ours(tree, urdf, seed, workdir, budget, collision=None) -> DualPeer:
-    multi, solver = multi_solver(tree, seed, budget, collision)
+    solver = multi_solver(tree, seed, budget, collision)
+    last = [""]
 
     def solve(targets, q0):
-        goals = multi.MultiGoals(tips=tuple(multi.TipGoal(name, target) for name, target
-                                            in zip(tree.tip_names, targets)))
-        return np.asarray(solver.solve(goals, seed=q0).q, dtype=float)
+        goals = MultiGoals(tips=tuple(TipGoal(name, target) for name, target
+                                      in zip(tree.tip_names, targets)))
+        result = solver.solve(goals, seed=q0)
+        last[0] = result.reason + (", every solution found collides" if "collides" in
+                                   result.message else "")
+        return np.asarray(result.q, dtype=float)
 
-    model = "no collision model" if collision is None else "avoiding collisions"
+    model = "no collision model" if collision is None else \
+        f"the collision model, margin {1e3 * COLLISION_MARGIN:g} mm"
     return DualPeer(OURS, tree.fk, solve, "",
-                    f"MultiIkSolver, tolerances 1e-6 m / 1e-5 rad, timeout "
-                    f"{1e3 * budget:g} ms, {model}; uses our FK")
+                    f"MultiIkSolver, speed mode, tolerances 1e-6 m / 1e-5 rad, timeout "
+                    f"{1e3 * budget:g} ms, {model}; uses our FK", lambda: last[0])
 
 
 def placo_peer(tree, urdf, seed, workdir, budget, collision=None,
                iterations: int = PLACO_ITERATIONS) -> DualPeer:
-    """The placo KinematicsSolver on the tree's URDF: floating base masked, joint limits on, a
+    """The placo KinematicsSolver on the tree's URDF (``urdf``, core's ``urdf_from_tree``):
+    floating base masked, joint limits on, a
     soft frame task (weights 1, 1) per tip; from the seed, ``solve(True)`` (one QP step,
     applied) until every tip is within the tolerances by placo's own FK, ``iterations`` steps
     or ``budget`` [s]."""
