@@ -1,12 +1,15 @@
-"""pso-ik-bench dual without the peers: the tree's URDF against our FK, a tiny run judged by our
-FK (the targets' own configurations solve, the same moved by 1e-4 rad on one left-arm joint fail,
-a solver with a wrong FK is excluded), the per-arm workaround's merge, the page's structure, and
-the carried-object judge."""
+"""pso-ik-bench dual without the peers: the tree's URDF and the per-arm arms against our FK, a
+tiny run judged by our FK (the targets' own configurations solve, the same moved by 1e-4 rad on
+one left-arm joint fail, a solver with a wrong FK is excluded, ours with the tree's collision
+model solves clear), the per-arm workaround's merge, the page's structure, and the carried
+object: its judge (a slip at a waypoint, at an intermediate row or between rows, a collision),
+and a known carry (the box of test_dual_path) planned by plan_dual_path and held."""
 import numpy as np
 import pytest
 
 from pso_ik_ros.bench import dual
 from pso_ik_ros.bench.dual import carry
+from pso_ik_ros.bench.dual.report import carry_done_when
 from pso_ik_ros.bench.dual.solvers import ARM_OURS, OURS, DualPeer
 from pso_ik_ros.core import robot_from_urdf
 from pso_ik_ros.core.costs import pose_errors
@@ -21,9 +24,16 @@ def tree():
     return dual.dual_tree()
 
 
+@pytest.fixture(scope="module")
+def model(tree):
+    found, note = dual.dual_collision_model(tree)
+    assert "sda20d_dual" in note
+    return found
+
+
 def brute_fk(tree, k, q):
     """Tip k's pose by the test's own product of the tip's URDF chain (our URDF reader)."""
-    return robot_from_urdf(dual.tree_urdf(tree), tree.base_frame,
+    return robot_from_urdf(dual.urdf_from_tree(tree), tree.base_frame,
                            tree.tip_names[k]).fk(q[tree.index[k]])
 
 
@@ -38,7 +48,7 @@ def test_tree_urdf_and_the_arm_beyond_the_torso_match_our_fk(tree):
             split = dual.torso_transform(tip, q[idx[0]]) @ arm.fk(q[idx[1:]])
             assert np.max(np.abs(split - poses[k])) < 1e-9
     # one URDF, the trunk once: 15 moving joints
-    assert dual.tree_urdf(tree).count('type="revolute"') == tree.dof
+    assert dual.urdf_from_tree(tree).count('type="revolute"') == tree.dof
 
 
 def answers(cases, name, change=None):
@@ -87,12 +97,7 @@ def test_a_tiny_run_is_judged_by_our_fk_and_the_page_has_its_parts(tree):
     assert by[ARM_OURS].status == "ok" and by[ARM_OURS].solved == TARGETS
     for q, target in zip(cases.configurations, cases.targets):   # the judge on its own
         assert dual.judge(tree, target, q)[0] and not dual.judge(tree, target, moved(q))[0]
-    try:
-        import pso_ik_ros.core.multi  # noqa: F401
-    except ImportError:
-        assert by[OURS].status.startswith("not available: pso_ik_ros.core.multi")
-    else:
-        assert by[OURS].status == "ok" and by[OURS].poses == TARGETS
+    assert by[OURS].status == "ok" and by[OURS].solved == TARGETS   # ours, by our FK
 
     page = dual.markdown("pso-ik-bench dual --targets 5", "method", rows, setups, 1.0,
                          "none (test).", carry.CarryRun("not there (test)"), "carry method")
@@ -105,6 +110,14 @@ def test_a_tiny_run_is_judged_by_our_fk_and_the_page_has_its_parts(tree):
         assert part in page, part
 
 
+class Plan:
+    """What the bench reads of a DualPathPlan."""
+
+    def __init__(self, q, rows=None, complete=True, message="stub"):
+        self.q, self.complete, self.message = q, complete, message
+        self.waypoint_rows = np.arange(len(q)) if rows is None else np.asarray(rows)
+
+
 def test_carried_object_judge_holds_the_grasps_by_our_fk(tree):
     cases = carry.carry_cases(tree, 1, 0, waypoints=20)
     assert [c.kind for c in cases] == list(carry.KINDS)
@@ -114,39 +127,112 @@ def test_carried_object_judge_holds_the_grasps_by_our_fk(tree):
         # the grasps are rigid: tip 1 in tip 0's frame is the same at every waypoint
         relative = np.linalg.solve(targets[:, 0], targets[:, 1])
         assert np.max(np.abs(relative - relative[0])) < 1e-12
+        apart = np.linalg.norm(targets[0, 0, :3, 3] - targets[0, 1, :3, 3])
+        assert carry.HANDS_APART[0] <= apart <= carry.HANDS_APART[1]
     line = cases[0]
     still = np.repeat(line.start[None], 20, axis=0)
     held = carry.judge_path(tree, line, still, True, 0.0)
     assert not held.completed                        # the object moved, the robot did not
     assert held.tip_error[0] > 0.1 * carry.LINE_LENGTH
-    assert held.point_relative[0] < 1e-12 and held.largest_step == 0.0
+    assert held.point_relative[0] < 1e-12 and held.largest_step == 0.0 and held.held_rows()
     # a left-arm joint swept by 0.5 rad over the path: the grasp slips, between points too
     swept = still.copy()
-    swept[:, tree.joint_names.index(WRONG_JOINT)] += np.linspace(0, 0.5, 20) * \
-        np.sign(tree.mid - line.start)[tree.joint_names.index(WRONG_JOINT)]
+    j = tree.joint_names.index(WRONG_JOINT)
+    swept[:, j] += np.linspace(0, 0.5, 20) * np.sign(tree.mid - line.start)[j]
     slipped = carry.judge_path(tree, line, swept, True, 0.0)
-    assert slipped.point_relative[0] > carry.HELD[0]
+    assert slipped.point_relative[0] > carry.HELD[0] and not slipped.held_rows()
     assert slipped.between_relative[0] > 0 and slipped.largest_step == pytest.approx(0.5 / 19)
     samples = carry.between(swept)
     assert len(samples) == 19      # ceil(0.0263 / 0.02) = 2 pieces a segment: 1 sample inside
     walk = np.empty((2 * len(swept) - 1, tree.dof))
     walk[0::2], walk[1::2] = swept, samples          # waypoint, its sample, next waypoint, ...
     assert np.max(np.abs(np.diff(walk, axis=0))) <= carry.SAMPLE_STEP + 1e-12
+    # a step under 0.02 rad still gets its midpoint judged
+    assert len(carry.between(still[:2])) == 1
+    # an intermediate row (not a waypoint) that slips: only "between" sees it
+    rows = np.insert(still, 5, swept[-1], axis=0)
+    marks = np.delete(np.arange(21), 5)
+    inner = carry.judge_path(tree, line, rows, True, 0.0, waypoint_rows=marks)
+    assert inner.solved == 20 and inner.inserted == 1
+    assert inner.point_relative[0] < 1e-12 and inner.between_relative[0] > carry.HELD[0]
+    # the slipped row itself is the worst (its samples on either side slip less)
+    own = carry.relative_errors(tree, line, swept[-1:])[0][0]
+    assert inner.between_relative[0] == pytest.approx(own, rel=1e-12)
+    assert not inner.held_rows()
     # the planner call: a stub that answers the seed at every waypoint
     calls = []
 
-    def stub(tree_, object_poses, grasps, seed, *, collision=None, timeout=None):
-        calls.append((object_poses.shape, grasps.shape, seed.shape))
-        return type("Answer", (), {"q": np.repeat(seed[None], len(object_poses), axis=0),
-                                   "success": True, "message": "stub"})()
+    def stub(solver, names, targets, seed, relative=None):
+        calls.append((solver.collision_margin, tuple(names), targets.shape, seed.shape))
+        assert np.allclose(relative, np.linalg.solve(targets[0, 0], targets[0, 1]))
+        return Plan(np.repeat(seed[None], len(targets), axis=0))
 
     run = carry.run_carry(tree, 1, 0, planner=stub, waypoints=20)
     assert run.status == "ok" and [r.kind for r in run.results] == list(carry.KINDS)
-    assert calls == [((20, 4, 4), (2, 4, 4), (tree.dof,))] * 2
+    assert calls == [(0.01, tree.tip_names, (20, 2, 4, 4), (tree.dof,))] * 2
     assert not any(r.completed for r in run.results)
     errors = pose_errors(cases[1].tip_targets()[:, 0], tree.fk(np.repeat(cases[1].start[None],
                                                                          20, axis=0))[:, 0])
     assert run.results[1].tip_error[0] == pytest.approx(float(np.max(errors[0])))
+
+
+def test_a_known_carry_is_planned_held_and_clear_by_our_judge(tree, model):
+    """The box of test_dual_path (both hands on it in front of the torso) lifted 5 cm in 20
+    waypoints: a carry known to exist. plan_dual_path must complete it, held by our FK at every
+    waypoint and between rows, clear by the model; the same rows with a left-arm joint off by
+    1e-4 rad from waypoint 10 on are not held at 1e-6 m, and a model that puts row 3 in
+    collision is counted."""
+    arm = [-0.285, 0.928, -0.055, 1.605, 0.077, 0.611, -1.952]
+    start = np.array([0.0] + arm + arm)
+    box = np.array([[1.0, 0, 0, 0.6], [0, 1.0, 0, 0], [0, 0, 1.0, 1.0], [0, 0, 0, 1.0]])
+    objects = np.tile(box, (20, 1, 1))
+    objects[:, 2, 3] += np.linspace(0.0, 0.05, 20)
+    case = carry.CarryCase("line", objects, np.linalg.solve(box[None], tree.fk(start)), start)
+    q, rows, success, message = carry.plan_case(tree, case, model, 0)
+    result = carry.judge_path(tree, case, q, success, 0.0, message, model, rows)
+    assert result.completed and result.held(), (message, result)
+    assert result.point_relative[0] <= 1e-6 + 1e-9 and result.collisions == 0
+    assert result.clearance > 0 and result.failed_point == -1
+    wrong = np.array(q)
+    wrong[np.asarray(rows)[10]:, tree.joint_names.index(WRONG_JOINT)] += WRONG_BY
+    slipped = carry.judge_path(tree, case, wrong, success, 0.0, message, model, rows)
+    assert not slipped.completed and slipped.point_relative[0] > 1e-6
+
+    class Row3Collides:
+        def clearance(self, qs):
+            hit = np.all(np.isclose(qs, q[3]), axis=1)
+            return np.where(hit, -0.01, 0.05), np.zeros(len(qs), dtype=np.int64)
+
+    hit = carry.judge_path(tree, case, q, success, 0.0, message, Row3Collides(), rows)
+    assert hit.collisions == 1 and hit.clearance == -0.01
+    assert "**HOLDS**" in carry_done_when(carry.CarryRun("ok", [result]))
+    page = carry_done_when(carry.CarryRun("ok", [result, hit]))
+    assert "**does NOT hold**" in page and "- 1 rows or samples in collision: does NOT hold." \
+        in page
+    # an incomplete plan that stopped where a clear solution exists: the planner's miss
+    short = carry.judge_path(tree, case, q[:5], True, 0.0, "", model, np.asarray(rows)[:5])
+    short.failed_point, short.failed_point_solvable = 5, carry.point_solvable(tree, case, 5,
+                                                                              model)
+    assert not short.completed and short.failed_point_solvable
+    far = carry.CarryCase("line", objects.copy(), case.grasps, start)
+    far.object_poses[:, 0, 3] += 5.0                 # the box 5 m ahead: out of both arms' reach
+    assert not carry.point_solvable(tree, far, 0, model)
+    assert "1 stopped at a point that has a clear solution" in carry_done_when(
+        carry.CarryRun("ok", [result, short]))
+
+
+def test_ours_with_the_tree_collision_model_solves_clear_targets(tree, model):
+    """Targets and seeds keep 0.01 m by the tree's own model; ours with it solves every one
+    (the target's own configuration is a clear answer), by our FK, clear by the margin."""
+    cases = dual.dual_cases(tree, TARGETS, 3, collision=model)
+    assert np.all(model.clearance(cases.configurations)[0] >= 0.01)
+    assert np.all(model.clearance(cases.seeds)[0] >= 0.01)
+    rows, _, _ = dual.run_benchmark(tree, TARGETS, 3, [OURS], budget=1.0, collision=model,
+                                    cases=cases)
+    assert rows[0].solved == TARGETS
+    assert min(rows[0].clearance) >= 0.01 - 1e-12
+    answers = [dual.judge(tree, t, None, model) for t in cases.targets]
+    assert not any(a[0] for a in answers)
 
 
 @pytest.mark.parametrize("name", ["placo", "per-arm-trac-ik"])
@@ -157,7 +243,7 @@ def test_the_peers_model_is_ours_and_solves_from_near_seeds(tree, name, tmp_path
     cases = dual.dual_cases(tree, TARGETS, 1)
     near = cases.configurations.copy()
     near[:, 1:] += 0.05 * np.sign(tree.mid[1:] - near[:, 1:])
-    peer = dual.FACTORIES[name](tree, dual.tree_urdf(tree), 0, str(tmp_path), 1.0)
+    peer = dual.FACTORIES[name](tree, dual.urdf_from_tree(tree), 0, str(tmp_path), 1.0)
     rng = np.random.default_rng(4)
     for q in tree.lower + rng.random((5, tree.dof)) * (tree.upper - tree.lower):
         assert np.max(np.abs(peer.fk(q)[:, :3] - tree.fk(q)[:, :3])) < 1e-9
