@@ -105,6 +105,11 @@ def done_when(rows: list[DualRow]) -> str:
                ours.solved >= DONE_RATE * ours.poses),
               (f"median {1e3 * median:.3g} ms (needed <= {1e3 * DONE_MEDIAN:g} ms)",
                median <= DONE_MEDIAN)]
+    if any(np.isfinite(c) for c in ours.clearance):
+        clear = solved_and_clear(ours)
+        checks.insert(1, (f"ours solved and clear (clearance > 0 by the model) {clear}/"
+                          f"{ours.poses} (stricter than the issue; needed >= "
+                          f"{100 * DONE_RATE:g} %)", clear >= DONE_RATE * ours.poses))
     for name in (PLACO, ARM_OURS, ARM_TRAC_IK):
         peer = find.get(name)
         if peer is None:
@@ -147,8 +152,27 @@ def _stops(results) -> str:
         return "–"
     found = sum(bool(r.failed_point_solvable) for r in stopped)
     points = ", ".join(str(r.failed_point) for r in stopped)
+    said: dict[str, int] = {}
+    for r in stopped:
+        said[stop_kind(r.message)] = said.get(stop_kind(r.message), 0) + 1
     return (f"at points {points}; {found} of them solvable from random starts, "
-            f"{len(stopped) - found} not")
+            f"{len(stopped) - found} not; the planner said: " +
+            ", ".join(f"{n} {k}" for k, n in said.items()))
+
+
+STOP_KINDS = (("every solution found collides", "only solutions inside the collision margin"),
+              ("solved only by a far solution", "solved only farther than max_joint_step"),
+              ("no solution", "no solution near the last point"),
+              ("the relative pose strays", "an edge that does not hold the grasp"),
+              ("it collides", "an edge in collision"))
+
+
+def stop_kind(message: str) -> str:
+    """What the planner said of where it stopped, in a few words (its message, classified)."""
+    for words, kind in STOP_KINDS:
+        if words in message:
+            return kind
+    return "other"
 
 
 def carry_table(run: CarryRun) -> list[str]:
