@@ -29,7 +29,11 @@ points: at the plan's intermediate rows and along joint-linear interpolation bet
 consecutive rows sampled every 0.02 rad (SAMPLE_STEP) of the largest joint motion; the
 largest joint step between consecutive rows [rad]; the plan time (wall clock around the call);
 the smallest clearance at the rows and samples (a collision: clearance <= 0). Not the plan's
-self-reported figures: the bench's own judge.
+self-reported figures: the bench's own judge. Where a plan stops short, the bench looks at that
+waypoint itself (:func:`stop_diagnosis`): clear solutions from random starts, and from each a
+plan on to the end and back to waypoint 0: "completable" (a complete path exists in another
+branch: the planner's miss), "dead end" (solutions, none of which goes through), or "no clear
+solution"; and the planner's own words are classified.
 """
 from __future__ import annotations
 
@@ -57,7 +61,10 @@ ARC_ANGLE = math.radians(30.0)
 HANDS_APART = (0.2, 0.6)     # [m] the tool points' distance at a grasp's configuration
 SAMPLE_STEP = 0.02           # [rad] joint-linear samples between rows, largest joint
 HELD = (0.5e-3, math.radians(0.5))   # [m, rad] issue 24's "held within 0.5 mm / 0.5°"
-FEASIBLE_S = 0.5             # [s] the search for any clear solution of a point a plan stops at
+FEASIBLE_S = 0.5             # [s] the search for clear solutions of a point a plan stops at
+TRIED = 4                    # of them (0.3 rad apart at least), each planned on from there
+# what the bench finds where a plan stopped (:func:`stop_diagnosis`)
+NONE, DEAD_END, COMPLETABLE = "no clear solution", "dead end", "completable"
 
 
 @dataclass
@@ -155,7 +162,7 @@ class CarryResult:
     clearance: float = math.nan                # [m] smallest, rows and samples
     collisions: int = 0
     failed_point: int = -1                     # the first waypoint without a row
-    failed_point_solvable: bool | None = None  # by a fresh solve from random starts (FEASIBLE_S)
+    failed_point_kind: str = ""                # stop_diagnosis of failed_point
 
     def held_rows(self) -> bool:
         """The relative pose within HELD at every planned waypoint and between them (the
@@ -257,18 +264,34 @@ def plan_case(tree, case: CarryCase, collision=None, rng=0, planner: Callable | 
             bool(getattr(plan, "complete", False)), str(getattr(plan, "message", "")))
 
 
-def point_solvable(tree, case: CarryCase, i: int, collision=None, rng=0) -> bool:
-    """Whether waypoint i of ``case`` has any solution (both tips at their targets, tip 1 in
-    tip 0's frame at the grasps', clear by the model with the margin), by a MultiIkSolver
-    from random starts (no seed) for FEASIBLE_S: where a plan stops at a point that has one,
-    the planner missed it (a branch that could not go on); where none is found, the path
-    most likely leaves the clear reachable set there."""
+def stop_diagnosis(tree, case: CarryCase, i: int, collision=None, rng=0,
+                   planner: Callable | None = None) -> str:
+    """What is at waypoint i of ``case``, where a plan stopped: up to TRIED distinct clear
+    solutions (both tips at their targets, tip 1 in tip 0's frame at the grasps', the margin
+    kept) by a MultiIkSolver from random starts (no seed) in FEASIBLE_S; from each, ``planner``
+    on to the last waypoint and back to waypoint 0. NONE: no clear solution found (the path most
+    likely leaves the clear reachable set there); DEAD_END: solutions, but no plan from any of
+    them reaches the end and point 0 (the path is not completable through the branches found);
+    COMPLETABLE: one does (a complete path exists, in another branch: the planner's miss)."""
+    planner = planner or dual_path_planner()
     solver = multi_solver(tree, rng, FEASIBLE_S, collision)
-    targets = case.tip_targets()[i]
-    goals = MultiGoals(tuple(TipGoal(n, t) for n, t in zip(tree.tip_names, targets)),
-                       RelativeGoal(tree.tip_names[0], tree.tip_names[1],
-                                    np.linalg.solve(case.grasps[0], case.grasps[1])))
-    return bool(solver.solve(goals).success)
+    targets = case.tip_targets()
+    relative = np.linalg.solve(case.grasps[0], case.grasps[1])
+    goals = MultiGoals(tuple(TipGoal(n, t) for n, t in zip(tree.tip_names, targets[i])),
+                       RelativeGoal(tree.tip_names[0], tree.tip_names[1], relative))
+    found = [r.q for r in solver.solve_many(goals, TRIED, distinct=0.3) if r.success]
+    if not found:
+        return NONE
+    for q in found:
+        ahead = planner(multi_solver(tree, rng, None, collision), tree.tip_names, targets[i:],
+                        q, relative=relative)
+        if not getattr(ahead, "complete", False):
+            continue
+        back = planner(multi_solver(tree, rng, None, collision), tree.tip_names,
+                       targets[:i + 1][::-1], q, relative=relative)
+        if getattr(back, "complete", False):
+            return COMPLETABLE
+    return DEAD_END
 
 
 def run_carry(tree, count: int, seed: int, collision=None, planner: Callable | None = None,
@@ -284,8 +307,8 @@ def run_carry(tree, count: int, seed: int, collision=None, planner: Callable | N
         result = judge_path(tree, case, q, success, elapsed, message, collision, rows)
         if not result.completed and result.solved < len(case.object_poses):
             result.failed_point = result.solved
-            result.failed_point_solvable = point_solvable(tree, case, result.solved, collision,
-                                                          seed + 100 + i)
+            result.failed_point_kind = stop_diagnosis(tree, case, result.solved, collision,
+                                                      seed + 100 + i, planner)
         run.results.append(result)
         if progress is not None:
             progress(case.kind, i + 1, len(cases))

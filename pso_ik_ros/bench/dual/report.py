@@ -10,7 +10,7 @@ import numpy as np
 from ..common import percentiles_ms, run_time_line
 from ..peers.checks import Setup
 from ..peers.report import versions_line
-from .carry import FEASIBLE_S, HELD, CarryRun
+from .carry import COMPLETABLE, DEAD_END, FEASIBLE_S, HELD, NONE, TRIED, CarryRun
 from .measure import DualRow
 from .solvers import ARM_OURS, ARM_TRAC_IK, OURS, PLACO
 
@@ -145,19 +145,22 @@ def _worst(results, attribute: str) -> str:
 
 
 def _stops(results) -> str:
-    """Where the incomplete plans stopped, and whether that point has a clear solution at
-    all (:func:`.carry.point_solvable`)."""
+    """Where the incomplete plans stopped, what the bench found there
+    (:func:`.carry.stop_diagnosis`) and what the planner said."""
     stopped = [r for r in results if r.failed_point >= 0]
     if not stopped:
         return "–"
-    found = sum(bool(r.failed_point_solvable) for r in stopped)
     points = ", ".join(str(r.failed_point) for r in stopped)
-    said: dict[str, int] = {}
-    for r in stopped:
-        said[stop_kind(r.message)] = said.get(stop_kind(r.message), 0) + 1
-    return (f"at points {points}; {found} of them solvable from random starts, "
-            f"{len(stopped) - found} not; the planner said: " +
-            ", ".join(f"{n} {k}" for k, n in said.items()))
+    found = _counts(r.failed_point_kind for r in stopped)
+    said = _counts(stop_kind(r.message) for r in stopped)
+    return f"at points {points}; the bench found: {found}; the planner said: {said}"
+
+
+def _counts(words) -> str:
+    counts: dict[str, int] = {}
+    for w in words:
+        counts[w] = counts.get(w, 0) + 1
+    return ", ".join(f"{n} {w}" for w, n in counts.items())
 
 
 STOP_KINDS = (("every solution found collides", "only solutions inside the collision margin"),
@@ -201,8 +204,8 @@ def carry_table(run: CarryRun) -> list[str]:
 def carry_done_when(run: CarryRun) -> str:
     """Issue 24's carried-object line, with the numbers: the relative pose within 0.5 mm / 0.5°
     at every planned waypoint and between them (incomplete plans: their planned prefix), 0
-    collisions, and every incomplete plan stopped at a point with no clear solution found at
-    all (:func:`.carry.point_solvable`; one with a solution is the planner's miss)."""
+    collisions, and no incomplete plan where a complete path exists in another branch
+    (:func:`.carry.stop_diagnosis`: the planner's miss)."""
     results = run.results
     if run.status != "ok" or not results:
         return "Done when (issue 24, carried object): **not judged** (no paths in this run)."
@@ -210,16 +213,19 @@ def carry_done_when(run: CarryRun) -> str:
     held = sum(r.held_rows() for r in results)
     hits = sum(r.collisions for r in results)
     stopped = [r for r in results if not r.completed]
-    missed = sum(bool(r.failed_point_solvable) for r in stopped)
+    kinds = {kind: sum(r.failed_point_kind == kind for r in stopped)
+             for kind in (COMPLETABLE, DEAD_END, NONE)}
     checks = [(f"held within {1e3 * HELD[0]:g} mm / {math.degrees(HELD[1]):g}° at every "
                f"planned waypoint and between them: {held}/{len(results)} paths (worst at the "
                f"waypoints {_worst(results, 'point_relative')}, between "
                f"{_worst(results, 'between_relative')})", held == len(results)),
               (f"{hits} rows or samples in collision", hits == 0),
-              (f"completed {done}/{len(results)}; of the {len(stopped)} incomplete, {missed} "
-               f"stopped at a point that has a clear solution (the planner's miss), "
-               f"{len(stopped) - missed} at one where none was found in "
-               f"{FEASIBLE_S:g} s of random starts", missed == 0)]
+              (f"completed {done}/{len(results)}; of the {len(stopped)} incomplete, "
+               f"{kinds[COMPLETABLE]} stopped where a complete path exists in another branch "
+               f"(the planner's miss), {kinds[DEAD_END]} at a dead end (clear solutions there, "
+               f"none of {TRIED} planned on reaches both ends), {kinds[NONE]} where no clear "
+               f"solution was found in {FEASIBLE_S:g} s of random starts",
+               kinds[COMPLETABLE] == 0)]
     verdict = "HOLDS" if all(ok for _, ok in checks) else "does NOT hold"
     return "\n".join([f"Done when (issue 24, carried object): \"relative pose held within 0.5 "
                       f"mm / 0.5° at every point and between points, with 0 collisions\": "

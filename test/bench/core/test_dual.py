@@ -209,16 +209,27 @@ def test_a_known_carry_is_planned_held_and_clear_by_our_judge(tree, model):
     page = carry_done_when(carry.CarryRun("ok", [result, hit]))
     assert "**does NOT hold**" in page and "- 1 rows or samples in collision: does NOT hold." \
         in page
-    # an incomplete plan that stopped where a clear solution exists: the planner's miss
+    # an incomplete plan that stopped where the whole path is there: the planner's miss
     short = carry.judge_path(tree, case, q[:5], True, 0.0, "", model, np.asarray(rows)[:5])
-    short.failed_point, short.failed_point_solvable = 5, carry.point_solvable(tree, case, 5,
-                                                                              model)
-    assert not short.completed and short.failed_point_solvable
+    short.failed_point = 5
+    short.failed_point_kind = carry.stop_diagnosis(tree, case, 5, model)
+    assert not short.completed and short.failed_point_kind == carry.COMPLETABLE
+    page = carry_done_when(carry.CarryRun("ok", [result, short]))
+    assert "1 stopped where a complete path exists in another branch" in page
+    assert "**does NOT hold**" in page
     far = carry.CarryCase("line", objects.copy(), case.grasps, start)
     far.object_poses[:, 0, 3] += 5.0                 # the box 5 m ahead: out of both arms' reach
-    assert not carry.point_solvable(tree, far, 0, model)
-    assert "1 stopped at a point that has a clear solution" in carry_done_when(
-        carry.CarryRun("ok", [result, short]))
+    assert carry.stop_diagnosis(tree, far, 0, model) == carry.NONE
+    # a path whose end is out of reach: the point before it has solutions, none goes on
+    ends = case.object_poses.copy()
+    ends[-1, 0, 3] += 5.0
+    blocked = carry.CarryCase("line", ends, case.grasps, start)
+    assert carry.stop_diagnosis(tree, blocked, 10, model) == carry.DEAD_END
+    # and one whose first waypoint is: on to the end works, back to point 0 does not
+    firsts = case.object_poses.copy()
+    firsts[0, 0, 3] += 5.0
+    assert carry.stop_diagnosis(tree, carry.CarryCase("line", firsts, case.grasps, start), 10,
+                                model) == carry.DEAD_END
 
 
 def test_ours_with_the_tree_collision_model_solves_clear_targets(tree, model):
