@@ -6,8 +6,8 @@
 # from CI (`CI=true bash .ci/run`); nor docs/speed-before-after.md: a comparison of two commits,
 # `bash scripts/speed_before_after.sh REV`. Run it on a quiet machine: the times are wall-clock.
 #
-# Time: the pages record 687 s (about 11 minutes) of it, the sum of peers.md's, modes.md's,
-# paths.md's, tolerances.md's and dual.md's "Run time" lines (60 + 100 + 28 + 260 + 52 s), the
+# Time: the pages record 691 s (about 12 minutes) of it, the sum of peers.md's, modes.md's,
+# paths.md's, tolerances.md's and dual.md's "Run time" lines (60 + 100 + 28 + 260 + 56 s), the
 # stress pages' wall times (17 + 43 + 13 s), cold-start.md's four processes (74 s) and the
 # per-run times of results-*.md and sweep/ (40 s).
 # On top of that, unmeasured: setting up the three venvs on a first run and compiling the kernels
@@ -52,7 +52,7 @@ bash scripts/setup_peers.sh
 # grid and ik_LM's mask; seams and box scenes free against fixed, and a Descartes-style grid.
 .venv-peers/bin/pso-ik-bench tolerances --no-progress --output docs/tolerances.md
 # The whole SDA20D as one 15-DOF tree (issue 24): 1000 dual targets, ours against placo and the
-# per-arm workaround (our IkSolver, TRAC-IK), and 40 carried-object paths by plan_dual_path (52 s).
+# per-arm workaround (our IkSolver, TRAC-IK), and 40 carried-object paths by plan_dual_path (56 s).
 .venv-peers/bin/pso-ik-bench dual --no-progress --output docs/dual.md
 # Our capsule distances against coal on the same primitives.
 .venv-peers/bin/pso-ik-bench collision --output docs/collision-distances.md
