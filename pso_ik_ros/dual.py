@@ -4,11 +4,11 @@ SDA20D's two arms on one torso): the ``~/solve_multi_ik`` service
 (pso_ik_interfaces/srv/PlanDualPath) and the ``~/plan_dual_cartesian_path`` action
 (pso_ik_interfaces/action/PlanDualPath: feedback as points are planned, cancel within a point).
 
-They run on a helper node of the same process, ``<node>_dual``, spun by a multi-threaded
-executor in a thread of its own (as :mod:`.planning`'s), so ``~/solve_ik`` keeps answering while a
-dual path is planned. Each thread has its own solver (:class:`.core.multi.MultiIkSolver`). The
-seed is the request's, else the whole robot's current state from ``joint_states`` (every joint of
-the tree), else the end of the last dual trajectory, else mid-range.
+They run on a helper node of the same process, ``<node>_dual`` (:mod:`.helper_node`, as
+:mod:`.planning`'s), so ``~/solve_ik`` keeps answering while a dual path is planned. Each
+thread has its own solver (:class:`.core.multi.MultiIkSolver`). The seed is the request's, else
+the whole robot's current state from ``joint_states`` (every joint of the tree), else the end of
+the last dual trajectory, else mid-range.
 """
 from __future__ import annotations
 
@@ -18,10 +18,8 @@ import time
 from typing import NamedTuple
 
 import numpy as np
-import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
 
 from pso_ik_interfaces.action import PlanDualPath as PlanDualPathAction
 from pso_ik_interfaces.msg import DualPathStatus
@@ -33,10 +31,10 @@ from .core.dual_path import DualPathParams, plan_dual_path
 from .core.multi import MODES as MULTI_MODES
 from .core.multi import MultiGoals, MultiIkSolver, RelativeGoal, TipGoal
 from .core.timing import time_parameterize
+from .helper_node import HelperNode
 from .robot_state import RobotState
 
 FEEDBACK_PERIOD = 0.05          # [s] between feedback messages of a goal
-DUAL_THREADS = 4                # concurrent calls and goals, cancel requests included
 
 
 class MultiRequest(NamedTuple):
@@ -122,16 +120,14 @@ class DualServer:
                  now, stopping: threading.Event, in_flight, rng, wait_for_kernels=None):
         self.tree, self.collision = tree, collision
         self._serving, self._now, self._stopping = serving, now, stopping
-        self._in_flight, self._rng, self._context = in_flight, rng, context
+        self._in_flight, self._rng = in_flight, rng
         self._wait_for_kernels = wait_for_kernels or (lambda stage, what: "")
         self._rng_lock = threading.Lock()
         self._local = threading.local()
-        base = name.rsplit("/", 1)[-1]
-        self.node = rclpy.create_node(
-            f"{base}_dual", namespace=namespace, context=context,
-            cli_args=["--ros-args", "-r", f"__node:={base}_dual", "-r", f"__ns:={namespace}"],
-            start_parameter_services=False)
         self.log = log.get_child("dual")
+        self._helper = HelperNode(name=name, namespace=namespace, context=context,
+                                  suffix="dual", log=self.log, stopping=stopping)
+        self.node = self._helper.node
         group = ReentrantCallbackGroup()
         self.state = RobotState(self.node, tree.joint_names, tree.mid, callback_group=group)
         self.node.create_service(SolveMultiIK, f"{name}/solve_multi_ik", self._on_solve,
@@ -142,29 +138,15 @@ class DualServer:
             self.node, PlanDualPathAction, f"{name}/plan_dual_cartesian_path",
             execute_callback=self._execute, goal_callback=lambda goal: GoalResponse.ACCEPT,
             cancel_callback=lambda goal: CancelResponse.ACCEPT, callback_group=group)
-        self._executor = MultiThreadedExecutor(num_threads=DUAL_THREADS, context=context)
-        self._executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, name="pso_ik dual", daemon=True)
-        self._thread.start()
+        self._helper.actions.append(self._action)
+        self._helper.start()
         self.log.info(f"{tree.name}: {len(tree.tips)} tips ({', '.join(tree.tip_names)}), "
                       f"{tree.dof} joints: {name}/solve_multi_ik, {name}/plan_dual_path, "
                       f"{name}/plan_dual_cartesian_path")
 
-    def _spin(self):
-        while self._context.ok() and not self._stopping.is_set():
-            try:
-                self._executor.spin_once(timeout_sec=0.1)
-            except Exception as exc:  # noqa: BLE001 - never end the dual thread
-                self.log.error(f"dual executor: {exc!r}")
-
     def stop(self, timeout: float = 1.5) -> bool:
         """End the dual thread (a path in progress stops at its next point)."""
-        self._thread.join(timeout)
-        alive = self._thread.is_alive()
-        self._action.destroy()
-        self._executor.shutdown(timeout_sec=0)
-        self.node.destroy_node()
-        return not alive
+        return self._helper.stop(timeout)
 
     # ------------------------------------------------------------------ solvers and seeds
 
@@ -348,13 +330,17 @@ class DualServer:
         self.state.trajectory_ended_at(q[-1])
         return trajectory, status
 
-    def _on_plan(self, request, response):
+    def _answer(self, request, stop, progress=None, what="plan_dual_path"):
+        """:meth:`_plan`, an exception answered as an internal error (never raised into the
+        executor)."""
         try:
-            trajectory, status = self._plan(request, self._stopping.is_set)
+            return self._plan(request, stop, progress)
         except Exception as exc:  # noqa: BLE001
-            self.log.error(f"plan_dual_path failed: {exc!r}")
-            trajectory, status = None, DualPathStatus(first_failed_index=-1,
-                                                      message=f"internal error: {exc!r}")
+            self.log.error(f"{what} failed: {exc!r}")
+            return None, DualPathStatus(first_failed_index=-1, message=f"internal error: {exc!r}")
+
+    def _on_plan(self, request, response):
+        trajectory, status = self._answer(request, self._stopping.is_set)
         response.status = status
         if trajectory is not None:
             response.trajectory = trajectory
@@ -376,12 +362,7 @@ class DualServer:
             return goal_handle.is_cancel_requested or self._stopping.is_set()
 
         result = PlanDualPathAction.Result()
-        try:
-            trajectory, status = self._plan(request, stop, progress)
-        except Exception as exc:  # noqa: BLE001
-            self.log.error(f"plan_dual_cartesian_path failed: {exc!r}")
-            trajectory, status = None, DualPathStatus(first_failed_index=-1,
-                                                      message=f"internal error: {exc!r}")
+        trajectory, status = self._answer(request, stop, progress, "plan_dual_cartesian_path")
         result.status = status
         if trajectory is not None:
             result.trajectory = trajectory

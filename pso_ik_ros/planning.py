@@ -21,10 +21,8 @@ from __future__ import annotations
 import threading
 import time
 
-import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
 
 from pso_ik_interfaces.action import PlanCartesianPath
 from pso_ik_interfaces.msg import PathStatus
@@ -33,6 +31,7 @@ from pso_ik_interfaces.srv import PlanPath
 from .conversions import pose_tolerance_from_msg
 from .core import IkSolver
 from .execution import TrajectoryExecution
+from .helper_node import HelperNode
 from .path_pipeline import PathPipeline
 from .serving import make_solver
 
@@ -55,15 +54,11 @@ class PlanningServer:
                  markers_pub, now, wait_for_kernels, stopping: threading.Event, in_flight, rng):
         self._context, self._stopping, self._in_flight = context, stopping, in_flight
         self._robot, self._serving, self._rng = robot, serving, rng
-        base = name.rsplit("/", 1)[-1]
-        # the process's remappings apply to its services; its own name and namespace (local
-        # arguments win over global ones) keep a -r __node:=... of the main node off it
-        self.node = rclpy.create_node(
-            f"{base}_planning", namespace=namespace, context=context,
-            cli_args=["--ros-args", "-r", f"__node:={base}_planning",
-                      "-r", f"__ns:={namespace}"],
-            start_parameter_services=False)
         self.log = log.get_child("planning")
+        self._helper = HelperNode(name=name, namespace=namespace, context=context,
+                                  suffix="planning", log=self.log, stopping=stopping,
+                                  threads=PLANNING_THREADS)
+        self.node = self._helper.node
         group = ReentrantCallbackGroup()
         # the controller's client, on this node: its answers arrive while a Path thread or a
         # planning call waits for them
@@ -77,28 +72,13 @@ class PlanningServer:
                                     execute_callback=self._execute, goal_callback=self._on_goal,
                                     cancel_callback=lambda goal: CancelResponse.ACCEPT,
                                     callback_group=group)
+        self._helper.actions.append(self._action)
         self._rng_lock = threading.Lock()
-        self._executor = MultiThreadedExecutor(num_threads=PLANNING_THREADS,
-                                               context=context)
-        self._executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, name="pso_ik planning", daemon=True)
-        self._thread.start()
-
-    def _spin(self):
-        while self._context.ok() and not self._stopping.is_set():
-            try:
-                self._executor.spin_once(timeout_sec=0.1)
-            except Exception as exc:  # noqa: BLE001 - never end the planning thread
-                self.log.error(f"planning executor: {exc!r}")
+        self._helper.start()
 
     def stop(self, timeout: float = 1.5) -> bool:
         """End the planning thread (a goal or call in progress stops at its next pose)."""
-        self._thread.join(timeout)
-        alive = self._thread.is_alive()
-        self._action.destroy()
-        self._executor.shutdown(timeout_sec=0)
-        self.node.destroy_node()
-        return not alive
+        return self._helper.stop(timeout)
 
     def _solver(self, serving) -> IkSolver:
         """A solver of its own for one call or goal (a solver belongs to one thread)."""
