@@ -53,12 +53,15 @@ def loop_rows(folder: Path) -> dict:
 
 
 def cold_rows(folder: Path, side: str) -> list[str]:
-    """The table rows of cold_start.py's page of one side."""
+    """The table of cold_start.py's page of one side, its header included (a tree's own
+    stages: the two sides may have different ones)."""
     page = folder / f"cold-{side}.md"
     if not page.is_file():
         return []
-    return [line for line in page.read_text().splitlines()
-            if line.startswith(("| cold |", "| warm |"))]
+    lines = page.read_text().splitlines()
+    head = [i for i, line in enumerate(lines) if line.startswith("| cache |")]
+    return ([] if not head else lines[head[0]:head[0] + 2]) + [
+        line for line in lines if line.startswith(("| cold |", "| warm |"))]
 
 
 def markdown(folder: Path, before: str, after: str, command: str, seconds: int) -> str:
@@ -88,13 +91,9 @@ def markdown(folder: Path, before: str, after: str, command: str, seconds: int) 
         lines.append(f"| {robot} | {', '.join(map(str, loops.get((robot, 'before'), [])))} | "
                      f"{', '.join(map(str, loops.get((robot, 'after'), [])))} |")
     lines += ["", "First starts (`scripts/cold_start.py --robot sda20d`, one fresh process a "
-              "row; the warm rows are the warm-start time):", "",
-              "| tree | cache | stages warmed | solve [s] (signatures) | paths [s] | modes [s] | "
-              "swarm [s] | paper [s] | first default solve answered [s from process start] | "
-              "compiled in that solve | process [s] |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "row; the warm rows are the warm-start time), each tree with its own stages:"]
     for side in SIDES:
-        lines += [f"| {side} |{row[1:]}" for row in cold_rows(folder, side)]
+        lines += ["", f"{side}:", ""] + cold_rows(folder, side)
     lines += ["", f"Run time: {seconds} s."]
     return "\n".join(lines) + "\n"
 
