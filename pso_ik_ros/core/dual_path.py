@@ -217,6 +217,7 @@ def plan_dual_path(solver: MultiIkSolver, names, targets, seed, relative=None,
         return MultiGoals((TipGoal(names[0], pair[0]), TipGoal(names[1], pair[1])), rel)
 
     goals = [goals_of(pair) for pair in targets]
+    packed = [solver.pack(g) for g in goals]          # checked once, solved many times
     layers: list[list[np.ndarray]] = [[] for _ in range(total)]
     reported = [0]
 
@@ -242,7 +243,7 @@ def plan_dual_path(solver: MultiIkSolver, names, targets, seed, relative=None,
         for i in range(start + direction, end, direction):
             if stop is not None and stop():
                 raise Stopped(i)
-            r = solver.solve(goals[i], seed=q, timeout=params.track_timeout)
+            r = solver.solve(packed[i], seed=q, timeout=params.track_timeout)
             if not r.success or np.max(np.abs(r.q - q)) > params.max_joint_step:
                 return
             if not add(i, r.q):
@@ -252,12 +253,12 @@ def plan_dual_path(solver: MultiIkSolver, names, targets, seed, relative=None,
                 report(i + 1)
 
     def rung(i, near, first=False):
-        found = solver.solve_many(goals[i], params.branches, seed=near,
+        found = solver.solve_many(packed[i], params.branches, seed=near,
                                   timeout=params.rung_timeout, mode="distance",
                                   distinct=params.distinct)
         rows = [r.q for r in found if r.success]
         if first:
-            own = solver.solve(goals[i], seed=near, timeout=params.rung_timeout)
+            own = solver.solve(packed[i], seed=near, timeout=params.rung_timeout)
             if own.success:
                 rows.insert(0, own.q)
         return [q for q in rows if add(i, q)]

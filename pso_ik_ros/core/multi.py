@@ -41,6 +41,8 @@ DESCENT_STEPS = 30
 DESCENT_STEP = 0.2
 # how far a target's rotation may be from orthonormal, its last row from (0, 0, 0, 1)
 RIGID_TOLERANCE = 1e-6
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+_EYE3 = np.eye(3)
 
 
 def _rigid(what: str, pose) -> np.ndarray:
@@ -55,9 +57,11 @@ def _rigid(what: str, pose) -> np.ndarray:
     if not np.all(np.isfinite(t)):
         raise ValueError(f"{what} contains NaN or inf")
     r = t[:3, :3]
-    if (np.max(np.abs(t[3] - (0.0, 0.0, 0.0, 1.0))) > RIGID_TOLERANCE
-            or np.max(np.abs(r.T @ r - np.eye(3))) > RIGID_TOLERANCE
-            or np.linalg.det(r) < 0.0):
+    det = (r[0, 0] * (r[1, 1] * r[2, 2] - r[1, 2] * r[2, 1])     # np.linalg.det: 10x slower
+           - r[0, 1] * (r[1, 0] * r[2, 2] - r[1, 2] * r[2, 0])
+           + r[0, 2] * (r[1, 0] * r[2, 1] - r[1, 1] * r[2, 0]))
+    if (np.abs(t[3] - _LAST_ROW).max() > RIGID_TOLERANCE
+            or np.abs(r.T @ r - _EYE3).max() > RIGID_TOLERANCE or det < 0.0):
         raise ValueError(f"{what} is not a rigid transform (its rotation must be orthonormal "
                          f"with determinant +1, its last row (0, 0, 0, 1))")
     return t
@@ -131,8 +135,10 @@ class MultiIkResult:
 
 
 @dataclass(frozen=True, eq=False)
-class _Packed:
-    """Goals as the kernel takes them (see :mod:`.kernels.multi`)."""
+class PackedGoals:
+    """Goals checked by ``owner``'s :meth:`MultiIkSolver.pack`, as the kernel takes them (see
+    :mod:`.kernels.multi`); its solve, solve_many and errors take them for a MultiGoals and skip
+    the checks (a path's points packed once). ``far``: why a tip goal is out of reach, or ''."""
 
     goal_tip: np.ndarray
     targets: np.ndarray
@@ -141,6 +147,8 @@ class _Packed:
     relative: np.ndarray
     rel_pose: np.ndarray
     names: tuple[str, ...]
+    far: str = ""
+    owner: object = None
 
 
 class MultiIkSolver:
@@ -177,6 +185,9 @@ class MultiIkSolver:
         self.kernel_rng = np.array([self.rng.integers(2 ** 63)], dtype=np.uint64)
         self._cfg = lm_config(self.local, self.tolerances)
         self._region_cfg: dict[PoseTolerance, np.ndarray] = {EXACT: self._cfg}
+        # tips by name; the kernel's scratch per goal count (one solve at a time, as kernel_rng)
+        self._tips = {name: k for k, name in enumerate(tree.tip_names)}
+        self._scratch: dict[int, tuple] = {}
 
     # ------------------------------------------------------------------ checks
 
@@ -188,13 +199,14 @@ class MultiIkSolver:
             self._region_cfg[region] = cfg
         return cfg
 
-    def pack(self, goals: MultiGoals) -> _Packed:
+    def pack(self, goals: MultiGoals) -> PackedGoals:
         """The goals checked and packed for the kernel; ValueError naming a bad one (an
         unknown tip, a tip listed twice, a NaN or non-rigid target, a bad weight or
-        tolerance, no goal at all)."""
+        tolerance, no goal at all). A PackedGoals of this solver is answered as it is."""
+        if isinstance(goals, PackedGoals) and goals.owner is self:
+            return goals
         if not isinstance(goals, MultiGoals):
             raise ValueError(f"goals must be a MultiGoals, got {type(goals).__name__}")
-        tree = self.tree
         tips = tuple(goals.tips)
         if not tips and goals.relative is None:
             raise ValueError("goals: no tip goal and no relative goal: nothing to solve")
@@ -211,7 +223,7 @@ class MultiIkSolver:
             if goal.tip in seen:
                 raise ValueError(f"goals: tip {goal.tip!r} is listed twice")
             seen.append(goal.tip)
-            goal_tip[g] = tree.tip_index(goal.tip)
+            goal_tip[g] = self._tip_index(goal.tip)
             targets[g] = _rigid(f"target of tip {goal.tip!r}", goal.target)
             weights[g] = _weight(f"goal of tip {goal.tip!r}", goal.weight)
             if goal.tolerance is not None and not isinstance(goal.tolerance, PoseTolerance):
@@ -227,10 +239,16 @@ class MultiIkSolver:
                                  f"{type(rel).__name__}")
             if rel.tip_a == rel.tip_b:
                 raise ValueError(f"relative goal: tip_a and tip_b are both {rel.tip_a!r}")
-            relative[:] = (1, tree.tip_index(rel.tip_a), tree.tip_index(rel.tip_b))
+            relative[:] = (1, self._tip_index(rel.tip_a), self._tip_index(rel.tip_b))
             rel_pose = _rigid(f"relative pose of {rel.tip_b!r} in {rel.tip_a!r}", rel.pose)
             weights[count] = _weight("relative goal", rel.weight)
-        return _Packed(goal_tip, targets, goal_cfg, weights, relative, rel_pose, tuple(seen))
+        far = self._out_of_reach(goals, goal_tip, targets)
+        return PackedGoals(goal_tip, targets, goal_cfg, weights, relative, rel_pose, tuple(seen),
+                           far, self)
+
+    def _tip_index(self, name: str) -> int:
+        k = self._tips.get(name)
+        return self.tree.tip_index(name) if k is None else k   # unknown: the tree's error
 
     def check_seed(self, seed) -> np.ndarray | None:
         """The seed as a (N,) float array inside the limits, or None; ValueError saying what is
@@ -260,7 +278,8 @@ class MultiIkSolver:
         seed, or mid-range without one), ``manipulability`` and ``limits`` the best of up to
         MODE_SOLUTIONS solutions found within the budget. ``timeout`` [s] overrides the
         solver's. Without a solution: the closest configuration found, ``success`` false.
-        ValueError naming a bad goal, seed or mode."""
+        ``goals``: a MultiGoals, or this solver's :meth:`pack` of one (checked once: a path's
+        points solved many times). ValueError naming a bad goal, seed or mode."""
         return self.solve_many(goals, 1, seed, timeout, mode=mode,
                                avoid_collisions=avoid_collisions, distinct=0.0)[0]
 
@@ -287,7 +306,7 @@ class MultiIkSolver:
         deadline = None if budget is None else start + budget
         model = self.collision if avoid_collisions else None
         ref = self.tree.mid if seed is None else seed
-        far = self._out_of_reach(goals)
+        far = packed.far
         if far:
             q = ref.copy()
             return [self._result(packed, q, False, self._clearance(model, q), far,
@@ -316,13 +335,14 @@ class MultiIkSolver:
         return [self._result(packed, q, True, clear, what, reason, mode, ref, start)
                 for q, clear in chosen]
 
-    def _out_of_reach(self, goals: MultiGoals) -> str:
+    def _out_of_reach(self, goals: MultiGoals, goal_tip: np.ndarray,
+                      targets: np.ndarray) -> str:
         """Why a tip goal cannot be reached (its target, less its region's box, farther from
         the base origin than the tip's reach, :attr:`.robot.Robot.max_reach`), or ''."""
-        for goal in goals.tips:
-            tip = self.tree.tips[self.tree.tip_index(goal.tip)]
+        for goal, k, target in zip(goals.tips, goal_tip, targets):
+            tip = self.tree.tips[k]
             region = EXACT if goal.tolerance is None else goal.tolerance
-            distance = float(np.linalg.norm(np.asarray(goal.target, dtype=float)[:3, 3]))
+            distance = float(np.linalg.norm(target[:3, 3]))
             if distance - region.reach > tip.max_reach + self.tolerances.position:
                 return (f"out of reach: the target of tip {goal.tip!r} is {distance:.6g} m from "
                         f"the base origin, the tip reaches at most {tip.max_reach:.6g} m")
@@ -338,7 +358,7 @@ class MultiIkSolver:
             seed = results[-1].q
         return results
 
-    def _search(self, packed: _Packed, seed, deadline, model, wanted: int, distinct: float):
+    def _search(self, packed: PackedGoals, seed, deadline, model, wanted: int, distinct: float):
         """The starts, in chunks of CHUNK per kernel call. Returns (solutions: [(q, clearance)]
         in the order found, clear of collisions with a model; the first colliding solution
         (q, clearance) or None; the lowest-cost configuration seen; what ended the search)."""
@@ -376,7 +396,7 @@ class MultiIkSolver:
                 break
         return found, colliding, best_q, reason
 
-    def _descend(self, packed: _Packed, mode: str, ref, q, clear, model, deadline):
+    def _descend(self, packed: PackedGoals, mode: str, ref, q, clear, model, deadline):
         """Null-space descent of the mode's cost from solution q (N,): a step down its gradient
         (forward differences) projected onto the null space of the goals' stacked weighted
         Jacobian (with a region, its projected rows: the region's freedom is used), then LM
@@ -444,18 +464,25 @@ class MultiIkSolver:
 
     def errors(self, goals: MultiGoals, q) -> tuple[np.ndarray, np.ndarray,
                                                     tuple[float, float] | None]:
-        """Each tip goal's (position [m], angle [rad]) errors at q (N,), and the relative
-        goal's (None without one), by the kernel's residual (with a region: outside it)."""
+        """Each tip goal's (position [m], angle [rad]) errors at q (N,) of ``goals`` (or their
+        PackedGoals), and the relative goal's (None without one), by the kernel's residual."""
         return self._errors(self.pack(goals), np.asarray(q, dtype=float))
 
-    def _errors(self, packed: _Packed, q: np.ndarray):
+    def _scratch_of(self, count: int) -> tuple:
+        """The kernel's scratch for ``count`` tip goals (made once per count)."""
+        scratch = self._scratch.get(count)
+        if scratch is None:
+            scratch = kernels.multi_scratch(len(self.tree.tips), self.tree.dof, count)
+            self._scratch[count] = scratch
+        return scratch
+
+    def _errors(self, packed: PackedGoals, q: np.ndarray):
         count = len(packed.names)
         errors = np.empty((count + 1, 2))
         kernels.multi_evaluate(self.tree.kernel_args, packed.goal_tip, packed.targets,
                                packed.goal_cfg, packed.weights, packed.relative,
                                packed.rel_pose, self._cfg, np.ascontiguousarray(q), errors,
-                               kernels.multi_scratch(len(self.tree.tips), self.tree.dof,
-                                                     count))
+                               self._scratch_of(count))
         rel = (float(errors[count, 0]), float(errors[count, 1])) if packed.relative[0] else None
         return errors[:count, 0].copy(), errors[:count, 1].copy(), rel
 
