@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -40,6 +40,7 @@ from .rotations import matrix_from_quaternion, quaternion_from_matrix, rotation_
 
 # two tracked solutions of one point closer than this (max over joints) [rad] are one branch
 MERGED = 1e-3
+RESCUE_SEED_WEIGHT = 1e6        # [1/rad] a rescue's halves: their first row at its solution
 
 
 @dataclass(frozen=True)
@@ -61,9 +62,12 @@ class DualPathParams:
     relative_orientation_tolerance: float = 4.4e-3  # [m], [rad] (half of 0.5 mm, 0.5 deg)
     insert_depth: int = 5                # levels of intermediate points per edge (<= 31)
     edge_rounds: int = 4                 # rounds of dropping failed edges and searching again
+    rescues: int = 4                     # clear solutions from random starts where a plan
+                                         # stops, each planned on to the end and back to 0
+    rescue_timeout: float = 0.5          # a cap on the search for them [s]
 
     def __post_init__(self) -> None:
-        for name in ("branches", "anchors", "insert_depth", "edge_rounds"):
+        for name in ("branches", "anchors", "insert_depth", "edge_rounds", "rescues"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise ValueError(f"DualPathParams: {name} must be an integer >= 0, got "
@@ -71,6 +75,7 @@ class DualPathParams:
         if self.branches < 1:
             raise ValueError(f"DualPathParams: branches must be >= 1, got {self.branches}")
         for name in ("max_joint_step", "rung_timeout", "track_timeout", "sample_step",
+                     "rescue_timeout",
                      "relative_position_tolerance", "relative_orientation_tolerance"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -176,6 +181,50 @@ def _interpolated(ta: np.ndarray, tb: np.ndarray, t: float, relative) -> np.ndar
 def plan_dual_path(solver: MultiIkSolver, names, targets, seed, relative=None,
                    params: DualPathParams | None = None, stop=None,
                    progress=None) -> DualPathPlan:
+    """Joints of the whole tree for every point of ``targets`` (P, 2, 4, 4) [m]: see
+    :func:`_plan_once` (the arguments) and the module docstring. Where that plan stops at a
+    point b, up to ``params.rescues`` clear solutions of b from random starts (another family:
+    the one tracked from the seed ends there) are each planned on to the end and back to point
+    0 (without rescues of their own); the first that completes both ways is the plan, the two
+    halves joined at its row of b (its first row is then away from the seed: ``first_step``)."""
+    started = time.perf_counter()
+    plan = _plan_once(solver, names, targets, seed, relative, params, stop, progress)
+    params = params or DualPathParams()
+    b = plan.solved
+    if plan.reason != "failed" or not b or not params.rescues:
+        return plan
+    # both halves start at the rescue's solution q (the first rung holds q itself; a heavy
+    # seed_weight picks it over any other node that reaches as far)
+    names, targets, inner = tuple(names), np.asarray(targets, dtype=float), \
+        replace(params, rescues=0, seed_weight=RESCUE_SEED_WEIGHT)
+    goals = MultiGoals(tuple(TipGoal(n, t) for n, t in zip(names, targets[b])),
+                       None if relative is None else RelativeGoal(names[0], names[1], relative))
+    found = solver.solve_many(goals, params.rescues, timeout=params.rescue_timeout,
+                              distinct=params.distinct)
+    for q in (r.q for r in found if r.success):
+        back = _plan_once(solver, names, targets[:b + 1][::-1], q, relative, inner, stop)
+        if not back.complete:
+            continue
+        # its row of b may be another solution of b than q (the ladder's choice): on from it
+        ahead = _plan_once(solver, names, targets[b:], back.q[0], relative, inner, stop)
+        if not ahead.complete or np.max(np.abs(back.q[0] - ahead.q[0])) > 0.0:
+            continue            # both halves must hold the same row of b
+        rows = list(back.q[::-1]) + list(ahead.q[1:])
+        marks = list(len(back.q) - 1 - back.waypoint_rows[::-1]) + \
+            [len(back.q) - 1 + m for m in ahead.waypoint_rows[1:]]
+        tree = solver.tree
+        tips = [tree.tip_index(n) for n in names]
+        return _plan(tree, tips, targets, relative, solver.collision, solver.check_seed(seed),
+                     params, rows, marks, len(targets), "complete",
+                     f"{plan.message}; rescued: a clear solution of point {b} from random "
+                     f"starts planned on to the end ({ahead.message}) and back to point 0 "
+                     f"({back.message})", started)
+    return plan
+
+
+def _plan_once(solver: MultiIkSolver, names, targets, seed, relative=None,
+               params: DualPathParams | None = None, stop=None,
+               progress=None) -> DualPathPlan:
     """Joints of the whole tree for every point of ``targets`` (P, 2, 4, 4) [m] (each point's
     pose of tip ``names[0]`` and of tip ``names[1]`` in the base frame), starting from ``seed``
     (N,) [rad] (the robot's configuration: the first point's solutions are sought near it).

@@ -11,6 +11,7 @@ from pso_ik_ros.core import load_robot
 from pso_ik_ros.core.collision_sources import load_collision_model
 from pso_ik_ros.core.dual_path import DualPathParams, plan_dual_path
 from pso_ik_ros.core.multi import MultiIkSolver
+from pso_ik_ros.core.rotations import axis_angle_matrix
 
 POSITION, ANGLE = 1e-6 + 1e-9, 1e-5 + 1e-9      # the solver's tolerances [m], [rad]
 BETWEEN_POSITION, BETWEEN_ANGLE = 5e-4, math.radians(0.5)   # done-when between points
@@ -338,3 +339,44 @@ def test_targets_that_disagree_with_the_grasp_fail_at_the_first_such_point(tree,
     assert "0.05 m, " in result.message and "from the relative pose" in result.message
     check_points(tree, result, targets, 6)
     check_held(tree, model, result, relative)
+
+
+# a carry of pso-ik-bench dual (seed 0, arc 17): the left arm's joint 2 reaches its limit on the
+# family tracked from the start, whose solutions end at point 197 (the next is 3 rad away);
+# another family, found from random starts at point 197, goes through from point 0 to the end
+RESCUE_Q = np.array([-1.976658, -1.982797, 1.396527, 0.718816, 0.376691, -1.045407, 0.724097,
+                     1.305518, 0.775507, -1.897646, 0.49184, -0.801445, -1.895544, -0.476928,
+                     -0.607404])
+RESCUE_AXIS = np.array([0.776381533, -0.174413666, 0.605649724])
+RESCUE_CENTRE = np.array([-0.178415838, 0.439742551, 0.485298068])
+
+
+def rescue_case(tree):
+    """(targets (200, 2, 4, 4), relative): the object at the tips' midpoint (tip 0's rotation)
+    turned 30 deg about RESCUE_AXIS through RESCUE_CENTRE."""
+    tips = tree.fk(RESCUE_Q)
+    frame = np.array(tips[0])
+    frame[:3, 3] = tips[:, :3, 3].mean(axis=0)
+    grasps = np.linalg.inv(frame) @ tips
+    objects = []
+    for t in np.linspace(0.0, 1.0, 200):
+        turn = axis_angle_matrix(RESCUE_AXIS, t * math.radians(30.0))
+        pose = frame.copy()
+        pose[:3, :3] = turn @ frame[:3, :3]
+        pose[:3, 3] = RESCUE_CENTRE + turn @ (frame[:3, 3] - RESCUE_CENTRE)
+        objects.append(pose)
+    return object_targets(np.array(objects), grasps), np.linalg.inv(grasps[0]) @ grasps[1]
+
+
+@pytest.mark.parametrize("rescues", [4, 0])
+def test_a_stop_where_another_family_goes_through_is_rescued(tree, model, rescues):
+    targets, relative = rescue_case(tree)
+    result = plan_dual_path(MultiIkSolver(tree, 137, collision=model), tree.tip_names, targets,
+                            RESCUE_Q, relative=relative, params=DualPathParams(rescues=rescues))
+    if not rescues:                  # the family from the start ends before the last points
+        assert 150 < result.solved < len(targets), result.message
+        return
+    assert result.reason == "complete" and result.first_failed_index == -1, result.message
+    check_points(tree, result, targets, len(targets))
+    check_held(tree, model, result, relative)
+    assert np.all(result.q >= tree.lower) and np.all(result.q <= tree.upper)
