@@ -346,3 +346,22 @@ def test_bad_goals_are_refused_by_name(tree):
     outside[3] = 4.0
     with pytest.raises(ValueError, match=r"seed\[3\].*arm_right_joint_3_e"):
         solver.solve(MultiGoals((TipGoal(right, good),)), seed=outside)
+
+
+def test_packed_goals_are_solved_as_the_goals_themselves(tree):
+    """A path's goals packed once: the same answers, bit for bit, as the goals (same rng, no
+    timeout), each at its targets by the own FK; another solver's packing is checked again."""
+    rng = np.random.default_rng(12)
+    q0 = rng.uniform(tree.lower * 0.5, tree.upper * 0.5)
+    direction = rng.normal(size=tree.dof) * 0.01
+    path = [dual_goals(tree, q0 + i * direction) for i in range(6)]
+    plain, packed = MultiIkSolver(tree, rng=3), MultiIkSolver(tree, rng=3)
+    once = [packed.pack(g) for g in path]
+    seed_a = seed_b = q0
+    for goals, fast in zip(path, once):
+        a, b = plain.solve(goals, seed_a), packed.solve(fast, seed_b)
+        assert a.success and np.array_equal(a.q, b.q) and a.message == b.message
+        assert_tips(tree, b, {k: g.target for k, g in enumerate(goals.tips)})
+        seed_a, seed_b = a.q, b.q
+    with pytest.raises(ValueError, match="goals must be a MultiGoals"):
+        MultiIkSolver(tree, rng=3).pack(once[0])
