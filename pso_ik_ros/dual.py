@@ -308,8 +308,11 @@ class DualServer:
         waited = self._wait_for_kernels("multi", "a dual path")
         begun = time.perf_counter()
         with self._in_flight:
+            # no rescues: a plan from another family of solutions would not start where the
+            # robot is (with an object held, the move there would let go of it)
             plan = plan_dual_path(self._solver(), names, targets, start.q, relative=relative,
-                                  params=DualPathParams(max_joint_step=config["max_joint_step"]),
+                                  params=DualPathParams(max_joint_step=config["max_joint_step"],
+                                                        rescues=0),
                                   stop=stop, progress=progress)
         status.solve_time = time.perf_counter() - begun
         for field in ("solved", "fraction", "first_failed_index", "max_position_error",
@@ -319,8 +322,18 @@ class DualServer:
         status.message = plan.message + waited
         if not plan.solved:
             return None, status
-        q = np.concatenate([start.q[None], plan.q])
         tree = self.tree
+        gap = np.abs(plan.q[0] - start.q)
+        if gap.max() > config["start_tolerance"]:
+            joint = int(np.argmax(gap))
+            status.message = (f"not published: the first point's solution is {gap[joint]:.4g} "
+                              f"rad from the {start.source} state in {tree.joint_names[joint]}, "
+                              f"more than start_tolerance = {config['start_tolerance']:g} rad; "
+                              f"no approach segment is planned for two tips (move the robot to "
+                              f"the first point first); {status.message}")
+            self.log.warning(f"plan_dual_path: {status.message}")
+            return None, status
+        q = np.concatenate([start.q[None], plan.q])
         timed = time_parameterize(q, tree.max_velocity * config["velocity_scaling"],
                                   tree.max_acceleration * config["acceleration_scaling"],
                                   start_time=0.0)

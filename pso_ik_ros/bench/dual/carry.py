@@ -5,7 +5,8 @@ The planner call (:data:`PLANNER`)::
 
     plan_dual_path(MultiIkSolver(tree, collision=model, collision_margin=0.01), tree.tip_names,
                    targets (W, 2, 4, 4) [m], start (N,) [rad],
-                   relative=inv(grasps[0]) @ grasps[1])        # default DualPathParams
+                   relative=inv(grasps[0]) @ grasps[1],
+                   params=DualPathParams(rescues=0))   # as the node plans: from the start
     -> DualPathPlan: q (M, N) [rad] (the waypoints' rows and intermediate rows between them),
        waypoint_rows (solved,), complete
 
@@ -159,6 +160,7 @@ class CarryResult:
     between_relative: tuple = (math.nan, math.nan)   # largest at rows and samples between them
     tip_error: tuple = (math.nan, math.nan)          # largest of every tip to its target
     largest_step: float = math.nan             # [rad] between consecutive rows
+    first_step: float = math.nan               # [rad] from the start to the first row
     clearance: float = math.nan                # [m] smallest, rows and samples
     collisions: int = 0
     failed_point: int = -1                     # the first waypoint without a row
@@ -204,7 +206,9 @@ def judge_path(tree, case: CarryCase, q, success: bool, plan_time: float, messag
                collision=None, waypoint_rows=None) -> CarryResult:
     """A planner's answer for ``case`` judged by our FK: rows q (M, N) [rad] or None, and
     which rows are the waypoints (``waypoint_rows`` (solved,), increasing; None: every row is
-    one, in order). ``success``: the planner's own word, needed for completion beside ours."""
+    one, in order). ``success``: the planner's own word, needed for completion beside ours. The
+    motion from ``case.start`` (where the hands hold the object) to the first row is judged
+    between points like every other segment."""
     result = CarryResult(case.kind, False, plan_time, message)
     if q is None:
         return result
@@ -222,11 +226,14 @@ def judge_path(tree, case: CarryCase, q, success: bool, plan_time: float, messag
     position, angle = pose_errors(case.tip_targets()[:len(rows)], tree.fk(q[rows]))
     result.tip_error = (float(np.max(position)), float(np.max(angle)))
     result.point_relative = _largest(relative_errors(tree, case, q[rows]))
-    samples = between(q)
+    # from the start on: the hands hold the object there, so the motion to the first row is
+    # judged as every other (a plan that starts in another family lets go of it on the way)
+    samples = between(np.concatenate([np.asarray(case.start, dtype=float)[None], q]))
     others = np.concatenate([np.delete(q, rows, axis=0), samples])
     result.between_relative = _largest(relative_errors(tree, case, others)) if len(others) \
         else (0.0, 0.0)
     result.largest_step = float(np.max(np.abs(np.diff(q, axis=0)))) if len(q) > 1 else 0.0
+    result.first_step = float(np.max(np.abs(q[0] - case.start)))
     if collision is not None:
         clear = np.asarray(collision.clearance(np.concatenate([q, samples]))[0], dtype=float)
         result.clearance = float(np.min(clear))
@@ -234,6 +241,13 @@ def judge_path(tree, case: CarryCase, q, success: bool, plan_time: float, messag
     result.completed = bool(success) and inside and len(rows) == len(case.object_poses) and \
         result.tip_error[0] <= POSITION_TOLERANCE and result.tip_error[1] <= ORIENTATION_TOLERANCE
     return result
+
+
+def node_params():
+    """The planner's settings as the node's ~/plan_dual_path uses them: no rescues (a plan from
+    another family of solutions would not start where the hands hold the object)."""
+    from ...core.dual_path import DualPathParams
+    return DualPathParams(rescues=0)
 
 
 def dual_path_planner() -> Callable:
@@ -259,7 +273,7 @@ def plan_case(tree, case: CarryCase, collision=None, rng=0, planner: Callable | 
     solver = multi_solver(tree, rng, None, collision)
     relative = np.linalg.solve(case.grasps[0], case.grasps[1])
     plan = planner(solver, tree.tip_names, case.tip_targets(), case.start.copy(),
-                   relative=relative)
+                   relative=relative, params=node_params())
     return (getattr(plan, "q", None), getattr(plan, "waypoint_rows", None),
             bool(getattr(plan, "complete", False)), str(getattr(plan, "message", "")))
 
@@ -284,11 +298,11 @@ def stop_diagnosis(tree, case: CarryCase, i: int, collision=None, rng=0,
         return NONE
     for q in found:
         ahead = planner(multi_solver(tree, rng, None, collision), tree.tip_names, targets[i:],
-                        q, relative=relative)
+                        q, relative=relative, params=node_params())
         if not getattr(ahead, "complete", False):
             continue
         back = planner(multi_solver(tree, rng, None, collision), tree.tip_names,
-                       targets[:i + 1][::-1], q, relative=relative)
+                       targets[:i + 1][::-1], q, relative=relative, params=node_params())
         if getattr(back, "complete", False):
             return COMPLETABLE
     return DEAD_END

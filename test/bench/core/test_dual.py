@@ -159,10 +159,20 @@ def test_carried_object_judge_holds_the_grasps_by_our_fk(tree):
     own = carry.relative_errors(tree, line, swept[-1:])[0][0]
     assert inner.between_relative[0] == pytest.approx(own, rel=1e-12)
     assert not inner.held_rows()
+    # a plan whose rows all hold the grasp but start away from the start configuration (another
+    # family): the move there is judged between points, and lets go of the object
+    other = still.copy()
+    other[:, j] += 0.5 * np.sign(tree.mid - line.start)[j]
+    other_case = carry.CarryCase(line.kind, line.object_poses, np.linalg.solve(
+        tree.fk(other[0])[0][None].repeat(2, 0) @ np.linalg.inv(line.grasps[0])[None],
+        tree.fk(other[0])), line.start)
+    away = carry.judge_path(tree, other_case, other, True, 0.0)
+    assert away.point_relative[0] < 1e-12 and away.first_step == pytest.approx(0.5)
+    assert away.between_relative[0] > carry.HELD[0] and not away.held_rows()
     # the planner call: a stub that answers the seed at every waypoint
     calls = []
 
-    def stub(solver, names, targets, seed, relative=None):
+    def stub(solver, names, targets, seed, relative=None, params=None):
         calls.append((solver.collision_margin, tuple(names), targets.shape, seed.shape))
         assert np.allclose(relative, np.linalg.solve(targets[0, 0], targets[0, 1]))
         return Plan(np.repeat(seed[None], len(targets), axis=0))
