@@ -304,3 +304,18 @@ def test_solve_ik_moves_the_first_tip_and_paths_hold_the_other_arm(dual):
     assert np.all(q[:, others] == q[0, others])
     poses = first.fk(q[:, TREE.index[0]])
     assert max(pose_errors(targets[-1], poses[-1])) <= TOL[1]
+
+
+def test_a_dual_path_whose_first_point_is_away_from_the_start_is_not_published(dual):
+    """The seed (home) does not hold the box: its first point's solution is far from the start,
+    and no approach is planned for two tips, so no trajectory, and the message says why."""
+    _, client, _, plan, _ = dual
+    objects, grasps = carried_line(held_start(), points=10)
+    request = PlanDualPath.Request(
+        tip_links=[RIGHT, LEFT], object_path=path_message(objects, "base_link"),
+        grasps=[matrix_to_pose(g) for g in grasps], seed=[float(x) for x in TREE.home])
+    response = call(client, plan, request, timeout=120.0)
+    assert response.status.message.startswith("not published: the first point's solution is"), \
+        response.status.message
+    assert "more than start_tolerance" in response.status.message
+    assert not response.trajectory.points
