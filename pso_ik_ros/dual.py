@@ -27,7 +27,7 @@ from pso_ik_interfaces.srv import PlanDualPath, SolveMultiIK
 
 from .conversions import (joint_state, joint_trajectory, matrix_to_pose, pose_to_matrix,
                           pose_tolerance_from_msg, poses_to_matrices)
-from .core.dual_path import DualPathParams, plan_dual_path
+from .core.dual_path import FROM_START, DualPathParams, plan_dual_path
 from .core.multi import MODES as MULTI_MODES
 from .core.multi import MultiGoals, MultiIkSolver, RelativeGoal, TipGoal
 from .core.timing import time_parameterize
@@ -308,11 +308,12 @@ class DualServer:
         waited = self._wait_for_kernels("multi", "a dual path")
         begun = time.perf_counter()
         with self._in_flight:
-            # no rescues: a plan from another family of solutions would not start where the
-            # robot is (with an object held, the move there would let go of it)
+            # FROM_START: the first point's solution is the start's own, no rescues (a plan
+            # from another family would not start where the robot is: with an object held,
+            # the move there would let go of it)
             plan = plan_dual_path(self._solver(), names, targets, start.q, relative=relative,
                                   params=DualPathParams(max_joint_step=config["max_joint_step"],
-                                                        rescues=0),
+                                                        **FROM_START),
                                   stop=stop, progress=progress)
         status.solve_time = time.perf_counter() - begun
         for field in ("solved", "fraction", "first_failed_index", "max_position_error",

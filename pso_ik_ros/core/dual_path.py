@@ -40,7 +40,8 @@ from .rotations import matrix_from_quaternion, quaternion_from_matrix, rotation_
 
 # two tracked solutions of one point closer than this (max over joints) [rad] are one branch
 MERGED = 1e-3
-RESCUE_SEED_WEIGHT = 1e6        # [1/rad] a rescue's halves: their first row at its solution
+RESCUE_SEED_WEIGHT = 1e6        # [1/rad] a rescue's halves, and FROM_START: the first row at q
+FROM_START = {"rescues": 0, "seed_weight": RESCUE_SEED_WEIGHT}   # from the seed's own solution
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ The planner call (:data:`PLANNER`)::
     plan_dual_path(MultiIkSolver(tree, collision=model, collision_margin=0.01), tree.tip_names,
                    targets (W, 2, 4, 4) [m], start (N,) [rad],
                    relative=inv(grasps[0]) @ grasps[1],
-                   params=DualPathParams(rescues=0))   # as the node plans: from the start
+                   params=DualPathParams(**FROM_START))   # as the node plans: from the start
     -> DualPathPlan: q (M, N) [rad] (the waypoints' rows and intermediate rows between them),
        waypoint_rows (solved,), complete
 
@@ -24,10 +24,11 @@ reachable set of a random grasp). The configuration is the planner's seed (it ho
 at the first waypoint).
 
 Measured per path, by our FK: completion (the plan complete, W waypoint rows inside our limits,
-every tip at its target within 1e-6 m / 1e-5 rad at every waypoint); the relative pose error
+every tip at its target within 1e-6 m / 1e-5 rad at every waypoint, the first row within the
+node's start_tolerance of the start: the node publishes it); the relative pose error
 between the tips (tip 1 in tip 0's frame against the grasps') at every waypoint, and between
-points: at the plan's intermediate rows and along joint-linear interpolation between
-consecutive rows sampled every 0.02 rad (SAMPLE_STEP) of the largest joint motion; the
+points: at the plan's intermediate rows and along joint-linear interpolation from the start
+through the rows, sampled every 0.02 rad (SAMPLE_STEP) of the largest joint motion; the
 largest joint step between consecutive rows [rad]; the plan time (wall clock around the call);
 the smallest clearance at the rows and samples (a collision: clearance <= 0). Not the plan's
 self-reported figures: the bench's own judge. Where a plan stops short, the bench looks at that
@@ -61,6 +62,7 @@ ARC_RADIUS = 0.1             # [m]
 ARC_ANGLE = math.radians(30.0)
 HANDS_APART = (0.2, 0.6)     # [m] the tool points' distance at a grasp's configuration
 SAMPLE_STEP = 0.02           # [rad] joint-linear samples between rows, largest joint
+START_TOLERANCE = 0.01       # [rad] the node's start_tolerance: a plan starts where it holds
 HELD = (0.5e-3, math.radians(0.5))   # [m, rad] issue 24's "held within 0.5 mm / 0.5°"
 FEASIBLE_S = 0.5             # [s] the search for clear solutions of a point a plan stops at
 TRIED = 4                    # of them (0.3 rad apart at least), each planned on from there
@@ -239,15 +241,17 @@ def judge_path(tree, case: CarryCase, q, success: bool, plan_time: float, messag
         result.clearance = float(np.min(clear))
         result.collisions = int(np.sum(clear <= 0))
     result.completed = bool(success) and inside and len(rows) == len(case.object_poses) and \
-        result.tip_error[0] <= POSITION_TOLERANCE and result.tip_error[1] <= ORIENTATION_TOLERANCE
+        result.tip_error[0] <= POSITION_TOLERANCE and \
+        result.tip_error[1] <= ORIENTATION_TOLERANCE and result.first_step <= START_TOLERANCE
     return result
 
 
 def node_params():
-    """The planner's settings as the node's ~/plan_dual_path uses them: no rescues (a plan from
-    another family of solutions would not start where the hands hold the object)."""
-    from ...core.dual_path import DualPathParams
-    return DualPathParams(rescues=0)
+    """The planner's settings as the node's ~/plan_dual_path uses them (FROM_START): the first
+    point's solution the start's own, no rescues (a plan from another family of solutions would
+    not start where the hands hold the object)."""
+    from ...core.dual_path import FROM_START, DualPathParams
+    return DualPathParams(**FROM_START)
 
 
 def dual_path_planner() -> Callable:

@@ -10,7 +10,8 @@ import numpy as np
 from ..common import percentiles_ms, run_time_line
 from ..peers.checks import Setup
 from ..peers.report import versions_line
-from .carry import COMPLETABLE, DEAD_END, FEASIBLE_S, HELD, NONE, TRIED, CarryRun
+from .carry import (COMPLETABLE, DEAD_END, FEASIBLE_S, HELD, NONE, START_TOLERANCE, TRIED,
+                    CarryRun)
 from .measure import DualRow
 from .solvers import ARM_OURS, ARM_TRAC_IK, OURS, PLACO
 
@@ -210,17 +211,32 @@ def carry_done_when(run: CarryRun) -> str:
     if run.status != "ok" or not results:
         return "Done when (issue 24, carried object): **not judged** (no paths in this run)."
     done = sum(r.completed for r in results)
-    held = sum(r.held_rows() for r in results)
-    hits = sum(r.collisions for r in results)
+    # a plan whose first row is away from the start (another family of solutions) is not
+    # published by the node: the move there would let go of the object (it is judged too, and
+    # counted apart); the held and collision lines are of the plans the node publishes
+    away = [r for r in results if r.solved and not r.first_step <= START_TOLERANCE]
+    shown = [r for r in results if r not in away]
+    held = sum(r.held_rows() for r in shown)
+    hits = sum(r.collisions for r in shown)
     stopped = [r for r in results if not r.completed]
     kinds = {kind: sum(r.failed_point_kind == kind for r in stopped)
              for kind in (COMPLETABLE, DEAD_END, NONE)}
-    checks = [(f"held within {1e3 * HELD[0]:g} mm / {math.degrees(HELD[1]):g}° at every "
-               f"planned waypoint and between them: {held}/{len(results)} paths (worst at the "
-               f"waypoints {_worst(results, 'point_relative')}, between "
-               f"{_worst(results, 'between_relative')})", held == len(results)),
-              (f"{hits} rows or samples in collision", hits == 0),
-              (f"completed {done}/{len(results)}; of the {len(stopped)} incomplete, "
+    steps = [r.first_step for r in away]
+    checks = [(f"held within {1e3 * HELD[0]:g} mm / {math.degrees(HELD[1]):g}° from the start, "
+               f"at every planned waypoint and between them: {held}/{len(shown)} of the paths "
+               f"the node publishes (worst at the waypoints {_worst(shown, 'point_relative')}, "
+               f"between {_worst(shown, 'between_relative')})", held == len(shown)),
+              (f"{hits} rows or samples in collision in them", hits == 0),
+              (f"{len(away)} plans start away from the start (their first row "
+               + (f"{min(steps):.3g}-{max(steps):.3g} rad off: another family of solutions; "
+                  f"the move there lets go of the object: worst "
+                  f"{_worst(away, 'between_relative')}, "
+                  f"{sum(r.collisions for r in away)} rows or samples in collision)"
+                  if away else "none)")
+               + "; the node answers such a plan without a trajectory", True),
+              (f"completed from the start {done}/{len(results)}; of the {len(stopped)} "
+               f"others, {sum(r.failed_point < 0 for r in stopped)} complete only from "
+               f"another family, and of the incomplete, "
                f"{kinds[COMPLETABLE]} stopped where a complete path exists in another branch "
                f"(the planner's miss), {kinds[DEAD_END]} at a dead end (clear solutions there, "
                f"none of {TRIED} planned on reaches both ends), {kinds[NONE]} where no clear "
