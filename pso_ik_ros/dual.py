@@ -30,6 +30,7 @@ from .conversions import (joint_state, joint_trajectory, matrix_to_pose, pose_to
 from .core.dual_path import FROM_START, DualPathParams, plan_dual_path
 from .core.multi import MODES as MULTI_MODES
 from .core.multi import MultiGoals, MultiIkSolver, RelativeGoal, TipGoal
+from .core.robot import checked_seed
 from .core.timing import time_parameterize
 from .helper_node import HelperNode
 from .robot_state import RobotState
@@ -174,21 +175,8 @@ class DualServer:
     def _start(self, request):
         config = self._serving().config
         return self.state.start(request.seed, request.seed_state, config["joint_state_timeout"],
-                                self._check_seed)
+                                lambda q: checked_seed(q, self.tree))
 
-    def _check_seed(self, q: np.ndarray) -> np.ndarray:
-        tree = self.tree
-        if q.shape != (tree.dof,):
-            raise ValueError(f"seed has {q.size} values, expected {tree.dof} (one per joint: "
-                             f"{', '.join(tree.joint_names)})")
-        if not np.all(np.isfinite(q)):
-            raise ValueError("seed has a non-finite value")
-        outside = np.flatnonzero(~((q >= tree.lower - 1e-9) & (q <= tree.upper + 1e-9)))
-        if outside.size:
-            j = int(outside[0])
-            raise ValueError(f"seed: joint {tree.joint_names[j]} = {q[j]:.6g} rad is outside "
-                             f"its limits [{tree.lower[j]:.6g}, {tree.upper[j]:.6g}]")
-        return q
 
     def widen(self, points: np.ndarray, velocities: np.ndarray, accelerations: np.ndarray):
         """A trajectory of the first tip's joints (M, n_0) over every joint of the tree: the

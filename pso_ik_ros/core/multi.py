@@ -23,6 +23,7 @@ from . import kernels
 from .local import LocalParams, lm_config
 from .pose_tolerance import EXACT, PoseTolerance
 from .tolerances import Tolerances
+from .robot import checked_seed
 from .tree import RobotTree
 
 MODES = ("speed", "distance", "manipulability", "limits")
@@ -253,21 +254,7 @@ class MultiIkSolver:
     def check_seed(self, seed) -> np.ndarray | None:
         """The seed as a (N,) float array inside the limits, or None; ValueError saying what is
         wrong with it."""
-        if seed is None:
-            return None
-        tree = self.tree
-        q = np.asarray(seed, dtype=float)
-        if q.shape != (tree.dof,):
-            raise ValueError(f"seed has {q.size} values, the tree has {tree.dof} joints")
-        out = np.empty(tree.dof)
-        status = kernels.check_seed(np.ascontiguousarray(q), tree.limits, 1e-9, out)
-        if status == -2:
-            raise ValueError("seed contains NaN or inf")
-        if status >= 0:
-            raise ValueError(f"seed[{status}] = {q[status]:.6g} rad is outside the limits of "
-                             f"{tree.joint_names[status]} [{tree.lower[status]:.6g}, "
-                             f"{tree.upper[status]:.6g}] rad")
-        return out
+        return checked_seed(seed, self.tree)
 
     # ------------------------------------------------------------------ solving
 

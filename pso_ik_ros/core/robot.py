@@ -15,6 +15,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from . import kernels
 from .chain import Chain, dh_chain
 from .rotations import matrix_from_rpy
 
@@ -137,6 +138,25 @@ class DHRobot(Robot):
     def __post_init__(self) -> None:
         object.__setattr__(self, "chain", dh_chain(self.d, self.a, self.alpha, self.theta_offset))
         super().__post_init__()
+
+
+def checked_seed(seed, robot) -> np.ndarray | None:
+    """A seed as a (n,) float array inside ``robot``'s limits (a Robot or a RobotTree: its
+    ``dof``, ``limits``, ``joint_names``), or None for None; ValueError saying what is wrong."""
+    if seed is None:
+        return None
+    q = np.ascontiguousarray(seed, dtype=float)
+    if q.shape != (robot.dof,):
+        raise ValueError(f"seed has {q.size} values, the robot has {robot.dof} joints")
+    out = np.empty(robot.dof)
+    status = kernels.check_seed(q, robot.limits, 1e-9, out)
+    if status == -2:
+        raise ValueError("seed contains NaN or inf")
+    if status >= 0:
+        raise ValueError(f"seed[{status}] = {q[status]:.6g} rad is outside the limits of "
+                         f"{robot.joint_names[status]} [{robot.limits[0, status]:.6g}, "
+                         f"{robot.limits[1, status]:.6g}] rad")
+    return out
 
 
 # ---------------------------------------------------------------------------------------------

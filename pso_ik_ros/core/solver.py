@@ -15,7 +15,7 @@ from .modes import Candidates, Goals, SearchParams, search
 from .pose_tolerance import EXACT, PoseTolerance
 from .pso import PsoParams, run_swarm
 from .results import IkResult
-from .robot import Robot
+from .robot import Robot, checked_seed
 from .tolerances import Tolerances
 
 
@@ -115,21 +115,7 @@ class IkSolver:
     def check_seed(self, seed) -> np.ndarray | None:
         """The seed as a (n,) float array inside the limits, or None; ValueError saying what is
         wrong with it."""
-        if seed is None:
-            return None
-        q = np.asarray(seed, dtype=float)
-        robot = self.robot
-        if q.shape != (robot.dof,):
-            raise ValueError(f"seed has {q.size} values, the robot has {robot.dof} joints")
-        out = np.empty(robot.dof)
-        status = kernels.check_seed(q, robot.limits, 1e-9, out)
-        if status == -2:
-            raise ValueError("seed contains NaN or inf")
-        if status >= 0:
-            raise ValueError(f"seed[{status}] = {q[status]:.6g} rad is outside the limits of "
-                             f"{robot.joint_names[status]} [{robot.lower[status]:.6g}, "
-                             f"{robot.upper[status]:.6g}] rad")
-        return out
+        return checked_seed(seed, self.robot)
 
     def cost_fn(self, target: np.ndarray):
         """The configured objective for ``target`` (4, 4): poses (P, 4, 4) -> costs (P,)."""

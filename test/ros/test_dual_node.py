@@ -134,7 +134,7 @@ def test_a_relative_goal_holds_the_left_hand_in_the_right_hand_frame(dual):
     (lambda r: setattr(r, "tip_links", [RIGHT, "arm_middle_tool0"]), "unknown tip"),
     (lambda r: setattr(r, "tip_links", [RIGHT, RIGHT]), "listed twice"),
     (lambda r: setattr(r.targets[1].position, "x", float("nan")), "targets[1]"),
-    (lambda r: setattr(r, "seed", [0.0] * 8), "seed has 8 values, expected 15"),
+    (lambda r: setattr(r, "seed", [0.0] * 8), "seed has 8 values, the robot has 15 joints"),
     (lambda r: setattr(r, "weights", [1.0, -1.0]), "weights[1]"),
     (lambda r: setattr(r, "mode", "fastest"), "mode 'fastest'"),
 ])

@@ -217,8 +217,8 @@ def test_a_known_carry_is_planned_held_and_clear_by_our_judge(tree, model):
     assert hit.collisions == 1 and hit.clearance == -0.01
     assert "**HOLDS**" in carry_done_when(carry.CarryRun("ok", [result]))
     page = carry_done_when(carry.CarryRun("ok", [result, hit]))
-    assert "**does NOT hold**" in page and "- 1 rows or samples in collision in them: does NOT hold." \
-        in page
+    assert "**does NOT hold**" in page
+    assert "- 1 rows or samples in collision in them: does NOT hold." in page
     # an incomplete plan that stopped where the whole path is there: the planner's miss
     short = carry.judge_path(tree, case, q[:5], True, 0.0, "", model, np.asarray(rows)[:5])
     short.failed_point = 5
