@@ -32,7 +32,7 @@ from .core.multi import MODES as MULTI_MODES
 from .core.multi import MultiGoals, MultiIkSolver, RelativeGoal, TipGoal
 from .core.robot import checked_seed
 from .core.timing import time_parameterize
-from .helper_node import HelperNode
+from .helper_node import HelperNode, end_goal
 from .robot_state import RobotState
 
 FEEDBACK_PERIOD = 0.05          # [s] between feedback messages of a goal
@@ -363,16 +363,6 @@ class DualServer:
         def stop():
             return goal_handle.is_cancel_requested or self._stopping.is_set()
 
-        result = PlanDualPathAction.Result()
         trajectory, status = self._answer(request, stop, progress, "plan_dual_cartesian_path")
-        result.status = status
-        if trajectory is not None:
-            result.trajectory = trajectory
-        if goal_handle.is_cancel_requested:
-            status.message = f"canceled: {status.message}"
-            goal_handle.canceled()
-        elif status.message.startswith(("refused", "internal error")):
-            goal_handle.abort()
-        else:
-            goal_handle.succeed()
-        return result
+        return end_goal(goal_handle, PlanDualPathAction.Result(), status, trajectory,
+                        status.message.startswith(("refused", "internal error")))

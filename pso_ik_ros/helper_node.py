@@ -55,3 +55,20 @@ class HelperNode:
         self._executor.shutdown(timeout_sec=0)
         self.node.destroy_node()
         return not alive
+
+
+def end_goal(goal_handle, result, status, trajectory, failed: bool):
+    """Finish an action goal with ``result`` (its ``status`` and, when planned, its
+    ``trajectory``): canceled when a cancel was asked (the status message says so), aborted
+    when ``failed``, else succeeded. Returns the result."""
+    result.status = status
+    if trajectory is not None:
+        result.trajectory = trajectory
+    if goal_handle.is_cancel_requested:
+        status.message = f"canceled: {status.message}"
+        goal_handle.canceled()
+    elif failed:
+        goal_handle.abort()
+    else:
+        goal_handle.succeed()
+    return result

@@ -31,7 +31,7 @@ from pso_ik_interfaces.srv import PlanPath
 from .conversions import pose_tolerance_from_msg
 from .core import IkSolver
 from .execution import TrajectoryExecution
-from .helper_node import HelperNode
+from .helper_node import HelperNode, end_goal
 from .path_pipeline import PathPipeline
 from .serving import make_solver
 
@@ -161,16 +161,7 @@ class PlanningServer:
             status = PathStatus(poses=poses, first_failed_index=-1,
                                 message=f"internal error: {exc!r}")
             trajectory = None
-        result.status = status
-        if trajectory is not None:
-            result.trajectory = trajectory
-        if goal_handle.is_cancel_requested:
-            status.message = f"canceled: {status.message}"
-            goal_handle.canceled()
-        elif status.message.startswith(("refused", "internal error")) or (
-                request.execute and not (status.executed and status.execution_error_code == 0)):
-            goal_handle.abort()
-        else:
-            goal_handle.succeed()
-        return result
+        failed = status.message.startswith(("refused", "internal error")) or (
+            request.execute and not (status.executed and status.execution_error_code == 0))
+        return end_goal(goal_handle, result, status, trajectory, failed)
 
