@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Speed before and after a change, in one run on this machine: `pso-ik-bench peers --sets
-# random,square --solvers default,trac-ik,rtb-lm`, ROUNDS times, the two trees alternating, then
+# random,square --solvers default,trac-ik,rtb-lm`, ROUNDS times, the two trees alternating (each
+# first in every other round), then
 # scripts/cold_start.py (cold and warm first starts) once for each; a summary page of medians
 # and after/before ratios (scripts/speed_summary.py).
 #
@@ -32,7 +33,10 @@ for tree in "$BEFORE" "$ROOT"; do
   run "$tree" -m pso_ik_ros.core.warmup > /dev/null
 done
 for i in $(seq 1 "$ROUNDS"); do
-  for side in before after; do
+  # ABBA: odd rounds run the before tree first, even rounds the after tree, so that a bias of
+  # the order (the second of two runs is slower or faster) falls on both trees alike
+  order="before after"; [ $((i % 2)) = 0 ] && order="after before"
+  for side in $order; do
     dir=$ROOT; [ "$side" = before ] && dir=$BEFORE
     echo "[speed] round $i/$ROUNDS: $side (load $(cut -d' ' -f1 /proc/loadavg))"
     run "$dir" -m pso_ik_ros.bench peers --sets random,square \

@@ -69,7 +69,8 @@ def markdown(folder: Path, before: str, after: str, command: str, seconds: int) 
     rounds = max((len(v) for v in rows.values()), default=0)
     lines = [f"`{command}`", "",
              f"Before: {before}; after: {after}. {rounds} rounds of `pso-ik-bench peers --sets "
-             "random,square --solvers default,trac-ik,rtb-lm`, the trees alternating in one "
+             "random,square --solvers default,trac-ik,rtb-lm`, the trees alternating (each first "
+             "in every other round) in one "
              "run on one machine; each figure is the median over the rounds of that round's "
              "median (or p90) [ms]. The peers' code is the same in both trees: their ratios "
              "are the machine's own drift between rounds.", "",
