@@ -36,7 +36,12 @@
        an unknown key here would make `rosdep install` fail for the whole workspace. -->
   <exec_depend>python3-scipy</exec_depend>
 
+  <!-- pso_ik_viewer, the browser viewer: viser and yourdfpy are on PyPI only (no rosdep key):
+       `pip install .[viewer]` (scripts/setup_ros.sh does) -->
+
   <test_depend>python3-pytest</test_depend>
+  <!-- test/ros/test_viewer.py: Debian's chromium (apt) driven by playwright (PyPI,
+       .[viewer-test]); .ci/run installs both when missing -->
 
   <export>
     <build_type>ament_python</build_type>

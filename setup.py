@@ -22,6 +22,10 @@ setup(
                       "numba>=0.60"],
     extras_require={
         "test": ["pytest"],
+        # pso_ik_viewer (pso_ik_ros/viewer.py): the browser viewer and the URDFs it draws
+        "viewer": ["viser>=1.0", "yourdfpy>=0.0.56"],
+        # test/ros/test_viewer.py drives Debian's chromium (apt) with it
+        "viewer-test": ["playwright>=1.40"],
         # pso-ik-bench peers (pso_ik_ros/bench/peers/): the solvers we compare with; versions
         # measured
         "peers": ["pytracik>=0.0.3", "roboticstoolbox-python>=1.5.0", "ikpy>=4.2.1",
@@ -48,6 +52,7 @@ setup(
             "mock_joint_trajectory_controller = pso_ik_ros.mock_controller:main",
             "pso-ik-stress = pso_ik_ros.bench.stress:main",
             "pso-ik-latency = pso_ik_ros.bench.latency:main",
+            "pso_ik_viewer = pso_ik_ros.viewer:main",
         ],
     },
 )
