@@ -131,6 +131,7 @@ class ViewerNode(Node):
         self._object_ids = itertools.count(1)
         self._warned: set[str] = set()
         self.status_text = ""
+        self.problems: list[str] = []              # every warning and error logged, in order
 
         self.server = viser.ViserServer(host=self.host, port=self.port, verbose=False)
         self.url = f"http://{'localhost' if self.host in ('127.0.0.1', '::1') else self.host}" \
@@ -180,17 +181,22 @@ class ViewerNode(Node):
         self.mode = gui.add_dropdown("mode", ("node default",) + tuple(MODES) + ("custom",),
                                      initial_value="node default")
         square = gui.add_button("plan a square here")
-        square.on_click(lambda _event: self._actions.put(("square", self._gizmo_pose())))
+        square.on_click(lambda _event: self.act("square", self._gizmo_pose()))
         self.execute = gui.add_button("execute", disabled=True)
-        self.execute.on_click(lambda _event: self._actions.put(("execute", None)))
+        self.execute.on_click(lambda _event: self.act("execute"))
         box = gui.add_button("add box")
-        box.on_click(lambda _event: self._actions.put(("box", self._gizmo_pose())))
+        box.on_click(lambda _event: self.act("box", self._gizmo_pose()))
         sphere = gui.add_button("add sphere")
-        sphere.on_click(lambda _event: self._actions.put(("sphere", self._gizmo_pose())))
+        sphere.on_click(lambda _event: self.act("sphere", self._gizmo_pose()))
         clear = gui.add_button("clear objects")
-        clear.on_click(lambda _event: self._actions.put(("clear", None)))
+        clear.on_click(lambda _event: self.act("clear"))
         self.show_capsules = gui.add_checkbox("capsules", initial_value=True)
         self.show_capsules.on_update(lambda _event: self._show_capsules())
+
+    def act(self, kind: str, pose: np.ndarray | None = None) -> None:
+        """Queue a page action for the executor's thread, as its button does: "square",
+        "execute", "box", "sphere" (at ``pose`` (4, 4) [m]) or "clear"."""
+        self._actions.put((kind, pose))
 
     def _gizmo_pose(self) -> np.ndarray:
         return matrix_from_wxyz(self.gizmo.wxyz, self.gizmo.position)
@@ -210,7 +216,12 @@ class ViewerNode(Node):
     def _warn_once(self, text: str) -> None:
         if text not in self._warned:
             self._warned.add(text)
+            self.problems.append(text)
             self.get_logger().warning(text)
+
+    def _error(self, text: str) -> None:
+        self.problems.append(text)
+        self.get_logger().error(text)
 
     def _load(self, urdf: str, source: str) -> bool:
         """Show the robot of ``urdf`` (replacing the one shown); a bad URDF is logged and the
@@ -219,7 +230,7 @@ class ViewerNode(Node):
             model = UrdfModel(urdf, mesh_filename_handler(_share_directory))
             ghost_model = UrdfModel(urdf, mesh_filename_handler(_share_directory))
         except ValueError as exc:
-            self.get_logger().error(f"{source}: {exc}; the robot shown is unchanged")
+            self._error(f"{source}: {exc}; the robot shown is unchanged")
             return False
         with self._lock:
             for display in (self.robot, self.ghost):
@@ -242,7 +253,7 @@ class ViewerNode(Node):
         try:
             urdf = urdf_of_config(config)
         except Exception as exc:  # noqa: BLE001 - ConfigError, OSError, ValueError
-            self.get_logger().error(f"{source} {config!r}: {exc}")
+            self._error(f"{source} {config!r}: {exc}")
             return False
         return self._load(urdf, f"{source} {config!r}")
 
@@ -252,7 +263,7 @@ class ViewerNode(Node):
             try:
                 values = [parameter_value_to_python(v) for v in future.result().values]
             except Exception as exc:  # noqa: BLE001
-                self.get_logger().error(f"{self.ik_name}/get_parameters: {exc!r}")
+                self._error(f"{self.ik_name}/get_parameters: {exc!r}")
                 return
             description, config = (values + ["", ""])[:2]
             if description:
@@ -358,7 +369,7 @@ class ViewerNode(Node):
             if kind == "solve":
                 latest_solve = value            # only the last pose moved to counts
             else:
-                self._act(kind, value)
+                self._do(kind, value)
         if latest_solve is not None:
             self._pending = latest_solve
         self._send_solve()
@@ -394,7 +405,7 @@ class ViewerNode(Node):
         self._in_flight = None
         self._send_solve()                      # the pose moved to meanwhile
 
-    def _act(self, kind: str, pose) -> None:
+    def _do(self, kind: str, pose) -> None:
         if kind in ("square", "execute"):
             if kind == "square":
                 self._last_square = square_path(pose, side=SQUARE_SIDE)
