@@ -4,6 +4,7 @@ installed, and RViz if asked.
     ros2 launch pso_ik_ros pso_ik.launch.py          # SIA20D, node + mock controller (+ RSP)
     ros2 launch pso_ik_ros pso_ik.launch.py robot:=sda20d namespace:=right rviz:=true
     ros2 launch pso_ik_ros pso_ik.launch.py robot:=/path/to/my_robot.yaml state_publisher:=false
+    ros2 launch pso_ik_ros pso_ik.launch.py viewer:=true  # then open http://localhost:8080
 
 With a real ros2_control cell, start no mock and point the node at the cell's controller and
 joint states (the node reads ``joint_states`` and sends ``FollowJointTrajectory`` goals to
@@ -38,6 +39,10 @@ Arguments:
   joint_states     the topic the node reads the robot's state from (default joint_states,
                    relative: <namespace>/joint_states)
   execute          the node's execute parameter: send Paths from ~/path to the controller
+  viewer           start pso_ik_viewer (pso_ik_ros/viewer.py): the robot, its paths and
+                   obstacles and a target gizmo in a browser at http://localhost:<viewer_port>
+                   (no RViz needed)
+  viewer_port      its port (default 8080)
 
 robot_state_publisher and rviz2 are C++ and not on PyPI: where they are not installed, the
 launch logs so and goes on without them.
@@ -145,6 +150,15 @@ def _launch_setup(context, *args, **kwargs):
         if wanted and not _installed(package):
             actions.append(LogInfo(msg=f"pso_ik: {package} is not installed (it is C++, not on "
                                        f"PyPI): starting without it"))
+    if LaunchConfiguration("viewer", default="false").perform(context) == "true":
+        # the viewer reads the same robot file and the node's topics in the same namespace
+        actions.append(Node(package=PACKAGE, executable="pso_ik_viewer", name="pso_ik_viewer",
+                            namespace=namespace, output="screen", emulate_tty=True,
+                            parameters=[{"robot_config": params_file, "ik_node": "pso_ik",
+                                         "port": int(LaunchConfiguration(
+                                             "viewer_port", default="8080").perform(context)),
+                                         "controller_action": overrides["controller_action"]}],
+                            remappings=remappings))
     state_publisher = state_publisher and _installed("robot_state_publisher")
     rviz = rviz and _installed("rviz2")
     if state_publisher or rviz:
@@ -184,5 +198,9 @@ def generate_launch_description():
                               description="topic of the robot's joint states"),
         DeclareLaunchArgument("execute", default_value="false", choices=["true", "false"],
                               description="execute Paths from ~/path through the controller"),
+        DeclareLaunchArgument("viewer", default_value="false", choices=["true", "false"],
+                              description="start pso_ik_viewer, the browser viewer"),
+        DeclareLaunchArgument("viewer_port", default_value="8080",
+                              description="port of the viewer's page"),
         OpaqueFunction(function=_launch_setup),
     ])

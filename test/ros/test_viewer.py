@@ -298,3 +298,39 @@ def test_page_renders_and_follows_the_state_and_the_gizmo(viewer, page, robot, s
     assert node.ghost.visible                              # it differs from q2
     third = settled(page, spin)
     assert changed(second, third).mean() > 0.001, "the ghost did not show up on the page"
+
+
+def test_launch_file_starts_the_viewer_with_viewer_true(monkeypatch):
+    """launch/pso_ik.launch.py viewer:=true viewer_port:=8090 namespace:=right: the viewer node
+    in the namespace, on the robot file the pso_ik node gets, at that port; none without."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    from launch import LaunchContext
+
+    monkeypatch.setenv("AMENT_PREFIX_PATH", sys.prefix)      # the venv: a ROS prefix
+    path = Path(__file__).resolve().parents[2] / "launch" / "pso_ik.launch.py"
+    spec = importlib.util.spec_from_file_location("pso_ik_launch_viewer", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    # the Node actions as the launch file makes them: their arguments, recorded
+    monkeypatch.setattr(module, "Node", lambda **kwargs: SimpleNamespace(**kwargs))
+    context = LaunchContext()
+    context.launch_configurations.update(
+        robot="sia20d", namespace="right", state_publisher="false", rviz="false",
+        controller="mock", controller_action="joint_trajectory_controller/"
+        "follow_joint_trajectory", joint_states="joint_states", execute="false",
+        viewer="true", viewer_port="8090")
+    viewers = [a for a in module._launch_setup(context)
+               if getattr(a, "executable", None) == "pso_ik_viewer"]
+    assert len(viewers) == 1
+    viewer = viewers[0]
+    assert viewer.package == "pso_ik_ros" and viewer.namespace == "right"
+    (given,) = viewer.parameters
+    assert given["port"] == 8090 and given["ik_node"] == "pso_ik"
+    assert given["robot_config"].endswith("sia20d.yaml")
+    context.launch_configurations["viewer"] = "false"
+    assert not [a for a in module._launch_setup(context)
+                if getattr(a, "executable", None) == "pso_ik_viewer"]
