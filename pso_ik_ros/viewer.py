@@ -140,6 +140,7 @@ class ViewerNode(Node):
         self.server.scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1,
                                    plane="xy")
         self.markers = MarkerLayer(self.server)
+        self.server.on_client_connect(self._aim_camera)
         self.gizmo = self.server.scene.add_transform_controls("/target", scale=GIZMO_SCALE,
                                                               visible=False)
         self.gizmo.on_update(lambda _event: self._actions.put(("solve", self._gizmo_pose())))
@@ -197,6 +198,20 @@ class ViewerNode(Node):
         """Queue a page action for the executor's thread, as its button does: "square",
         "execute", "box", "sphere" (at ``pose`` (4, 4) [m]) or "clear"."""
         self._actions.put((kind, pose))
+
+    def _aim_camera(self, client) -> None:
+        """A new page looks at the robot from the front-right, above (its links at q = 0)."""
+        robot = self.robot
+        if robot is None:
+            return
+        origins = np.array([pose[:3, 3] for pose in robot.model.link_poses(
+            np.zeros(len(robot.model.joint_names))).values()])
+        centre = 0.5 * (origins.min(axis=0) + origins.max(axis=0))
+        size = max(float(np.ptp(origins, axis=0).max()), 0.5)
+        client.camera.up_direction = (0.0, 0.0, 1.0)
+        # position first: viser's position setter moves the look-at point along with it
+        client.camera.position = tuple(centre + size * np.array([1.4, -1.0, 0.5]))
+        client.camera.look_at = tuple(centre)
 
     def _gizmo_pose(self) -> np.ndarray:
         return matrix_from_wxyz(self.gizmo.wxyz, self.gizmo.position)

@@ -6,7 +6,8 @@ Path bench (:mod:`.paths`), ``pso-ik-bench modes ...`` the redundancy modes (:mo
 ``pso-ik-bench loop ...`` the robot in the loop through the node over DDS (:mod:`.loop`),
 ``pso-ik-bench tolerances ...`` semi-constrained goals against TRAC-IK and ik_LM
 (:mod:`.tolerances`), ``pso-ik-bench dual ...`` the 15-DOF SDA20D against placo and the per-arm
-workaround (:mod:`.dual`)."""
+workaround (:mod:`.dual`), ``pso-ik-bench viewer`` the browser viewer's cost
+(:mod:`.viewer`)."""
 from __future__ import annotations
 
 import sys
@@ -35,6 +36,9 @@ def main(argv=None) -> int:
     if argv and argv[0] == "tolerances":         # pso-ik-bench tolerances ...: bench/tolerances/
         from . import tolerances
         return tolerances.main(argv[1:])
+    if argv and argv[0] == "viewer":             # pso-ik-bench viewer: bench/viewer.py
+        from . import viewer
+        return viewer.main(argv[1:])
     if argv and argv[0] == "dual":               # pso-ik-bench dual ...: bench/dual/
         from . import dual
         return dual.main(argv[1:])
