@@ -27,11 +27,12 @@ from pso_ik_interfaces.srv import PlanDualPath, SolveMultiIK
 
 from .conversions import (joint_state, joint_trajectory, matrix_to_pose, pose_to_matrix,
                           pose_tolerance_from_msg, poses_to_matrices)
-from .core.dual_path import DualPathParams, plan_dual_path
+from .core.dual_path import FROM_START, DualPathParams, plan_dual_path
 from .core.multi import MODES as MULTI_MODES
 from .core.multi import MultiGoals, MultiIkSolver, RelativeGoal, TipGoal
+from .core.robot import checked_seed
 from .core.timing import time_parameterize
-from .helper_node import HelperNode
+from .helper_node import HelperNode, end_goal
 from .robot_state import RobotState
 
 FEEDBACK_PERIOD = 0.05          # [s] between feedback messages of a goal
@@ -174,21 +175,8 @@ class DualServer:
     def _start(self, request):
         config = self._serving().config
         return self.state.start(request.seed, request.seed_state, config["joint_state_timeout"],
-                                self._check_seed)
+                                lambda q: checked_seed(q, self.tree))
 
-    def _check_seed(self, q: np.ndarray) -> np.ndarray:
-        tree = self.tree
-        if q.shape != (tree.dof,):
-            raise ValueError(f"seed has {q.size} values, expected {tree.dof} (one per joint: "
-                             f"{', '.join(tree.joint_names)})")
-        if not np.all(np.isfinite(q)):
-            raise ValueError("seed has a non-finite value")
-        outside = np.flatnonzero(~((q >= tree.lower - 1e-9) & (q <= tree.upper + 1e-9)))
-        if outside.size:
-            j = int(outside[0])
-            raise ValueError(f"seed: joint {tree.joint_names[j]} = {q[j]:.6g} rad is outside "
-                             f"its limits [{tree.lower[j]:.6g}, {tree.upper[j]:.6g}]")
-        return q
 
     def widen(self, points: np.ndarray, velocities: np.ndarray, accelerations: np.ndarray):
         """A trajectory of the first tip's joints (M, n_0) over every joint of the tree: the
@@ -308,8 +296,12 @@ class DualServer:
         waited = self._wait_for_kernels("multi", "a dual path")
         begun = time.perf_counter()
         with self._in_flight:
+            # FROM_START: the first point's solution is the start's own, no rescues (a plan
+            # from another family would not start where the robot is: with an object held,
+            # the move there would let go of it)
             plan = plan_dual_path(self._solver(), names, targets, start.q, relative=relative,
-                                  params=DualPathParams(max_joint_step=config["max_joint_step"]),
+                                  params=DualPathParams(max_joint_step=config["max_joint_step"],
+                                                        **FROM_START),
                                   stop=stop, progress=progress)
         status.solve_time = time.perf_counter() - begun
         for field in ("solved", "fraction", "first_failed_index", "max_position_error",
@@ -319,8 +311,18 @@ class DualServer:
         status.message = plan.message + waited
         if not plan.solved:
             return None, status
-        q = np.concatenate([start.q[None], plan.q])
         tree = self.tree
+        gap = np.abs(plan.q[0] - start.q)
+        if gap.max() > config["start_tolerance"]:
+            joint = int(np.argmax(gap))
+            status.message = (f"not published: the first point's solution is {gap[joint]:.4g} "
+                              f"rad from the {start.source} state in {tree.joint_names[joint]}, "
+                              f"more than start_tolerance = {config['start_tolerance']:g} rad; "
+                              f"no approach segment is planned for two tips (move the robot to "
+                              f"the first point first); {status.message}")
+            self.log.warning(f"plan_dual_path: {status.message}")
+            return None, status
+        q = np.concatenate([start.q[None], plan.q])
         timed = time_parameterize(q, tree.max_velocity * config["velocity_scaling"],
                                   tree.max_acceleration * config["acceleration_scaling"],
                                   start_time=0.0)
@@ -361,16 +363,6 @@ class DualServer:
         def stop():
             return goal_handle.is_cancel_requested or self._stopping.is_set()
 
-        result = PlanDualPathAction.Result()
         trajectory, status = self._answer(request, stop, progress, "plan_dual_cartesian_path")
-        result.status = status
-        if trajectory is not None:
-            result.trajectory = trajectory
-        if goal_handle.is_cancel_requested:
-            status.message = f"canceled: {status.message}"
-            goal_handle.canceled()
-        elif status.message.startswith(("refused", "internal error")):
-            goal_handle.abort()
-        else:
-            goal_handle.succeed()
-        return result
+        return end_goal(goal_handle, PlanDualPathAction.Result(), status, trajectory,
+                        status.message.startswith(("refused", "internal error")))

@@ -5,7 +5,8 @@ The planner call (:data:`PLANNER`)::
 
     plan_dual_path(MultiIkSolver(tree, collision=model, collision_margin=0.01), tree.tip_names,
                    targets (W, 2, 4, 4) [m], start (N,) [rad],
-                   relative=inv(grasps[0]) @ grasps[1])        # default DualPathParams
+                   relative=inv(grasps[0]) @ grasps[1],
+                   params=DualPathParams(**FROM_START))   # as the node plans: from the start
     -> DualPathPlan: q (M, N) [rad] (the waypoints' rows and intermediate rows between them),
        waypoint_rows (solved,), complete
 
@@ -23,10 +24,11 @@ reachable set of a random grasp). The configuration is the planner's seed (it ho
 at the first waypoint).
 
 Measured per path, by our FK: completion (the plan complete, W waypoint rows inside our limits,
-every tip at its target within 1e-6 m / 1e-5 rad at every waypoint); the relative pose error
+every tip at its target within 1e-6 m / 1e-5 rad at every waypoint, the first row within the
+node's start_tolerance of the start: the node publishes it); the relative pose error
 between the tips (tip 1 in tip 0's frame against the grasps') at every waypoint, and between
-points: at the plan's intermediate rows and along joint-linear interpolation between
-consecutive rows sampled every 0.02 rad (SAMPLE_STEP) of the largest joint motion; the
+points: at the plan's intermediate rows and along joint-linear interpolation from the start
+through the rows, sampled every 0.02 rad (SAMPLE_STEP) of the largest joint motion; the
 largest joint step between consecutive rows [rad]; the plan time (wall clock around the call);
 the smallest clearance at the rows and samples (a collision: clearance <= 0). Not the plan's
 self-reported figures: the bench's own judge. Where a plan stops short, the bench looks at that
@@ -60,6 +62,7 @@ ARC_RADIUS = 0.1             # [m]
 ARC_ANGLE = math.radians(30.0)
 HANDS_APART = (0.2, 0.6)     # [m] the tool points' distance at a grasp's configuration
 SAMPLE_STEP = 0.02           # [rad] joint-linear samples between rows, largest joint
+START_TOLERANCE = 0.01       # [rad] the node's start_tolerance: a plan starts where it holds
 HELD = (0.5e-3, math.radians(0.5))   # [m, rad] issue 24's "held within 0.5 mm / 0.5°"
 FEASIBLE_S = 0.5             # [s] the search for clear solutions of a point a plan stops at
 TRIED = 4                    # of them (0.3 rad apart at least), each planned on from there
@@ -159,6 +162,7 @@ class CarryResult:
     between_relative: tuple = (math.nan, math.nan)   # largest at rows and samples between them
     tip_error: tuple = (math.nan, math.nan)          # largest of every tip to its target
     largest_step: float = math.nan             # [rad] between consecutive rows
+    first_step: float = math.nan               # [rad] from the start to the first row
     clearance: float = math.nan                # [m] smallest, rows and samples
     collisions: int = 0
     failed_point: int = -1                     # the first waypoint without a row
@@ -204,7 +208,9 @@ def judge_path(tree, case: CarryCase, q, success: bool, plan_time: float, messag
                collision=None, waypoint_rows=None) -> CarryResult:
     """A planner's answer for ``case`` judged by our FK: rows q (M, N) [rad] or None, and
     which rows are the waypoints (``waypoint_rows`` (solved,), increasing; None: every row is
-    one, in order). ``success``: the planner's own word, needed for completion beside ours."""
+    one, in order). ``success``: the planner's own word, needed for completion beside ours. The
+    motion from ``case.start`` (where the hands hold the object) to the first row is judged
+    between points like every other segment."""
     result = CarryResult(case.kind, False, plan_time, message)
     if q is None:
         return result
@@ -222,18 +228,30 @@ def judge_path(tree, case: CarryCase, q, success: bool, plan_time: float, messag
     position, angle = pose_errors(case.tip_targets()[:len(rows)], tree.fk(q[rows]))
     result.tip_error = (float(np.max(position)), float(np.max(angle)))
     result.point_relative = _largest(relative_errors(tree, case, q[rows]))
-    samples = between(q)
+    # from the start on: the hands hold the object there, so the motion to the first row is
+    # judged as every other (a plan that starts in another family lets go of it on the way)
+    samples = between(np.concatenate([np.asarray(case.start, dtype=float)[None], q]))
     others = np.concatenate([np.delete(q, rows, axis=0), samples])
     result.between_relative = _largest(relative_errors(tree, case, others)) if len(others) \
         else (0.0, 0.0)
     result.largest_step = float(np.max(np.abs(np.diff(q, axis=0)))) if len(q) > 1 else 0.0
+    result.first_step = float(np.max(np.abs(q[0] - case.start)))
     if collision is not None:
         clear = np.asarray(collision.clearance(np.concatenate([q, samples]))[0], dtype=float)
         result.clearance = float(np.min(clear))
         result.collisions = int(np.sum(clear <= 0))
     result.completed = bool(success) and inside and len(rows) == len(case.object_poses) and \
-        result.tip_error[0] <= POSITION_TOLERANCE and result.tip_error[1] <= ORIENTATION_TOLERANCE
+        result.tip_error[0] <= POSITION_TOLERANCE and \
+        result.tip_error[1] <= ORIENTATION_TOLERANCE and result.first_step <= START_TOLERANCE
     return result
+
+
+def node_params():
+    """The planner's settings as the node's ~/plan_dual_path uses them (FROM_START): the first
+    point's solution the start's own, no rescues (a plan from another family of solutions would
+    not start where the hands hold the object)."""
+    from ...core.dual_path import FROM_START, DualPathParams
+    return DualPathParams(**FROM_START)
 
 
 def dual_path_planner() -> Callable:
@@ -259,7 +277,7 @@ def plan_case(tree, case: CarryCase, collision=None, rng=0, planner: Callable | 
     solver = multi_solver(tree, rng, None, collision)
     relative = np.linalg.solve(case.grasps[0], case.grasps[1])
     plan = planner(solver, tree.tip_names, case.tip_targets(), case.start.copy(),
-                   relative=relative)
+                   relative=relative, params=node_params())
     return (getattr(plan, "q", None), getattr(plan, "waypoint_rows", None),
             bool(getattr(plan, "complete", False)), str(getattr(plan, "message", "")))
 
@@ -284,11 +302,11 @@ def stop_diagnosis(tree, case: CarryCase, i: int, collision=None, rng=0,
         return NONE
     for q in found:
         ahead = planner(multi_solver(tree, rng, None, collision), tree.tip_names, targets[i:],
-                        q, relative=relative)
+                        q, relative=relative, params=node_params())
         if not getattr(ahead, "complete", False):
             continue
         back = planner(multi_solver(tree, rng, None, collision), tree.tip_names,
-                       targets[:i + 1][::-1], q, relative=relative)
+                       targets[:i + 1][::-1], q, relative=relative, params=node_params())
         if getattr(back, "complete", False):
             return COMPLETABLE
     return DEAD_END
