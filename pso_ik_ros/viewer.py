@@ -34,7 +34,6 @@ import queue
 import signal
 import sys
 import threading
-import time
 
 import numpy as np
 import rclpy
@@ -44,32 +43,30 @@ from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
-from rclpy.qos import DurabilityPolicy, QoSProfile, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
-from shape_msgs.msg import SolidPrimitive
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from pso_ik_interfaces.msg import CollisionObject, PathStatus
 from pso_ik_interfaces.srv import PlanPath, SolveIK
 
-from .conversions import matrix_to_pose, path_message
-from .core import MODES, load_robot, square_path
-from .core.loading import flat_parameters
-from .core.tree import RobotTree
-from .core.urdf import urdf_from_robot, urdf_from_tree
+from .core import MODES
+from .viewer_requests import (SPHERE_RADIUS, LatestSolve, clear_message, obstacle_message,
+                              path_request, square_request)
 from .viewer_scene import (MarkerLayer, RobotDisplay, UrdfModel, matrix_from_wxyz,
                            mesh_filename_handler, wxyz_from_matrix)
+from .viewer_sources import JointStatesTaker, resolve_name, share_directory, urdf_of_config
 
-RENDER_PERIOD = 1.0 / 30.0        # [s] the robot is redrawn at most this often
-QUEUE_PERIOD = 0.02               # [s] page actions are taken up this often
-CONTROLLER_CHECK_PERIOD = 1.0     # [s] between checks whether the controller is there
-REQUEST_TIMEOUT = 30.0            # [s] a solve_ik answer not back by then is given up
+__all__ = ["SPHERE_RADIUS", "ViewerNode", "main", "urdf_of_config"]
+
+MAX_RATE = 10.0                   # [Hz] default: the robot is redrawn at most this often
+MIN_MOTION = 1e-4                 # [rad] default: a joint moved less than this is not redrawn
+CONTROLLER_CHECK_PERIOD = 1.0     # [s] between checks whether the controller is there (and
+                                  # retries of a solve_ik waiting for the service)
 GHOST_MOVE = 1e-3                 # [rad] the ghost shows when the answer is this far from q
 GHOST_COLOR, GHOST_OPACITY = (1.0, 0.55, 0.1), 0.45
-SQUARE_SIDE = 0.25                # [m] "plan a square here": the demo's square
-BOX_SIDE, SPHERE_RADIUS = 0.1, 0.05   # [m] the obstacles "add box" / "add sphere" put down
 GIZMO_SCALE = 0.2
 
 
@@ -77,16 +74,6 @@ def _declare(node: Node, name: str, default, description: str):
     from rcl_interfaces.msg import ParameterDescriptor
     return node.declare_parameter(name, default, ParameterDescriptor(description=description)
                                   ).value
-
-
-def urdf_of_config(config: str) -> str:
-    """The URDF of a robot_config (built-in name or params file): its robot_description, or
-    for a DH robot the text ``pso-ik-urdf`` prints. ValueError/ConfigError naming the file."""
-    flat = flat_parameters(config) if config.endswith((".yaml", ".yml")) else {}
-    if flat.get("robot_description"):
-        return flat["robot_description"]
-    robot = load_robot(config)
-    return (urdf_from_tree if isinstance(robot, RobotTree) else urdf_from_robot)(robot)
 
 
 class ViewerNode(Node):
@@ -114,7 +101,15 @@ class ViewerNode(Node):
                               "joint_trajectory_controller/follow_joint_trajectory",
                               "the FollowJointTrajectory action execute needs (as the pso_ik "
                               "node's controller_action)")
-        self.ik_name = _resolve(self.get_namespace(), ik_node)
+        self.max_rate = float(_declare(self, "max_rate", MAX_RATE, "the robot is redrawn at "
+                                       "most this often [Hz], whatever the joint_states rate"))
+        self.min_motion = float(_declare(self, "min_motion", MIN_MOTION, "joint_states that "
+                                         "move no joint more than this [rad] are not redrawn"))
+        if not (np.isfinite(self.max_rate) and self.max_rate > 0):
+            raise ValueError(f"max_rate must be a finite rate > 0 [Hz], got {self.max_rate}")
+        if not (np.isfinite(self.min_motion) and self.min_motion >= 0):
+            raise ValueError(f"min_motion must be finite and >= 0 [rad], got {self.min_motion}")
+        self.ik_name = resolve_name(self.get_namespace(), ik_node)
         log = self.get_logger()
         self._actions: queue.Queue = queue.Queue()
         self._lock = threading.Lock()
@@ -124,9 +119,7 @@ class ViewerNode(Node):
         self.ghost: RobotDisplay | None = None
         self.answers = 0
         self.last_answer = None
-        self.joint_states = 0                      # joint_states messages received
-        self._in_flight = None                     # (future, time sent)
-        self._pending: np.ndarray | None = None    # a target moved to while one was out
+        self.redraws = 0                           # times the robot was redrawn
         self._last_square: np.ndarray | None = None
         self._object_ids = itertools.count(1)
         self._warned: set[str] = set()
@@ -143,19 +136,21 @@ class ViewerNode(Node):
         self.server.on_client_connect(self._aim_camera)
         self.gizmo = self.server.scene.add_transform_controls("/target", scale=GIZMO_SCALE,
                                                               visible=False)
-        self.gizmo.on_update(lambda _event: self._actions.put(("solve", self._gizmo_pose())))
+        self.gizmo.on_update(lambda _event: self.act("solve", self._gizmo_pose()))
         self._build_gui(viser)
 
         qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self._solve = self.create_client(SolveIK, f"{self.ik_name}/solve_ik")
+        self.solve_requests = LatestSolve(
+            self.create_client(SolveIK, f"{self.ik_name}/solve_ik"),
+            lambda: "" if self.mode.value == "node default" else self.mode.value,
+            self._on_solved, lambda exc: self._set_status(f"solve_ik failed: {exc!r}"))
         self._plan = self.create_client(PlanPath, f"{self.ik_name}/plan_path")
         self._parameters = self.create_client(GetParameters,
                                               f"{self.ik_name}/get_parameters")
         self._objects = self.create_publisher(CollisionObject,
                                               f"{self.ik_name}/collision_objects", 10)
         self._controller = ActionClient(self, FollowJointTrajectory, controller)
-        self.create_subscription(JointState, "joint_states", self._on_joint_states,
-                                 qos_profile_sensor_data)
+        self._states = JointStatesTaker(self, self.resolve_topic_name("joint_states"))
         self.create_subscription(String, "robot_description", self._on_description, qos)
         self.create_subscription(MarkerArray, f"{self.ik_name}/path_markers",
                                  self._on_markers, 10)
@@ -163,8 +158,9 @@ class ViewerNode(Node):
                                  self._on_markers, qos)
         self.create_subscription(PathStatus, f"{self.ik_name}/path_status",
                                  self._on_path_status, 10)
-        self.create_timer(RENDER_PERIOD, self._on_render)
-        self.create_timer(QUEUE_PERIOD, self._on_actions)
+        self.create_timer(1.0 / self.max_rate, self._on_render)
+        # page actions wake the executor through this (no polling timer)
+        self._wake = self.create_guard_condition(self._on_actions)
         self.create_timer(CONTROLLER_CHECK_PERIOD, self._on_controller_check)
         if self._description:
             self._load(self._description, "the robot_description parameter")
@@ -196,8 +192,10 @@ class ViewerNode(Node):
 
     def act(self, kind: str, pose: np.ndarray | None = None) -> None:
         """Queue a page action for the executor's thread, as its button does: "square",
-        "execute", "box", "sphere" (at ``pose`` (4, 4) [m]) or "clear"."""
+        "execute", "box", "sphere" (at ``pose`` (4, 4) [m]), "clear", or "solve" (``pose``,
+        as a gizmo move)."""
         self._actions.put((kind, pose))
+        self._wake.trigger()
 
     def _aim_camera(self, client) -> None:
         """A new page looks at the robot from the front-right, above (its links at q = 0)."""
@@ -220,7 +218,7 @@ class ViewerNode(Node):
         """Put the gizmo at ``pose`` (4, 4) [m] and ask for its solution, as dragging it does."""
         self.gizmo.position = np.asarray(pose)[:3, 3]
         self.gizmo.wxyz = wxyz_from_matrix(pose)
-        self._actions.put(("solve", np.array(pose, dtype=float)))
+        self.act("solve", np.array(pose, dtype=float))
 
     def _set_status(self, text: str) -> None:
         self.status_text = text
@@ -242,8 +240,8 @@ class ViewerNode(Node):
         """Show the robot of ``urdf`` (replacing the one shown); a bad URDF is logged and the
         robot shown stays."""
         try:
-            model = UrdfModel(urdf, mesh_filename_handler(_share_directory))
-            ghost_model = UrdfModel(urdf, mesh_filename_handler(_share_directory))
+            model = UrdfModel(urdf, mesh_filename_handler(share_directory))
+            ghost_model = UrdfModel(urdf, mesh_filename_handler(share_directory))
         except ValueError as exc:
             self._error(f"{source}: {exc}; the robot shown is unchanged")
             return False
@@ -313,7 +311,6 @@ class ViewerNode(Node):
         with self._lock:
             self._q_by_name.update(values)
             self._state_changed = True
-            self.joint_states += 1
 
     def current_q(self) -> np.ndarray | None:
         """The current state in the URDF's joint order [rad] (None: no robot yet)."""
@@ -323,13 +320,22 @@ class ViewerNode(Node):
             return self.robot.model.configuration(self._q_by_name)
 
     def _on_render(self) -> None:
+        """At most max_rate: the joint_states arrived since, then the robot redrawn when a
+        joint moved more than min_motion since it was last drawn (the links that moved)."""
+        latest = self._states.take()
+        if latest is not None:
+            self._on_joint_states(latest)
         with self._lock:
             if self.robot is None or not self._state_changed:
                 return
             self._state_changed = False
             robot, q = self.robot, self.robot.model.configuration(self._q_by_name)
+        if robot.q is not None and np.max(np.abs(q - robot.q), initial=0.0) <= self.min_motion:
+            return
         try:
-            robot.show(q)
+            with self.server.atomic():
+                robot.show(q)
+            self.redraws += 1
         except ValueError as exc:
             self._warn_once(f"robot not drawn: {exc}")
             return
@@ -386,65 +392,34 @@ class ViewerNode(Node):
             else:
                 self._do(kind, value)
         if latest_solve is not None:
-            self._pending = latest_solve
-        self._send_solve()
+            self.solve_requests.want(latest_solve)
 
-    def _send_solve(self) -> None:
-        if self._in_flight is not None:
-            future, sent = self._in_flight
-            if not future.done() and time.monotonic() - sent < REQUEST_TIMEOUT:
-                return
-            if not future.done():
-                self._solve.remove_pending_request(future)
-            self._in_flight = None
-        if self._pending is None or not self._solve.service_is_ready():
-            return
-        target, self._pending = self._pending, None
-        mode = self.mode.value
-        request = SolveIK.Request(target=matrix_to_pose(target),
-                                  mode="" if mode == "node default" else mode)
-        future = self._solve.call_async(request)
-        self._in_flight = (future, time.monotonic())
-        future.add_done_callback(self._on_solved)
-
-    def _on_solved(self, future) -> None:
-        try:
-            answer = future.result()
-        except Exception as exc:  # noqa: BLE001
-            self._set_status(f"solve_ik failed: {exc!r}")
-            return
+    def _on_solved(self, answer) -> None:
         self.answers += 1
         self.last_answer = answer
         self._set_status(answer.message if answer.success else f"not solved: {answer.message}")
         self._update_ghost()
-        self._in_flight = None
-        self._send_solve()                      # the pose moved to meanwhile
 
     def _do(self, kind: str, pose) -> None:
         if kind in ("square", "execute"):
             if kind == "square":
-                self._last_square = square_path(pose, side=SQUARE_SIDE)
-            if self._last_square is None:
+                self._last_square, request = square_request(pose, execute=False)
+            elif self._last_square is None:
                 self._set_status("execute: plan a square first")
                 return
+            else:
+                request = path_request(self._last_square, execute=True)
             if not self._plan.service_is_ready():
                 self._set_status(f"{self.ik_name}/plan_path is not there")
                 return
-            request = PlanPath.Request(path=path_message(self._last_square, ""),
-                                       execute=kind == "execute")
             self._set_status(f"{'executing' if kind == 'execute' else 'planning'} a square")
             self._plan.call_async(request).add_done_callback(self._on_planned)
         elif kind in ("box", "sphere"):
-            primitive = (SolidPrimitive(type=SolidPrimitive.BOX, dimensions=[BOX_SIDE] * 3)
-                         if kind == "box" else
-                         SolidPrimitive(type=SolidPrimitive.SPHERE, dimensions=[SPHERE_RADIUS]))
             name = f"viewer_{kind}_{next(self._object_ids)}"
-            self._objects.publish(CollisionObject(id=name, primitives=[primitive],
-                                                  primitive_poses=[matrix_to_pose(pose)],
-                                                  operation=CollisionObject.ADD))
+            self._objects.publish(obstacle_message(kind, pose, name))
             self._set_status(f"added {name}")
         elif kind == "clear":
-            self._objects.publish(CollisionObject(operation=CollisionObject.REMOVE))
+            self._objects.publish(clear_message())
             self._set_status("objects cleared")
 
     def _on_planned(self, future) -> None:
@@ -457,20 +432,16 @@ class ViewerNode(Node):
 
     def _on_controller_check(self) -> None:
         self.execute.disabled = not self._controller.server_is_ready()
+        self.solve_requests.send()              # one waiting for the service, or timed out
+
+    @property
+    def joint_states(self) -> int:
+        """joint_states messages taken (shown or not; at most one per redraw period)."""
+        return self._states.taken
 
     def stop(self) -> None:
         self.server.stop()
-
-
-def _resolve(namespace: str, name: str) -> str:
-    if name.startswith("/"):
-        return name
-    return f"{namespace.rstrip('/')}/{name}"
-
-
-def _share_directory(package: str) -> str:
-    from ament_index_python.packages import get_package_share_directory
-    return get_package_share_directory(package)
+        self._states.destroy()
 
 
 def main(args=None):

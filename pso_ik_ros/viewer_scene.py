@@ -24,9 +24,32 @@ LINE_WIDTH_MIN = 0.002        # thinnest line drawn [m] (a marker's scale.x belo
 
 def wxyz_from_matrix(matrix: np.ndarray) -> np.ndarray:
     """Unit quaternion (w, x, y, z) of a rotation matrix (3, 3) (or the rotation of a (4, 4))."""
-    import viser.transforms as vtf
+    return wxyz_from_matrices(np.asarray(matrix, dtype=float)[None])[0]
 
-    return np.asarray(vtf.SO3.from_matrix(np.asarray(matrix, dtype=float)[:3, :3]).wxyz)
+
+def wxyz_from_matrices(matrices: np.ndarray) -> np.ndarray:
+    """Unit quaternions (n, 4) (w, x, y, z; w >= 0) of rotations (n, 3, 3) or (n, 4, 4), in one
+    numpy pass (Shepperd: from the largest of w, x, y, z, so never dividing by a small one)."""
+    r = np.asarray(matrices, dtype=float)[:, :3, :3]
+    trace = np.einsum("nii->n", r)
+    # 4 * squares of w, x, y, z
+    squares = np.stack([1.0 + trace, 1.0 + 2.0 * r[:, 0, 0] - trace,
+                        1.0 + 2.0 * r[:, 1, 1] - trace, 1.0 + 2.0 * r[:, 2, 2] - trace], axis=1)
+    largest = np.argmax(squares, axis=1)
+    big = 0.5 * np.sqrt(np.maximum(squares[np.arange(len(r)), largest], 0.0))   # |that one|
+    d = 0.25 / big
+    zyx = (r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1])
+    xy, xz, yz = r[:, 0, 1] + r[:, 1, 0], r[:, 0, 2] + r[:, 2, 0], r[:, 1, 2] + r[:, 2, 1]
+    q = np.empty((len(r), 4))
+    for k, row in enumerate((
+            (big, zyx[0] * d, zyx[1] * d, zyx[2] * d),
+            (zyx[0] * d, big, xy * d, xz * d),
+            (zyx[1] * d, xy * d, big, yz * d),
+            (zyx[2] * d, xz * d, yz * d, big))):
+        chosen = largest == k
+        q[chosen] = np.stack(row, axis=1)[chosen]
+    q *= np.where(q[:, :1] < 0.0, -1.0, 1.0)
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
 def matrix_from_wxyz(wxyz, position=(0.0, 0.0, 0.0)) -> np.ndarray:
@@ -141,14 +164,21 @@ class RobotDisplay:
                     name, np.asarray(mesh.vertices), np.asarray(mesh.faces),
                     color=tuple(color), opacity=opacity))
         self.q: np.ndarray | None = None
+        self._shown: dict[str, np.ndarray] = {}      # link -> the pose (4, 4) last sent
 
     def show(self, q: np.ndarray) -> None:
-        """Put every link at its pose for ``q`` [rad]."""
+        """Put every link at its pose for ``q`` [rad]; only the links whose pose changed are
+        sent to the page."""
         poses = self.model.link_poses(q)
-        for link, pose in poses.items():
-            frame = self.frames[link]
-            frame.position = pose[:3, 3]
-            frame.wxyz = wxyz_from_matrix(pose)
+        moved = [link for link, pose in poses.items()
+                 if link not in self._shown or not np.array_equal(self._shown[link], pose)]
+        if moved:
+            wxyz = wxyz_from_matrices(np.stack([poses[link] for link in moved]))
+            for link, quaternion in zip(moved, wxyz):
+                frame = self.frames[link]
+                frame.position = poses[link][:3, 3]
+                frame.wxyz = quaternion
+                self._shown[link] = poses[link]
         self.q = np.array(q, dtype=float)
 
     @property
