@@ -81,7 +81,8 @@ class ViewerNode(Node):
     :attr:`robot` / :attr:`ghost` the :class:`.viewer_scene.RobotDisplay` of the current state
     and of the last answer (None until a URDF is loaded); :attr:`markers` the
     :class:`.viewer_scene.MarkerLayer`; :attr:`answers` counts solve_ik answers received and
-    :attr:`last_answer` holds the latest (SolveIK.Response)."""
+    :attr:`last_answer` holds the latest (SolveIK.Response), :attr:`last_plan` the latest
+    plan_path answer of "plan a square here" / "execute" (PlanPath.Response)."""
 
     def __init__(self, **kwargs):
         super().__init__("pso_ik_viewer", **kwargs)
@@ -119,6 +120,7 @@ class ViewerNode(Node):
         self.ghost: RobotDisplay | None = None
         self.answers = 0
         self.last_answer = None
+        self.last_plan = None
         self.redraws = 0                           # times the robot was redrawn
         self._last_square: np.ndarray | None = None
         self._object_ids = itertools.count(1)
@@ -424,7 +426,8 @@ class ViewerNode(Node):
 
     def _on_planned(self, future) -> None:
         try:
-            status = future.result().status
+            self.last_plan = future.result()
+            status = self.last_plan.status
         except Exception as exc:  # noqa: BLE001
             self._set_status(f"plan_path failed: {exc!r}")
             return

@@ -25,7 +25,8 @@ from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from pso_ik_ros.core import load_robot  # noqa: E402
 from pso_ik_ros.launching import wait_for  # noqa: E402
-from pso_ik_ros.viewer import SPHERE_RADIUS, ViewerNode  # noqa: E402
+from pso_ik_ros.viewer import GHOST_MOVE, SPHERE_RADIUS, ViewerNode  # noqa: E402
+from pso_ik_ros.viewer_requests import LatestSolve  # noqa: E402
 from pso_ik_ros.viewer_scene import matrix_from_wxyz  # noqa: E402
 
 NAMESPACE = "/viewer_test"       # the viewer's joint_states stay off the shared sia node's
@@ -205,6 +206,82 @@ def test_malformed_marker_and_urdf_are_logged_and_serving_goes_on(viewer, robot,
         markers.publish(MarkerArray(markers=[clear]))
         ros_node.destroy_publisher(markers)
         ros_node.destroy_publisher(description)
+
+
+def answer_q(answer, robot) -> np.ndarray:
+    """The answer's solution in the robot's joint order [rad]."""
+    by_name = dict(zip(answer.solution.name, answer.solution.position))
+    return np.array([by_name[name] for name in robot.joint_names])
+
+
+def test_ghost_shown_at_the_answer_and_hidden_once_the_state_reaches_it(viewer, robot, sia):
+    node, _ = viewer
+    spin = sia[1].spin
+    q_now = robot.mid + 0.25
+    show(viewer, q_now, robot.joint_names, spin)
+    target = robot.fk(robot.mid - np.linspace(-0.3, 0.3, robot.dof))
+    answers = node.answers
+    node.move_target(target)
+    assert wait_for(lambda: node.answers > answers, 60.0, spin), "no ~/solve_ik answer"
+    answer = node.last_answer
+    assert answer.success, answer.message
+    q = answer_q(answer, robot)
+    reached = robot.fk(q)
+    assert np.linalg.norm(reached[:3, 3] - target[:3, 3]) < POSITION_TOL
+    assert rotation_angle(reached, target) < ANGLE_TOL
+    assert np.max(np.abs(q - q_now)) > 10 * GHOST_MOVE          # the answer is elsewhere
+    assert wait_for(lambda: node.ghost.visible and node.ghost.q is not None
+                    and np.array_equal(node.ghost.q, q), 30.0, spin), "the ghost never showed"
+    check_at_fk(node.ghost, robot, q)
+    # the arm arrives at the answer: nothing left to show
+    show(viewer, q, robot.joint_names, spin)
+    assert wait_for(lambda: not node.ghost.visible, 30.0, spin), "the ghost stayed on the arm"
+    # and leaves it again: the ghost is back, still at the answer
+    show(viewer, q + 0.05, robot.joint_names, spin)
+    assert wait_for(lambda: node.ghost.visible, 30.0, spin), "the ghost did not come back"
+    check_at_fk(node.ghost, robot, q)
+
+
+class FakeSolveClient:
+    """A SolveIK client whose answers the test gives: it records every request and the most
+    requests ever out at once (sent, not yet answered)."""
+
+    def __init__(self):
+        self.requests, self.most_out = [], 0
+
+    def service_is_ready(self) -> bool:
+        return True
+
+    def call_async(self, request):
+        from rclpy.task import Future
+        future = Future()
+        self.requests.append((request, future))
+        self.most_out = max(self.most_out, sum(not f.done() for _, f in self.requests))
+        return future
+
+    def remove_pending_request(self, future) -> None:
+        future.cancel()
+
+
+def _target(x: float) -> np.ndarray:
+    pose = np.eye(4)
+    pose[:3, 3] = (x, 0.1, 0.5)
+    return pose
+
+
+def test_at_most_one_solve_in_flight_and_the_last_pose_wanted_goes_next():
+    client, answers = FakeSolveClient(), []
+    requests = LatestSolve(client, lambda: "", answers.append, answers.append)
+    for x in (0.1, 0.2, 0.3, 0.4):                 # a drag: four poses while the first is out
+        requests.want(_target(x))
+    assert len(client.requests) == 1 and client.most_out == 1
+    assert client.requests[0][0].target.position.x == 0.1
+    client.requests[0][1].set_result("first")       # answered: the last pose wanted goes out
+    assert answers == ["first"]
+    assert len(client.requests) == 2 and client.requests[1][0].target.position.x == 0.4
+    client.requests[1][1].set_result("second")     # nothing else was wanted: nothing sent
+    assert answers == ["first", "second"] and len(client.requests) == 2
+    assert client.most_out == 1
 
 
 # ------------------------------------------------------------------ in a browser
