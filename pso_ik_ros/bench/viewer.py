@@ -1,14 +1,17 @@
 """pso-ik-bench viewer: what the browser viewer (pso_ik_viewer) costs, in one run over real DDS.
 
-A pso_ik node (SIA20D) in its own process; ``~/solve_ik`` round trips measured from a client in
-this process, first with no viewer, then with a pso_ik_viewer process attached and one headless
-Chromium (Debian's, through playwright) showing its page, while this process publishes the arm's
-``joint_states`` at 100 Hz (a slow sine on every joint). The viewer's CPU (user + system time
-over the window / wall time) and resident memory are read from /proc through psutil.
-``--figure PATH`` also writes the page's screenshot with a square planned by ``~/plan_path`` and
-a box on ``~/collision_objects`` (docs/figures/viewer.png).
+A pso_ik node (SIA20D) in its own process; this process publishes the arm's ``joint_states`` at
+100 Hz (a slow sine on every joint) for the whole run, so the node (which subscribes to them
+too) has the same input in every phase, and sends ``~/solve_ik`` requests at a steady rate and
+times their round trips. Phases, interleaved in ``--alternations`` rounds so that a drift of
+the machine falls on all of them: **no viewer** (no viewer process), **viewer** (a pso_ik_viewer
+process on the same joint_states, no page open), **viewer + browser** (one headless Chromium,
+Debian's through playwright, on its page; software WebGL: swiftshader). The viewer's CPU (user +
+system time over the phase / wall time) and resident memory, and the browser's CPU (all its
+processes), are read from /proc through psutil. ``--figure PATH`` also writes the page's
+screenshot with a square planned by ``~/plan_path`` and a box on ``~/collision_objects``.
 
-    pso-ik-bench viewer [--seconds 20] [--requests 200] [--output docs/viewer.md]
+    pso-ik-bench viewer [--alternations 4] [--seconds 6] [--rate 20] [--output docs/viewer.md]
                         [--figure docs/figures/viewer.png]
 """
 from __future__ import annotations
@@ -24,9 +27,11 @@ import time
 
 import numpy as np
 
-RATE = 100.0                      # [Hz] joint_states while the viewer is measured
+RATE = 100.0                      # [Hz] joint_states, in every phase
 VIEWPORT = {"width": 1200, "height": 800}
 CHROMIUM_ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox"]
+PHASES = ("no viewer", "viewer, no browser", "viewer + browser")
+SETTLE = 2.0                      # [s] after a viewer or a page comes up, before measuring
 
 
 def _free_port() -> int:
@@ -35,30 +40,54 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _latencies(node, client, request, count: int, spin) -> np.ndarray:
-    """``count`` sequential round trips of ``request`` [s]."""
-    times = []
-    for _ in range(count):
-        start = time.perf_counter()
+def _paced_latencies(client, request, seconds: float, rate: float, spin) -> list[float]:
+    """Round trips [s] of ``request``, one started every 1/``rate`` s (or when the last
+    returns, if later) for ``seconds``."""
+    times, start = [], time.monotonic()
+    next_time = start
+    while time.monotonic() - start < seconds:
+        while time.monotonic() < next_time:
+            spin()
+        sent = time.perf_counter()
         future = client.call_async(request)
         while not future.done():
             spin()
-        times.append(time.perf_counter() - start)
-    return np.array(times)
+        times.append(time.perf_counter() - sent)
+        next_time += 1.0 / rate
+    return times
 
 
-def _row(name: str, t: np.ndarray) -> str:
-    ms = 1e3 * t
-    return (f"| {name} | {len(t)} | {np.median(ms):.2f} | {np.percentile(ms, 90):.2f} | "
-            f"{np.percentile(ms, 99):.2f} | {ms.max():.2f} |")
+def _cpu_seconds(processes) -> float:
+    total = 0.0
+    for process in processes:
+        try:
+            times = process.cpu_times()
+            total += times.user + times.system
+        except Exception:  # noqa: BLE001 - a process that ended counts no more
+            pass
+    return total
+
+
+def _browser_processes(psutil) -> list:
+    """This process's descendants that are Chromium (playwright's driver is not counted)."""
+    return [p for p in psutil.Process().children(recursive=True)
+            if "chrom" in p.name().lower()]
+
+
+def _row(name: str, t, base) -> str:
+    ms = 1e3 * np.asarray(t)
+    ratio = np.median(t) / np.median(base)
+    return (f"| {name} | {len(ms)} | {np.median(ms):.2f} | {ratio:.2f} | "
+            f"{np.percentile(ms, 90):.2f} | {np.percentile(ms, 99):.2f} | {ms.max():.2f} |")
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="pso-ik-bench viewer",
                                      description=__doc__.split("\n")[0])
-    parser.add_argument("--seconds", type=float, default=20.0,
-                        help="joint_states at 100 Hz for this long with the viewer [s]")
-    parser.add_argument("--requests", type=int, default=200, help="solve_ik calls per phase")
+    parser.add_argument("--alternations", type=int, default=4,
+                        help="rounds of the three phases, interleaved")
+    parser.add_argument("--seconds", type=float, default=6.0, help="each phase of a round [s]")
+    parser.add_argument("--rate", type=float, default=20.0, help="solve_ik requests per second")
     parser.add_argument("--output", help="write the Markdown page here (else stdout)")
     parser.add_argument("--figure", help="write the page's screenshot (PNG) here")
     args = parser.parse_args(argv)
@@ -89,96 +118,125 @@ def main(argv=None) -> int:
     node = rclpy.create_node("pso_ik_viewer_bench")
 
     def spin():
-        rclpy.spin_once(node, timeout_sec=0.01)
+        rclpy.spin_once(node, timeout_sec=0.002)
+
+    def pause(seconds):
+        wait_for(lambda: False, seconds, spin)
 
     ik = NodeProcess(["-r", "__node:=pso_ik", "-p", "rng_seed:=5"], env=ros_environment(),
                      log_path=os.path.join(logs, "node.log"))
     viewer = None
+    stop = threading.Event()
+    publisher_thread = None
+    latencies = {phase: [] for phase in PHASES}
+    viewer_cpu = {phase: [0.0, 0.0] for phase in PHASES[1:]}     # cpu seconds, wall seconds
+    browser_cpu = [0.0, 0.0]
+    rss = []
     lines = []
+
+    def start_viewer():
+        port = _free_port()
+        process = ChildProcess("pso_ik_ros.viewer", ["--ros-args", "-p", f"port:={port}",
+                                                     "-p", "robot_config:=sia20d"],
+                               env=ros_environment(), log_path=os.path.join(logs, "viewer.log"))
+        url = f"http://localhost:{port}"
+        assert wait_for(lambda: _serves(url), 120.0, spin), process.log()
+        pause(SETTLE)
+        return process, url
+
+    def measure(phase, processes=(), browser=()):
+        before, browser_before, wall = _cpu_seconds(processes), _cpu_seconds(browser), \
+            time.monotonic()
+        latencies[phase] += _paced_latencies(solve, request, args.seconds, args.rate, spin)
+        wall = time.monotonic() - wall
+        if processes:
+            viewer_cpu[phase][0] += _cpu_seconds(processes) - before
+            viewer_cpu[phase][1] += wall
+            rss.append(processes[0].memory_info().rss)
+        if browser:
+            browser_cpu[0] += _cpu_seconds(browser) - browser_before
+            browser_cpu[1] += wall
+
     try:
         solve = node.create_client(SolveIK, "/pso_ik/solve_ik")
         assert wait_for(solve.service_is_ready, 300.0, spin), ik.log()
         assert answered_once(solve, refused_solve_request, spin)
         home = robot.home if robot.home is not None else robot.mid
         request = SolveIK.Request(target=matrix_to_pose(robot.fk(home)), seed=list(home))
-        _latencies(node, solve, request, 20, spin)                  # warm
-        without = _latencies(node, solve, request, args.requests, spin)
-
-        port = _free_port()
-        viewer = ChildProcess("pso_ik_ros.viewer", ["--ros-args", "-p", f"port:={port}",
-                                                    "-p", "robot_config:=sia20d"],
-                              env=ros_environment(), log_path=os.path.join(logs, "viewer.log"))
         publisher = node.create_publisher(JointState, "/joint_states", 10)
-        stop = threading.Event()
-        phase = {"t": 0.0}
+        phase_time = {"t": 0.0}
 
         def publish():                      # 100 Hz, on its own thread and clock
             period, next_time = 1.0 / RATE, time.monotonic()
             while not stop.is_set():
-                phase["t"] += 1.0 / RATE
-                q = home + 0.4 * np.sin(0.5 * phase["t"] + np.arange(robot.dof))
+                phase_time["t"] += 1.0 / RATE
+                q = home + 0.4 * np.sin(0.5 * phase_time["t"] + np.arange(robot.dof))
                 publisher.publish(JointState(name=robot.joint_names,
                                              position=[float(v) for v in q]))
                 next_time += period
                 time.sleep(max(0.0, next_time - time.monotonic()))
 
-        process = psutil.Process(viewer.process.pid)
-        url = f"http://localhost:{port}"
-        assert wait_for(lambda: _serves(url), 120.0, spin), viewer.log()
         publisher_thread = threading.Thread(target=publish, daemon=True)
         publisher_thread.start()
-        wait_for(lambda: False, 2.0, spin)                          # settle
-        no_browser = _latencies(node, solve, request, args.requests, spin)
+        _paced_latencies(solve, request, 2.0, args.rate, spin)            # warm
         with sync_playwright() as playwright:
             browser = playwright.chromium.launch(executable_path=chromium, headless=True,
                                                  args=CHROMIUM_ARGS)
-            page = browser.new_page(viewport=VIEWPORT)
-            page.goto(url)
-            page.wait_for_selector("canvas", timeout=60_000)
-            wait_for(lambda: False, 2.0, spin)                      # settle
-            cpu0, wall0 = process.cpu_times(), time.monotonic()
-            rss = []
-            with_viewer = _latencies(node, solve, request, args.requests, spin)
-            while time.monotonic() - wall0 < args.seconds:
-                rss.append(process.memory_info().rss)
-                wait_for(lambda: False, 0.5, spin)
-            cpu1, wall1 = process.cpu_times(), time.monotonic()
-            stop.set()
-            publisher_thread.join()
-            cpu = (cpu1.user + cpu1.system - cpu0.user - cpu0.system) / (wall1 - wall0)
-            if args.figure:
-                _figure(node, robot, page, args.figure, spin, publisher, home,
-                        PlanPath, CollisionObject, SolidPrimitive, path_message, matrix_to_pose,
-                        square_path, wait_for)
+            for _ in range(args.alternations):
+                measure(PHASES[0])
+                viewer, url = start_viewer()
+                viewer_process = [psutil.Process(viewer.process.pid)]
+                measure(PHASES[1], viewer_process)
+                page = browser.new_page(viewport=VIEWPORT)
+                page.goto(url)
+                page.wait_for_selector("canvas", timeout=60_000)
+                pause(SETTLE)
+                measure(PHASES[2], viewer_process, _browser_processes(psutil))
+                if args.figure and _ == args.alternations - 1:
+                    _figure(node, robot, page, args.figure, spin, publisher, home, stop,
+                            publisher_thread, PlanPath, CollisionObject, SolidPrimitive,
+                            path_message, matrix_to_pose, square_path, wait_for)
+                page.close()
+                viewer.stop()
+                viewer = None
             browser.close()
+        base = latencies[PHASES[0]]
         lines = [
             "# The browser viewer's cost", "",
             "Generated by `pso-ik-bench viewer"
-            + (f" --seconds {args.seconds:g}" if args.seconds != 20.0 else "")
-            + (f" --requests {args.requests}" if args.requests != 200 else "")
+            + (f" --alternations {args.alternations}" if args.alternations != 4 else "")
+            + (f" --seconds {args.seconds:g}" if args.seconds != 6.0 else "")
+            + (f" --rate {args.rate:g}" if args.rate != 20.0 else "")
             + (f" --output {args.output}" if args.output else "")
             + (f" --figure {args.figure}" if args.figure else "") + "` "
-            "(pso_ik_ros/bench/viewer.py): a pso_ik node (SIA20D), a pso_ik_viewer process with "
-            "one headless Chromium (swiftshader) on its page, joint_states at "
-            f"{RATE:g} Hz from the bench; on this machine (2 cores shared with the node, the "
-            "browser and the bench).", "",
-            "The viewer redraws at most 30 times a second whatever the joint_states rate; the "
-            "browser renders WebGL in software here (swiftshader), so on these 2 cores the "
-            "third row's latency includes the browser's rendering competing with the node.", "",
-            "## The viewer process", "",
-            "| measured over | CPU (one core = 100 %) | resident memory, median | max |",
-            "| --- | --- | --- | --- |",
-            f"| {wall1 - wall0:.1f} s at {RATE:g} Hz | {100 * cpu:.1f} % | "
-            f"{np.median(rss) / 2**20:.0f} MiB | {max(rss) / 2**20:.0f} MiB |", "",
-            "## ~/solve_ik round trips (home pose from the home seed), without and with the "
-            "viewer", "",
-            "| phase | requests | median [ms] | p90 [ms] | p99 [ms] | max [ms] |",
-            "| --- | --- | --- | --- | --- | --- |",
-            _row("no viewer", without),
-            _row("viewer, no browser, joint_states at 100 Hz", no_browser),
-            _row("viewer + browser, joint_states at 100 Hz", with_viewer), "",
+            "(pso_ik_ros/bench/viewer.py): a pso_ik node (SIA20D) and joint_states at "
+            f"{RATE:g} Hz from the bench in every phase; {args.alternations} rounds of the three "
+            f"phases, {args.seconds:g} s each, interleaved (no viewer, viewer, viewer + browser; "
+            "a new viewer process per round); ~/solve_ik of the home pose from the home seed, "
+            f"{args.rate:g} requests a second. On this machine: 2 cores shared with the node, "
+            "the viewer, the browser and the bench.", "",
+            "The viewer takes joint_states at its redraw rate (max_rate, 10 Hz by default) and "
+            "redraws only when a joint moved more than min_motion (1e-4 rad). The browser "
+            "renders WebGL in software here (swiftshader): its CPU is this machine's way of "
+            "drawing, not the viewer's, and on 2 cores it competes with the node.", "",
+            "## CPU and memory (one core = 100 %)", "",
+            "| process | phase | CPU | resident memory, median | max |",
+            "| --- | --- | --- | --- | --- |",
+            *(f"| pso_ik_viewer | {phase} | {100 * cpu / wall:.1f} % | "
+              f"{np.median(rss) / 2**20:.0f} MiB | {max(rss) / 2**20:.0f} MiB |"
+              for phase, (cpu, wall) in viewer_cpu.items()),
+            f"| Chromium (all its processes) | viewer + browser | "
+            f"{100 * browser_cpu[0] / browser_cpu[1]:.1f} % | | |", "",
+            "## ~/solve_ik round trips, all rounds of a phase together", "",
+            "| phase | requests | median [ms] | median / no viewer | p90 [ms] | p99 [ms] | "
+            "max [ms] |",
+            "| --- | --- | --- | --- | --- | --- | --- |",
+            *(_row(phase, latencies[phase], base) for phase in PHASES), "",
         ]
     finally:
+        stop.set()
+        if publisher_thread is not None:
+            publisher_thread.join()
         if viewer is not None:
             viewer.stop()
         ik.stop()
@@ -201,11 +259,14 @@ def _serves(url: str) -> bool:
         return False
 
 
-def _figure(node, robot, page, path, spin, publisher, home, PlanPath, CollisionObject,
-            SolidPrimitive, path_message, matrix_to_pose, square_path, wait_for):
-    """The page with the arm at home, the square planned from there and a box beside it."""
+def _figure(node, robot, page, path, spin, publisher, home, stop, publisher_thread, PlanPath,
+            CollisionObject, SolidPrimitive, path_message, matrix_to_pose, square_path, wait_for):
+    """The page with the arm at home, the square planned from there and a box beside it (the
+    100 Hz joint_states stopped first)."""
     from sensor_msgs.msg import JointState
 
+    stop.set()
+    publisher_thread.join()
     start = robot.fk(home)
     for _ in range(20):
         publisher.publish(JointState(name=robot.joint_names, position=[float(v) for v in home]))
