@@ -286,5 +286,16 @@ def _figure(node, robot, page, path, spin, publisher, home, stop, publisher_thre
     for _ in range(60):         # the node's capsules follow joint_states only while fresh
         publisher.publish(JointState(name=robot.joint_names, position=[float(v) for v in home]))
         wait_for(lambda: False, 0.05, spin)
+    dismiss_notices(page)
     page.mouse.move(10, 10)
     page.screenshot(path=path)
+
+
+def dismiss_notices(page) -> None:
+    """Close viser's notifications (here: "Software WebGL rendering detected", which
+    swiftshader brings up) so that a screenshot shows the scene."""
+    for button in page.locator(".mantine-Notification-closeButton").all():
+        try:
+            button.click(timeout=2_000)
+        except Exception:  # noqa: BLE001 - one that went away by itself meanwhile
+            pass
