@@ -27,7 +27,7 @@ from pso_ik_ros.core import load_robot  # noqa: E402
 from pso_ik_ros.launching import wait_for  # noqa: E402
 from pso_ik_ros.viewer import GHOST_MOVE, SPHERE_RADIUS, ViewerNode  # noqa: E402
 from pso_ik_ros.viewer_requests import LatestSolve  # noqa: E402
-from pso_ik_ros.viewer_scene import matrix_from_wxyz  # noqa: E402
+from pso_ik_ros.viewer_scene import matrix_from_wxyz, wxyz_from_matrices  # noqa: E402
 
 NAMESPACE = "/viewer_test"       # the viewer's joint_states stay off the shared sia node's
 POSITION_TOL, ANGLE_TOL = 1e-6, 1e-5            # the solver's tolerances [m], [rad]
@@ -240,6 +240,21 @@ def test_ghost_shown_at_the_answer_and_hidden_once_the_state_reaches_it(viewer, 
     show(viewer, q + 0.05, robot.joint_names, spin)
     assert wait_for(lambda: node.ghost.visible, 30.0, spin), "the ghost did not come back"
     check_at_fk(node.ghost, robot, q)
+
+
+def test_quaternions_of_many_rotations_at_once_give_the_rotations_back():
+    """wxyz_from_matrices (one numpy pass, as the redraw sends) against viser's quaternion ->
+    matrix, over random rotations and the half turns where a small w must not be divided by."""
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=(500, 4))
+    q[:4] = np.eye(4)                                   # identity and the three half turns
+    q[4] = (1e-9, 0.6, 0.8, 0.0)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    rotations = np.stack([matrix_from_wxyz(w)[:3, :3] for w in q])
+    wxyz = wxyz_from_matrices(rotations)
+    np.testing.assert_allclose(np.linalg.norm(wxyz, axis=1), 1.0, rtol=0, atol=1e-12)
+    back = np.stack([matrix_from_wxyz(w)[:3, :3] for w in wxyz])
+    np.testing.assert_allclose(back, rotations, rtol=0, atol=1e-12)
 
 
 class FakeSolveClient:
