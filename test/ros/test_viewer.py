@@ -128,6 +128,29 @@ def test_scene_at_fk_of_the_published_state(viewer, robot, sia):
         assert len(node.robot.meshes) == node.robot.model.visuals > 0
 
 
+def test_a_state_moving_less_than_min_motion_is_not_redrawn_and_more_is(viewer, robot, sia):
+    node, publisher = viewer
+    spin = sia[1].spin
+    q = robot.mid + 0.15
+    show(viewer, q, robot.joint_names, spin)
+    small = q.copy()
+    small[2] += 0.5 * node.min_motion
+    taken = node.joint_states
+
+    def taken_twice():           # the second take is a later redraw than the first one's
+        publisher.publish(JointState(name=list(robot.joint_names),
+                                     position=[float(v) for v in small]))
+        return node.joint_states >= taken + 2
+
+    assert wait_for(taken_twice, 30.0, spin), "the viewer took no joint_states"
+    assert np.array_equal(node.robot.q, q)
+    check_at_fk(node.robot, robot, q)
+    large = q.copy()
+    large[2] += 3.0 * node.min_motion
+    show(viewer, large, robot.joint_names, spin)
+    check_at_fk(node.robot, robot, large)
+
+
 def test_collision_markers_drawn_where_the_node_puts_them(viewer, sia, ros_node):
     """The capsules of ~/collision_markers as the node sends them, and a sphere the viewer's
     "add sphere" put at the gizmo comes back from the node at the gizmo."""
