@@ -233,13 +233,25 @@ class MarkerLayer:
         self.handles: dict[tuple[str, int], tuple[tuple, object]] = {}
 
     def apply(self, markers) -> list[str]:
-        """Draw one MarkerArray's markers; returns the problems (one text per bad marker)."""
-        problems = []
+        """Draw one MarkerArray's markers; returns the problems (one text per bad marker).
+
+        A DELETEALL followed by the same markers again (the node's ~/collision_markers, 5 times
+        a second while the arm moves) moves the shapes already drawn instead of removing and
+        re-adding them: what a DELETEALL covers is removed at the end of the array unless an
+        ADD of the same (ns, id) came after it."""
+        problems, doomed = [], set()
         for marker in markers:
+            key = (marker.ns, int(marker.id))
+            if marker.action == DELETEALL:
+                doomed |= {k for k in self.handles if not marker.ns or k[0] == marker.ns}
+                continue
             try:
                 self._apply_one(marker)
             except (ValueError, TypeError) as exc:
                 problems.append(str(exc))
+            else:
+                doomed.discard(key)
+        self._remove(lambda k: k in doomed)
         return problems
 
     def _remove(self, predicate) -> None:
@@ -248,9 +260,6 @@ class MarkerLayer:
 
     def _apply_one(self, marker) -> None:
         key = (marker.ns, int(marker.id))
-        if marker.action == DELETEALL:
-            self._remove(lambda k: not marker.ns or k[0] == marker.ns)
-            return
         if marker.action == DELETE:
             self._remove(lambda k: k == key)
             return

@@ -131,7 +131,7 @@ def main(argv=None) -> int:
     latencies = {phase: [] for phase in PHASES}
     viewer_cpu = {phase: [0.0, 0.0] for phase in PHASES[1:]}     # cpu seconds, wall seconds
     browser_cpu = [0.0, 0.0]
-    rss = []
+    rss = {phase: [] for phase in PHASES[1:]}
     lines = []
 
     def start_viewer():
@@ -140,7 +140,9 @@ def main(argv=None) -> int:
                                                      "-p", "robot_config:=sia20d"],
                                env=ros_environment(), log_path=os.path.join(logs, "viewer.log"))
         url = f"http://localhost:{port}"
-        assert wait_for(lambda: _serves(url), 120.0, spin), process.log()
+        # up: serving, and the robot loaded (its last log line at start)
+        assert wait_for(lambda: _serves(url) and "serving the viewer" in process.log(), 120.0,
+                        spin), process.log()
         pause(SETTLE)
         return process, url
 
@@ -152,7 +154,7 @@ def main(argv=None) -> int:
         if processes:
             viewer_cpu[phase][0] += _cpu_seconds(processes) - before
             viewer_cpu[phase][1] += wall
-            rss.append(processes[0].memory_info().rss)
+            rss[phase].append(processes[0].memory_info().rss)
         if browser:
             browser_cpu[0] += _cpu_seconds(browser) - browser_before
             browser_cpu[1] += wall
@@ -223,7 +225,7 @@ def main(argv=None) -> int:
             "| process | phase | CPU | resident memory, median | max |",
             "| --- | --- | --- | --- | --- |",
             *(f"| pso_ik_viewer | {phase} | {100 * cpu / wall:.1f} % | "
-              f"{np.median(rss) / 2**20:.0f} MiB | {max(rss) / 2**20:.0f} MiB |"
+              f"{np.median(rss[phase]) / 2**20:.0f} MiB | {max(rss[phase]) / 2**20:.0f} MiB |"
               for phase, (cpu, wall) in viewer_cpu.items()),
             f"| Chromium (all its processes) | viewer + browser | "
             f"{100 * browser_cpu[0] / browser_cpu[1]:.1f} % | | |", "",

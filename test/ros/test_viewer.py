@@ -27,7 +27,7 @@ from pso_ik_ros.core import load_robot  # noqa: E402
 from pso_ik_ros.launching import wait_for  # noqa: E402
 from pso_ik_ros.viewer import GHOST_MOVE, SPHERE_RADIUS, ViewerNode  # noqa: E402
 from pso_ik_ros.viewer_requests import LatestSolve  # noqa: E402
-from pso_ik_ros.viewer_scene import matrix_from_wxyz, wxyz_from_matrices  # noqa: E402
+from pso_ik_ros.viewer_scene import MarkerLayer, matrix_from_wxyz, wxyz_from_matrices  # noqa: E402
 
 NAMESPACE = "/viewer_test"       # the viewer's joint_states stay off the shared sia node's
 POSITION_TOL, ANGLE_TOL = 1e-6, 1e-5            # the solver's tolerances [m], [rad]
@@ -191,6 +191,31 @@ def test_collision_markers_drawn_where_the_node_puts_them(viewer, sia, ros_node)
         ros_node.destroy_subscription(subscription)
     assert wait_for(lambda: not any(ns.endswith("/objects") for ns, _ in node.markers.handles),
                     30.0, client.spin), "the objects were not cleared"
+
+
+def test_a_deleteall_and_the_same_markers_again_move_them_and_alone_removes_them(viewer):
+    """As ~/collision_markers comes, 5 times a second: DELETEALL of the namespace, then its
+    shapes. The shapes drawn are moved (the same handles), not removed and drawn again; a
+    DELETEALL with nothing after it removes them."""
+    node, _ = viewer
+    layer = MarkerLayer(node.server, root="test_layer")
+
+    def sphere(x):
+        m = Marker(ns="caps", id=1, type=Marker.SPHERE, action=Marker.ADD)
+        m.pose.orientation.w = 1.0
+        m.pose.position.x = x
+        m.scale.x = m.scale.y = m.scale.z = 0.1
+        m.color.a = 1.0
+        return m
+
+    clear = Marker(ns="caps", action=Marker.DELETEALL)
+    assert layer.apply([clear, sphere(0.1)]) == []
+    first = layer.handles[("caps", 1)][1]
+    assert layer.apply([clear, sphere(0.3)]) == []
+    assert layer.handles[("caps", 1)][1] is first
+    np.testing.assert_allclose(first.position, (0.3, 0.0, 0.0), rtol=0, atol=1e-12)
+    assert layer.apply([clear]) == []
+    assert ("caps", 1) not in layer.handles
 
 
 def test_malformed_marker_and_urdf_are_logged_and_serving_goes_on(viewer, robot, sia, ros_node):
