@@ -341,7 +341,8 @@ class ViewerNode(Node):
         except ValueError as exc:
             self._warn_once(f"robot not drawn: {exc}")
             return
-        if not self.gizmo.visible:              # the gizmo starts at the tool
+        if not self.gizmo.visible and self._q_by_name:   # it starts at the tool of a real
+            # state (not the q = 0 the robot is first drawn at, before any joint_states)
             self.gizmo.position, self.gizmo.wxyz = self._tool_pose(robot, q)
             self.gizmo.visible = True
         self._update_ghost()

@@ -151,6 +151,38 @@ def test_a_state_moving_less_than_min_motion_is_not_redrawn_and_more_is(viewer, 
     check_at_fk(node.robot, robot, large)
 
 
+def test_the_gizmo_starts_at_the_tool_of_the_first_joint_states(ros_node, robot):
+    """Not at the tool of q = 0, where the robot is drawn when it loads, before any state."""
+    node = ViewerNode(namespace="/viewer_gizmo", parameter_overrides=[
+        Parameter("port", value=_free_port()), Parameter("robot_config", value="sia20d")])
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    publisher = ros_node.create_publisher(JointState, "/viewer_gizmo/joint_states", 10)
+
+    def spin():
+        executor.spin_once(timeout_sec=0.02)
+
+    try:
+        assert wait_for(lambda: node.robot is not None and node.robot.q is not None, 30.0, spin)
+        assert not node.gizmo.visible                   # drawn at q = 0: no gizmo yet
+        q = robot.mid + 0.3
+
+        def placed():
+            publisher.publish(JointState(name=list(robot.joint_names),
+                                         position=[float(v) for v in q]))
+            return node.gizmo.visible
+
+        assert wait_for(placed, 30.0, spin), "the gizmo never showed"
+        gizmo, expected = matrix_from_wxyz(node.gizmo.wxyz, node.gizmo.position), robot.fk(q)
+        assert np.linalg.norm(gizmo[:3, 3] - expected[:3, 3]) < POSITION_TOL
+        assert rotation_angle(gizmo, expected) < ANGLE_TOL
+    finally:
+        ros_node.destroy_publisher(publisher)
+        node.stop()
+        executor.shutdown(timeout_sec=0)
+        node.destroy_node()
+
+
 def test_collision_markers_drawn_where_the_node_puts_them(viewer, sia, ros_node):
     """The capsules of ~/collision_markers as the node sends them, and a sphere the viewer's
     "add sphere" put at the gizmo comes back from the node at the gizmo."""
