@@ -296,8 +296,5 @@ def _figure(node, robot, page, path, spin, publisher, home, stop, publisher_thre
 def dismiss_notices(page) -> None:
     """Close viser's notifications (here: "Software WebGL rendering detected", which
     swiftshader brings up) so that a screenshot shows the scene."""
-    for button in page.locator(".mantine-Notification-closeButton").all():
-        try:
-            button.click(timeout=2_000)
-        except Exception:  # noqa: BLE001 - one that went away by itself meanwhile
-            pass
+    page.evaluate("() => document.querySelectorAll('.mantine-Notifications-root')"
+                  ".forEach(root => root.replaceChildren())")
