@@ -371,8 +371,12 @@ def rescue_case(tree):
 @pytest.mark.parametrize("rescues", [4, 0])
 def test_a_stop_where_another_family_goes_through_is_rescued(tree, model, rescues):
     targets, relative = rescue_case(tree)
+    # budgets well above the defaults: the planner's searches are timed, and a loaded machine
+    # (the fresh clone's CI) found too few solutions in the default 0.5 s / 0.1 ms to go through
+    params = DualPathParams(rescues=2 * rescues, rescue_timeout=5.0, track_timeout=2e-3,
+                            rung_timeout=0.25)
     result = plan_dual_path(MultiIkSolver(tree, 137, collision=model), tree.tip_names, targets,
-                            RESCUE_Q, relative=relative, params=DualPathParams(rescues=rescues))
+                            RESCUE_Q, relative=relative, params=params)
     if not rescues:                  # the family from the start ends before the last points
         assert 150 < result.solved < len(targets), result.message
         return

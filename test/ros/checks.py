@@ -1,12 +1,15 @@
 """Checks shared by the node tests: every answer is confirmed by our own forward kinematics."""
+import contextlib
 import math
 import sys
+import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from geometry_msgs.msg import Pose, Vector3
+from rclpy.executors import SingleThreadedExecutor
 from shape_msgs.msg import SolidPrimitive
 
 from pso_ik_interfaces.msg import CollisionObject, PoseTolerance
@@ -174,3 +177,27 @@ def sphere(centre, radius):
 
 def box(centre, size):
     return SolidPrimitive.BOX, list(size), centre
+
+
+@contextlib.contextmanager
+def spun(node):
+    """``node`` spun by a single-threaded executor in a thread of its own while the block runs;
+    then stopped (its ``stop()``), the executor shut down and the node destroyed."""
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    stop = threading.Event()
+
+    def spin():
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.05)
+
+    thread = threading.Thread(target=spin, daemon=True)
+    thread.start()
+    try:
+        yield node
+    finally:
+        stop.set()
+        thread.join(10.0)
+        node.stop()
+        executor.shutdown(timeout_sec=0)
+        node.destroy_node()

@@ -7,7 +7,6 @@ the page renders, a new joint state changes the picture, a gizmo move is answere
 goes to the answer. Every pose is judged by the test's own FK (robot.fk / robot.frames)."""
 import shutil
 import socket
-import threading
 import urllib.request
 
 import numpy as np
@@ -23,6 +22,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
+from checks import spun  # noqa: E402
 from pso_ik_ros.core import load_robot  # noqa: E402
 from pso_ik_ros.launching import wait_for  # noqa: E402
 from pso_ik_ros.viewer import GHOST_MOVE, SPHERE_RADIUS, ViewerNode  # noqa: E402
@@ -56,23 +56,9 @@ def viewer(sia, ros_node):
         Parameter("port", value=_free_port()), Parameter("ik_node", value=client.client
                                                          .srv_name.rsplit("/", 1)[0]),
         Parameter("robot_config", value="sia20d")])
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    stop = threading.Event()
-
-    def spin():
-        while not stop.is_set():
-            executor.spin_once(timeout_sec=0.05)
-
-    thread = threading.Thread(target=spin, daemon=True)
-    thread.start()
     publisher = ros_node.create_publisher(JointState, f"{NAMESPACE}/joint_states", 10)
-    yield node, publisher
-    stop.set()
-    thread.join(10.0)
-    node.stop()
-    executor.shutdown(timeout_sec=0)
-    node.destroy_node()
+    with spun(node):
+        yield node, publisher
 
 
 def show(viewer, q, names, spin) -> None:

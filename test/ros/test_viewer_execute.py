@@ -4,7 +4,6 @@ the mock controller (pso_ik_ros.mock_controller, as the launch's controller:=moc
 The buttons lead to ~/plan_path (execute false, then true) and the arm, as the controller's
 joint_states say, goes round the square; judged by our FK of those joint_states."""
 import socket
-import threading
 
 import numpy as np
 import pytest
@@ -12,11 +11,11 @@ import pytest
 pytest.importorskip("viser")
 pytest.importorskip("yourdfpy")
 
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
+from checks import spun  # noqa: E402
 from conftest import IkClient  # noqa: E402
 from pso_ik_ros.core import load_robot, square_path  # noqa: E402
 from pso_ik_ros.launching import ChildProcess, NodeProcess, ros_environment, wait_for  # noqa: E402
@@ -51,22 +50,8 @@ def cell(ros_node, tmp_path_factory):
     assert wait_for(lambda: len(received) > 10, 30.0, client.spin), controller.log()
     node = ViewerNode(namespace=NAMESPACE, parameter_overrides=[
         Parameter("port", value=_free_port()), Parameter("robot_config", value="sia20d")])
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    stop = threading.Event()
-
-    def spin():
-        while not stop.is_set():
-            executor.spin_once(timeout_sec=0.05)
-
-    thread = threading.Thread(target=spin, daemon=True)
-    thread.start()
-    yield node, client, received
-    stop.set()
-    thread.join(10.0)
-    node.stop()
-    executor.shutdown(timeout_sec=0)
-    node.destroy_node()
+    with spun(node):
+        yield node, client, received
     ros_node.destroy_subscription(subscription)
     process.stop()
     controller.stop()
