@@ -169,6 +169,15 @@ def test_ros2_launch_with_its_defaults_closes_the_loop(ros_node, tmp_path):
 
     try:
         response = solve_home_pose(ros_node, "/pso_ik/solve_ik", robot, launch)
+        # the node's subscription may match the mock's publisher after its service answers
+        # (DDS discovery): once joint_states reach the test, a few more solves, bounded, until
+        # one is seeded by them (the fresh clone's CI answered the first from mid-range)
+        assert wait_for(lambda: states, 30.0, spin), "no joint_states reached the test"
+        for _ in range(20):
+            if response.seed_source == "joint_states":
+                break
+            wait_for(lambda: False, 0.25, spin)
+            response = solve_home_pose(ros_node, "/pso_ik/solve_ik", robot, launch)
         assert response.seed_source == "joint_states", launch.log()
         assert "robot_state_publisher is not installed" in launch.log()
         assert wait_for(action.server_is_ready, 30.0, spin)
