@@ -52,7 +52,7 @@ class PlanningServer:
 
     def __init__(self, *, name: str, namespace: str, context, log, robot, state, serving,
                  markers_pub, now, wait_for_kernels, stopping: threading.Event, in_flight, rng):
-        self._context, self._stopping, self._in_flight = context, stopping, in_flight
+        self._stopping, self._in_flight = stopping, in_flight
         self._robot, self._serving, self._rng = robot, serving, rng
         self.log = log.get_child("planning")
         self._helper = HelperNode(name=name, namespace=namespace, context=context,
