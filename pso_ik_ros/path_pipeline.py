@@ -212,7 +212,8 @@ class PathPipeline:
         try:
             approach = self._approach(start.q, q[0], config, solver)
             begin = config["start_time"] if approach is None else approach.duration
-            timed, timing = self._times(msg, q, config, begin)
+            timed, timing = path_timing(self.robot, msg, q, config, begin,
+                                            self._log.warning)
             points, timed = self._from_start(start.q, approach, q, timed)
         except ValueError as exc:                   # core.approach.ApproachRefused included
             return self.refuse(status, str(exc))
@@ -288,45 +289,46 @@ class PathPipeline:
         return points, dataclasses.replace(timed, times=times, velocities=joined[0],
                                            accelerations=joined[1])
 
-    def _times(self, msg: Path, q: np.ndarray, config: NodeConfig, start: float):
-        """TimedPath of the points (times [s] from ``start``, velocities, accelerations), and
-        how it was chosen: the pose stamps when they strictly increase, else the fastest timing
-        within velocity_scaling and acceleration_scaling of the robot's limits (velocity only
-        when the robot has no max_acceleration), coming to rest where the controller's spline
-        would take the tool more than max_cartesian_deviation off the segment between two
-        points' tool positions (a sharp corner)."""
-        stamps = np.array([time_to_seconds(p.header.stamp) for p in msg.poses[:len(q)]])
-        vmax, amax = self.robot.max_velocity, self.robot.max_acceleration
-        if len(q) > 1 and np.all(np.diff(stamps) > 0):
-            times = start + stamps - stamps[0]
-            if times[-1] < MAX_TIME_FROM_START:
-                timed = time_from_stamps(q, times, vmax, amax)
-                ratio = float(np.nanmax([timed.peak_velocity_ratio,
-                                         timed.peak_acceleration_ratio]))
-                if ratio > 1.0:
-                    self._log.warning(
-                        f"path: the pose stamps ask for {ratio:.2f}x the joint limits")
-                return timed, f"from the pose stamps, peak {ratio:.2f} of the limits"
-            self._log.warning(
-                f"path: the pose stamps span {times[-1]:.6g} s, beyond what a Duration holds; "
-                "timed by the limits instead")
-        if len(q) > 1 and amax is not None:
-            timed, stops = time_within_deviation(
-                q, lambda joints: self.robot.fk(joints)[:, :3, 3],
-                config["max_cartesian_deviation"], vmax, amax,
-                velocity_scaling=config["velocity_scaling"],
-                acceleration_scaling=config["acceleration_scaling"], start_time=start)
-            how = (f"{timed.method}, within {config['velocity_scaling']:g} of the velocity and "
-                   f"{config['acceleration_scaling']:g} of the acceleration limits"
-                   + (f", at rest at {len(stops)} points where the spline would leave the "
-                      f"requested segments by more than max_cartesian_deviation"
-                      if stops else ""))
-        else:
-            times = velocity_limited_times(q, vmax, start_time=start,
-                                           scaling=config["velocity_scaling"])
-            timed = TimedPath(times, None, None, "velocity-limited")
-            how = f"velocity-limited at {config['velocity_scaling']:g} of robot.max_velocity"
-        if timed.times[-1] >= MAX_TIME_FROM_START:
-            raise ValueError(f"the trajectory would last {timed.times[-1]:.6g} s, more than a "
-                             "Duration holds (raise velocity_scaling)")
-        return timed, how
+
+def path_timing(robot, msg: Path, q: np.ndarray, config: NodeConfig, start: float,
+                warn: Callable[[str], None] = lambda text: None):
+    """TimedPath of the solved points q (N, n) [rad] of Path ``msg`` (times [s] from ``start``,
+    velocities, accelerations), and how it was chosen: the pose stamps when they strictly
+    increase, else the fastest timing within velocity_scaling and acceleration_scaling of the
+    robot's limits (velocity only when the robot has no max_acceleration), coming to rest where
+    the controller's spline would take the tool more than max_cartesian_deviation off the
+    segment between two points' tool positions (a sharp corner). ``warn(text)``: a warning for
+    the log. ValueError when the trajectory would outlast a Duration."""
+    stamps = np.array([time_to_seconds(p.header.stamp) for p in msg.poses[:len(q)]])
+    vmax, amax = robot.max_velocity, robot.max_acceleration
+    if len(q) > 1 and np.all(np.diff(stamps) > 0):
+        times = start + stamps - stamps[0]
+        if times[-1] < MAX_TIME_FROM_START:
+            timed = time_from_stamps(q, times, vmax, amax)
+            ratio = float(np.nanmax([timed.peak_velocity_ratio,
+                                     timed.peak_acceleration_ratio]))
+            if ratio > 1.0:
+                warn(f"path: the pose stamps ask for {ratio:.2f}x the joint limits")
+            return timed, f"from the pose stamps, peak {ratio:.2f} of the limits"
+        warn(f"path: the pose stamps span {times[-1]:.6g} s, beyond what a Duration holds; "
+            "timed by the limits instead")
+    if len(q) > 1 and amax is not None:
+        timed, stops = time_within_deviation(
+            q, lambda joints: robot.fk(joints)[:, :3, 3],
+            config["max_cartesian_deviation"], vmax, amax,
+            velocity_scaling=config["velocity_scaling"],
+            acceleration_scaling=config["acceleration_scaling"], start_time=start)
+        how = (f"{timed.method}, within {config['velocity_scaling']:g} of the velocity and "
+               f"{config['acceleration_scaling']:g} of the acceleration limits"
+               + (f", at rest at {len(stops)} points where the spline would leave the "
+                  f"requested segments by more than max_cartesian_deviation"
+                  if stops else ""))
+    else:
+        times = velocity_limited_times(q, vmax, start_time=start,
+                                       scaling=config["velocity_scaling"])
+        timed = TimedPath(times, None, None, "velocity-limited")
+        how = f"velocity-limited at {config['velocity_scaling']:g} of robot.max_velocity"
+    if timed.times[-1] >= MAX_TIME_FROM_START:
+        raise ValueError(f"the trajectory would last {timed.times[-1]:.6g} s, more than a "
+                         "Duration holds (raise velocity_scaling)")
+    return timed, how
