@@ -1,7 +1,9 @@
 """ROS message <-> numpy conversions, for the node side (core/ knows no message type)."""
 from __future__ import annotations
 
+import array
 import math
+from operator import attrgetter
 from typing import Sequence
 
 import numpy as np
@@ -25,9 +27,7 @@ _POSE_FIELDS = ("position.x", "position.y", "position.z", "orientation.x", "orie
                 "orientation.z", "orientation.w")
 
 
-def _pose_values(pose: Pose) -> tuple[float, ...]:
-    p, o = pose.position, pose.orientation
-    return p.x, p.y, p.z, o.x, o.y, o.z, o.w
+_pose_values = attrgetter(*_POSE_FIELDS)     # Pose -> (x, y, z, qx, qy, qz, qw), in C
 
 
 def _pose_problem(values, norm_tolerance: float, what: str) -> str | None:
@@ -48,22 +48,24 @@ def _pose_problem(values, norm_tolerance: float, what: str) -> str | None:
 def poses_to_matrices(poses: Sequence[Pose], norm_tolerance: float = 0.05,
                       what: str = "poses[{}].pose") -> np.ndarray:
     """geometry_msgs/Pose list [m] -> (N, 4, 4) transforms; ValueError naming the first bad
-    pose and field (``what`` formatted with its index). Each pose is checked in plain Python
-    (microseconds), then all are converted by one compiled call.
+    pose and field (``what`` formatted with its index). The fields are read in one pass (an
+    ``operator.attrgetter``), checked and converted as arrays.
 
     A quaternion whose norm is within ``norm_tolerance`` of 1 is normalised; a zero one, or one
     further from unit length, is refused (it is most likely a bug in the caller).
     """
-    values = [_pose_values(pose) for pose in poses]
-    finite = math.isfinite
-    for i, (x, y, z, qx, qy, qz, qw) in enumerate(values):
-        if not (finite(x) and finite(y) and finite(z)
-                and abs(math.hypot(qx, qy, qz, qw) - 1.0) <= norm_tolerance):   # NaN: False
-            raise ValueError(_pose_problem(values[i], norm_tolerance, what.format(i)))
-    array = np.array(values, dtype=float).reshape(-1, 7)
-    matrices = np.zeros((len(array), 4, 4))
-    matrices[:, :3, :3] = matrix_from_quaternion(array[:, [6, 3, 4, 5]])
-    matrices[:, :3, 3] = array[:, :3]
+    values = list(map(_pose_values, poses))       # one pass over the messages' fields
+    table = np.array(values, dtype=float).reshape(-1, 7)
+    with np.errstate(over="ignore", invalid="ignore"):      # inf, NaN: looked at just below
+        good = (np.isfinite(table[:, :3]).all(axis=1)
+                & (np.abs(np.linalg.norm(table[:, 3:], axis=1) - 1.0) <= norm_tolerance))
+    for i in np.flatnonzero(~good).tolist():      # the words, and the decision, per pose
+        problem = _pose_problem(values[i], norm_tolerance, what.format(i))
+        if problem is not None:
+            raise ValueError(problem)
+    matrices = np.zeros((len(table), 4, 4))
+    matrices[:, :3, :3] = matrix_from_quaternion(table[:, [6, 3, 4, 5]])
+    matrices[:, :3, 3] = table[:, :3]
     matrices[:, 3, 3] = 1.0
     return matrices
 
@@ -185,19 +187,46 @@ def joint_trajectory(names: Sequence[str], q: np.ndarray, times: np.ndarray,
     interpolates a quintic spline through them).
 
     header.stamp stays zero: a joint_trajectory_controller then starts it on receipt.
+
+    Filled from arrays: each row is a slice of one ``array.array('d')`` of all the rows (the
+    float64 values as they are, what the field's setter stores for a list of floats, without
+    its per-element checks), the Durations split for all points at once as
+    :func:`seconds_to_duration` splits one.
     """
     msg = JointTrajectory()
     msg.header.frame_id = frame_id
     msg.joint_names = list(names)
-    for i, (row, t) in enumerate(zip(q, times)):
-        point = JointTrajectoryPoint(positions=[float(x) for x in row],
-                                     time_from_start=seconds_to_duration(float(t)))
-        if velocities is not None:
-            point.velocities = [float(x) for x in velocities[i]]
-        if accelerations is not None:
-            point.accelerations = [float(x) for x in accelerations[i]]
-        msg.points.append(point)
+    count = min(len(q), len(times))
+    rows = [_rows(values, count) for values in (q, velocities, accelerations)]
+    sec, nanosec = _split_all(np.asarray(times, dtype=float)[:count])
+    fields = [(field, row) for field, row in zip(("positions", "velocities", "accelerations"),
+                                                 rows) if row is not None]
+    points = []
+    append = points.append
+    for i in range(count):
+        append(JointTrajectoryPoint(time_from_start=Duration(sec=sec[i], nanosec=nanosec[i]),
+                                    **{field: row(i) for field, row in fields}))
+    msg.points = points
     return msg
+
+
+def _rows(values: np.ndarray | None, count: int):
+    """``row(i)``: row i of the (>= count, n) array ``values`` as an array.array('d') (a slice
+    of one array of all ``count`` rows), or None for None."""
+    if values is None:
+        return None
+    values = np.asarray(values, dtype=float)[:count]
+    width = values.shape[1] if values.ndim == 2 else 0
+    flat = array.array("d", np.ascontiguousarray(values).tobytes())
+    return lambda i: flat[i * width:(i + 1) * width]
+
+
+def _split_all(seconds: np.ndarray) -> tuple[list[int], list[int]]:
+    """(N,) [s] -> ([sec], [nanosec]) as :func:`_split_seconds` gives each (floor, then the
+    rest rounded half to even to ns, at most 999_999_999)."""
+    whole = np.floor(seconds)
+    nanosec = np.minimum(np.round((seconds - whole) * 1e9), 999_999_999)
+    return whole.astype(np.int64).tolist(), nanosec.astype(np.int64).tolist()
 
 
 # The primitives of a CollisionObject the node covers with capsules: type -> (name, number of

@@ -103,10 +103,10 @@ def _requested_axes(marker, targets: np.ndarray) -> Marker:
     origins = targets[:, :3, 3]
     tips = origins[:, None, :] + AXIS_LENGTH * np.swapaxes(rotations, 1, 2)  # (N, 3 axes, 3)
     segments = np.stack([np.broadcast_to(origins[:, None, :], tips.shape), tips], axis=2)
-    colors = [_color(c) for _ in range(len(targets)) for c in AXIS_COLORS for _ in range(2)]
     return marker(id=REQUESTED_AXES_ID, type=Marker.LINE_LIST, action=Marker.ADD,
                   scale=_scale(AXIS_WIDTH), color=_color(WHITE),
-                  points=_points(segments.reshape(-1, 3)), colors=colors)
+                  points=_points(segments.reshape(-1, 3)),
+                  colors=_colors(AXIS_COLORS, 2, len(targets)))
 
 
 def _poses(poses, what: str) -> np.ndarray:
@@ -122,7 +122,32 @@ def _poses(poses, what: str) -> np.ndarray:
 
 
 def _points(xyz: np.ndarray) -> list[Point]:
-    return [Point(x=x, y=y, z=z) for x, y, z in xyz.tolist()]
+    """(K, 3) [m] -> K distinct geometry_msgs/Point. One object each (a message holds the
+    objects it is given: a shared one would change with any of its uses), filled through the
+    fields' setters without the constructor's keyword handling (the cheapest public way:
+    about 1 us a point, against 2 for Point(x=, y=, z=))."""
+    points = []
+    append = points.append
+    for x, y, z in xyz.tolist():
+        point = Point()
+        point.x, point.y, point.z = x, y, z
+        append(point)
+    return points
+
+
+def _colors(colors, repeat: int, count: int) -> list[ColorRGBA]:
+    """Distinct ColorRGBA of ``colors`` (RGBA in [0, 1]), each ``repeat`` times in a row, the
+    whole sequence ``count`` times: the per-point colours of a LINE_LIST. Rounded to float32
+    once per colour, as :func:`_color`; one object per point (see :func:`_points`)."""
+    values = [tuple(float(v) for v in np.float32(rgba)) for rgba in colors]
+    pattern = [rgba for rgba in values for _ in range(repeat)]
+    out = []
+    append = out.append
+    for r, g, b, a in pattern * count:
+        color = ColorRGBA()
+        color.r, color.g, color.b, color.a = r, g, b, a
+        append(color)
+    return out
 
 
 def _header(marker: Marker, frame_id: str, stamp: Time | None) -> None:
