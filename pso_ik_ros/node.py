@@ -36,6 +36,7 @@ from .dual import DualServer
 from .core.collision import CollisionModel
 from .core.solver import COLLISION_REASONS
 from .core.warmup import STAGES, start_background, warm_up
+from .path_pipeline import AfterAnswer
 from .params import (BY_NAME, SPECS, NodeConfig, ParameterError, build_config, declaration,
                      descriptor)
 from .planning import PlanningServer
@@ -378,14 +379,20 @@ class PsoIkNode(Node):
         serving = self.serving()
         config = serving.config
         start = self.state.current(config["joint_state_timeout"])
-        planned = paths.plan_message(msg, status, config, serving.path_solver, start,
-                                     config["allow_partial_path"], self._stopping.is_set)
-        if planned is not None:
-            self._trajectory_pub.publish(planned.trajectory)
-            if config["execute"]:
-                paths.execute(planned, status, self._stopping.is_set)
-            else:
-                self.state.trajectory_ended_at(planned.last)
+        later = AfterAnswer(self.get_logger())      # the markers, once the trajectory is out
+        try:
+            planned = paths.plan_message(msg, status, config, serving.path_solver, start,
+                                         config["allow_partial_path"], self._stopping.is_set,
+                                         later=later)
+            if planned is not None:
+                self._trajectory_pub.publish(planned.trajectory)
+                later.run()
+                if config["execute"]:
+                    paths.execute(planned, status, self._stopping.is_set)
+                else:
+                    self.state.trajectory_ended_at(planned.last)
+        finally:
+            later.run()                             # not planned, or failed: still published
         self.status_pub.publish(status)
 
     # ---------------------------------------------------------------- life cycle

@@ -35,6 +35,30 @@ MAX_TIME_FROM_START = 2.0 ** 31 - 1.0
 APPROACH_CHECK_STEP = 0.02
 
 
+class AfterAnswer:
+    """Work of one request that waits until its answer is out: the ~/path_markers of a planned
+    Path, built and published after the ~/plan_path response was sent (:mod:`.planning`), after
+    the ~/path trajectory was published (:mod:`.node`). The pipeline :meth:`add` s a job; the
+    caller :meth:`run` s them once, when the answer has gone (or before an execution starts:
+    the markers then show the Path while the arm moves). A job that raises is logged, never
+    raised into the caller."""
+
+    def __init__(self, log):
+        self._log, self._jobs = log, []
+
+    def add(self, what: str, job: Callable[[], None]) -> None:
+        self._jobs.append((what, job))
+
+    def run(self) -> None:
+        """Run the jobs added so far, in order, each once."""
+        jobs, self._jobs = self._jobs, []
+        for what, job in jobs:
+            try:
+                job()
+            except Exception as exc:  # noqa: BLE001 - logged, never raised into the executor
+                self._log.error(f"{what} failed: {exc!r}")
+
+
 def farthest_joint(q: np.ndarray, reference: np.ndarray) -> tuple[int, float]:
     """The joint where q (n,) differs most from ``reference`` (n,), and by how much [rad]."""
     gap = np.abs(np.asarray(q, dtype=float) - reference)
@@ -131,17 +155,18 @@ class PathPipeline:
 
     def plan_message(self, msg: Path, status: PathStatus, config: NodeConfig, solver: IkSolver,
                      start: Start, partial: bool, stop, progress=None,
-                     tolerance: PoseTolerance | None = None) -> "Planned | None":
+                     tolerance: PoseTolerance | None = None,
+                     later: AfterAnswer | None = None) -> "Planned | None":
         """The one planning function of the ~/path topic, the ~/plan_path service and the
         ~/plan_cartesian_path action: checks the Path, plans it from ``start`` (the robot's
         state, (n,) [rad]) within ``tolerance`` about every pose (None: the path_tolerance.*
         parameters, the topic's) (:func:`.core.plan_path`), fills ``status`` (with a tolerance,
-        the tool poses reached), publishes the markers,
-        and returns the timed trajectory from ``start`` (point 0, at time 0), through an
-        approach segment when the first pose's solution is more than start_tolerance away, to
-        the solved points (all of them, or with ``partial`` the solved prefix of an incomplete
-        plan), or None. ``stop()`` ends planning within one pose (PlanAborted);
-        ``progress(poses)`` reports poses planned."""
+        the tool poses reached), publishes the markers whenever planning ran (by ``later``, the
+        caller running them after its answer; None: at once), and returns the timed trajectory
+        from ``start`` (point 0, at time 0), through an approach segment when the first pose's
+        solution is more than start_tolerance away, to the solved points (all of them, or with
+        ``partial`` the solved prefix of an incomplete plan), or None. ``stop()`` ends planning
+        within one pose (PlanAborted); ``progress(poses)`` reports poses planned."""
         log = self._log
         status.seed_source = start.source
         tolerance = config.path_tolerance if tolerance is None else tolerance
@@ -199,8 +224,10 @@ class PathPipeline:
         if not tolerance.exact:          # the fixed poses are the requested ones: not repeated
             status.reached = [matrix_to_pose(pose) for pose in reached]
         flags = np.arange(len(target_array)) < len(solved)
-        self._markers_pub.publish(path_markers(target_array, reached, flags,
-                                               self.robot.base_frame))
+        markers = AfterAnswer(self._log) if later is None else later
+        markers.add("path markers", lambda: self._publish_markers(target_array, reached, flags))
+        if later is None:                           # no answer to wait for: at once
+            markers.run()
         complete = len(solved) == len(target_array)
         if not solved or not (complete or partial):
             status.message = (f"solved {len(solved)} of {len(target_array)} poses ({how}); no "
@@ -239,6 +266,14 @@ class PathPipeline:
         else:
             log.warning(f"path: {status.message}")
         return Planned(trajectory, q[-1])
+
+    def _publish_markers(self, targets: np.ndarray, reached: np.ndarray,
+                         solved: np.ndarray) -> None:
+        """~/path_markers of one planned Path (see :func:`.markers.path_markers`)."""
+        array = path_markers(targets, reached, solved, self.robot.base_frame)
+        self._markers_pub.publish(array)
+        self._log.debug(f"path markers published: {len(targets)} poses, "
+                        f"{len(array.markers)} markers")
 
     def _approach(self, start: np.ndarray, first: np.ndarray, config: NodeConfig,
                   solver: IkSolver) -> "Approach | None":

@@ -32,7 +32,7 @@ from .conversions import pose_tolerance_from_msg
 from .core import IkSolver
 from .execution import TrajectoryExecution
 from .helper_node import HelperNode, end_goal
-from .path_pipeline import PathPipeline
+from .path_pipeline import AfterAnswer, PathPipeline
 from .serving import make_solver
 
 FEEDBACK_PERIOD = 0.05          # [s] between feedback messages of a goal (and at its end)
@@ -66,8 +66,12 @@ class PlanningServer:
             self.node, serving().config["controller_action"], callback_group=group)
         self.pipeline = PathPipeline(robot, state, serving, log, markers_pub, now,
                                      wait_for_kernels, stopping, rng, self.execution)
-        self.node.create_service(PlanPath, f"{name}/plan_path", self._on_plan_path,
-                                 callback_group=group)
+        # a call's markers wait for its response: the executor sends the response the callback
+        # returned by the service's send_response, wrapped to run that call's AfterAnswer next
+        self._after_response = {}                  # id(response) -> AfterAnswer, while in flight
+        service = self.node.create_service(PlanPath, f"{name}/plan_path", self._on_plan_path,
+                                           callback_group=group)
+        service.send_response = self._sending_then_after(service.send_response)
         self._action = ActionServer(self.node, PlanCartesianPath, f"{name}/plan_cartesian_path",
                                     execute_callback=self._execute, goal_callback=self._on_goal,
                                     cancel_callback=lambda goal: CancelResponse.ACCEPT,
@@ -86,9 +90,24 @@ class PlanningServer:
             rng = self._rng.integers(2 ** 63)
         return make_solver(self._robot, serving.config, rng, serving.world)
 
-    def _plan(self, request, stop, progress=None, feedback=None):
+    def _sending_then_after(self, send):
+        """``send_response(response, header)`` that sends, then runs the AfterAnswer that
+        :meth:`_on_plan_path` left for that response (also when sending raised: the markers of a
+        planned Path are never lost)."""
+        def send_response(response, header):
+            later = self._after_response.pop(id(response), None)
+            try:
+                send(response, header)
+                self.log.debug("plan_path: answered")
+            finally:
+                if later is not None:
+                    later.run()
+        return send_response
+
+    def _plan(self, request, stop, progress=None, feedback=None, later=None):
         """(trajectory or None, status) of one request's Path, by the Path pipeline, executed by
-        the controller when the request says so."""
+        the controller when the request says so; the markers go to ``later``
+        (:class:`.path_pipeline.AfterAnswer`), which runs before an execution starts."""
         pipeline = self.pipeline
         path = request.path
         status = pipeline.path_status(path)
@@ -105,8 +124,10 @@ class PlanningServer:
         with self._in_flight:
             planned = pipeline.plan_message(path, status, serving.config,
                                             self._solver(serving), start, True, stop, progress,
-                                            tolerance)
+                                            tolerance, later)
             if planned is not None and request.execute:
+                if later is not None:               # the markers show the Path as it is executed
+                    later.run()
                 if status.fraction < 1.0:
                     status.execution_message = ("not executed: the Path was not solved "
                                                 "completely")
@@ -115,8 +136,10 @@ class PlanningServer:
         return (None if planned is None else planned.trajectory), status
 
     def _on_plan_path(self, request, response):
+        later = AfterAnswer(self.log)               # run by send_response, once this is sent
+        self._after_response[id(response)] = later
         try:
-            trajectory, status = self._plan(request, self._stopping.is_set)
+            trajectory, status = self._plan(request, self._stopping.is_set, later=later)
         except Exception as exc:  # noqa: BLE001 - answered, never raised into the executor
             self.log.error(f"plan_path failed: {exc!r}")
             status = PathStatus(poses=len(request.path.poses), first_failed_index=-1,
@@ -154,8 +177,11 @@ class PlanningServer:
             return goal_handle.is_cancel_requested or self._stopping.is_set()
 
         result = PlanCartesianPath.Result()
+        # the markers when the goal has ended (the result is sent when the client asks for it,
+        # by the action server: no hook there), or before an execution starts
+        later = AfterAnswer(self.log)
         try:
-            trajectory, status = self._plan(request, stop, progress, executing)
+            trajectory, status = self._plan(request, stop, progress, executing, later)
         except Exception as exc:  # noqa: BLE001
             self.log.error(f"plan_cartesian_path failed: {exc!r}")
             status = PathStatus(poses=poses, first_failed_index=-1,
@@ -163,5 +189,8 @@ class PlanningServer:
             trajectory = None
         failed = status.message.startswith(("refused", "internal error")) or (
             request.execute and not (status.executed and status.execution_error_code == 0))
-        return end_goal(goal_handle, result, status, trajectory, failed)
+        try:
+            return end_goal(goal_handle, result, status, trajectory, failed)
+        finally:
+            later.run()
 
