@@ -373,27 +373,29 @@ class PsoIkNode(Node):
     def _answer_path(self, msg: Path):
         """A Path from the topic: planned from the current state; the trajectory published
         when complete (or, with allow_partial_path, its solved prefix), and with the execute
-        parameter sent to controller_action; its end is then the fallback state."""
+        parameter sent to controller_action; its end is then the fallback state. The
+        ~/path_markers (whenever planning ran) follow the status (before an execution: the
+        trajectory, then the markers, then the execution and its status)."""
         paths = self.paths
         status = paths.path_status(msg)
         serving = self.serving()
         config = serving.config
         start = self.state.current(config["joint_state_timeout"])
-        later = AfterAnswer(self.get_logger())      # the markers, once the trajectory is out
+        later = AfterAnswer(self.get_logger())      # the markers, once the answer is out
         try:
             planned = paths.plan_message(msg, status, config, serving.path_solver, start,
                                          config["allow_partial_path"], self._stopping.is_set,
                                          later=later)
             if planned is not None:
                 self._trajectory_pub.publish(planned.trajectory)
-                later.run()
                 if config["execute"]:
+                    later.run()                     # the markers show the Path as it moves
                     paths.execute(planned, status, self._stopping.is_set)
                 else:
                     self.state.trajectory_ended_at(planned.last)
+            self.status_pub.publish(status)
         finally:
-            later.run()                             # not planned, or failed: still published
-        self.status_pub.publish(status)
+            later.run()                             # after the status; also when one raised
 
     # ---------------------------------------------------------------- life cycle
 

@@ -11,6 +11,7 @@ from pso_ik_ros.conversions import path_message, poses_to_matrices
 from pso_ik_ros.core import square_path
 from pso_ik_ros.launching import wait_for
 from pso_ik_ros.markers import path_markers
+from pso_ik_ros.path_pipeline import AfterAnswer
 
 from checks import SIA, path_points
 
@@ -74,3 +75,28 @@ def test_plan_path_markers_arrive_after_each_answer_and_show_it(node):
             requested, reached, np.arange(len(targets)) < solved, SIA.base_frame))
         assert wait_for(lambda: len(order_in_log(process)) >= 2 * (i + 1), 10.0, client.spin)
     assert order_in_log(process) == [ANSWERED, PUBLISHED] * len(calls), process.log()
+
+
+class Log:
+    def __init__(self):
+        self.errors = []
+
+    def error(self, text):
+        self.errors.append(text)
+
+
+def test_after_answer_runs_each_job_once_in_order_and_logs_a_failure():
+    log, ran = Log(), []
+
+    def fails():
+        ran.append("fails")
+        raise RuntimeError("publisher gone")
+
+    later = AfterAnswer(log)
+    later.add("first", lambda: ran.append("first"))
+    later.add("path markers", fails)
+    later.add("last", lambda: ran.append("last"))
+    later.run()                                   # does not raise
+    later.run()                                   # nothing left: each job once
+    assert ran == ["first", "fails", "last"]
+    assert log.errors == ["path markers failed: RuntimeError('publisher gone')"]
