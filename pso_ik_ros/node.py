@@ -21,6 +21,7 @@ import rclpy
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile
@@ -452,7 +453,8 @@ def main(args=None):
     # of the collector's full passes, which otherwise walk it all and stall a request for a
     # hundred milliseconds or more when a long Path allocates its many message objects.
     gc.freeze()
-    executor = SingleThreadedExecutor()
+    executor = (EventsExecutor() if node.get_parameter("executor").value == "events"
+                else SingleThreadedExecutor())
     executor.add_node(node)
     try:
         spin(node, executor, stop)

@@ -45,6 +45,9 @@ def _at_least(low):
     return lambda value: None if value >= low else f"must be >= {low}"
 
 
+EXECUTORS = ("events", "single_threaded")
+
+
 def _one_of(choices):
     return lambda value: None if value in choices else f"must be one of {', '.join(choices)}"
 
@@ -152,6 +155,11 @@ SPECS: tuple[Spec, ...] = (
          "solve and test the position only"),
     Spec("quaternion_norm_tolerance", float, 0.05, "quaternions within this of unit norm are "
          "normalised; others are refused", check=_below_one, range="(0, 1)"),
+    Spec("executor", str, "events", "how the node's own callbacks (~/solve_ik, joint_states, "
+         "~/path, parameters) are dispatched: events (rclpy's EventsExecutor: a joint_states "
+         "message costs a third of the interpreter time it costs the other way, time the "
+         "planning threads get) or single_threaded (rclpy's SingleThreadedExecutor)",
+         read_only=True, check=_one_of(EXECUTORS), range=" / ".join(EXECUTORS)),
     Spec("max_path_poses", int, 2000, "longer Paths are refused", check=_at_least(1),
          range=">= 1"),
     Spec("allow_partial_path", bool, False, "publish the solved prefix of a Path that fails "

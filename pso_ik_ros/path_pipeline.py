@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import threading
+import time
 from typing import Callable
 
 import numpy as np
@@ -57,6 +58,32 @@ class AfterAnswer:
                 job()
             except Exception as exc:  # noqa: BLE001 - logged, never raised into the executor
                 self._log.error(f"{what} failed: {exc!r}")
+
+
+class PathStages:
+    """Wall time [s] of one Path's stages in the node (``time.perf_counter``), for the debug
+    line ``path stages [ms]: poses .., planning .., timing .., trajectory .., callback ..``
+    that ``pso-ik-bench breakdown`` reads: the poses' conversion and checks, ``plan_path``, the
+    approach and timing, the JointTrajectory, and the whole callback from its first line."""
+
+    def __init__(self):
+        self.started = self._last = time.perf_counter()
+        self.seconds: dict[str, float] = {}
+
+    def lap(self, name: str) -> None:
+        """The time since the last lap (or skip) goes to stage ``name``."""
+        now = time.perf_counter()
+        self.seconds[name] = self.seconds.get(name, 0.0) + now - self._last
+        self._last = now
+
+    def skip(self) -> None:
+        """The time since the last lap goes to no stage (it stays in the callback's)."""
+        self._last = time.perf_counter()
+
+    def text(self) -> str:
+        total = time.perf_counter() - self.started
+        return ", ".join([*(f"{name} {1e3 * s:.3f}" for name, s in self.seconds.items()),
+                          f"callback {1e3 * total:.3f}"])
 
 
 def farthest_joint(q: np.ndarray, reference: np.ndarray) -> tuple[int, float]:
@@ -156,7 +183,8 @@ class PathPipeline:
     def plan_message(self, msg: Path, status: PathStatus, config: NodeConfig, solver: IkSolver,
                      start: Start, partial: bool, stop, progress=None,
                      tolerance: PoseTolerance | None = None,
-                     later: AfterAnswer | None = None) -> "Planned | None":
+                     later: AfterAnswer | None = None,
+                     stages: PathStages | None = None) -> "Planned | None":
         """The one planning function of the ~/path topic, the ~/plan_path service and the
         ~/plan_cartesian_path action: checks the Path, plans it from ``start`` (the robot's
         state, (n,) [rad]) within ``tolerance`` about every pose (None: the path_tolerance.*
@@ -166,8 +194,10 @@ class PathPipeline:
         from ``start`` (point 0, at time 0), through an approach segment when the first pose's
         solution is more than start_tolerance away, to the solved points (all of them, or with
         ``partial`` the solved prefix of an incomplete plan), or None. ``stop()`` ends planning
-        within one pose (PlanAborted); ``progress(poses)`` reports poses planned."""
+        within one pose (PlanAborted); ``progress(poses)`` reports poses planned; ``stages``
+        times the stages (:class:`PathStages`)."""
         log = self._log
+        stages = PathStages() if stages is None else stages
         status.seed_source = start.source
         tolerance = config.path_tolerance if tolerance is None else tolerance
         status.tolerance = pose_tolerance_to_msg(tolerance)
@@ -190,6 +220,7 @@ class PathPipeline:
             if p.header.frame_id not in ("", frame, self.robot.base_frame):
                 return self.refuse(status, f"poses[{i}].header.frame_id '{p.header.frame_id}'"
                                             f" differs from the Path's '{frame}'")
+        stages.lap("poses")
         params = PlannerParams(max_joint_step=config["max_joint_step"],
                                max_cartesian_deviation=config["max_cartesian_deviation"])
         waited = self._wait_for_kernels("paths", "a Path")
@@ -199,6 +230,7 @@ class PathPipeline:
                f"rotation {tolerance.rotation} rad"))
         log.info(f"path: planning {len(target_array)} poses from the {start.source} state"
                  f"{within}")
+        stages.skip()
         try:
             plan = plan_path(solver, target_array, seed, params, stop=stop, progress=progress,
                              tolerance=tolerance)
@@ -208,6 +240,7 @@ class PathPipeline:
             status.message = f"aborted ({exc}): {why}"
             log.warning(f"path {status.message}")
             return None
+        stages.lap("planning")
         results, failed, how = list(plan.results), plan.first_failed_index, plan.reason
         solved = [r.q for r in results]
         if failed >= 0:
@@ -236,14 +269,15 @@ class PathPipeline:
             log.error(f"path: {status.message}")
             return None
         q = np.array(solved)
+        stages.skip()
         try:
             approach = self._approach(start.q, q[0], config, solver)
             begin = config["start_time"] if approach is None else approach.duration
-            timed, timing = path_timing(self.robot, msg, q, config, begin,
-                                            self._log.warning)
+            timed, timing = path_timing(self.robot, msg, q, config, begin, self._log.warning)
             points, timed = self._from_start(start.q, approach, q, timed)
         except ValueError as exc:                   # core.approach.ApproachRefused included
             return self.refuse(status, str(exc))
+        stages.lap("timing")
         names, velocities, accelerations = (self.robot.joint_names, timed.velocities,
                                             timed.accelerations)
         if self.widen is not None:
@@ -251,6 +285,7 @@ class PathPipeline:
                                                                   accelerations)
         trajectory = joint_trajectory(names, points, timed.times, self.robot.base_frame,
                                       velocities, accelerations)
+        stages.lap("trajectory")
         if approach is not None:
             status.approach_max_joint_move = approach.max_joint_move
             status.approach_duration = approach.duration
@@ -271,10 +306,12 @@ class PathPipeline:
     def _publish_markers(self, targets: np.ndarray, reached: np.ndarray,
                          solved: np.ndarray) -> None:
         """~/path_markers of one planned Path (see :func:`.markers.path_markers`)."""
+        started = time.perf_counter()
         array = path_markers(targets, reached, solved, self.robot.base_frame)
         self._markers_pub.publish(array)
         self._log.debug(f"path markers published: {len(targets)} poses, "
-                        f"{len(array.markers)} markers")
+                        f"{len(array.markers)} markers in "
+                        f"{1e3 * (time.perf_counter() - started):.3f} ms")
 
     def _approach(self, start: np.ndarray, first: np.ndarray, config: NodeConfig,
                   solver: IkSolver) -> "Approach | None":

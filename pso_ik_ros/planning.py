@@ -32,7 +32,7 @@ from .conversions import pose_tolerance_from_msg
 from .core import IkSolver
 from .execution import TrajectoryExecution
 from .helper_node import HelperNode, end_goal
-from .path_pipeline import AfterAnswer, PathPipeline
+from .path_pipeline import AfterAnswer, PathPipeline, PathStages
 from .serving import make_solver
 
 FEEDBACK_PERIOD = 0.05          # [s] between feedback messages of a goal (and at its end)
@@ -108,6 +108,9 @@ class PlanningServer:
         """(trajectory or None, status) of one request's Path, by the Path pipeline, executed by
         the controller when the request says so; the markers go to ``later``
         (:class:`.path_pipeline.AfterAnswer`), which runs before an execution starts."""
+        stages = PathStages()
+        self.log.debug(f"plan_path: {len(request.path.poses)} poses"
+                       f"{', then execute' if request.execute else ''}")
         pipeline = self.pipeline
         path = request.path
         status = pipeline.path_status(path)
@@ -119,12 +122,10 @@ class PlanningServer:
             status.message = f"refused: {exc}"
             self.log.error(f"path {status.message}")
             return None, status
-        self.log.debug(f"plan_path: {len(path.poses)} poses"
-                       f"{', then execute' if request.execute else ''}")
         with self._in_flight:
             planned = pipeline.plan_message(path, status, serving.config,
                                             self._solver(serving), start, True, stop, progress,
-                                            tolerance, later)
+                                            tolerance, later, stages)
             if planned is not None and request.execute:
                 if later is not None:               # the markers show the Path as it is executed
                     later.run()
@@ -133,6 +134,7 @@ class PlanningServer:
                                                 "completely")
                 else:
                     pipeline.execute(planned, status, stop, feedback)
+        self.log.debug(f"path stages [ms]: {stages.text()}")
         return (None if planned is None else planned.trajectory), status
 
     def _on_plan_path(self, request, response):

@@ -39,6 +39,9 @@ def main(argv=None) -> int:
     if argv and argv[0] == "viewer":             # pso-ik-bench viewer: bench/viewer.py
         from . import viewer
         return viewer.main(argv[1:])
+    if argv and argv[0] == "breakdown":          # pso-ik-bench breakdown: bench/breakdown/
+        from . import breakdown
+        return breakdown.main(argv[1:])
     if argv and argv[0] == "dual":               # pso-ik-bench dual ...: bench/dual/
         from . import dual
         return dual.main(argv[1:])
