@@ -162,6 +162,8 @@ class Local:
         lap("planning")
         out.solved = len(plan.results)
         q = plan.q
+        if not plan.complete:                    # the node answers it without a trajectory
+            return out
         timed, _ = path_timing(robot, request.path, q, config, config["start_time"])
         lap("timing")
         points = np.vstack([robot.home[None], q])
