@@ -14,7 +14,8 @@ node's functions and parameters (a fresh solver per call, as the node makes one)
 deserialization, the pose conversion, ``core.plan_path``, the timing, the trajectory message, the
 markers and the response's serialization.
 
-    pso-ik-bench breakdown [--sizes 100,1000,5000] [--repeats 5] [--output docs/breakdown.md]
+    pso-ik-bench breakdown [--sizes 100,1000,5000] [--repeats 5] [--executor events]
+                           [--output docs/breakdown.md]
 """
 from __future__ import annotations
 
@@ -44,6 +45,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="Path lengths [poses], comma-separated (multiples of 4)")
     parser.add_argument("--repeats", type=int, default=REPEATS,
                         help="calls per size, each beside the same stages in process")
+    parser.add_argument("--executor", default="events", choices=("events", "single_threaded"),
+                        help="the node's executor parameter")
     parser.add_argument("--domain", type=int, help="ROS_DOMAIN_ID (default: from the pid)")
     parser.add_argument("--output", help="write the Markdown page here (else stdout)")
     args = parser.parse_args(argv)
@@ -59,7 +62,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     started = time.perf_counter()
     logs = tempfile.mkdtemp(prefix="pso_ik_breakdown_")
     progress(f"breakdown: domain {domain}, logs in {logs}")
-    result = run(sizes, args.repeats, domain, logs, progress)
+    result = run(sizes, args.repeats, domain, logs, progress, args.executor)
     emit(markdown(result, command_line(argv), machine_line(),
                   run_time_line(time.perf_counter() - started)), args.output)
     return 1 if failed(result) else 0

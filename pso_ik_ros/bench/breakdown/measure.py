@@ -61,6 +61,7 @@ class Result:
     sizes: list = field(default_factory=list)      # SizeRun
     notes: list = field(default_factory=list)
     died: bool = False
+    executor: str = "events"
 
 
 class NodeLog:
@@ -106,8 +107,8 @@ def parse_stages(text: str) -> dict:
     return out
 
 
-def node_args(max_poses: int) -> list[str]:
-    return ["-r", f"__node:={NODE_NAME}", "-p", "rng_seed:=0",
+def node_args(max_poses: int, executor: str) -> list[str]:
+    return ["-r", f"__node:={NODE_NAME}", "-p", "rng_seed:=0", "-p", f"executor:={executor}",
             "-p", f"max_path_poses:={max_poses}", "--log-level", f"{NODE_NAME}:=debug"]
 
 
@@ -181,7 +182,8 @@ class Local:
         return out
 
 
-def run(sizes, repeats: int, domain: int, log_dir: str, progress) -> Result:
+def run(sizes, repeats: int, domain: int, log_dir: str, progress,
+        executor: str = "events") -> Result:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.serialization import serialize_message
@@ -192,14 +194,14 @@ def run(sizes, repeats: int, domain: int, log_dir: str, progress) -> Result:
     from ...core import load_robot
     from ...launching import ChildProcess, NodeProcess, answered_once, ros_environment, \
         wait_for
-    result = Result()
+    result = Result(executor=executor)
     robot = load_robot("sia20d")
     env = ros_environment(domain)
     env["RCUTILS_LOGGING_BUFFERED_STREAM"] = "0"
     log_path = os.path.join(log_dir, "node.log")
     controller = ChildProcess("pso_ik_ros.mock_controller", ["--ros-args"], env,
                               os.path.join(log_dir, "controller.log"))
-    node = NodeProcess(node_args(max(sizes)), env=env, log_path=log_path)
+    node = NodeProcess(node_args(max(sizes), executor), env=env, log_path=log_path)
     context = rclpy.Context()
     rclpy.init(args=["--ros-args"], context=context, domain_id=domain)
     client_node = rclpy.create_node("pso_ik_breakdown_client", context=context)

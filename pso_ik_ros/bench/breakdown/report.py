@@ -99,9 +99,10 @@ def markdown(result: Result, command: str, machine: str, run_time: str) -> str:
     lines = ["# Where a `~/plan_path` call's time goes", "",
              f"`{command}`", "", machine, "",
              "SIA20D, the paper's square (side 0.25 m) from the home pose; the node seeded by "
-             "the mock controller's `joint_states` (100 Hz, at home), default parameters, its "
-             "collision model; this process runs the same stages with the node's functions "
-             "and parameters, a fresh solver per call as the node makes one. The node's stages "
+             "the mock controller's `joint_states` (100 Hz, at home), default parameters "
+             f"(`executor` {result.executor}), its collision model; this process runs the same "
+             "stages with the node's functions and parameters, a fresh solver per call as the "
+             "node makes one. The node's stages "
              "come from its debug log (`path stages [ms]: ...`), the request's and response's "
              "ways from the log's stamps and this process's clock (the same system clock). "
              "Each call through the node alternates with one here.", ""]
