@@ -2,8 +2,9 @@
 and acceleration limits with a velocity and an acceleration at every point.
 
 :func:`time_parameterize` times a joint path as fast as the limits allow, through every point,
-at rest at both ends (time-optimal path parameterisation by toppra, imported only there; why
-toppra and not ruckig: ``docs/timing.md``). :func:`time_from_stamps` keeps given times and gives
+at rest at both ends (time-optimal path parameterisation, TOPP-RA: our compiled kernel
+:func:`.kernels.topp_run` by default, the toppra library, imported only there, on request; why
+TOPP-RA and not ruckig: ``docs/timing.md``). :func:`time_from_stamps` keeps given times and gives
 the velocities and accelerations that go with them, and how far they exceed the limits. Both
 return a :class:`TimedPath` whose points are ready for a ``trajectory_msgs/JointTrajectory``:
 joint_trajectory_controller joins points that carry positions, velocities and accelerations with
@@ -15,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .paths import segment_distance
+from . import kernels
 
-METHODS = ("toppra", "spline")
+METHODS = ("compiled", "toppra", "spline")
 
 
 @dataclass(frozen=True)
@@ -27,8 +28,8 @@ class TimedPath:
 
     ``times`` (N,) [s], strictly increasing, the first ``start_time``; ``velocities`` (N, n)
     [rad/s or m/s] and ``accelerations`` (N, n) [rad/s^2 or m/s^2], zero at both ends (at rest).
-    ``method``: what chose the times ("toppra", "spline", "stamps", "still": a path that does not
-    move). ``peak_velocity_ratio`` and ``peak_acceleration_ratio``: the largest |velocity| /
+    ``method``: what chose the times ("compiled", "toppra", "spline", "stamps", "still": a
+    path that does not move). ``peak_velocity_ratio`` and ``peak_acceleration_ratio``: the largest |velocity| /
     max_velocity and |acceleration| / max_acceleration on the quintic spline between the points
     (the limits unscaled; nan when no limit was given): at most the scalings for
     :func:`time_parameterize`, anything for :func:`time_from_stamps`.
@@ -77,15 +78,17 @@ def peak_velocity_ratio(q: np.ndarray, times: np.ndarray, max_velocity: np.ndarr
 
 def time_parameterize(q: np.ndarray, max_velocity: np.ndarray, max_acceleration: np.ndarray, *,
                       velocity_scaling: float = 1.0, acceleration_scaling: float = 1.0,
-                      start_time: float = 0.0, method: str = "toppra",
+                      start_time: float = 0.0, method: str = "compiled",
                       grid: int = 4, min_step: float = 1e-3, stops=()) -> TimedPath:
     """The fastest timing found of joint path q (N, n) [rad] through every point, at rest at both
     ends, within ``velocity_scaling * max_velocity`` (n,) [rad/s] and ``acceleration_scaling *
     max_acceleration`` (n,) [rad/s^2] on the quintic spline between the points (the scalings are
     fractions in (0, 1], as MoveIt's). The first point is at ``start_time`` [s].
 
-    ``method="toppra"``: toppra's time-optimal parameterisation of a cubic spline through the
-    points, its constraints on ``grid`` stages per segment; ``"spline"``: our own, numpy only (a
+    ``method="compiled"``: our compiled TOPP-RA (:func:`.kernels.topp_run`: a not-a-knot cubic
+    spline through the points against their chord length, the limits collocated at ``grid``
+    stages per segment); ``"toppra"``: the toppra library's on the same spline and grid (its
+    acceleration limits at both ends of each stage); ``"spline"``: our own, numpy only (a
     C2 spline through velocity-limited times, slow segments stretched until the limits hold),
     slower trajectories. Either way, when the quintic between the points still exceeds a limit
     (toppra checks only its grid), the whole timing is stretched by the factor that brings it
@@ -126,7 +129,8 @@ def time_parameterize(q: np.ndarray, max_velocity: np.ndarray, max_acceleration:
             if rest[end]:
                 break
         part = slice(start, end + 1)
-        timer = _toppra_run if method == "toppra" else _spline_run
+        timer = {"compiled": _compiled_run, "toppra": _toppra_run,
+                 "spline": _spline_run}[method]
         run_t, vel[part], acc[part] = timer(q[part], vlim, alim, grid)
         times[part] = t + run_t
         t = times[end]
@@ -150,14 +154,16 @@ def time_within_deviation(q: np.ndarray, tool_positions, max_deviation: float,
                           max_velocity: np.ndarray, max_acceleration: np.ndarray, *,
                           velocity_scaling: float = 1.0,
                           acceleration_scaling: float = 1.0, start_time: float = 0.0,
-                          samples: int = 16, rounds: int = 4) -> tuple[TimedPath, list[int]]:
+                          samples: int = 16, rounds: int = 4, method: str = "compiled"
+                          ) -> tuple[TimedPath, list[int]]:
     """:func:`time_parameterize` of joint path q (N, n), with stops added where the tool, along
     the quintic the controller follows, strays more than ``max_deviation`` [m] from the straight
     segment between its positions at consecutive points (a sharp corner taken at speed
     overshoots it). ``tool_positions(Q)``: tool positions (P, 3) [m] of joints (P, n) (the
     robot's FK). Each round samples every segment ``samples`` times, and a segment that strays
     gets stops at both its ends; a segment from rest to rest follows the straight joint-space
-    line, which the planner has already checked. Returns the timing and the stop indices."""
+    line, which the planner has already checked. ``method``: :func:`time_parameterize`'s.
+    Returns the timing and the stop indices."""
     q = np.asarray(q, dtype=float)
     targets = tool_positions(q)
     stops: set[int] = set()
@@ -165,16 +171,14 @@ def time_within_deviation(q: np.ndarray, tool_positions, max_deviation: float,
         timed = time_parameterize(q, max_velocity, max_acceleration,
                                   velocity_scaling=velocity_scaling,
                                   acceleration_scaling=acceleration_scaling,
-                                  start_time=start_time, stops=sorted(stops))
+                                  start_time=start_time, stops=sorted(stops), method=method)
         if len(q) < 3:
             break
         _, pos, _, _ = sample_quintic(q, timed.times, timed.velocities, timed.accelerations,
                                       samples)
-        segment = np.repeat(np.arange(len(q) - 1), samples)
-        distance = segment_distance(tool_positions(pos), targets[segment],
-                                    targets[segment + 1])
-        worst = np.zeros(len(q) - 1)
-        np.maximum.at(worst, segment, distance)
+        worst = np.empty(len(q) - 1)
+        kernels.segment_deviations(np.ascontiguousarray(tool_positions(pos), dtype=float),
+                                   np.ascontiguousarray(targets, dtype=float), samples, worst)
         bad = [int(s) for s in np.flatnonzero(worst > max_deviation)
                if not {int(s), int(s) + 1} <= stops | {0, len(q) - 1}]
         if not bad:
@@ -259,10 +263,14 @@ def _check_path(q, max_velocity, max_acceleration, limits_required: bool = True)
 
 
 def _peak_ratios(q, times, vel, acc, vmax, amax, samples: int = 128) -> tuple[float, float]:
-    _, _, v, a = sample_quintic(q, times, vel, acc, samples)
-    v_ratio = float("nan") if vmax is None else float(np.max(np.abs(v) / vmax))
-    a_ratio = float("nan") if amax is None else float(np.max(np.abs(a) / amax))
-    return v_ratio, a_ratio
+    """(largest |v| / vmax, |a| / amax) on the quintic through the points, ``samples`` per
+    segment (:func:`.kernels.quintic_peaks`); nan for a limit that is None."""
+    dof = q.shape[1]
+    v_ratio, a_ratio = kernels.quintic_peaks(
+        q, np.asarray(times, dtype=float), vel, acc,
+        np.ones(dof) if vmax is None else vmax, np.ones(dof) if amax is None else amax, samples)
+    return (float("nan") if vmax is None else float(v_ratio),
+            float("nan") if amax is None else float(a_ratio))
 
 
 def _clamped_spline(q: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -293,6 +301,16 @@ def _clamped_spline(q: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.nd
     acc[:-1] = (6 * slope - 4 * vel[:-1] - 2 * vel[1:]) / h[:, None]
     acc[-1] = (-6 * slope[-1] + 2 * vel[-2] + 4 * vel[-1]) / h[-1]
     return vel, acc
+
+
+def _compiled_run(q, vlim, alim, grid):
+    """:func:`.kernels.topp_run` on one run of moving points q (M, n): (times from 0,
+    velocities, accelerations)."""
+    times, vel, acc = np.empty(len(q)), np.empty_like(q), np.empty_like(q)
+    code = kernels.topp_run(np.ascontiguousarray(q), vlim, alim, grid, times, vel, acc)
+    if code != kernels.TOPP_OK:
+        raise RuntimeError(f"the compiled timing could not time the path: stalled ({code})")
+    return times, vel, acc
 
 
 def _toppra_run(q, vlim, alim, grid):

@@ -16,7 +16,7 @@ kernel signature serving uses:
 - ``"paths"``: a Path (:func:`.planner.plan_path` with collision: tracking, self-motion,
   smoothing, edge checks; a pose inside an obstacle, so the penalised search of the modes is
   compiled here, the largest kernel after the solve's) and its timing
-  (:func:`.timing.time_parameterize`, imports toppra);
+  (:func:`.timing.time_within_deviation`: the compiled TOPP-RA and the quintic's kernels);
 - ``"modes"``: the redundancy modes' search (``mode`` other than ``speed``, ``solve_many`` /
   ``max_solutions``), also the last resort of a default solve whose restarted rows all collide;
 - ``"swarm"``: the swarm with its memetic step and polish (a target no library start reaches);
@@ -55,7 +55,7 @@ STAGES = ("solve", "paths", "modes", "swarm", "paper", "multi")
 # the kernels a stage's cold compile is told by (cache index present and current), and about
 # how long it compiles on a 2-core machine [s] (docs/cold-start.md), for the first-start line
 STAGE_KERNELS = {"solve": ("solve_first", "clearances", "lm_run"),
-                 "paths": ("smooth_path", "self_motion"),
+                 "paths": ("smooth_path", "self_motion", "topp_run"),
                  "modes": ("modes_run", "goal_costs"),
                  "swarm": ("swarm_run", "swarm_costs", "swarm_region_costs"),
                  "paper": ("target_distance",),
@@ -177,11 +177,12 @@ def _stage_solve(robot) -> None:
 
 
 def _stage_paths(robot) -> None:
-    """A Path with collision checks and its timing (toppra)."""
+    """A Path with collision checks and its timing (the compiled TOPP-RA, the quintic's peaks,
+    the tool's deviation)."""
     from .modes import SearchParams
     from .planner import plan_path
     from .solver import IkSolver
-    from .timing import time_parameterize
+    from .timing import time_within_deviation
     from .tracking import track_rows
     mid, batch, poses, target = _scene(robot)
     solver = IkSolver(robot, rng=0)
@@ -192,8 +193,9 @@ def _stage_paths(robot) -> None:
     plan_path(avoid, np.stack([poses[0], poses[0]]), seed=mid)
     if robot.max_velocity is not None and robot.max_acceleration is not None:
         q = plan.q if len(plan.q) else batch
-        time_parameterize(np.stack([q[0], 0.5 * (q[0] + batch[1]), batch[1]]),
-                          robot.max_velocity, robot.max_acceleration)
+        time_within_deviation(np.stack([q[0], 0.5 * (q[0] + batch[1]), batch[1]]),
+                              lambda rows: robot.fk(rows)[:, :3, 3], 1e-3,
+                              robot.max_velocity, robot.max_acceleration)
 
 
 def _stage_modes(robot) -> None:

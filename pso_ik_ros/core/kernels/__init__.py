@@ -4,7 +4,8 @@ batched Levenberg-Marquardt with active-set limits and restarts, the swarm, self
 One module per concept, named after the Python side it serves: :mod:`.layout` (every packed
 index), :mod:`.rng`, :mod:`.chain`, :mod:`.pose`, :mod:`.linalg`, :mod:`.lm`, :mod:`.first`,
 :mod:`.collision`, :mod:`.goals`, :mod:`.smoothing`, :mod:`.swarm`, :mod:`.tree` (several
-tips), :mod:`.multi` (LM over several tips' goals). This package re-exports their names
+tips), :mod:`.multi` (LM over several tips' goals), :mod:`.timing` (time-optimal timing of a joint
+path, the quintic's peaks). This package re-exports their names
 (``kernels.fk``, ``kernels.C_MAX_ITER``); :data:`MODULES` lists the modules.
 
 Each kernel is the one implementation of its idea: the modules of :mod:`..core` that call
@@ -77,7 +78,7 @@ from .layout import (C_DAMPING, C_MAX_STEP, C_ROT_SCALE, C_POS_TOL, C_ORI_TOL, C
     MS_GENERATION, MS_BEST, K_MARGIN, K_WEIGHT, K_SIZE, CM_BODY, CM_A, CM_B, CM_RADIUS, CM_FIRST,
     CM_SECOND, P_W_STEP, P_W_MIN, P_C1, P_C2, P_SCALAR_R, P_DESIRED, P_MAX_GEN, P_MEMETIC_EVERY,
     P_MEMETIC_ELITE, P_SIZE, G_GENERATION, G_W, G_COST, G_SOLVED, MU_ITERATIONS, MU_ATTEMPTS,
-    MU_BEST_COST, MU_SOLVED, MU_SIZE)
+    MU_BEST_COST, MU_SOLVED, MU_SIZE, TOPP_OK, TOPP_STALLED)
 from .rng import uniforms, uniform
 from .chain import LANES, sincos, fk, fk_jacobian, frames
 from .pose import (pose_errors, quaternions, rotation_matrices, pose_costs, region_residual,
@@ -92,13 +93,14 @@ from .smoothing import self_motion, smooth_path
 from .swarm import swarm_costs, swarm_region_costs, swarm_run
 from .tree import tips_fk_jacobian
 from .multi import multi_evaluate, multi_run, multi_scratch
+from .timing import spline_slopes, topp_run, quintic_peaks, segment_deviations
 
 from . import (chain, collision, first, goals, layout, linalg, lm, multi, pose, rng, smoothing,
-               swarm, tree)
+               swarm, timing, tree)
 
 # the kernel modules, in the order they import each other
 MODULES = (layout, rng, linalg, chain, pose, lm, first, collision, goals, smoothing, swarm,
-           tree, multi)
+           tree, multi, timing)
 
 __all__ = ['C_DAMPING', 'C_MAX_STEP', 'C_ROT_SCALE', 'C_POS_TOL', 'C_ORI_TOL', 'C_POSITION_ONLY',
            'C_RESTART', 'C_MAX_ITER', 'C_REGION', 'C_BOX', 'C_ROT_BOUND', 'C_CONE', 'C_SIZE',
@@ -127,4 +129,5 @@ __all__ = ['C_DAMPING', 'C_MAX_STEP', 'C_ROT_SCALE', 'C_POS_TOL', 'C_ORI_TOL', '
            'MANIPULABILITY_STEP', 'Goal', 'GOALS', 'goal_costs', 'modes_run', 'self_motion',
            'smooth_path', 'swarm_costs', 'swarm_region_costs', 'swarm_run', 'tips_fk_jacobian',
            'MU_ITERATIONS', 'MU_ATTEMPTS', 'MU_BEST_COST', 'MU_SOLVED', 'MU_SIZE',
-           'multi_evaluate', 'multi_run', 'multi_scratch']
+           'multi_evaluate', 'multi_run', 'multi_scratch', 'TOPP_OK', 'TOPP_STALLED',
+           'spline_slopes', 'topp_run', 'quintic_peaks', 'segment_deviations']

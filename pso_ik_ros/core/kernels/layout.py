@@ -162,3 +162,7 @@ MU_ATTEMPTS = 1        # starts taken (the seed's included)
 MU_BEST_COST = 2       # the lowest stacked cost seen [m^2] (inf: none yet)
 MU_SOLVED = 3          # 1: a start met every goal
 MU_SIZE = 4
+
+# what timing.topp_run returns
+TOPP_OK = 0            # timed
+TOPP_STALLED = 1       # a stage with zero speed at both its ends: the path cannot be timed
