@@ -29,9 +29,9 @@ class TimedPath:
     ``times`` (N,) [s], strictly increasing, the first ``start_time``; ``velocities`` (N, n)
     [rad/s or m/s] and ``accelerations`` (N, n) [rad/s^2 or m/s^2], zero at both ends (at rest).
     ``method``: what chose the times ("compiled", "toppra", "spline", "stamps", "still": a
-    path that does not move). ``peak_velocity_ratio`` and ``peak_acceleration_ratio``: the largest |velocity| /
-    max_velocity and |acceleration| / max_acceleration on the quintic spline between the points
-    (the limits unscaled; nan when no limit was given): at most the scalings for
+    path that does not move). ``peak_velocity_ratio`` and ``peak_acceleration_ratio``: the
+    largest |velocity| / max_velocity and |acceleration| / max_acceleration on the quintic
+    spline between the points (the limits unscaled; nan when no limit was given): at most the scalings for
     :func:`time_parameterize`, anything for :func:`time_from_stamps`.
     """
 
