@@ -31,8 +31,8 @@ class TimedPath:
     ``method``: what chose the times ("compiled", "toppra", "spline", "stamps", "still": a
     path that does not move). ``peak_velocity_ratio`` and ``peak_acceleration_ratio``: the
     largest |velocity| / max_velocity and |acceleration| / max_acceleration on the quintic
-    spline between the points (the limits unscaled; nan when no limit was given): at most the scalings for
-    :func:`time_parameterize`, anything for :func:`time_from_stamps`.
+    spline between the points (the limits unscaled; nan when no limit was given): at most the
+    scalings for :func:`time_parameterize`, anything for :func:`time_from_stamps`.
     """
 
     times: np.ndarray
