@@ -146,7 +146,10 @@ def time_parameterize(q: np.ndarray, max_velocity: np.ndarray, max_acceleration:
     stretch = max(1.0, v_ratio * (1 + 1e-4), np.sqrt(a_ratio * (1 + 1e-4)))
     if stretch > 1.0:
         times, vel, acc = times * stretch, vel / stretch, acc / stretch**2
-    v_ratio, a_ratio = _peak_ratios(q, times, vel, acc, vmax, amax)
+    # against the unscaled limits: the quintic of times * c, vel / c, acc / c^2 is the same
+    # curve, its velocities / c and accelerations / c^2 (no second sampling)
+    v_ratio *= velocity_scaling / stretch
+    a_ratio *= acceleration_scaling / stretch**2
     return TimedPath(start_time + times, vel, acc, method, v_ratio, a_ratio)
 
 
@@ -163,8 +166,13 @@ def time_within_deviation(q: np.ndarray, tool_positions, max_deviation: float,
     robot's FK). Each round samples every segment ``samples`` times, and a segment that strays
     gets stops at both its ends; a segment from rest to rest follows the straight joint-space
     line, which the planner has already checked. ``method``: :func:`time_parameterize`'s.
-    Returns the timing and the stop indices."""
-    q = np.asarray(q, dtype=float)
+    Returns the timing and the stop indices. Raises ValueError as time_parameterize, and on
+    ``samples`` < 2 or ``rounds`` < 0."""
+    q = np.ascontiguousarray(q, dtype=float)
+    if not isinstance(samples, int) or samples < 2:
+        raise ValueError(f"samples must be an int >= 2, got {samples!r}")
+    if not isinstance(rounds, int) or rounds < 0:
+        raise ValueError(f"rounds must be an int >= 0, got {rounds!r}")
     targets = tool_positions(q)
     stops: set[int] = set()
     for _ in range(rounds + 1):
@@ -174,8 +182,9 @@ def time_within_deviation(q: np.ndarray, tool_positions, max_deviation: float,
                                   start_time=start_time, stops=sorted(stops), method=method)
         if len(q) < 3:
             break
-        _, pos, _, _ = sample_quintic(q, timed.times, timed.velocities, timed.accelerations,
-                                      samples)
+        pos = np.empty(((len(q) - 1) * samples, q.shape[1]))
+        kernels.quintic_positions(q, timed.times, timed.velocities, timed.accelerations,
+                                  samples, pos)
         worst = np.empty(len(q) - 1)
         kernels.segment_deviations(np.ascontiguousarray(tool_positions(pos), dtype=float),
                                    np.ascontiguousarray(targets, dtype=float), samples, worst)
@@ -240,7 +249,7 @@ def sample_quintic(q: np.ndarray, times: np.ndarray, velocities: np.ndarray,
 
 
 def _check_path(q, max_velocity, max_acceleration, limits_required: bool = True):
-    q = np.asarray(q, dtype=float)
+    q = np.ascontiguousarray(q, dtype=float)
     if q.ndim != 2 or q.shape[0] < 2 or q.shape[1] < 1:
         raise ValueError(f"q must have shape (N, n) with N >= 2 points, got {q.shape}")
     if not np.all(np.isfinite(q)):

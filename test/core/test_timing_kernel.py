@@ -108,13 +108,19 @@ def test_the_spline_is_scipys_not_a_knot_cubic():
         np.testing.assert_allclose(slopes, interpolate.CubicSpline(ss, q)(ss, 1), atol=1e-9)
 
 
-def test_the_peaks_are_the_sampled_quintics(sia20d, square_q):
+def test_the_peaks_and_positions_are_the_sampled_quintics(sia20d, square_q):
     vmax, amax = sia20d.max_velocity, sia20d.max_acceleration
-    timed = time_parameterize(square_q, vmax, amax)
-    _, _, v, a = sample_quintic(square_q, timed.times, timed.velocities, timed.accelerations,
-                                128)
-    assert timed.peak_velocity_ratio == pytest.approx(np.max(np.abs(v) / vmax), rel=1e-9)
-    assert timed.peak_acceleration_ratio == pytest.approx(np.max(np.abs(a) / amax), rel=1e-9)
+    for scaling in (1.0, 0.4):                       # unstretched / stretched
+        timed = time_parameterize(square_q, vmax, amax, acceleration_scaling=scaling)
+        _, pos, v, a = sample_quintic(square_q, timed.times, timed.velocities,
+                                      timed.accelerations, 128)
+        assert timed.peak_velocity_ratio == pytest.approx(np.max(np.abs(v) / vmax), rel=1e-9)
+        assert timed.peak_acceleration_ratio == pytest.approx(np.max(np.abs(a) / amax),
+                                                              rel=1e-9)
+        out = np.empty_like(pos)
+        kernels.quintic_positions(square_q, timed.times, timed.velocities, timed.accelerations,
+                                  128, out)
+        np.testing.assert_allclose(out, pos, atol=1e-12)
 
 
 def test_bad_input_is_refused_with_its_name(sia20d, square_q):
@@ -128,6 +134,10 @@ def test_bad_input_is_refused_with_its_name(sia20d, square_q):
     with pytest.raises(ValueError, match="method"):
         time_within_deviation(q, lambda rows: sia20d.fk(rows)[:, :3, 3], 1e-3, vmax, amax,
                               method="fast")
+    for kwargs, words in (({"samples": 1}, "samples"), ({"rounds": -1}, "rounds")):
+        with pytest.raises(ValueError, match=words):
+            time_within_deviation(q, lambda rows: sia20d.fk(rows)[:, :3, 3], 1e-3, vmax, amax,
+                                  **kwargs)
     bad = q.copy()
     bad[3, 1] = np.inf
     with pytest.raises(ValueError, match="NaN or inf"):

@@ -255,3 +255,24 @@ def segment_deviations(tool, vertices, samples, worst):
             far = max(far, math.sqrt((p0 - t * ab0) ** 2 + (p1 - t * ab1) ** 2
                                      + (p2 - t * ab2) ** 2))
         worst[i] = far
+
+
+@njit(**JIT)
+def quintic_positions(q, times, vel, acc, samples, out):
+    """Positions (written into ``out``, ((N - 1) * samples, n)) at ``samples`` instants per
+    segment (both ends included) of the quintic Hermite spline through q (N, n) with ``vel``
+    and ``acc`` at ``times`` (N,) [s]: :func:`..timing.sample_quintic`'s positions."""
+    count, n = q.shape
+    step = 1.0 / (samples - 1)
+    for i in range(count - 1):
+        h = times[i + 1] - times[i]
+        for j in range(n):
+            c0, c1 = q[i, j], vel[i, j] * h
+            c2 = 0.5 * acc[i, j] * h ** 2
+            d = q[i + 1, j] - c0 - c1 - c2
+            e = (vel[i + 1, j] - vel[i, j]) * h - 2 * c2
+            f = (acc[i + 1, j] - acc[i, j]) * h ** 2
+            c3, c4, c5 = 10 * d - 4 * e + 0.5 * f, -15 * d + 7 * e - f, 6 * d - 3 * e + 0.5 * f
+            for k in range(samples):
+                s = k * step if k < samples - 1 else 1.0
+                out[i * samples + k, j] = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
