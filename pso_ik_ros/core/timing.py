@@ -275,8 +275,9 @@ def _peak_ratios(q, times, vel, acc, vmax, amax, samples: int = 128) -> tuple[fl
     """(largest |v| / vmax, |a| / amax) on the quintic through the points, ``samples`` per
     segment (:func:`.kernels.quintic_peaks`); nan for a limit that is None."""
     dof = q.shape[1]
+    c = np.ascontiguousarray                         # one compiled signature for every caller
     v_ratio, a_ratio = kernels.quintic_peaks(
-        q, np.asarray(times, dtype=float), vel, acc,
+        c(q, dtype=float), c(times, dtype=float), c(vel, dtype=float), c(acc, dtype=float),
         np.ones(dof) if vmax is None else vmax, np.ones(dof) if amax is None else amax, samples)
     return (float("nan") if vmax is None else float(v_ratio),
             float("nan") if amax is None else float(a_ratio))
