@@ -62,12 +62,16 @@ class AfterAnswer:
 
 class PathStages:
     """Wall time [s] of one Path's stages in the node (``time.perf_counter``), for the debug
-    line ``path stages [ms]: poses .., planning .., timing .., trajectory .., callback ..``
-    that ``pso-ik-bench breakdown`` reads: the poses' conversion and checks, ``plan_path``, the
-    approach and timing, the JointTrajectory, and the whole callback from its first line."""
+    line ``path stages [ms]: poses .., planning .., timing .., trajectory .., callback ..;
+    rng ..; entered .. s, answered .. s`` that ``pso-ik-bench breakdown`` reads: the poses'
+    conversion and checks, ``plan_path``, the approach and timing, the JointTrajectory, the
+    whole callback from its first line; the seed of its solver; when the callback began and
+    ended (``time.time()``, the system clock [s])."""
 
     def __init__(self):
         self.started = self._last = time.perf_counter()
+        self.entered, self.answered = time.time(), float("nan")
+        self.rng: int | None = None
         self.seconds: dict[str, float] = {}
 
     def lap(self, name: str) -> None:
@@ -81,9 +85,12 @@ class PathStages:
         self._last = time.perf_counter()
 
     def text(self) -> str:
-        total = time.perf_counter() - self.started
-        return ", ".join([*(f"{name} {1e3 * s:.3f}" for name, s in self.seconds.items()),
-                          f"callback {1e3 * total:.3f}"])
+        """The debug line's text (after ``answered`` was set)."""
+        total = self.answered - self.entered
+        return (", ".join([*(f"{name} {1e3 * s:.3f}" for name, s in self.seconds.items()),
+                           f"callback {1e3 * total:.3f}"])
+                + f"; rng {self.rng}; entered {self.entered:.6f} s, answered "
+                  f"{self.answered:.6f} s")
 
 
 def farthest_joint(q: np.ndarray, reference: np.ndarray) -> tuple[int, float]:
@@ -297,10 +304,10 @@ class PathPipeline:
                           f"{status.solve_time:.3f} s ({how}); {len(points)} points over "
                           f"{timed.times[-1]:.3f} s ({timing}); largest tool deviation "
                           f"{1e3 * plan.max_deviation:.3g} mm{waited}")
-        if complete:
-            log.info(f"path: {status.message}")
-        else:
-            log.warning(f"path: {status.message}")
+        outcome = log.info if complete else log.warning
+        markers.add("path log", lambda: outcome(f"path: {status.message}"))   # after the answer
+        if later is None:
+            markers.run()
         return Planned(trajectory, q[-1])
 
     def _publish_markers(self, targets: np.ndarray, reached: np.ndarray,

@@ -84,11 +84,13 @@ class PlanningServer:
         """End the planning thread (a goal or call in progress stops at its next pose)."""
         return self._helper.stop(timeout)
 
-    def _solver(self, serving) -> IkSolver:
-        """A solver of its own for one call or goal (a solver belongs to one thread)."""
+    def _solver(self, serving, stages: PathStages) -> IkSolver:
+        """A solver of its own for one call or goal (a solver belongs to one thread), its seed
+        kept in ``stages`` (for the debug line: ``core.plan_path`` with a solver of that seed
+        plans the same Path)."""
         with self._rng_lock:
-            rng = self._rng.integers(2 ** 63)
-        return make_solver(self._robot, serving.config, rng, serving.world)
+            stages.rng = int(self._rng.integers(2 ** 63))
+        return make_solver(self._robot, serving.config, stages.rng, serving.world)
 
     def _sending_then_after(self, send):
         """``send_response(response, header)`` that sends, then runs the AfterAnswer that
@@ -109,8 +111,6 @@ class PlanningServer:
         the controller when the request says so; the markers go to ``later``
         (:class:`.path_pipeline.AfterAnswer`), which runs before an execution starts."""
         stages = PathStages()
-        self.log.debug(f"plan_path: {len(request.path.poses)} poses"
-                       f"{', then execute' if request.execute else ''}")
         pipeline = self.pipeline
         path = request.path
         status = pipeline.path_status(path)
@@ -124,7 +124,8 @@ class PlanningServer:
             return None, status
         with self._in_flight:
             planned = pipeline.plan_message(path, status, serving.config,
-                                            self._solver(serving), start, True, stop, progress,
+                                            self._solver(serving, stages), start, True, stop,
+                                            progress,
                                             tolerance, later, stages)
             if planned is not None and request.execute:
                 if later is not None:               # the markers show the Path as it is executed
@@ -134,7 +135,13 @@ class PlanningServer:
                                                 "completely")
                 else:
                     pipeline.execute(planned, status, stop, feedback)
-        self.log.debug(f"path stages [ms]: {stages.text()}")
+        stages.answered = time.time()
+        # logged after the answer: an rclpy log line costs a third of a millisecond
+        after = AfterAnswer(self.log) if later is None else later
+        after.add("path stages", lambda: self.log.debug(
+            f"path stages [ms]: {stages.text()}" + (", then execute" if request.execute else "")))
+        if later is None:
+            after.run()
         return (None if planned is None else planned.trajectory), status
 
     def _on_plan_path(self, request, response):

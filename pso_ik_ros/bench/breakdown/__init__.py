@@ -10,11 +10,11 @@ how long each stage took and when it answered (:mod:`pso_ik_ros.path_pipeline`),
 clock this process stamps its sends and receipts with, so the round trip splits into: the
 request's transport and deserialization, the stages in the callback, and the response's
 serialization and transport. Each node call alternates with the same stages run here, with the
-node's functions and parameters (a fresh solver per call, as the node makes one): the request's
-deserialization, the pose conversion, ``core.plan_path``, the timing, the trajectory message, the
-markers and the response's serialization.
+node's functions and parameters and a solver of the seed the node logged for that call (the same
+plan): the request's deserialization, the pose conversion, ``core.plan_path``, the timing, the
+trajectory message, the markers and the response's serialization.
 
-    pso-ik-bench breakdown [--sizes 100,1000,5000] [--repeats 5] [--executor events]
+    pso-ik-bench breakdown [--sizes 100,1000,5000] [--repeats 9] [--executor events]
                            [--output docs/breakdown.md]
 """
 from __future__ import annotations
@@ -30,7 +30,7 @@ from typing import Sequence
 from ..common import domain_id, emit, machine_line, progress, run_time_line
 
 SIZES = (100, 1000, 5000)
-REPEATS = 5
+REPEATS = 9
 
 
 def command_line(argv: Sequence[str]) -> str:

@@ -17,11 +17,15 @@ READY_TIMEOUT = 120.0          # [s] for the node's service and its first joint_
 CALL_TIMEOUT = 600.0           # [s] a 5000-pose call on a loaded machine
 LOG_TIMEOUT = 10.0             # [s] for the node's log lines of a call after its answer
 WARMUP_CALLS = 2               # uncounted calls of the shortest Path (the background kernels)
+# [s] a spin waits at most: it returns as soon as the answer is in (a short one would poll,
+# taking CPU from the node on a machine of few cores)
+SPIN_TIMEOUT = 0.1
 # rcutils' console format: [SEVERITY] [seconds since the epoch] [logger]: text
 LOG_LINE = re.compile(r"^\[(?P<severity>[A-Z]+)\] \[(?P<time>\d+(?:\.\d+)?)\] "
                       r"\[(?P<logger>[^\]]+)\]: (?P<text>.*)$")
-ENTERED = re.compile(r"^plan_path: (\d+) poses")
-STAGES = re.compile(r"^path stages \[ms\]: (.*)$")
+# path_pipeline.PathStages.text, logged after the answer
+STAGES = re.compile(r"^path stages \[ms\]: (?P<stages>.*); rng (?P<rng>\d+); "
+                    r"entered (?P<entered>[0-9.]+) s, answered (?P<answered>[0-9.]+) s")
 MARKERS = re.compile(r"^path markers published: .* in ([0-9.]+) ms$")
 
 
@@ -32,8 +36,8 @@ class NodeCall:
     sent: float
     received: float
     round_trip: float                       # [s], time.perf_counter here
-    entered: float = float("nan")           # the node's "plan_path: N poses" line
-    answered: float = float("nan")          # its "path stages" line, just before it returns
+    entered: float = float("nan")           # the node's callback began (its "path stages")
+    answered: float = float("nan")          # ... and ended
     stages: dict = field(default_factory=dict)     # name -> [s]
     markers: float = float("nan")           # [s] building and publishing them, after the answer
     solved: int = 0
@@ -129,7 +133,9 @@ class Local:
         self.world = load_collision_model(robot, "sia20d")[0]
         self.rng = np.random.default_rng(1)
 
-    def call(self, request_bytes: bytes) -> LocalCall:
+    def call(self, request_bytes: bytes, rng: int | None = None) -> LocalCall:
+        """The stages of one request; ``rng``: the seed of the node's solver for it (the same
+        plan), None: one drawn here."""
         from rclpy.serialization import deserialize_message, serialize_message
 
         from pso_ik_interfaces.msg import PathStatus
@@ -154,7 +160,8 @@ class Local:
         targets = poses_to_matrices([p.pose for p in request.path.poses],
                                     config["quaternion_norm_tolerance"])
         lap("poses")
-        solver = make_solver(robot, config, self.rng.integers(2 ** 63), self.world)
+        solver = make_solver(robot, config, self.rng.integers(2 ** 63) if rng is None else rng,
+                             self.world)
         clock[0] = time.perf_counter()
         plan = plan_path(solver, targets, robot.home,
                          PlannerParams(max_joint_step=config["max_joint_step"],
@@ -211,7 +218,7 @@ def run(sizes, repeats: int, domain: int, log_dir: str, progress,
     alive = lambda: node.process.poll() is None and controller.process.poll() is None  # noqa
 
     def spin():
-        executor.spin_once(timeout_sec=0.001)
+        executor.spin_once(timeout_sec=SPIN_TIMEOUT)
 
     def call(request) -> tuple:
         sent, t0 = time.time(), time.perf_counter()
@@ -247,17 +254,17 @@ def run(sizes, repeats: int, domain: int, log_dir: str, progress,
                 record = NodeCall(sent, received, round_trip, solved=response.status.solved,
                                   points=len(response.trajectory.points),
                                   seed_source=response.status.seed_source)
-                entered = log.take(ENTERED, LOG_TIMEOUT)
-                stages = log.take(STAGES, LOG_TIMEOUT)
                 markers = log.take(MARKERS, LOG_TIMEOUT)
-                if entered:
-                    record.entered = entered[0]
+                stages = log.take(STAGES, LOG_TIMEOUT)
+                seed = None
                 if stages:
-                    record.answered, record.stages = stages[0], parse_stages(stages[1][1])
+                    m = stages[1]
+                    record.entered, record.answered = float(m["entered"]), float(m["answered"])
+                    record.stages, seed = parse_stages(m["stages"]), int(m["rng"])
                 if markers:
                     record.markers = float(markers[1][1]) * 1e-3
                 size.node.append(record)
-                size.local.append(local.call(request_bytes))
+                size.local.append(local.call(request_bytes, seed))
     except RuntimeError as exc:
         result.notes.append(f"stopped: {exc}")
     finally:

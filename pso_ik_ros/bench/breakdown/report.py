@@ -75,21 +75,31 @@ def size_table(size) -> tuple[list[str], dict]:
     figures["node_markers"], figures["local_markers"] = markers_node, markers_local
     lines.append(f"| markers, after the answer (not in the round trip) | {_ms(markers_node)} "
                  f"| | {_ms(markers_local)} |")
+    pairs = list(zip(size.node, size.local))
+    figures["rt_ratios"] = [node.round_trip / (here.stages["planning"] + here.stages["timing"])
+                            for node, here in pairs if "timing" in here.stages]
+    figures["plan_ratios"] = [node_stage(node, "planning") / here.stages["planning"]
+                              for node, here in pairs if "planning" in here.stages]
     return lines, figures
 
 
+def _ratios(values) -> str:
+    return ", ".join(f"{v:.2f}" for v in values)
+
+
 def done_when(poses: int, f: dict) -> list[str]:
-    local = f["local_planning"] + f["local_timing"]
-    rt_ratio = f["round_trip"] / local
-    plan_ratio = f["node_planning"] / f["local_planning"]
+    """The done-when lines of one Path length: each ratio the median of the per-call ratios
+    (a call through the node over the same stages here right after it, the same plan), so
+    that a drift of the machine falls on both sides of each."""
+    rt_ratio, plan_ratio = _median(f["rt_ratios"]), _median(f["plan_ratios"])
     per_point = max(f["node_timing"], f["local_timing"]) / poses
 
     def verdict(ok):
         return "holds" if ok else "**does not hold**"
-    return [f"- {poses} poses: round trip / (planning + timing in process) = "
-            f"{_ms(f['round_trip'])} / {_ms(local)} ms = **{rt_ratio:.2f}** (≤ "
-            f"{ROUND_TRIP_RATIO}: {verdict(rt_ratio <= ROUND_TRIP_RATIO)}); planning in the "
-            f"node / in process = **{plan_ratio:.2f}** (≤ {PLANNING_RATIO}: "
+    return [f"- {poses} poses: round trip / (planning + timing in process) "
+            f"**{rt_ratio:.2f}** (calls: {_ratios(f['rt_ratios'])}; ≤ {ROUND_TRIP_RATIO}: "
+            f"{verdict(rt_ratio <= ROUND_TRIP_RATIO)}); planning in the node / in process "
+            f"**{plan_ratio:.2f}** ({_ratios(f['plan_ratios'])}; ≤ {PLANNING_RATIO}: "
             f"{verdict(plan_ratio <= PLANNING_RATIO)}); timing **{1e3 * per_point:.4f} ms a "
             f"point** (the slower of node and process; ≤ {1e3 * TIMING_PER_POINT:g}: "
             f"{verdict(per_point <= TIMING_PER_POINT)})"]
@@ -101,10 +111,12 @@ def markdown(result: Result, command: str, machine: str, run_time: str) -> str:
              "SIA20D, the paper's square (side 0.25 m) from the home pose; the node seeded by "
              "the mock controller's `joint_states` (100 Hz, at home), default parameters "
              f"(`executor` {result.executor}), its collision model; this process runs the same "
-             "stages with the node's functions and parameters, a fresh solver per call as the "
-             "node makes one. The node's stages "
-             "come from its debug log (`path stages [ms]: ...`), the request's and response's "
-             "ways from the log's stamps and this process's clock (the same system clock). "
+             "stages with the node's functions and parameters, with a solver of the seed the "
+             "node's solver had for that call (its debug log says it), so both plan the same "
+             "Path the same way. The node's stages "
+             "come from its debug line (`path stages [ms]: ...`, logged after the answer), the "
+             "request's and response's ways from the times it gives and this process's clock "
+             "(the same system clock). "
              "Each call through the node alternates with one here.", ""]
     summary = []
     for size in result.sizes:
@@ -113,7 +125,9 @@ def markdown(result: Result, command: str, machine: str, run_time: str) -> str:
         table, figures = size_table(size)
         lines += table + [""]
         summary += done_when(size.poses, figures)
-    lines += ["## Done when", ""] + summary + [""]
+    lines += ["## Done when", "", "Each ratio is the median of the per-call ratios: a call "
+              "through the node over the same stages in this process right after it, with the "
+              "same solver seed.", ""] + summary + [""]
     for note in result.notes:
         lines += ["```", note, "```", ""]
     lines.append(run_time)
