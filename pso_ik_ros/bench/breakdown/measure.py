@@ -3,6 +3,7 @@
 process; stop."""
 from __future__ import annotations
 
+import gc
 import os
 import re
 import time
@@ -181,11 +182,18 @@ class Local:
                                       np.vstack([rest, timed.velocities]),
                                       np.vstack([rest, timed.accelerations]))
         lap("trajectory")
-        serialize_message(PlanPath.Response(status=PathStatus(), trajectory=trajectory))
+        response_bytes = serialize_message(PlanPath.Response(status=PathStatus(),
+                                                             trajectory=trajectory))
         lap("response")
         path_markers(targets, robot.fk(q), np.ones(len(targets), dtype=bool),
                      robot.base_frame)
         lap("markers")
+        # what the client's rclpy adds: the request's serialization, the response's
+        # deserialization
+        serialize_message(request)
+        lap("client_request")
+        deserialize_message(response_bytes, PlanPath.Response)
+        lap("client_response")
         return out
 
 
@@ -248,6 +256,10 @@ def run(sizes, repeats: int, domain: int, log_dir: str, progress,
             request = PlanPath.Request(path=path_message(square_targets(robot, poses),
                                                          robot.base_frame))
             request_bytes = serialize_message(request)
+            # as the node does at its start (node.main): what lives on stays out of the
+            # collector's passes, which would otherwise walk it at every large allocation
+            gc.collect()
+            gc.freeze()
             for k in range(repeats):
                 progress(f"breakdown: {poses} poses, call {k + 1} of {repeats}")
                 sent, received, round_trip, response = call(request)

@@ -7,6 +7,10 @@ import statistics
 
 from .measure import NodeCall, Result
 
+# rclpy's conversions on both ends and the work in process: the round trip with no transport,
+# no dispatch, nothing of ours beyond the in-process stages
+FLOOR = ("client_request", "request", "poses", "planning", "timing", "trajectory", "response",
+         "client_response")
 ROUND_TRIP_RATIO = 1.2        # round trip / (in-process planning + timing), at most
 PLANNING_RATIO = 1.2          # planning in the node / in process, at most
 TIMING_PER_POINT = 0.05e-3    # [s] a point, at most
@@ -75,7 +79,16 @@ def size_table(size) -> tuple[list[str], dict]:
     figures["node_markers"], figures["local_markers"] = markers_node, markers_local
     lines.append(f"| markers, after the answer (not in the round trip) | {_ms(markers_node)} "
                  f"| | {_ms(markers_local)} |")
+    for key, name in (("client_request", "the client's request serialization"),
+                      ("client_response", "the client's response deserialization")):
+        figures[f"local_{key}"] = value = _median([c.stages.get(key, math.nan)
+                                                   for c in size.local])
+        lines.append(f"| {name} (in the round trip's request and response rows) | | | "
+                     f"{_ms(value)} |")
     pairs = list(zip(size.node, size.local))
+    figures["floor_ratios"] = [
+        sum(here.stages[k] for k in FLOOR) / (here.stages["planning"] + here.stages["timing"])
+        for here in size.local if "client_response" in here.stages]
     figures["rt_ratios"] = [node.round_trip / (here.stages["planning"] + here.stages["timing"])
                             for node, here in pairs if "timing" in here.stages]
     figures["plan_ratios"] = [node_stage(node, "planning") / here.stages["planning"]
@@ -98,7 +111,9 @@ def done_when(poses: int, f: dict) -> list[str]:
         return "holds" if ok else "**does not hold**"
     return [f"- {poses} poses: round trip / (planning + timing in process) "
             f"**{rt_ratio:.2f}** (calls: {_ratios(f['rt_ratios'])}; ≤ {ROUND_TRIP_RATIO}: "
-            f"{verdict(rt_ratio <= ROUND_TRIP_RATIO)}); planning in the node / in process "
+            f"{verdict(rt_ratio <= ROUND_TRIP_RATIO)}; the floor of rclpy's conversions on "
+            f"both ends, in process, {_median(f['floor_ratios']):.2f}); planning in the node / "
+            f"in process "
             f"**{plan_ratio:.2f}** ({_ratios(f['plan_ratios'])}; ≤ {PLANNING_RATIO}: "
             f"{verdict(plan_ratio <= PLANNING_RATIO)}); timing **{1e3 * per_point:.4f} ms a "
             f"point** (the slower of node and process; ≤ {1e3 * TIMING_PER_POINT:g}: "
@@ -127,7 +142,11 @@ def markdown(result: Result, command: str, machine: str, run_time: str) -> str:
         summary += done_when(size.poses, figures)
     lines += ["## Done when", "", "Each ratio is the median of the per-call ratios: a call "
               "through the node over the same stages in this process right after it, with the "
-              "same solver seed.", ""] + summary + [""]
+              "same solver seed. The floor: the in-process stages a round trip cannot skip "
+              "(the client's request serialization, the request's deserialization, the poses, "
+              "planning, timing, the trajectory message, the response's serialization, the "
+              "client's response deserialization) over planning + timing: what the round trip "
+              "would be with no transport and no dispatch.", ""] + summary + [""]
     for note in result.notes:
         lines += ["```", note, "```", ""]
     lines.append(run_time)
