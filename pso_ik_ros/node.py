@@ -456,6 +456,7 @@ def main(args=None):
     executor = (EventsExecutor() if node.get_parameter("executor").value == "events"
                 else SingleThreadedExecutor())
     executor.add_node(node)
+    node.get_logger().debug(f"callbacks on rclpy's {type(executor).__name__}")
     try:
         spin(node, executor, stop)
     finally:

@@ -156,9 +156,10 @@ SPECS: tuple[Spec, ...] = (
     Spec("quaternion_norm_tolerance", float, 0.05, "quaternions within this of unit norm are "
          "normalised; others are refused", check=_below_one, range="(0, 1)"),
     Spec("executor", str, "events", "how the node's own callbacks (~/solve_ik, joint_states, "
-         "~/path, parameters) are dispatched: events (rclpy's EventsExecutor: a joint_states "
-         "message costs a third of the interpreter time it costs the other way, time the "
-         "planning threads get) or single_threaded (rclpy's SingleThreadedExecutor)",
+         "~/path, parameters) are dispatched: events (rclpy's EventsExecutor, from C++: a "
+         "joint_states message takes less of the interpreter a Path being planned needs) or "
+         "single_threaded (rclpy's SingleThreadedExecutor, its wait set rebuilt in Python at "
+         "every message)",
          read_only=True, check=_one_of(EXECUTORS), range=" / ".join(EXECUTORS)),
     Spec("max_path_poses", int, 2000, "longer Paths are refused", check=_at_least(1),
          range=">= 1"),
@@ -195,7 +196,7 @@ SPECS: tuple[Spec, ...] = (
          "state and the first pose's solution that needs no approach segment",
          check=_non_negative, range=">= 0"),
     Spec("approach", bool, True, "prepend an approach segment in joint space (collision-"
-         "checked, timed by toppra) when the first pose's solution is more than "
+         "checked, timed by TOPP-RA) when the first pose's solution is more than "
          "start_tolerance from the start state; false: such a Path is refused"),
     Spec("approach_timeout", float, 0.5, "time budget of the approach's way around an "
          "obstacle [s]", check=_positive, range="> 0"),

@@ -304,10 +304,10 @@ class PathPipeline:
                           f"{status.solve_time:.3f} s ({how}); {len(points)} points over "
                           f"{timed.times[-1]:.3f} s ({timing}); largest tool deviation "
                           f"{1e3 * plan.max_deviation:.3g} mm{waited}")
-        outcome = log.info if complete else log.warning
-        markers.add("path log", lambda: outcome(f"path: {status.message}"))   # after the answer
-        if later is None:
-            markers.run()
+        if complete:
+            log.info(f"path: {status.message}")
+        else:
+            log.warning(f"path: {status.message}")
         return Planned(trajectory, q[-1])
 
     def _publish_markers(self, targets: np.ndarray, reached: np.ndarray,
@@ -334,7 +334,7 @@ class PathPipeline:
                              f"start_tolerance = {config['start_tolerance']:g} rad, and approach "
                              "is false (set it true to prepend an approach segment)")
         if self.robot.max_acceleration is None:
-            raise ValueError("an approach segment needs robot.max_acceleration (toppra times "
+            raise ValueError("an approach segment needs robot.max_acceleration (TOPP-RA times "
                              "it): set it, or start the Path within start_tolerance")
         return plan_approach(self.robot, self.seed_of(Start(start, "")), first,
                              model=solver.collision_checks(True),

@@ -12,7 +12,8 @@
 # per-run times of results-*.md and sweep/ (40 s).
 # On top of that, unmeasured: setting up the three venvs on a first run and compiling the kernels
 # once (45 s in docs/demo-output.md), and the pages that record no run time: loop.md, latency.md,
-# latency-timeout.md, avoidance.md, collision-distances.md, timing-comparison.md,
+# latency-timeout.md, avoidance.md, collision-distances.md, breakdown.md (about 2 minutes),
+# timing-comparison.md,
 # random-poses-*.md, the plots, and the start-up of every node the ROS benches launch.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
@@ -40,7 +41,8 @@ $B --robot sia20d --preset paper --runs 5 --seed 100 --set random_coefficients=s
 $B paths --no-progress --output docs/paths.md
 # The first start: kernels compiled in fresh processes, each with its own empty numba cache.
 .venv-core/bin/python scripts/cold_start.py --robot sda20d --output docs/cold-start.md > /dev/null
-# Trajectory timing: toppra against ruckig (the version docs/timing.md describes) and our spline.
+# Trajectory timing: our compiled TOPP-RA against toppra, ruckig (the version docs/timing.md
+# describes) and our numpy spline.
 .venv-core/bin/pip install -q ruckig==0.19.4
 .venv-core/bin/python scripts/compare_timing.py --output docs/timing-comparison.md > /dev/null
 # Against the peers (TRAC-IK, Robotics Toolbox ik_LM, ikpy, pyswarms) on the same targets, in one run.
@@ -67,6 +69,9 @@ export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$((1 + $$ % 100))}
 # SolveIK round trips against an rclpy echo server; then a 10 ms timeout against its floor.
 .venv/bin/pso-ik-latency --robot all --output docs/latency.md > /dev/null
 .venv/bin/pso-ik-latency --robot all --targets 50 --hard 20 --timeout 0.01 --path-poses 0 --output docs/latency-timeout.md > /dev/null
+# A ~/plan_path call's round trip split into its stages, beside the same stages in process (issue
+# 26): the paper's square of 100, 1000 and 5000 poses, 9 calls each.
+.venv/bin/pso-ik-bench breakdown --output docs/breakdown.md > /dev/null
 # Fuzzed input, load and memory (each starts its own node, exits non-zero on a crash or a lost
 # or wrong answer).
 .venv/bin/pso-ik-stress --seed 0 --output docs/stress-fuzz.md fuzz --requests 10000 --paths 500

@@ -5,7 +5,7 @@
 (:func:`.edges.segment_clearance`: samples every ``check_step`` rad, max over joints); when it
 is blocked, a small RRT-Connect in joint space within the limits goes around, its path then
 shortened by random shortcuts. The waypoints are timed by :func:`.timing.time_parameterize`
-(toppra, at rest at both ends) and the controller's quintic spline between them
+(the compiled TOPP-RA, at rest at both ends) and the controller's quintic spline between them
 (:func:`.timing.sample_quintic`) is checked too, since the arm follows the spline, not the
 straight segments. Units: radians, seconds, metres.
 

@@ -32,6 +32,24 @@ def test_service_solves_a_reachable_pose(sia):
     assert response.solve_time > 0 and response.message.startswith("solved")
 
 
+@pytest.mark.parametrize("executor", ["single_threaded", "events"])
+def test_either_executor_serves_the_service_and_a_path(start_node, executor):
+    # the main node's executor parameter: rclpy's SingleThreadedExecutor or its EventsExecutor
+    process, client = start_node(f"pso_ik_{executor}", "-p", f"executor:={executor}",
+                                 "--log-level", f"pso_ik_{executor}:=debug")
+    assert client.get_parameters("executor") == [executor]
+    kind = {"single_threaded": "SingleThreadedExecutor", "events": "EventsExecutor"}[executor]
+    assert f"callbacks on rclpy's {kind}" in process.log(), process.log()
+    target = SIA.fk(np.radians([20, 30, -10, 60, 15, -40, 5]))
+    response = client.solve(matrix_to_pose(target))
+    assert response.success, response.message
+    _, position, angle = check_solution(SIA, response, target)
+    assert position <= 1e-6 and angle <= 1e-5
+    status, trajectory = client.send_path(path_message(square_path(SIA.fk(SIA.home))[:5],
+                                                       "base_link"))
+    assert status.published and len(trajectory.points) >= 5, status.message
+
+
 def test_service_uses_the_given_seed(sia):
     _, client = sia
     target = SIA.fk(SIA.home)
@@ -230,7 +248,8 @@ def bad_params_file(tmp_path, edit):
     (lambda p: p["robot"]["dh"].update(a=[0, 0, 0, 0, 0, 0, 0]), "parameter robot.dh.a"),
     (lambda p: p.update(pso={"preset": "paper", "swarm_size": 0}), "swarm_size must be >= 1"),
     (lambda p: p.update(velocity_scaling=1.5), "velocity_scaling must be in (0, 1]"),
-], ids=["lower-above-upper", "length", "int-array", "pso", "scaling"])
+    (lambda p: p.update(executor="threads"), "executor must be one of events, single_threaded"),
+], ids=["lower-above-upper", "length", "int-array", "pso", "scaling", "executor"])
 def test_invalid_parameter_file_stops_start_up_naming_the_parameter(tmp_path, edit, words):
     log = tmp_path / "node.log"
     process = NodeProcess(["--params-file", str(bad_params_file(tmp_path, edit))],

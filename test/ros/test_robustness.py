@@ -202,7 +202,7 @@ def test_runtime_parameters_are_validated_like_start_up_and_change_nothing_when_
     assert {spec.name for spec in read_only} == {
         "robot_config", "robot_description", "base_link", "tip_link",
         "robot_description_semantic", "robot_description_timeout", "rng_seed",
-        "controller_action", *(f"robot.{name}" for name in robot)}
+        "controller_action", "executor", *(f"robot.{name}" for name in robot)}
     names = [spec.name for spec in read_only]
     values = client.get_parameters(*names)
     others = {str: "other", int: 3, float: 2.5, bool: True, list[str]: ["a"] * 7,
