@@ -22,7 +22,10 @@ def _median(values) -> float:
 
 
 def _ms(seconds: float) -> str:
-    return "–" if not math.isfinite(seconds) else f"{1e3 * seconds:.3g}"
+    if not math.isfinite(seconds):
+        return "–"
+    ms = 1e3 * seconds
+    return f"{ms:.0f}" if ms >= 1000 else f"{ms:.3g}"
 
 
 def _share(part: float, whole: float) -> str:
