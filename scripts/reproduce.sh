@@ -72,6 +72,8 @@ export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$((1 + $$ % 100))}
 # A ~/plan_path call's round trip split into its stages, beside the same stages in process (issue
 # 26): the paper's square of 100, 1000 and 5000 poses, 9 calls each.
 .venv/bin/pso-ik-bench breakdown --output docs/breakdown.md > /dev/null
+# ... and with the main node on rclpy's SingleThreadedExecutor (the executor parameter)
+.venv/bin/pso-ik-bench breakdown --executor single_threaded --output docs/breakdown-single-threaded.md > /dev/null
 # Fuzzed input, load and memory (each starts its own node, exits non-zero on a crash or a lost
 # or wrong answer).
 .venv/bin/pso-ik-stress --seed 0 --output docs/stress-fuzz.md fuzz --requests 10000 --paths 500
