@@ -32,6 +32,9 @@ from .serving import Planned, Serving
 
 # builtin_interfaces/Duration holds int32 seconds: a longer time_from_start would wrap negative.
 MAX_TIME_FROM_START = 2.0 ** 31 - 1.0
+# how a Path's message names its timing method (core.timing.METHODS)
+TIMING_WORDS = {"compiled": "TOPP-RA (compiled)", "toppra": "TOPP-RA (toppra)",
+                "spline": "our spline"}
 # the approach segment is collision-checked at this joint spacing [rad], as the Path's edges
 APPROACH_CHECK_STEP = 0.02
 
@@ -397,7 +400,8 @@ def path_timing(robot, msg: Path, q: np.ndarray, config: NodeConfig, start: floa
             config["max_cartesian_deviation"], vmax, amax,
             velocity_scaling=config["velocity_scaling"],
             acceleration_scaling=config["acceleration_scaling"], start_time=start)
-        how = (f"{timed.method}, within {config['velocity_scaling']:g} of the velocity and "
+        how = (f"{TIMING_WORDS.get(timed.method, timed.method)}, within "
+               f"{config['velocity_scaling']:g} of the velocity and "
                f"{config['acceleration_scaling']:g} of the acceleration limits"
                + (f", at rest at {len(stops)} points where the spline would leave the "
                   f"requested segments by more than max_cartesian_deviation"
