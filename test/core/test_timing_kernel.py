@@ -8,22 +8,12 @@ import sys
 import numpy as np
 import pytest
 
-from pso_ik_ros.core import (IkSolver, kernels, load_robot, plan_path, sample_quintic,
-                             square_path, time_parameterize)
+from pso_ik_ros.core import kernels, sample_quintic, time_parameterize
 from pso_ik_ros.core.timing import time_within_deviation
 
+import test_timing
 
-@pytest.fixture(scope="module")
-def sia20d():
-    return load_robot("sia20d")
-
-
-@pytest.fixture(scope="module")
-def square_q(sia20d):
-    plan = plan_path(IkSolver(sia20d, rng=0), square_path(sia20d.fk(sia20d.home)),
-                     seed=sia20d.home)
-    assert plan.complete
-    return plan.q
+sia20d, square_q = test_timing.sia20d, test_timing.square_q    # its fixtures: SIA20D, square
 
 
 def smooth_random_path(robot, points=60, seed=0):
