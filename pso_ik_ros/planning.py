@@ -125,8 +125,7 @@ class PlanningServer:
         with self._in_flight:
             planned = pipeline.plan_message(path, status, serving.config,
                                             self._solver(serving, stages), start, True, stop,
-                                            progress,
-                                            tolerance, later, stages)
+                                            progress, tolerance, later, stages)
             if planned is not None and request.execute:
                 if later is not None:               # the markers show the Path as it is executed
                     later.run()
