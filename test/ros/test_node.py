@@ -37,17 +37,22 @@ def test_either_executor_serves_the_service_and_a_path(start_node, executor):
     # the main node's executor parameter: rclpy's SingleThreadedExecutor or its EventsExecutor
     process, client = start_node(f"pso_ik_{executor}", "-p", f"executor:={executor}",
                                  "--log-level", f"pso_ik_{executor}:=debug")
-    assert client.get_parameters("executor") == [executor]
-    kind = {"single_threaded": "SingleThreadedExecutor", "events": "EventsExecutor"}[executor]
-    assert f"callbacks on rclpy's {kind}" in process.log(), process.log()
-    target = SIA.fk(np.radians([20, 30, -10, 60, 15, -40, 5]))
-    response = client.solve(matrix_to_pose(target))
-    assert response.success, response.message
-    _, position, angle = check_solution(SIA, response, target)
-    assert position <= 1e-6 and angle <= 1e-5
-    status, trajectory = client.send_path(path_message(square_path(SIA.fk(SIA.home))[:5],
-                                                       "base_link"))
-    assert status.published and len(trajectory.points) >= 5, status.message
+    try:
+        assert client.get_parameters("executor") == [executor]
+        kind = {"single_threaded": "SingleThreadedExecutor", "events": "EventsExecutor"}[executor]
+        assert f"callbacks on rclpy's {kind}" in process.log(), process.log()
+        target = SIA.fk(np.radians([20, 30, -10, 60, 15, -40, 5]))
+        response = client.solve(matrix_to_pose(target))
+        assert response.success, response.message
+        _, position, angle = check_solution(SIA, response, target)
+        assert position <= 1e-6 and angle <= 1e-5
+        status, trajectory = client.send_path(path_message(square_path(SIA.fk(SIA.home))[:5],
+                                                           "base_link"))
+        assert status.published and len(trajectory.points) >= 5, status.message
+    finally:
+        # not kept for the session: on loopback, Fast DDS's discovery reaches a few
+        # participants only, and nodes started later must still find each other
+        process.stop()
 
 
 def test_service_uses_the_given_seed(sia):
