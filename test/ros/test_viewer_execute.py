@@ -39,10 +39,7 @@ def cell(ros_node, tmp_path_factory):
     controller = ChildProcess("pso_ik_ros.mock_controller", ["--ros-args", "-r",
                                                              f"__ns:={NAMESPACE}"],
                               env=ros_environment(), log_path=str(logs / "controller.log"))
-    # controller_timeout 10 s: a node started a moment ago may not have discovered the
-    # controller's action server yet on a loaded machine (CI once: not within the default 2 s)
-    process = NodeProcess(["-r", f"__ns:={NAMESPACE}", "-p", "rng_seed:=17",
-                           "-p", "controller_timeout:=10.0"],
+    process = NodeProcess(["-r", f"__ns:={NAMESPACE}", "-p", "rng_seed:=17"],
                           env=ros_environment(), log_path=str(logs / "node.log"))
     client = IkClient(ros_node, f"{NAMESPACE}/pso_ik")
     assert client.ready(), f"node did not come up:\n{process.log()}"
