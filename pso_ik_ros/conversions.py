@@ -128,9 +128,10 @@ def path_message(targets: np.ndarray, frame_id: str,
 
 
 def _split_seconds(seconds: float) -> dict:
-    """Seconds -> {sec, nanosec} as builtin_interfaces Time and Duration hold them."""
-    whole = int(math.floor(seconds))
-    return dict(sec=whole, nanosec=min(int(round((seconds - whole) * 1e9)), 999_999_999))
+    """Seconds -> {sec, nanosec} as builtin_interfaces Time and Duration hold them
+    (:func:`_split_all` of one)."""
+    (sec,), (nanosec,) = _split_all(np.array([seconds], dtype=float))
+    return dict(sec=sec, nanosec=nanosec)
 
 
 def seconds_to_duration(seconds: float) -> Duration:
@@ -192,8 +193,7 @@ def joint_trajectory(names: Sequence[str], q: np.ndarray, times: np.ndarray,
 
     Filled from arrays: each row is a slice of one ``array.array('d')`` of all the rows (the
     float64 values as they are, what the field's setter stores for a list of floats, without
-    its per-element checks), the Durations split for all points at once as
-    :func:`seconds_to_duration` splits one.
+    its per-element checks), the Durations split for all points at once (:func:`_split_all`).
     """
     msg = JointTrajectory()
     msg.header.frame_id = frame_id
@@ -224,8 +224,8 @@ def _rows(values: np.ndarray | None, count: int):
 
 
 def _split_all(seconds: np.ndarray) -> tuple[list[int], list[int]]:
-    """(N,) [s] -> ([sec], [nanosec]) as :func:`_split_seconds` gives each (floor, then the
-    rest rounded half to even to ns, at most 999_999_999)."""
+    """(N,) [s] -> ([sec], [nanosec]) as builtin_interfaces Time and Duration hold them: the
+    floor, then the rest rounded half to even to ns, at most 999_999_999."""
     whole = np.floor(seconds)
     nanosec = np.minimum(np.round((seconds - whole) * 1e9), 999_999_999)
     return whole.astype(np.int64).tolist(), nanosec.astype(np.int64).tolist()

@@ -72,7 +72,7 @@ class PathStages:
     ended (``time.time()``, the system clock [s])."""
 
     def __init__(self):
-        self.started = self._last = time.perf_counter()
+        self._last = time.perf_counter()
         self.entered, self.answered = time.time(), float("nan")
         self.rng: int | None = None
         self.seconds: dict[str, float] = {}
@@ -192,15 +192,14 @@ class PathPipeline:
 
     def plan_message(self, msg: Path, status: PathStatus, config: NodeConfig, solver: IkSolver,
                      start: Start, partial: bool, stop, progress=None,
-                     tolerance: PoseTolerance | None = None,
-                     later: AfterAnswer | None = None,
+                     tolerance: PoseTolerance | None = None, *, later: AfterAnswer,
                      stages: PathStages | None = None) -> "Planned | None":
         """The one planning function of the ~/path topic, the ~/plan_path service and the
         ~/plan_cartesian_path action: checks the Path, plans it from ``start`` (the robot's
         state, (n,) [rad]) within ``tolerance`` about every pose (None: the path_tolerance.*
         parameters, the topic's) (:func:`.core.plan_path`), fills ``status`` (with a tolerance,
         the tool poses reached), publishes the markers whenever planning ran (by ``later``, the
-        caller running them after its answer; None: at once), and returns the timed trajectory
+        caller running them after its answer), and returns the timed trajectory
         from ``start`` (point 0, at time 0), through an approach segment when the first pose's
         solution is more than start_tolerance away, to the solved points (all of them, or with
         ``partial`` the solved prefix of an incomplete plan), or None. ``stop()`` ends planning
@@ -267,10 +266,7 @@ class PathPipeline:
         if not tolerance.exact:          # the fixed poses are the requested ones: not repeated
             status.reached = [matrix_to_pose(pose) for pose in reached]
         flags = np.arange(len(target_array)) < len(solved)
-        markers = AfterAnswer(self._log) if later is None else later
-        markers.add("path markers", lambda: self._publish_markers(target_array, reached, flags))
-        if later is None:                           # no answer to wait for: at once
-            markers.run()
+        later.add("path markers", lambda: self._publish_markers(target_array, reached, flags))
         complete = len(solved) == len(target_array)
         if not solved or not (complete or partial):
             status.message = (f"solved {len(solved)} of {len(target_array)} poses ({how}); no "
@@ -284,7 +280,7 @@ class PathPipeline:
             approach = self._approach(start.q, q[0], config, solver)
             begin = config["start_time"] if approach is None else approach.duration
             timed, timing = path_timing(self.robot, msg, q, config, begin, self._log.warning)
-            points, timed = self._from_start(start.q, approach, q, timed)
+            points, timed = from_start(start.q, approach, q, timed)
         except ValueError as exc:                   # core.approach.ApproachRefused included
             return self.refuse(status, str(exc))
         stages.lap("timing")
@@ -349,27 +345,28 @@ class PathPipeline:
                              velocity_scaling=config["velocity_scaling"],
                              acceleration_scaling=config["acceleration_scaling"])
 
-    def _from_start(self, start: np.ndarray, approach, q: np.ndarray, timed: TimedPath):
-        """The trajectory's points and timing: the start state at time 0, the approach (which
-        ends at q[0] at rest when the path begins), then the path's points q (N, n)."""
-        if approach is not None:
-            points = np.vstack([start[None], approach.q[1:], q[1:]])
-            times = np.concatenate([approach.times, timed.times[1:]])
-            joined = [None if timed.velocities is None else
-                      np.vstack([a, p[1:]]) for a, p in ((approach.velocities, timed.velocities),
-                                                         (approach.accelerations,
-                                                          timed.accelerations))]
-        else:
-            if timed.times[0] <= 0.0:               # start_time 0: the path starts at once
-                points, times = np.vstack([start[None], q[1:]]), timed.times
-                return points, dataclasses.replace(timed, times=times)
-            points = np.vstack([start[None], q])
-            times = np.concatenate([[0.0], timed.times])
-            rest = np.zeros((1, q.shape[1]))
-            joined = [None if v is None else np.vstack([rest, v])
-                      for v in (timed.velocities, timed.accelerations)]
-        return points, dataclasses.replace(timed, times=times, velocities=joined[0],
-                                           accelerations=joined[1])
+
+def from_start(start: np.ndarray, approach, q: np.ndarray, timed: TimedPath):
+    """The trajectory's points and timing: the start state (n,) at time 0, the approach (which
+    ends at q[0] at rest when the path begins; None: none), then the path's points q (N, n)."""
+    if approach is not None:
+        points = np.vstack([start[None], approach.q[1:], q[1:]])
+        times = np.concatenate([approach.times, timed.times[1:]])
+        joined = [None if timed.velocities is None else
+                  np.vstack([a, p[1:]]) for a, p in ((approach.velocities, timed.velocities),
+                                                     (approach.accelerations,
+                                                      timed.accelerations))]
+    else:
+        if timed.times[0] <= 0.0:               # start_time 0: the path starts at once
+            points, times = np.vstack([start[None], q[1:]]), timed.times
+            return points, dataclasses.replace(timed, times=times)
+        points = np.vstack([start[None], q])
+        times = np.concatenate([[0.0], timed.times])
+        rest = np.zeros((1, q.shape[1]))
+        joined = [None if v is None else np.vstack([rest, v])
+                  for v in (timed.velocities, timed.accelerations)]
+    return points, dataclasses.replace(timed, times=times, velocities=joined[0],
+                                       accelerations=joined[1])
 
 
 def path_timing(robot, msg: Path, q: np.ndarray, config: NodeConfig, start: float,

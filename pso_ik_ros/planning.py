@@ -106,7 +106,7 @@ class PlanningServer:
                     later.run()
         return send_response
 
-    def _plan(self, request, stop, progress=None, feedback=None, later=None):
+    def _plan(self, request, stop, later: AfterAnswer, progress=None, feedback=None):
         """(trajectory or None, status) of one request's Path, by the Path pipeline, executed by
         the controller when the request says so; the markers go to ``later``
         (:class:`.path_pipeline.AfterAnswer`), which runs before an execution starts."""
@@ -125,10 +125,9 @@ class PlanningServer:
         with self._in_flight:
             planned = pipeline.plan_message(path, status, serving.config,
                                             self._solver(serving, stages), start, True, stop,
-                                            progress, tolerance, later, stages)
+                                            progress, tolerance, later=later, stages=stages)
             if planned is not None and request.execute:
-                if later is not None:               # the markers show the Path as it is executed
-                    later.run()
+                later.run()                         # the markers show the Path as it is executed
                 if status.fraction < 1.0:
                     status.execution_message = ("not executed: the Path was not solved "
                                                 "completely")
@@ -136,18 +135,15 @@ class PlanningServer:
                     pipeline.execute(planned, status, stop, feedback)
         stages.answered = time.time()
         # logged after the answer: an rclpy log line costs a third of a millisecond
-        after = AfterAnswer(self.log) if later is None else later
-        after.add("path stages", lambda: self.log.debug(
+        later.add("path stages", lambda: self.log.debug(
             f"path stages [ms]: {stages.text()}" + (", then execute" if request.execute else "")))
-        if later is None:
-            after.run()
         return (None if planned is None else planned.trajectory), status
 
     def _on_plan_path(self, request, response):
         later = AfterAnswer(self.log)               # run by send_response, once this is sent
         self._after_response[id(response)] = later
         try:
-            trajectory, status = self._plan(request, self._stopping.is_set, later=later)
+            trajectory, status = self._plan(request, self._stopping.is_set, later)
         except Exception as exc:  # noqa: BLE001 - answered, never raised into the executor
             self.log.error(f"plan_path failed: {exc!r}")
             status = PathStatus(poses=len(request.path.poses), first_failed_index=-1,
@@ -189,7 +185,7 @@ class PlanningServer:
         # by the action server: no hook there), or before an execution starts
         later = AfterAnswer(self.log)
         try:
-            trajectory, status = self._plan(request, stop, progress, executing, later)
+            trajectory, status = self._plan(request, stop, later, progress, executing)
         except Exception as exc:  # noqa: BLE001
             self.log.error(f"plan_cartesian_path failed: {exc!r}")
             status = PathStatus(poses=poses, first_failed_index=-1,

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernels
+from .paths import segment_distance
 
 METHODS = ("compiled", "toppra", "spline")
 
@@ -86,9 +87,9 @@ def time_parameterize(q: np.ndarray, max_velocity: np.ndarray, max_acceleration:
     fractions in (0, 1], as MoveIt's). The first point is at ``start_time`` [s].
 
     ``method="compiled"``: our compiled TOPP-RA (:func:`.kernels.topp_run`: a not-a-knot cubic
-    spline through the points against their chord length, the limits collocated at ``grid``
-    stages per segment); ``"toppra"``: the toppra library's on the same spline and grid (its
-    acceleration limits at both ends of each stage); ``"spline"``: our own, numpy only (a
+    spline through the points against their chord length, ``grid`` stages per segment, the
+    acceleration limits at both ends of each stage); ``"toppra"``: the toppra library's on the
+    same spline and grid; ``"spline"``: our own, numpy only (a
     C2 spline through velocity-limited times, slow segments stretched until the limits hold),
     slower trajectories. Either way, when the quintic between the points still exceeds a limit
     (toppra checks only its grid), the whole timing is stretched by the factor that brings it
@@ -117,6 +118,7 @@ def time_parameterize(q: np.ndarray, max_velocity: np.ndarray, max_acceleration:
     times, vel, acc = np.zeros(n_points), np.zeros((n_points, dof)), np.zeros((n_points, dof))
     # Runs of moving segments are timed one by one, each from rest to rest; a repeated point is
     # a stop of min_step.
+    timer = {"compiled": _compiled_run, "toppra": _toppra_run, "spline": _spline_run}[method]
     start, t = 0, 0.0
     while start < n_points - 1:
         if not moves[start]:
@@ -129,8 +131,6 @@ def time_parameterize(q: np.ndarray, max_velocity: np.ndarray, max_acceleration:
             if rest[end]:
                 break
         part = slice(start, end + 1)
-        timer = {"compiled": _compiled_run, "toppra": _toppra_run,
-                 "spline": _spline_run}[method]
         run_t, vel[part], acc[part] = timer(q[part], vlim, alim, grid)
         times[part] = t + run_t
         t = times[end]
@@ -185,9 +185,9 @@ def time_within_deviation(q: np.ndarray, tool_positions, max_deviation: float,
         pos = np.empty(((len(q) - 1) * samples, q.shape[1]))
         kernels.quintic_positions(q, timed.times, timed.velocities, timed.accelerations,
                                   samples, pos)
-        worst = np.empty(len(q) - 1)
-        kernels.segment_deviations(np.ascontiguousarray(tool_positions(pos), dtype=float),
-                                   np.ascontiguousarray(targets, dtype=float), samples, worst)
+        segment = np.repeat(np.arange(len(q) - 1), samples)
+        worst = segment_distance(tool_positions(pos), targets[segment],
+                                 targets[segment + 1]).reshape(-1, samples).max(axis=1)
         bad = [int(s) for s in np.flatnonzero(worst > max_deviation)
                if not {int(s), int(s) + 1} <= stops | {0, len(q) - 1}]
         if not bad:

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..common import SQUARE, tail
+from ..loop.start import log_lines
 
 NODE_NAME = "pso_ik_breakdown"
 READY_TIMEOUT = 120.0          # [s] for the node's service and its first joint_states
@@ -21,9 +22,6 @@ WARMUP_CALLS = 2               # uncounted calls of the shortest Path (the backg
 # [s] a spin waits at most: it returns as soon as the answer is in (a short one would poll,
 # taking CPU from the node on a machine of few cores)
 SPIN_TIMEOUT = 0.1
-# rcutils' console format: [SEVERITY] [seconds since the epoch] [logger]: text
-LOG_LINE = re.compile(r"^\[(?P<severity>[A-Z]+)\] \[(?P<time>\d+(?:\.\d+)?)\] "
-                      r"\[(?P<logger>[^\]]+)\]: (?P<text>.*)$")
 # path_pipeline.PathStages.text, logged after the answer
 STAGES = re.compile(r"^path stages \[ms\]: (?P<stages>.*); rng (?P<rng>\d+); "
                     r"entered (?P<entered>[0-9.]+) s, answered (?P<answered>[0-9.]+) s")
@@ -82,10 +80,7 @@ class NodeLog:
             text = f.read()
         end = text.rfind("\n") + 1                 # a line being written is read next time
         self._offset += len(text[:end].encode())
-        for line in text[:end].splitlines():
-            m = LOG_LINE.match(line.strip())
-            if m:
-                self.lines.append((float(m["time"]), m["text"]))
+        self.lines += [(stamp, line) for stamp, _, line in log_lines(text[:end])]
 
     def take(self, pattern: re.Pattern, timeout: float):
         """(time, match) of the first unread line matching ``pattern`` (lines before it are
@@ -145,7 +140,7 @@ class Local:
         from ...conversions import joint_trajectory, poses_to_matrices
         from ...core.planner import PlannerParams, plan_path
         from ...markers import path_markers
-        from ...path_pipeline import path_timing
+        from ...path_pipeline import from_start, path_timing
         from ...serving import make_solver
         robot, config = self.robot, self.config
         out = LocalCall()
@@ -174,13 +169,10 @@ class Local:
         if not plan.complete:                    # the node answers it without a trajectory
             return out
         timed, _ = path_timing(robot, request.path, q, config, config["start_time"])
+        points, timed = from_start(robot.home, None, q, timed)
         lap("timing")
-        points = np.vstack([robot.home[None], q])
-        times = np.concatenate([[0.0], timed.times])
-        rest = np.zeros((1, robot.dof))
-        trajectory = joint_trajectory(robot.joint_names, points, times, robot.base_frame,
-                                      np.vstack([rest, timed.velocities]),
-                                      np.vstack([rest, timed.accelerations]))
+        trajectory = joint_trajectory(robot.joint_names, points, timed.times, robot.base_frame,
+                                      timed.velocities, timed.accelerations)
         lap("trajectory")
         response_bytes = serialize_message(PlanPath.Response(status=PathStatus(),
                                                              trajectory=trajectory))

@@ -3,8 +3,8 @@ and in this process, and the done-when ratios."""
 from __future__ import annotations
 
 import math
-import statistics
 
+from ..common import finite_median
 from .measure import NodeCall, Result
 
 # rclpy's conversions on both ends and the work in process: the round trip with no transport,
@@ -14,11 +14,6 @@ FLOOR = ("client_request", "request", "poses", "planning", "timing", "trajectory
 ROUND_TRIP_RATIO = 1.2        # round trip / (in-process planning + timing), at most
 PLANNING_RATIO = 1.2          # planning in the node / in process, at most
 TIMING_PER_POINT = 0.05e-3    # [s] a point, at most
-
-
-def _median(values) -> float:
-    values = [v for v in values if math.isfinite(v)]
-    return statistics.median(values) if values else math.nan
 
 
 def _ms(seconds: float) -> str:
@@ -60,7 +55,7 @@ ROWS = (("request", "request: transport, deserialization, dispatch", "request: d
 
 def size_table(size) -> tuple[list[str], dict]:
     """The table of one Path length and its figures."""
-    node_rt = _median([c.round_trip for c in size.node])
+    node_rt = finite_median([c.round_trip for c in size.node])
     figures = {"round_trip": node_rt}
     lines = [f"### {size.poses} poses", "",
              f"{len(size.node)} calls through the node, each beside the same stages here; "
@@ -70,21 +65,21 @@ def size_table(size) -> tuple[list[str], dict]:
              "| stage | through the node | share of the round trip | in this process |",
              "|---|---|---|---|"]
     for key, node_name, local_name in ROWS:
-        node_value = _median([node_stage(c, key) for c in size.node])
-        local_value = _median([c.stages.get(key, math.nan) for c in size.local]) \
+        node_value = finite_median([node_stage(c, key) for c in size.node])
+        local_value = finite_median([c.stages.get(key, math.nan) for c in size.local]) \
             if local_name else math.nan
         figures[f"node_{key}"], figures[f"local_{key}"] = node_value, local_value
         lines.append(f"| {node_name} | {_ms(node_value)} | {_share(node_value, node_rt)} | "
                      f"{_ms(local_value)} |")
     lines.append(f"| **round trip** | **{_ms(node_rt)}** | 100 % | |")
-    markers_node = _median([c.markers for c in size.node])
-    markers_local = _median([c.stages.get("markers", math.nan) for c in size.local])
+    markers_node = finite_median([c.markers for c in size.node])
+    markers_local = finite_median([c.stages.get("markers", math.nan) for c in size.local])
     figures["node_markers"], figures["local_markers"] = markers_node, markers_local
     lines.append(f"| markers, after the answer (not in the round trip) | {_ms(markers_node)} "
                  f"| | {_ms(markers_local)} |")
     for key, name in (("client_request", "the client's request serialization"),
                       ("client_response", "the client's response deserialization")):
-        figures[f"local_{key}"] = value = _median([c.stages.get(key, math.nan)
+        figures[f"local_{key}"] = value = finite_median([c.stages.get(key, math.nan)
                                                    for c in size.local])
         lines.append(f"| {name} (in the round trip's request and response rows) | | | "
                      f"{_ms(value)} |")
@@ -107,7 +102,7 @@ def done_when(poses: int, f: dict) -> list[str]:
     """The done-when lines of one Path length: each ratio the median of the per-call ratios
     (a call through the node over the same stages here right after it, the same plan), so
     that a drift of the machine falls on both sides of each."""
-    rt_ratio, plan_ratio = _median(f["rt_ratios"]), _median(f["plan_ratios"])
+    rt_ratio, plan_ratio = finite_median(f["rt_ratios"]), finite_median(f["plan_ratios"])
     per_point = max(f["node_timing"], f["local_timing"]) / poses
 
     def verdict(ok):
@@ -115,8 +110,8 @@ def done_when(poses: int, f: dict) -> list[str]:
     return [f"- {poses} poses: round trip / (planning + timing in process) "
             f"**{rt_ratio:.2f}** (calls: {_ratios(f['rt_ratios'])}; ≤ {ROUND_TRIP_RATIO}: "
             f"{verdict(rt_ratio <= ROUND_TRIP_RATIO)}; the floor of rclpy's conversions on "
-            f"both ends, in process, {_median(f['floor_ratios']):.2f}); planning in the node / "
-            f"in process "
+            f"both ends, in process, {finite_median(f['floor_ratios']):.2f}); planning in the "
+            f"node / in process "
             f"**{plan_ratio:.2f}** ({_ratios(f['plan_ratios'])}; ≤ {PLANNING_RATIO}: "
             f"{verdict(plan_ratio <= PLANNING_RATIO)}); timing **{1e3 * per_point:.4f} ms a "
             f"point** (the slower of node and process; ≤ {1e3 * TIMING_PER_POINT:g}: "

@@ -93,8 +93,7 @@ from .smoothing import self_motion, smooth_path
 from .swarm import swarm_costs, swarm_region_costs, swarm_run
 from .tree import tips_fk_jacobian
 from .multi import multi_evaluate, multi_run, multi_scratch
-from .timing import (spline_slopes, topp_run, quintic_peaks, quintic_positions,
-                     segment_deviations)
+from .timing import spline_slopes, topp_run, quintic_peaks, quintic_positions
 
 from . import (chain, collision, first, goals, layout, linalg, lm, multi, pose, rng, smoothing,
                swarm, timing, tree)
@@ -131,5 +130,4 @@ __all__ = ['C_DAMPING', 'C_MAX_STEP', 'C_ROT_SCALE', 'C_POS_TOL', 'C_ORI_TOL', '
            'smooth_path', 'swarm_costs', 'swarm_region_costs', 'swarm_run', 'tips_fk_jacobian',
            'MU_ITERATIONS', 'MU_ATTEMPTS', 'MU_BEST_COST', 'MU_SOLVED', 'MU_SIZE',
            'multi_evaluate', 'multi_run', 'multi_scratch', 'TOPP_OK', 'TOPP_STALLED',
-           'spline_slopes', 'topp_run', 'quintic_peaks', 'quintic_positions',
-           'segment_deviations']
+           'spline_slopes', 'topp_run', 'quintic_peaks', 'quintic_positions']

@@ -14,8 +14,8 @@ largest controllable x of a stage is the smallest of the bounds every (lower, up
 lines gives: no LP, O(n^2) per stage.
 :func:`quintic_peaks` is the largest |v| / vmax and |a| / amax on the quintic Hermite spline
 through the points (:func:`..timing.sample_quintic`, the same formulas), sampled in a loop.
-:func:`segment_deviations` is the largest distance of sampled tool positions from the straight
-segment between their points' tool positions.
+:func:`quintic_positions` samples its positions (the tool's deviation along it:
+:func:`..timing.time_within_deviation`).
 """
 from __future__ import annotations
 
@@ -210,6 +210,20 @@ def topp_run(q, vlim, alim, grid, times, vel, acc):
 
 
 @njit(**JIT)
+def _quintic(q, times, vel, acc, i, j):
+    """(h [s], c0 .. c5) of segment i, joint j of the quintic Hermite spline through q with
+    ``vel`` and ``acc`` at ``times``: position c0 + s (c1 + s (c2 + ...)) at s = (t - t_i) / h
+    (:func:`..timing.sample_quintic`'s formulas)."""
+    h = times[i + 1] - times[i]
+    c0, c1 = q[i, j], vel[i, j] * h
+    c2 = 0.5 * acc[i, j] * h ** 2
+    d = q[i + 1, j] - c0 - c1 - c2
+    e = (vel[i + 1, j] - vel[i, j]) * h - 2 * c2
+    f = (acc[i + 1, j] - acc[i, j]) * h ** 2
+    return h, c0, c1, c2, 10 * d - 4 * e + 0.5 * f, -15 * d + 7 * e - f, 6 * d - 3 * e + 0.5 * f
+
+
+@njit(**JIT)
 def quintic_peaks(q, times, vel, acc, vlim, alim, samples):
     """(largest |v| / vlim, largest |a| / alim) over ``samples`` instants per segment (both ends
     included) of the quintic Hermite spline through q (N, n) [rad] with ``vel`` (N, n) and
@@ -218,14 +232,8 @@ def quintic_peaks(q, times, vel, acc, vlim, alim, samples):
     v_peak = a_peak = 0.0
     step = 1.0 / (samples - 1)
     for i in range(count - 1):
-        h = times[i + 1] - times[i]
         for j in range(n):
-            c1 = vel[i, j] * h
-            c2 = 0.5 * acc[i, j] * h ** 2
-            d = q[i + 1, j] - q[i, j] - c1 - c2
-            e = (vel[i + 1, j] - vel[i, j]) * h - 2 * c2
-            f = (acc[i + 1, j] - acc[i, j]) * h ** 2
-            c3, c4, c5 = 10 * d - 4 * e + 0.5 * f, -15 * d + 7 * e - f, 6 * d - 3 * e + 0.5 * f
+            h, _, c1, c2, c3, c4, c5 = _quintic(q, times, vel, acc, i, j)
             v_scale, a_scale = 1.0 / (h * vlim[j]), 1.0 / (h ** 2 * alim[j])
             for k in range(samples):
                 s = k * step if k < samples - 1 else 1.0
@@ -237,27 +245,6 @@ def quintic_peaks(q, times, vel, acc, vlim, alim, samples):
 
 
 @njit(**JIT)
-def segment_deviations(tool, vertices, samples, worst):
-    """``worst`` (N - 1,): for each segment i the largest distance [m] of its ``samples`` tool
-    positions ``tool[i * samples:(i + 1) * samples]`` (3 columns) from the straight segment
-    ``vertices[i]`` -> ``vertices[i + 1]`` (N, 3) (:func:`..paths.segment_distance`)."""
-    for i in range(len(worst)):
-        ab0 = vertices[i + 1, 0] - vertices[i, 0]
-        ab1 = vertices[i + 1, 1] - vertices[i, 1]
-        ab2 = vertices[i + 1, 2] - vertices[i, 2]
-        length2 = max(ab0 * ab0 + ab1 * ab1 + ab2 * ab2, 1e-300)
-        far = 0.0
-        for k in range(i * samples, (i + 1) * samples):
-            p0 = tool[k, 0] - vertices[i, 0]
-            p1 = tool[k, 1] - vertices[i, 1]
-            p2 = tool[k, 2] - vertices[i, 2]
-            t = min(max((p0 * ab0 + p1 * ab1 + p2 * ab2) / length2, 0.0), 1.0)
-            far = max(far, math.sqrt((p0 - t * ab0) ** 2 + (p1 - t * ab1) ** 2
-                                     + (p2 - t * ab2) ** 2))
-        worst[i] = far
-
-
-@njit(**JIT)
 def quintic_positions(q, times, vel, acc, samples, out):
     """Positions (written into ``out``, ((N - 1) * samples, n)) at ``samples`` instants per
     segment (both ends included) of the quintic Hermite spline through q (N, n) with ``vel``
@@ -265,14 +252,8 @@ def quintic_positions(q, times, vel, acc, samples, out):
     count, n = q.shape
     step = 1.0 / (samples - 1)
     for i in range(count - 1):
-        h = times[i + 1] - times[i]
         for j in range(n):
-            c0, c1 = q[i, j], vel[i, j] * h
-            c2 = 0.5 * acc[i, j] * h ** 2
-            d = q[i + 1, j] - c0 - c1 - c2
-            e = (vel[i + 1, j] - vel[i, j]) * h - 2 * c2
-            f = (acc[i + 1, j] - acc[i, j]) * h ** 2
-            c3, c4, c5 = 10 * d - 4 * e + 0.5 * f, -15 * d + 7 * e - f, 6 * d - 3 * e + 0.5 * f
+            _, c0, c1, c2, c3, c4, c5 = _quintic(q, times, vel, acc, i, j)
             for k in range(samples):
                 s = k * step if k < samples - 1 else 1.0
                 out[i * samples + k, j] = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
